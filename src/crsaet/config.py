@@ -1,0 +1,453 @@
+"""Scenario and method models (SPEC §10), validated and frozen, with TOML input/output.
+
+A scenario is one TOML file. Every key has the default of the paper's Table 1 and may be
+omitted, except ``uavs`` and ``targets``. Unknown keys are errors. Units are SI and stated
+beside every field.
+
+Example:
+    >>> s = Scenario.model_validate({"uavs": [{"position": [100, 100]}],
+    ...                              "targets": [{"position": [3000, 1500]}]})
+    >>> s.grid.n_cells
+    10000
+    >>> round(s.step_distance, 1)
+    125.0
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+import tomllib
+from enum import StrEnum
+from pathlib import Path
+from typing import Annotated, Any, Self
+
+import tomli_w
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+
+from crsaet.errors import MethodError, ScenarioError
+from crsaet.geometry.grid import Grid
+
+PositiveFloat = Annotated[float, Field(gt=0.0)]
+NonNegFloat = Annotated[float, Field(ge=0.0)]
+Probability = Annotated[float, Field(gt=0.0, lt=1.0)]
+Point = tuple[float, float]
+
+
+class Frozen(BaseModel):
+    """Base of every configuration model: immutable, unknown keys rejected."""
+
+    model_config = ConfigDict(frozen=True, extra="forbid", validate_default=True)
+
+
+# --------------------------------------------------------------------------- scenario
+class AreaConfig(Frozen):
+    """The rectangular search area and its grid (SPEC §1)."""
+
+    size: tuple[PositiveFloat, PositiveFloat] = (6000.0, 6000.0)
+    """(L_x, L_y) [m]."""
+    cells: tuple[Annotated[int, Field(ge=1)], Annotated[int, Field(ge=1)]] = (100, 100)
+    """(N_x, N_y) [cells]."""
+
+
+class FleetConfig(Frozen):
+    """Fleet-wide UAV parameters (SPEC §2, §4)."""
+
+    speed: PositiveFloat = 25.0
+    """v_u [m/s]."""
+    max_turn: Annotated[float, Field(gt=0.0, le=math.pi)] = math.pi / 4
+    """dpsi_max [rad] per step."""
+    min_turn_radius: PositiveFloat = 80.0
+    """R_min [m]."""
+    sensor_radius: PositiveFloat = 800.0
+    """R_s [m]."""
+    detection_prob: Probability = 0.8
+    """p_d."""
+    false_alarm_prob: Probability = 0.2
+    """p_f."""
+    comm_radius: PositiveFloat = 2000.0
+    """R_comm [m]."""
+    safe_distance: PositiveFloat = 100.0
+    """D_safe [m]."""
+    uncertainty_decay: Probability = 0.02
+    """eta of Eq. 9."""
+    confirm_threshold: Probability = 0.9
+    """delta_p: a cell with p >= delta_p is a confirmed target."""
+
+    @model_validator(mode="after")
+    def _check(self) -> Self:
+        if self.detection_prob <= self.false_alarm_prob:
+            raise ValueError(
+                f"detection_prob ({self.detection_prob}) must exceed false_alarm_prob "
+                f"({self.false_alarm_prob}), or a detection would carry no information"
+            )
+        return self
+
+
+class UavConfig(Frozen):
+    """One UAV's start (SPEC §2)."""
+
+    position: Point
+    """Start position [m]."""
+    heading: float = math.pi / 2
+    """Start heading [rad], counter-clockwise from +x."""
+    fails_at: Annotated[int, Field(ge=0)] | None = None
+    """Step at which this UAV is lost, or None."""
+
+
+class TargetConfig(Frozen):
+    """One target's ground truth (SPEC §3)."""
+
+    position: Point
+    """Position at its appearance step [m]."""
+    speed: NonNegFloat = 8.0
+    """Speed [m/s]."""
+    heading: float = 0.0
+    """Heading [rad]."""
+    appears_at: Annotated[int, Field(ge=0)] = 0
+    """Step at which the target appears (and its report is issued)."""
+    sense_radius: PositiveFloat = 900.0
+    """R_t [m]: UAVs within it make the target evade."""
+
+
+class NoFlyZoneConfig(Frozen):
+    """A circular no-fly zone (SPEC §7, C3)."""
+
+    center: Point
+    """O_f [m]."""
+    radius: PositiveFloat
+    """R_w [m]: never to be entered."""
+    margin: NonNegFloat = 150.0
+    """R_m [m]: soft margin; the cost acts within R_all = R_w + R_m."""
+
+    @property
+    def cost_radius(self) -> float:
+        """R_all = R_w + R_m [m]."""
+        return self.radius + self.margin
+
+
+class PriorKind(StrEnum):
+    """How the UAVs' maps start (SPEC §4, Prior)."""
+
+    REPORTS = "reports"
+    UNIFORM = "uniform"
+
+
+class PriorConfig(Frozen):
+    """Intelligence reports that seed the probability maps (SPEC §4, Prior)."""
+
+    kind: PriorKind = PriorKind.REPORTS
+    background: Probability = 0.5
+    """Uniform background p(0)."""
+    position_sigma: NonNegFloat = 200.0
+    """sigma_intel [m] per axis of the report's position error."""
+    heading_sigma: NonNegFloat = math.pi / 6
+    """Standard deviation [rad] of the report's heading error."""
+    spread: PositiveFloat = 600.0
+    """delta_0 [m]: width of the report's Gaussian bump."""
+    amplitude: Probability = 0.5
+    """a: height of the bump (p <- 1 - (1-p)(1 - a exp(...)))."""
+
+
+class RelayKind(StrEnum):
+    """Which observations a UAV receives each step (SPEC §4, Communication)."""
+
+    ONE_HOP = "one-hop"
+    MULTI_HOP = "multi-hop"
+
+
+class CommsConfig(Frozen):
+    """Communication options beyond the paper (SPEC §4)."""
+
+    relay: RelayKind = RelayKind.ONE_HOP
+    loss_rate: Annotated[float, Field(ge=0.0, lt=1.0)] = 0.0
+    """Probability that one neighbour-to-neighbour message is lost."""
+    latency: Annotated[int, Field(ge=0)] = 0
+    """Steps before a neighbour's observation is applied."""
+
+
+class TargetModelConfig(Frozen):
+    """Ground-truth target behaviour (SPEC §3)."""
+
+    walk_sigma: NonNegFloat = 0.1
+    """sigma_walk [rad] per step of the routine heading random walk."""
+    evade: bool = True
+    """Targets flee UAVs within their sense radius."""
+    annulus: bool = False
+    """The paper's literal R_s < dist <= R_t evasion annulus (off: dist <= R_t)."""
+
+
+class Scenario(Frozen):
+    """One search mission: area, fleet, targets, zones, priors (SPEC §10)."""
+
+    name: str = "scenario"
+    description: str = ""
+    max_steps: Annotated[int, Field(ge=1)] = 300
+    step_seconds: PositiveFloat = 5.0
+    """T_s [s]."""
+    area: AreaConfig = AreaConfig()
+    uav: FleetConfig = FleetConfig()
+    uavs: Annotated[list[UavConfig], Field(min_length=1)]
+    targets: Annotated[list[TargetConfig], Field(min_length=1)]
+    no_fly_zones: list[NoFlyZoneConfig] = []
+    prior: PriorConfig = PriorConfig()
+    comms: CommsConfig = CommsConfig()
+    target_model: TargetModelConfig = TargetModelConfig()
+    method: dict[str, Any] | None = None
+    """Optional overrides of the method preset (see :class:`MethodConfig`)."""
+
+    @model_validator(mode="after")
+    def _check_geometry(self) -> Self:
+        lx, ly = self.area.size
+        problems = []
+        for i, u in enumerate(self.uavs):
+            if not (0.0 <= u.position[0] <= lx and 0.0 <= u.position[1] <= ly):
+                problems.append(f"uavs[{i}].position {list(u.position)} is outside the area "
+                                f"[0, {lx}] x [0, {ly}]")
+        for j, t in enumerate(self.targets):
+            if not (0.0 <= t.position[0] <= lx and 0.0 <= t.position[1] <= ly):
+                problems.append(f"targets[{j}].position {list(t.position)} is outside the "
+                                f"area [0, {lx}] x [0, {ly}]")
+        for f, z in enumerate(self.no_fly_zones):
+            for i, u in enumerate(self.uavs):
+                if math.dist(u.position, z.center) <= z.radius:
+                    problems.append(f"uavs[{i}] starts inside no_fly_zones[{f}] (radius "
+                                    f"{z.radius} m around {list(z.center)})")
+        if problems:
+            raise ValueError("; ".join(problems))
+        return self
+
+    # derived values
+    @property
+    def grid(self) -> Grid:
+        """The search grid."""
+        return Grid(size=self.area.size, cells=self.area.cells)
+
+    @property
+    def step_distance(self) -> float:
+        """d = v_u T_s [m] flown per step."""
+        return self.uav.speed * self.step_seconds
+
+    @property
+    def n_uavs(self) -> int:
+        return len(self.uavs)
+
+    @property
+    def n_targets(self) -> int:
+        return len(self.targets)
+
+    def config_hash(self) -> str:
+        """A stable hash of the scenario's content (name and description excluded)."""
+        data = self.model_dump(mode="json", exclude={"name", "description"})
+        blob = json.dumps(data, sort_keys=True).encode()
+        return hashlib.sha256(blob).hexdigest()[:16]
+
+
+# --------------------------------------------------------------------------- methods
+class PredictorKind(StrEnum):
+    NONE = "none"
+    GAUSSIAN = "gaussian"
+    ISOTROPIC = "isotropic"
+    DIRECTIONAL = "directional"
+
+
+class PredictionConfig(Frozen):
+    """Prediction stage parameters (SPEC §5)."""
+
+    kind: PredictorKind = PredictorKind.DIRECTIONAL
+    gamma: Annotated[float, Field(ge=0.0)] = 0.1
+    """Diffusion coefficient gamma."""
+    dt: PositiveFloat = 1.0
+    """Diffusion time step."""
+    sigma_s: PositiveFloat = 100.0
+    """Edge-weight length scale [m]."""
+    sigma_theta: PositiveFloat = math.pi / 6
+    """Directional kernel width [rad]."""
+    lambda_d: NonNegFloat = 0.5
+    """Stretching gain."""
+    w_o: PositiveFloat = 2.0
+    """Stretching boost inside the escape sector."""
+    influence_radius: PositiveFloat | None = None
+    """R_inf [m]; None = the prior's spread delta_0."""
+    connectivity: Annotated[int, Field()] = 8
+    """Grid-graph connectivity, 4 or 8."""
+    adaptive: bool = False
+    """Re-estimate the escape direction from the track's own motion each step."""
+
+    @model_validator(mode="after")
+    def _check(self) -> Self:
+        if self.connectivity not in (4, 8):
+            raise ValueError(f"connectivity must be 4 or 8, got {self.connectivity}")
+        return self
+
+
+class AllocatorKind(StrEnum):
+    NONE = "none"
+    IMRAA = "imraa"
+    DHBA = "dhba"
+    ORACLE = "oracle"
+
+
+class AllocationConfig(Frozen):
+    """Allocation stage parameters (SPEC §6)."""
+
+    kind: AllocatorKind = AllocatorKind.IMRAA
+    alpha: float = 0.4
+    beta: float = 0.3
+    rho: float = 0.3
+    n_max: Annotated[int, Field(ge=1)] = 2
+    d_max: PositiveFloat = 6000.0
+    """[m]."""
+    mu: NonNegFloat = 0.2
+    """Neighbour-utility propagation weight (subtracted, SPEC §6 sign Decision)."""
+    nu: NonNegFloat = 0.1
+    """Target-graph propagation weight."""
+    price: float = 0.8
+    """Local public price p_ij."""
+    max_rounds: Annotated[int, Field(ge=1)] = 100
+    bearing_limit: bool = False
+    """Algorithm 1 line 7 eligibility limit |dpsi_ij| <= dpsi_max (off by default)."""
+    target_graph: bool = False
+    """P_target from a target-proximity graph instead of the identity."""
+
+
+class PlannerKind(StrEnum):
+    DCRTO = "dcrto"
+    GREEDY = "greedy"
+    SWEEP = "sweep"
+
+
+class PlannerConfig(Frozen):
+    """Planning stage parameters (SPEC §7)."""
+
+    kind: PlannerKind = PlannerKind.DCRTO
+    horizon: Annotated[int, Field(ge=1, le=10)] = 3
+    """P = N [steps]."""
+    w1: float = 100.0
+    """Weight of J_T."""
+    w2: float = 80.0
+    """Weight of J_F."""
+    w3: float = 20.0
+    """Weight of C1."""
+    w4: float = 100.0
+    """Weight of C2."""
+    w5: float = 1.0e5
+    """Weight of C3."""
+    w_assign: float = 50.0
+    """w_A, weight of the progress towards the assigned target [per step of d]."""
+    w_border: float = 1.0e3
+    """Weight of the soft border cost [per m outside]."""
+    particles: Annotated[int, Field(ge=2)] = 20
+    iterations: Annotated[int, Field(ge=1)] = 50
+    inertia: float = 0.72
+    cognitive: float = 1.49
+    social: float = 1.49
+    sweep_overlap: Annotated[float, Field(ge=0.0, lt=1.0)] = 0.1
+    """Fraction of a sweep lane's width shared with the next lane."""
+
+
+class MethodConfig(Frozen):
+    """A complete method: prediction + allocation + planning stages."""
+
+    name: str = "custom"
+    description: str = ""
+    reference: bool = False
+    """True for reference bounds that read ground truth (oracle); marked in every output."""
+    prediction: PredictionConfig = PredictionConfig()
+    allocation: AllocationConfig = AllocationConfig()
+    planner: PlannerConfig = PlannerConfig()
+
+    def with_overrides(self, overrides: dict[str, Any] | None) -> MethodConfig:
+        """Return a copy with nested overrides applied (and validated)."""
+        if not overrides:
+            return self
+        data = _deep_merge(self.model_dump(), overrides)
+        try:
+            return MethodConfig.model_validate(data)
+        except ValidationError as exc:
+            raise MethodError(format_validation_error(exc, "method")) from None
+
+
+def _deep_merge(base: dict[str, Any], extra: dict[str, Any]) -> dict[str, Any]:
+    out = dict(base)
+    for key, value in extra.items():
+        if isinstance(value, dict) and isinstance(out.get(key), dict):
+            out[key] = _deep_merge(out[key], value)
+        else:
+            out[key] = value
+    return out
+
+
+# --------------------------------------------------------------------------- IO
+def format_validation_error(exc: ValidationError, source: str) -> str:
+    """One readable message naming the source, every bad key path and the fix."""
+    lines = [f"{source}: invalid configuration"]
+    for err in exc.errors():
+        path = ".".join(str(p) for p in err["loc"]) or "(top level)"
+        kind = err["type"]
+        if kind == "extra_forbidden":
+            parent_loc = err["loc"][:-1]
+            allowed = _allowed_keys(parent_loc)
+            hint = f"unknown key; allowed keys here: {', '.join(allowed)}" if allowed else (
+                "unknown key")
+            lines.append(f"  {path}: {hint}")
+        elif kind == "missing":
+            lines.append(f"  {path}: required key is missing")
+        else:
+            lines.append(f"  {path}: {err['msg']} (got {err.get('input')!r})")
+    return "\n".join(lines)
+
+
+def _allowed_keys(loc: tuple[Any, ...]) -> list[str]:
+    model: Any = Scenario
+    for part in loc:
+        if isinstance(part, int):
+            continue
+        field = getattr(model, "model_fields", {}).get(part)
+        if field is None:
+            return []
+        ann = field.annotation
+        inner = getattr(ann, "__args__", None)
+        candidates = [ann, *(inner or [])]
+        nxt = next((c for c in candidates if isinstance(c, type) and issubclass(c, BaseModel)),
+                   None)
+        if nxt is None:
+            for c in candidates:
+                for a in getattr(c, "__args__", ()) or ():
+                    if isinstance(a, type) and issubclass(a, BaseModel):
+                        nxt = a
+        if nxt is None:
+            return []
+        model = nxt
+    return sorted(getattr(model, "model_fields", {}))
+
+
+def scenario_from_dict(data: dict[str, Any], source: str = "scenario") -> Scenario:
+    """Validate a scenario mapping, raising :class:`ScenarioError` with a clear message."""
+    try:
+        return Scenario.model_validate(data)
+    except ValidationError as exc:
+        raise ScenarioError(format_validation_error(exc, source)) from None
+
+
+def load_scenario(path: str | Path) -> Scenario:
+    """Read and validate a scenario TOML file."""
+    p = Path(path)
+    if not p.is_file():
+        raise ScenarioError(
+            f"{p}: no such scenario file; give a path to a .toml file or a built-in name "
+            "(list them with `crsaet scenarios`)"
+        )
+    try:
+        data = tomllib.loads(p.read_text(encoding="utf-8"))
+    except tomllib.TOMLDecodeError as exc:
+        raise ScenarioError(f"{p}: not valid TOML: {exc}") from None
+    data.setdefault("name", p.stem)
+    return scenario_from_dict(data, str(p))
+
+
+def dump_scenario(scenario: Scenario) -> str:
+    """The scenario as TOML text (round-trips through :func:`load_scenario`)."""
+    data = scenario.model_dump(mode="json", exclude_none=True)
+    return tomli_w.dumps(data)

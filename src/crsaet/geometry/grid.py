@@ -1,0 +1,141 @@
+"""The search grid (SPEC §1).
+
+Cells are 0-based ``(n_x, n_y)``; the flat index is ``m = n_y * N_x + n_x`` (row-major,
+rows are y), so a flat map reshapes to ``(N_y, N_x)``. Cell centres are
+``((n_x + 0.5) dx, (n_y + 0.5) dy)``.
+
+Example:
+    >>> g = Grid(size=(6000.0, 6000.0), cells=(100, 100))
+    >>> int(g.index(3, 2))
+    203
+    >>> g.center(203).tolist()
+    [210.0, 150.0]
+    >>> int(g.footprint_mask(np.array([[3000.0, 3000.0]]), 800.0).sum())
+    556
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from functools import cached_property
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+
+@dataclass(frozen=True)
+class Grid:
+    """A rectangular grid of ``N_x x N_y`` cells over ``L_x x L_y`` metres."""
+
+    size: tuple[float, float]
+    """(L_x, L_y) [m]."""
+    cells: tuple[int, int]
+    """(N_x, N_y)."""
+    _cache: dict[str, object] = field(default_factory=dict, compare=False, repr=False)
+
+    def __post_init__(self) -> None:
+        if min(self.size) <= 0 or min(self.cells) < 1:
+            raise ValueError(f"grid needs positive size and cell counts, got {self}")
+
+    @property
+    def nx(self) -> int:
+        return int(self.cells[0])
+
+    @property
+    def ny(self) -> int:
+        return int(self.cells[1])
+
+    @property
+    def n_cells(self) -> int:
+        """M = N_x N_y."""
+        return self.nx * self.ny
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        """Shape ``(N_y, N_x)`` of a map reshaped to 2-D (rows are y)."""
+        return (self.ny, self.nx)
+
+    @property
+    def dx(self) -> float:
+        """Cell width [m]."""
+        return float(self.size[0]) / self.nx
+
+    @property
+    def dy(self) -> float:
+        """Cell height [m]."""
+        return float(self.size[1]) / self.ny
+
+    def index(self, n_x: ArrayLike, n_y: ArrayLike) -> NDArray[np.int64]:
+        """Flat index of cell(s) ``(n_x, n_y)``."""
+        return np.asarray(n_y, dtype=np.int64) * self.nx + np.asarray(n_x, dtype=np.int64)
+
+    def cell_of_index(self, m: ArrayLike) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
+        """``(n_x, n_y)`` of flat index(es) ``m``."""
+        mm = np.asarray(m, dtype=np.int64)
+        return mm % self.nx, mm // self.nx
+
+    def center(self, m: ArrayLike) -> NDArray[np.float64]:
+        """Centre(s) [m] of flat index(es) ``m``, shape ``(..., 2)``."""
+        n_x, n_y = self.cell_of_index(m)
+        return np.stack([(n_x + 0.5) * self.dx, (n_y + 0.5) * self.dy], axis=-1)
+
+    @cached_property
+    def centers(self) -> NDArray[np.float64]:
+        """All cell centres [m], shape ``(M, 2)``, in flat-index order."""
+        return self.center(np.arange(self.n_cells))
+
+    def cell_at(self, xy: ArrayLike) -> NDArray[np.int64]:
+        """Flat index of the cell containing point(s) ``xy`` [m] (clamped to the grid)."""
+        p = np.asarray(xy, dtype=np.float64)
+        n_x = np.clip(np.floor(p[..., 0] / self.dx).astype(np.int64), 0, self.nx - 1)
+        n_y = np.clip(np.floor(p[..., 1] / self.dy).astype(np.int64), 0, self.ny - 1)
+        return self.index(n_x, n_y)
+
+    def footprint_mask(self, xy: ArrayLike, radius: float) -> NDArray[np.bool_]:
+        """Cells whose centre lies within ``radius`` [m] of each point.
+
+        Args:
+            xy: points [m], shape ``(n, 2)``.
+            radius: disc radius [m].
+
+        Returns:
+            Boolean array ``(n, M)``.
+        """
+        p = np.atleast_2d(np.asarray(xy, dtype=np.float64))
+        out = np.zeros((p.shape[0], self.n_cells), dtype=bool)
+        for i, idx in enumerate(self.footprint_indices(p, radius)):
+            out[i, idx] = True
+        return out
+
+    def footprint_indices(self, xy: ArrayLike, radius: float) -> list[NDArray[np.int64]]:
+        """Flat indices of the cells whose centre lies within ``radius`` of each point.
+
+        Only the bounding box of each disc is examined, so the cost is independent of M.
+        """
+        p = np.atleast_2d(np.asarray(xy, dtype=np.float64))
+        out: list[NDArray[np.int64]] = []
+        r2 = radius * radius
+        for x, y in p:
+            x0 = max(int(np.floor((x - radius) / self.dx - 0.5)), 0)
+            x1 = min(int(np.ceil((x + radius) / self.dx - 0.5)), self.nx - 1)
+            y0 = max(int(np.floor((y - radius) / self.dy - 0.5)), 0)
+            y1 = min(int(np.ceil((y + radius) / self.dy - 0.5)), self.ny - 1)
+            if x1 < x0 or y1 < y0:
+                out.append(np.empty(0, dtype=np.int64))
+                continue
+            cx = (np.arange(x0, x1 + 1) + 0.5) * self.dx
+            cy = (np.arange(y0, y1 + 1) + 0.5) * self.dy
+            inside = (cx[None, :] - x) ** 2 + (cy[:, None] - y) ** 2 <= r2
+            iy, ix = np.nonzero(inside)
+            out.append(self.index(ix + x0, iy + y0))
+        return out
+
+    def contains(self, xy: ArrayLike) -> NDArray[np.bool_]:
+        """True where point(s) lie inside the area (borders included)."""
+        p = np.asarray(xy, dtype=np.float64)
+        return (
+            (p[..., 0] >= 0.0)
+            & (p[..., 0] <= self.size[0])
+            & (p[..., 1] >= 0.0)
+            & (p[..., 1] <= self.size[1])
+        )
