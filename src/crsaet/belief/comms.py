@@ -1,0 +1,86 @@
+"""Range-limited communication (SPEC §2.1, §4): neighbour graph and observation exchange.
+
+UAVs within R_comm are neighbours. Each step a UAV applies its own observations and those of
+its one-hop neighbours, each exactly once; nothing else crosses, so a partitioned fleet keeps
+diverging maps. Options: multi-hop relay within a connected component, a message loss rate
+and a latency in steps.
+"""
+
+from __future__ import annotations
+
+from collections import deque
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy.sparse import csr_array
+from scipy.sparse.csgraph import connected_components
+
+from crsaet.config import CommsConfig, RelayKind
+from crsaet.world.sensor import Observation
+
+
+def neighbour_graph(
+    xy: NDArray[np.float64], active: NDArray[np.bool_], radius: float
+) -> NDArray[np.bool_]:
+    """Adjacency ``(n, n)`` of active UAVs within ``radius`` [m] of each other, no loops."""
+    d = np.linalg.norm(xy[:, None, :] - xy[None, :, :], axis=-1)
+    adj = (d <= radius) & active[:, None] & active[None, :]
+    np.fill_diagonal(adj, False)
+    return np.asarray(adj)
+
+
+def delivery_matrix(
+    neighbours: NDArray[np.bool_],
+    active: NDArray[np.bool_],
+    config: CommsConfig,
+    rng: np.random.Generator,
+) -> NDArray[np.bool_]:
+    """``R[i, s]``: UAV i receives UAV s's observations of this step (diagonal = own)."""
+    n = neighbours.shape[0]
+    if config.relay is RelayKind.MULTI_HOP:
+        _, label = connected_components(csr_array(neighbours), directed=False)
+        reach = (label[:, None] == label[None, :]) & active[:, None] & active[None, :]
+    else:
+        reach = neighbours.copy()
+    np.fill_diagonal(reach, False)
+    if config.loss_rate > 0.0:
+        reach &= rng.random((n, n)) >= config.loss_rate
+    reach = reach | np.diag(active)
+    return np.asarray(reach)
+
+
+class Exchange:
+    """Delivers observations between UAVs with optional latency.
+
+    A message sent at step k over a link that exists at step k is applied at step
+    k + latency by its receiver, if the receiver is still active then.
+    """
+
+    def __init__(self, n_uavs: int, config: CommsConfig) -> None:
+        self.n_uavs = n_uavs
+        self.config = config
+        self._pending: deque[tuple[int, int, Observation]] = deque()
+
+    def deliver(
+        self,
+        observations: list[Observation],
+        neighbours: NDArray[np.bool_],
+        active: NDArray[np.bool_],
+        step: int,
+        rng: np.random.Generator,
+    ) -> list[list[Observation]]:
+        """Per UAV, the observations it applies at ``step``."""
+        reach = delivery_matrix(neighbours, active, self.config, rng)
+        received: list[list[Observation]] = [[] for _ in range(self.n_uavs)]
+        latency = self.config.latency
+        for obs in observations:
+            for i in np.flatnonzero(reach[:, obs.uav]):
+                if i == obs.uav or latency == 0:
+                    received[i].append(obs)
+                else:
+                    self._pending.append((step + latency, int(i), obs))
+        while self._pending and self._pending[0][0] <= step:
+            _, i, obs = self._pending.popleft()
+            if active[i]:
+                received[i].append(obs)
+        return received

@@ -1,0 +1,91 @@
+"""Mission metrics (SPEC §8) and the result object of one run.
+
+Definitions:
+- ``detection_steps[j]``: the number of steps flown when target j was first detected, i.e.
+  ``k + 1`` for a detection at the end of step k (0-based); the paper's "Steps" count.
+- ``steps_to_all``: the largest detection step when every target was detected, else None.
+- ``coverage_curve[k]``: fraction of cells that have been inside some active UAV's
+  footprint by the end of step k; ``coverage_final`` its last value.
+- ``detected_curve[k]``: number of targets detected by the end of step k.
+- ``step_time_ms``: wall time of the decision (prediction + allocation + planning) per step.
+- ``min_separation_m``: the smallest distance between two active UAVs over the mission,
+  over the sampled executed paths (not only the step ends).
+- ``nfz_entries``: (UAV, step) pairs whose executed path entered a zone's radius R_w.
+- ``unsafe_steps``: (UAV, step) pairs where the planner found no safe candidate.
+- ``path_length_m``: distance flown by each UAV while active.
+- ``assignment_conflicts``: summed over steps; see ``crsaet.allocation.conflicts``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, field
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+
+def time_summary(times_ms: list[float]) -> dict[str, float]:
+    """Mean, median and 95th percentile [ms] of per-step decision times."""
+    if not times_ms:
+        return {"mean": 0.0, "median": 0.0, "p95": 0.0}
+    t = np.asarray(times_ms)
+    return {
+        "mean": float(t.mean()),
+        "median": float(np.median(t)),
+        "p95": float(np.percentile(t, 95)),
+    }
+
+
+def min_pairwise_distance(points: NDArray[np.float64]) -> float:
+    """Smallest distance between two rows of ``(n, ..., 2)`` at matching sample indices."""
+    n = points.shape[0]
+    if n < 2:
+        return float("inf")
+    iu, ju = np.triu_indices(n, 1)
+    d = np.linalg.norm(points[iu] - points[ju], axis=-1)
+    return float(d.min())
+
+
+@dataclass
+class MissionResult:
+    """Everything ``result.json`` holds about one mission (timing fields marked)."""
+
+    scenario: str
+    method: str
+    seed: int
+    steps: int
+    steps_to_all: int | None
+    found_all: bool
+    detection_steps: list[int | None]
+    coverage_final: float
+    coverage_curve: list[float]
+    detected_curve: list[int]
+    step_time_ms: dict[str, float]
+    min_separation_m: float | None
+    nfz_entries: int
+    unsafe_steps: int
+    path_length_m: list[float]
+    assignment_conflicts: int
+    reference: bool
+    version: str
+    config_hash: str
+    method_config: dict[str, Any] = field(default_factory=dict)
+    coverage_at: dict[str, float] = field(default_factory=dict)
+    """Coverage at each UAV-failure step (key: step), as Table 6 reports."""
+
+    TIMING_FIELDS = ("step_time_ms",)
+
+    def to_dict(self) -> dict[str, Any]:
+        return asdict(self)
+
+    def deterministic_dict(self) -> dict[str, Any]:
+        """The result without its timing fields: equal for equal (scenario, method, seed)."""
+        d = self.to_dict()
+        for k in self.TIMING_FIELDS:
+            d.pop(k, None)
+        return d
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> MissionResult:
+        return cls(**data)

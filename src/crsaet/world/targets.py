@@ -1,0 +1,129 @@
+"""Ground-truth target motion (SPEC §3): routine random walk, evasion (Eq. 4-6), borders.
+
+The UAVs never read this state; they only see sensor results.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from crsaet.config import TargetModelConfig
+from crsaet.geometry.angles import wrap
+
+
+@dataclass
+class TargetState:
+    """State of every target; inactive (not yet appeared) targets are invisible."""
+
+    position: NDArray[np.float64]
+    """``(n, 2)`` [m]."""
+    heading: NDArray[np.float64]
+    """``(n,)`` [rad]."""
+    speed: NDArray[np.float64]
+    """``(n,)`` [m/s]; set to 0 once a target is detected."""
+    active: NDArray[np.bool_]
+    """``(n,)`` appeared."""
+    sense_radius: NDArray[np.float64]
+    """``(n,)`` R_t [m]."""
+
+    def copy(self) -> TargetState:
+        return TargetState(self.position.copy(), self.heading.copy(), self.speed.copy(),
+                           self.active.copy(), self.sense_radius.copy())
+
+
+def evasion_direction(
+    target_xy: NDArray[np.float64], uav_xy: NDArray[np.float64]
+) -> NDArray[np.float64]:
+    """Eq. 6: ``sum_i r_ji / |r_ji|^2`` with ``r_ji = p_j - p_i``, normalised.
+
+    Args:
+        target_xy: ``(2,)`` target position [m].
+        uav_xy: ``(k, 2)`` positions of the UAVs the target senses.
+
+    Returns:
+        ``(2,)`` unit vector, or zeros when the sum vanishes (no UAV, or exact symmetry).
+
+    Example:
+        >>> evasion_direction(np.array([0.0, 0.0]), np.array([[100.0, 0.0]])).tolist()
+        [-1.0, 0.0]
+    """
+    r = target_xy - uav_xy
+    d2 = np.sum(r * r, axis=1)
+    d2 = np.where(d2 > 1e-12, d2, 1e-12)
+    s = np.sum(r / d2[:, None], axis=0)
+    n = float(np.hypot(s[0], s[1]))
+    return s / n if n > 1e-15 else np.zeros(2)
+
+
+def reflect(
+    position: NDArray[np.float64], heading: NDArray[np.float64], size: tuple[float, float]
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Reflect positions that crossed the border back inside, mirroring the heading."""
+    p = position.copy()
+    h = heading.copy()
+    for axis, length in enumerate(size):
+        low = p[:, axis] < 0.0
+        high = p[:, axis] > length
+        p[low, axis] = -p[low, axis]
+        p[high, axis] = 2.0 * length - p[high, axis]
+        flip = low | high
+        h[flip] = (np.pi - h[flip]) if axis == 0 else -h[flip]
+    p = np.clip(p, 0.0, np.asarray(size))  # a move longer than the area itself
+    return p, wrap(h)
+
+
+def step_targets(
+    state: TargetState,
+    uav_xy: NDArray[np.float64],
+    model: TargetModelConfig,
+    sensor_radius: float,
+    step_seconds: float,
+    size: tuple[float, float],
+    rng: np.random.Generator,
+) -> tuple[TargetState, NDArray[np.bool_]]:
+    """Advance every active target by one step.
+
+    Args:
+        state: current state (not modified).
+        uav_xy: ``(k, 2)`` positions of the active UAVs after their move.
+        model: target behaviour options.
+        sensor_radius: R_s [m], used only by the paper's literal annulus option.
+        step_seconds: T_s [s].
+        size: (L_x, L_y) [m].
+        rng: the target-motion stream; one normal draw per target per step, whatever
+            the targets do, so streams stay aligned across methods.
+
+    Returns:
+        The new state and a ``(n,)`` mask of the targets that evaded this step.
+    """
+    new = state.copy()
+    n = new.position.shape[0]
+    walk = rng.normal(0.0, model.walk_sigma, n) if model.walk_sigma > 0 else np.zeros(n)
+    evading = np.zeros(n, dtype=bool)
+    moving = new.active & (new.speed > 0.0)
+    for j in np.flatnonzero(moving):
+        step = new.speed[j] * step_seconds
+        direction = np.zeros(2)
+        if model.evade and uav_xy.shape[0] > 0:
+            dist = np.linalg.norm(uav_xy - new.position[j], axis=1)
+            near = dist <= new.sense_radius[j]
+            if model.annulus:
+                near &= dist > sensor_radius
+            if near.any():
+                direction = evasion_direction(new.position[j], uav_xy[near])
+        if np.any(direction != 0.0):
+            evading[j] = True
+            new.heading[j] = float(np.arctan2(direction[1], direction[0]))
+            # slide along the border: a move across it is clipped to the border
+            new.position[j] = np.clip(new.position[j] + step * direction, 0.0, np.asarray(size))
+        else:
+            new.heading[j] = float(wrap(new.heading[j] + walk[j]))
+            moved = new.position[j] + step * np.array(
+                [np.cos(new.heading[j]), np.sin(new.heading[j])]
+            )
+            p, h = reflect(moved[None, :], new.heading[j : j + 1], size)
+            new.position[j], new.heading[j] = p[0], h[0]
+    return new, evading

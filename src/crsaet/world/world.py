@@ -1,0 +1,93 @@
+"""The ground truth of one mission: UAVs, targets, zones.
+
+The world is the only holder of the targets' true state. The engine reads it for sensing,
+for the detection check and for metrics; the planning stages never see it (the ``oracle``
+reference excepted, which is marked as such in every output).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import NDArray
+
+from crsaet.config import Scenario
+from crsaet.world.events import StepEvents
+from crsaet.world.targets import TargetState, step_targets
+from crsaet.world.uav import StepModel
+from crsaet.world.zones import clearance, zone_arrays
+
+PATH_SAMPLES = 8
+"""Samples per step of each executed path (for the zone check, separation and plots)."""
+
+
+class World:
+    """Ground-truth state and its step functions."""
+
+    def __init__(self, scenario: Scenario) -> None:
+        self.scenario = scenario
+        self.step_model = StepModel(
+            scenario.step_distance, scenario.uav.min_turn_radius, scenario.uav.max_turn
+        )
+        self.uav_poses = np.array(
+            [[u.position[0], u.position[1], u.heading] for u in scenario.uavs], dtype=np.float64
+        )
+        self.uav_active = np.ones(scenario.n_uavs, dtype=bool)
+        self.targets = TargetState(
+            position=np.array([t.position for t in scenario.targets], dtype=np.float64),
+            heading=np.array([t.heading for t in scenario.targets], dtype=np.float64),
+            speed=np.array([t.speed for t in scenario.targets], dtype=np.float64),
+            active=np.zeros(scenario.n_targets, dtype=bool),
+            sense_radius=np.array([t.sense_radius for t in scenario.targets]),
+        )
+        self.detected = np.zeros(scenario.n_targets, dtype=bool)
+        self.zone_centers, self.zone_radius, _ = zone_arrays(scenario.no_fly_zones)
+
+    def apply_events(self, events: StepEvents) -> None:
+        """Fail UAVs and activate targets due at this step."""
+        for i in events.failures:
+            self.uav_active[i] = False
+        for j in events.appearances:
+            self.targets.active[j] = True
+
+    def move_uavs(self, commands: NDArray[np.float64]) -> tuple[NDArray[np.float64], int]:
+        """Fly every active UAV one step with its heading-change command.
+
+        Returns:
+            The sampled executed paths ``(n_uav, PATH_SAMPLES + 1, 3)`` (inactive UAVs hold
+            their pose) and the number of UAVs whose path entered a zone's radius R_w.
+        """
+        active = self.uav_active
+        paths = np.repeat(self.uav_poses[:, None, :], PATH_SAMPLES + 1, axis=1)
+        if active.any():
+            paths[active] = self.step_model.paths(
+                self.uav_poses[active], commands[active], PATH_SAMPLES
+            )
+        self.uav_poses = paths[:, -1, :].copy()
+        entries = 0
+        if self.zone_centers.shape[0] and active.any():
+            clear = clearance(paths[active][:, :, :2], self.zone_centers, self.zone_radius)
+            entries = int(np.sum(clear < 0.0))
+        return paths, entries
+
+    def move_targets(self, rng: np.random.Generator) -> None:
+        """Advance the targets (routine or evasion from the UAVs' new positions)."""
+        sc = self.scenario
+        self.targets, _ = step_targets(
+            self.targets,
+            self.uav_poses[self.uav_active, :2],
+            sc.target_model,
+            sc.uav.sensor_radius,
+            sc.step_seconds,
+            sc.area.size,
+            rng,
+        )
+
+    def mark_detected(self, found: NDArray[np.bool_]) -> None:
+        """Detected targets stop for the rest of the mission."""
+        self.detected |= found
+        self.targets.speed[self.detected] = 0.0
+
+    def target_cells(self) -> NDArray[np.int64]:
+        """Cells holding an active target."""
+        grid = self.scenario.grid
+        return grid.cell_at(self.targets.position[self.targets.active])
