@@ -31,7 +31,7 @@ from crsaet.belief.comms import Exchange, neighbour_graph
 from crsaet.belief.maps import BeliefMaps
 from crsaet.belief.reports import Report, apply_report, make_report, report_bump
 from crsaet.config import AllocatorKind, MethodConfig, PriorKind, Scenario
-from crsaet.planning.base import PlanningContext
+from crsaet.planning.base import Plan, PlanningContext
 from crsaet.sim.knowledge import Knowledge
 from crsaet.sim.methods import Stages, build_stages
 from crsaet.sim.metrics import MissionResult, min_pairwise_distance, time_summary
@@ -134,10 +134,21 @@ class Mission:
             )
         return self.stages.allocator.allocate(knowledge, tracks_est)  # type: ignore[arg-type]
 
+    def _decide(self, know: Knowledge) -> tuple[NDArray[np.float64], Assignment, Plan]:
+        """The decision phase: tracks, prediction, allocation, planning (timed)."""
+        st = self.stages
+        tracks = st.tracker.update(self.beliefs.prob, know)
+        prior = st.predictor.predict(self.beliefs.prob, know, tracks)
+        assignment = self._allocate(know, tracks)
+        plan = st.planner.plan(
+            PlanningContext(know, prior, self.beliefs.unc, assignment), self.rng["planner"]
+        )
+        return prior, assignment, plan
+
     # ------------------------------------------------------------------ loop
     def run(self, on_step: Callable[[StepInfo], None] | None = None) -> MissionResult:
         """Simulate until every target is found or ``max_steps``; return the metrics."""
-        sc, w, st = self.scenario, self.world, self.stages
+        sc, w = self.scenario, self.world
         fleet = sc.uav
         times: list[float] = []
         coverage_curve: list[float] = []
@@ -160,12 +171,7 @@ class Mission:
             know = self.knowledge(k)
 
             t0 = time.perf_counter()
-            tracks = st.tracker.update(self.beliefs.prob, know)
-            prior = st.predictor.predict(self.beliefs.prob, know, tracks)
-            assignment = self._allocate(know, tracks)
-            plan = st.planner.plan(
-                PlanningContext(know, prior, self.beliefs.unc, assignment), self.rng["planner"]
-            )
+            prior, assignment, plan = self._decide(know)
             times.append((time.perf_counter() - t0) * 1e3)
             self.beliefs.prob[w.uav_active] = prior[w.uav_active]
             conflicts += count_conflicts(assignment, know, self.method.allocation.n_max)

@@ -1,0 +1,68 @@
+"""Checkers shipped with the package (run in CI): determinism and the belief/truth wall.
+
+Example:
+    >>> from crsaet.scenarios import resolve
+    >>> from crsaet.sim.methods import get_method
+    >>> check_determinism(resolve("prediction"), get_method("sweep"), seed=1, max_steps=5)
+"""
+
+from __future__ import annotations
+
+from typing import Any, NoReturn
+
+import numpy as np
+from numpy.typing import NDArray
+
+from crsaet.allocation.base import Assignment
+from crsaet.config import MethodConfig, Scenario
+from crsaet.errors import InvariantError
+from crsaet.planning.base import Plan
+from crsaet.sim.engine import Mission
+from crsaet.sim.knowledge import Knowledge
+
+
+def check_determinism(
+    scenario: Scenario, method: MethodConfig, seed: int, max_steps: int | None = None
+) -> None:
+    """Two runs with the same scenario, method and seed must give identical results."""
+    a = Mission(scenario, method, seed, record=False, max_steps=max_steps).run()
+    b = Mission(scenario, method, seed, record=False, max_steps=max_steps).run()
+    da, db = a.deterministic_dict(), b.deterministic_dict()
+    if da != db:
+        diff = sorted(k for k in da if da[k] != db[k])
+        raise InvariantError(f"same seed, different results in: {', '.join(diff)}")
+
+
+class TruthWallBreach(InvariantError):
+    """A planning stage read the targets' ground truth."""
+
+
+class _Poisoned:
+    """Stands in for the targets' true state while the UAVs decide."""
+
+    def __getattr__(self, name: str) -> NoReturn:
+        raise TruthWallBreach(
+            f"a decision stage read the targets' ground truth ({name!r}) while planning"
+        )
+
+
+class _WalledMission(Mission):
+    def _decide(self, know: Knowledge) -> tuple[NDArray[np.float64], Assignment, Plan]:
+        truth: Any = self.world.targets
+        self.world.targets = _Poisoned()  # type: ignore[assignment]
+        try:
+            return super()._decide(know)
+        finally:
+            self.world.targets = truth
+
+
+def check_truth_wall(
+    scenario: Scenario, method: MethodConfig, seed: int, max_steps: int | None = None
+) -> None:
+    """Run a mission with the targets' true state poisoned during every decision phase.
+
+    Raises:
+        TruthWallBreach: if prediction, allocation or planning touched the ground truth
+            (the ``oracle`` reference does, by design).
+    """
+    _WalledMission(scenario, method, seed, record=False, max_steps=max_steps).run()

@@ -1,0 +1,126 @@
+"""Bayes update (Eq. 7), uncertainty decay (Eq. 9), reports and observation exchange."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from crsaet.belief.comms import Exchange, delivery_matrix, neighbour_graph
+from crsaet.belief.maps import P_MAX, P_MIN, BeliefMaps, bayes_update
+from crsaet.belief.reports import Report, apply_report, report_bump
+from crsaet.config import CommsConfig, RelayKind
+from crsaet.geometry.grid import Grid
+from crsaet.world.sensor import Observation
+
+PD, PF = 0.8, 0.2
+
+
+def direct(p: float, b: bool) -> float:
+    """Eq. 7 as printed (no log-odds)."""
+    if b:
+        return PD * p / (PD * p + PF * (1 - p))
+    return (1 - PD) * p / ((1 - PD) * p + (1 - PF) * (1 - p))
+
+
+@settings(max_examples=200, deadline=None)
+@given(p=st.floats(1e-6, 1 - 1e-6), b=st.booleans(),
+       pd=st.floats(0.51, 0.99), pf=st.floats(0.01, 0.49))
+def test_bayes_stays_in_open_interval_and_moves_the_right_way(p: float, b: bool,
+                                                              pd: float, pf: float) -> None:
+    q = float(bayes_update(np.array([p]), np.array([b]), pd, pf)[0])
+    assert P_MIN <= q <= P_MAX
+    if b:
+        assert q >= p or q == P_MAX
+    else:
+        assert q <= p or q == P_MIN
+
+
+@pytest.mark.parametrize("p", [0.01, 0.3, 0.5, 0.75, 0.97])
+def test_log_odds_equals_printed_formula(p: float) -> None:
+    for b in (True, False):
+        q = float(bayes_update(np.array([p]), np.array([b]), PD, PF)[0])
+        assert q == pytest.approx(direct(p, b), rel=1e-9)
+
+
+def test_two_detections_confirm_from_one_half() -> None:
+    p = np.array([0.5])
+    p = bayes_update(p, np.array([True]), PD, PF)
+    assert p[0] < 0.9
+    p = bayes_update(p, np.array([True]), PD, PF)
+    assert p[0] >= 0.9
+
+
+def obs(uav: int, cells: list[int], readings: list[bool]) -> Observation:
+    return Observation(uav, 0, np.array(cells), np.array(readings))
+
+
+def test_fuse_applies_each_observation_once_and_decays_uncertainty() -> None:
+    maps = BeliefMaps.uniform(2, 4, 0.5)
+    received = [[obs(0, [0, 1], [True, False]), obs(1, [1, 2], [False, False])], []]
+    maps.fuse(received, np.array([True, True]), PD, PF, 0.02)
+    assert maps.prob[0, 0] == pytest.approx(direct(0.5, True))
+    assert maps.prob[0, 1] == pytest.approx(direct(direct(0.5, False), False))
+    assert maps.prob[0, 2] == pytest.approx(direct(0.5, False))
+    assert maps.prob[0, 3] == 0.5
+    np.testing.assert_allclose(maps.unc[0], [0.02, 0.02, 0.02, 0.98])
+    np.testing.assert_allclose(maps.prob[1], 0.5)  # UAV 1 received nothing
+    np.testing.assert_allclose(maps.unc[1], 0.98)
+
+
+def test_inactive_uav_maps_are_frozen() -> None:
+    maps = BeliefMaps.uniform(2, 3, 0.5)
+    maps.fuse([[obs(0, [0], [True])], [obs(0, [0], [True])]], np.array([True, False]),
+              PD, PF, 0.02)
+    np.testing.assert_allclose(maps.prob[1], 0.5)
+    np.testing.assert_allclose(maps.unc[1], 1.0)
+
+
+def test_report_bump_peaks_at_three_quarters() -> None:
+    g = Grid((6000.0, 6000.0), (100, 100))
+    rep = Report(0, 0, (3030.0, 3030.0), 0.0, 8.0)
+    p = apply_report(np.full(g.n_cells, 0.5), report_bump(rep, g, 600.0, 0.5))
+    assert p.max() == pytest.approx(0.75)
+    assert int(np.argmax(p)) == int(g.cell_at([3030.0, 3030.0]))
+    assert p.min() >= 0.5
+
+
+def test_neighbour_graph_respects_range_and_failures() -> None:
+    xy = np.array([[0.0, 0.0], [1500.0, 0.0], [3000.0, 0.0], [0.0, 100.0]])
+    adj = neighbour_graph(xy, np.array([True, True, True, False]), 2000.0)
+    assert adj[0, 1] and adj[1, 2] and not adj[0, 2]
+    assert not adj[:, 3].any() and not adj[3].any() and not adj.diagonal().any()
+
+
+def test_one_hop_versus_multi_hop_delivery() -> None:
+    nbrs = np.array([[0, 1, 0], [1, 0, 1], [0, 1, 0]], bool)
+    act = np.ones(3, bool)
+    rng = np.random.default_rng(0)
+    one = delivery_matrix(nbrs, act, CommsConfig(), rng)
+    multi = delivery_matrix(nbrs, act, CommsConfig(relay=RelayKind.MULTI_HOP), rng)
+    assert not one[0, 2] and one[0, 1] and one.diagonal().all()
+    assert multi.all()
+
+
+def test_latency_delays_neighbour_observations_only() -> None:
+    ex = Exchange(2, CommsConfig(latency=2))
+    nbrs = np.array([[0, 1], [1, 0]], bool)
+    act = np.ones(2, bool)
+    rng = np.random.default_rng(0)
+    o0 = [obs(0, [0], [True]), obs(1, [1], [True])]
+    r0 = ex.deliver(o0, nbrs, act, 0, rng)
+    assert [o.uav for o in r0[0]] == [0] and [o.uav for o in r0[1]] == [1]
+    r1 = ex.deliver([], nbrs, act, 1, rng)
+    assert r1 == [[], []]
+    r2 = ex.deliver([], nbrs, act, 2, rng)
+    assert [o.uav for o in r2[0]] == [1] and [o.uav for o in r2[1]] == [0]
+
+
+def test_loss_rate_drops_about_that_fraction() -> None:
+    nbrs = ~np.eye(20, dtype=bool)
+    m = delivery_matrix(nbrs, np.ones(20, bool), CommsConfig(loss_rate=0.3),
+                        np.random.default_rng(1))
+    off = m[~np.eye(20, dtype=bool)]
+    assert off.mean() == pytest.approx(0.7, abs=0.05)
+    assert m.diagonal().all()

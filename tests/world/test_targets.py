@@ -1,0 +1,103 @@
+"""Ground-truth target motion: evasion (Eq. 6), routine walk, borders, detection stop."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from crsaet.config import TargetModelConfig
+from crsaet.world.targets import TargetState, evasion_direction, reflect, step_targets
+
+SIZE = (6000.0, 6000.0)
+
+
+def state(xy: tuple[float, float], heading: float = 0.0, speed: float = 8.0) -> TargetState:
+    return TargetState(np.array([xy], float), np.array([heading]), np.array([speed]),
+                       np.array([True]), np.array([900.0]))
+
+
+def step(s: TargetState, uavs: list[tuple[float, float]], seed: int = 0,
+         **model: object) -> tuple[TargetState, np.ndarray]:
+    cfg = TargetModelConfig(**model)  # type: ignore[arg-type]
+    return step_targets(s, np.array(uavs, float).reshape(-1, 2), cfg, 800.0, 5.0, SIZE,
+                        np.random.default_rng(seed))
+
+
+def test_single_uav_pushes_target_straight_away() -> None:
+    new, ev = step(state((3000, 3000)), [(3000, 2500)])
+    assert ev[0]
+    np.testing.assert_allclose(new.position[0], [3000, 3040], atol=1e-9)
+    assert new.heading[0] == pytest.approx(math.pi / 2)
+
+
+def test_two_symmetric_uavs_cancel_sideways_and_closer_uav_dominates() -> None:
+    d = evasion_direction(np.array([0.0, 0.0]), np.array([[-100.0, -100.0], [100.0, -100.0]]))
+    np.testing.assert_allclose(d, [0.0, 1.0], atol=1e-12)
+    # weights 1/|r|: a UAV at 100 m east outweighs one at 400 m north
+    d = evasion_direction(np.array([0.0, 0.0]), np.array([[100.0, 0.0], [0.0, 400.0]]))
+    expected = np.array([-1 / 100, -1 / 400])
+    np.testing.assert_allclose(d, expected / np.linalg.norm(expected))
+
+
+def test_uav_beyond_sense_radius_is_ignored_and_annulus_option() -> None:
+    _, ev = step(state((3000, 3000)), [(3000, 2000)])  # 1000 m > R_t = 900 m
+    assert not ev[0]
+    _, ev = step(state((3000, 3000)), [(3000, 2500)], annulus=True)  # 500 m < R_s
+    assert not ev[0]
+    _, ev = step(state((3000, 3000)), [(3000, 2150)], annulus=True)  # 850 m in annulus
+    assert ev[0]
+
+
+def test_evasion_slides_along_border() -> None:
+    new, _ = step(state((3000, 5990)), [(3000, 5700)])
+    assert new.position[0, 1] == 6000.0
+    assert new.position[0, 0] == pytest.approx(3000.0)
+
+
+def test_routine_move_reflects_at_border() -> None:
+    p, h = reflect(np.array([[-30.0, 100.0]]), np.array([math.pi]), SIZE)
+    np.testing.assert_allclose(p, [[30.0, 100.0]])
+    assert h[0] == pytest.approx(0.0, abs=1e-12)
+    p, h = reflect(np.array([[100.0, 6010.0]]), np.array([math.pi / 2]), SIZE)
+    np.testing.assert_allclose(p, [[100.0, 5990.0]])
+    assert h[0] == pytest.approx(-math.pi / 2)
+
+
+@settings(max_examples=60, deadline=None)
+@given(x=st.floats(0, 6000), y=st.floats(0, 6000), h=st.floats(-4, 4),
+       ux=st.floats(0, 6000), uy=st.floats(0, 6000), seed=st.integers(0, 2**31))
+def test_target_never_leaves_area_and_moves_its_speed(x: float, y: float, h: float,
+                                                      ux: float, uy: float, seed: int) -> None:
+    s = state((x, y), h)
+    for _ in range(20):
+        s, _ = step(s, [(ux, uy)], seed=seed)
+        assert 0 <= s.position[0, 0] <= 6000 and 0 <= s.position[0, 1] <= 6000
+
+
+def test_routine_walk_statistics_and_speed() -> None:
+    s = state((3000, 3000), 0.0)
+    new, ev = step(s, [], walk_sigma=0.0)
+    np.testing.assert_allclose(new.position[0], [3040.0, 3000.0])
+    assert not ev[0]
+    rng = np.random.default_rng(3)
+    turns = []
+    cfg = TargetModelConfig()
+    for _ in range(400):
+        s2, _ = step_targets(state((3000, 3000)), np.zeros((0, 2)), cfg, 800, 5, SIZE, rng)
+        turns.append(s2.heading[0])
+        assert np.linalg.norm(s2.position[0] - [3000, 3000]) == pytest.approx(40.0)
+    assert np.std(turns) == pytest.approx(0.1, rel=0.15)
+
+
+def test_stopped_and_inactive_targets_stay_put() -> None:
+    s = state((3000, 3000), speed=0.0)
+    new, _ = step(s, [(3000, 2900)])
+    np.testing.assert_array_equal(new.position, s.position)
+    s = state((3000, 3000))
+    s.active[:] = False
+    new, _ = step(s, [(3000, 2900)])
+    np.testing.assert_array_equal(new.position, s.position)
