@@ -1,0 +1,306 @@
+"""Tables and figures of stored studies, in the paper's form.
+
+Per (study, method), over the stored seeds:
+- ``success``: fraction of runs that found every target by ``max_steps``;
+- ``mean_steps`` / ``median_steps``: over the successful runs only;
+- ``censored_mean``: mean steps where a run that never finds every target counts as
+  ``max_steps`` (the honest single number), with its standard deviation and 95 % confidence
+  interval (Student t);
+- ``change_pct``: censored mean relative to the study's baseline row;
+- ``diff_vs_baseline`` with its 95 % CI: mean of the per-seed (paired) differences of
+  censored steps to the baseline;
+- ``coverage_pct``, ``coverage_at_failure_pct`` (scenario 2), ``ms_per_step`` (mean of the
+  per-run median decision times), ``conflicts`` (mean assignment conflicts per run).
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import math
+from collections import defaultdict
+from collections.abc import Sequence
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from scipy import stats
+
+from crsaet.experiments.paper import Study
+from crsaet.experiments.store import ResultStore
+
+
+@dataclass
+class Row:
+    """One method's summary in one study."""
+
+    study: str
+    method: str
+    runs: int
+    success: float
+    mean_steps: float | None
+    median_steps: float | None
+    censored_mean: float
+    censored_std: float
+    ci95_low: float
+    ci95_high: float
+    change_pct: float | None
+    diff_vs_baseline: float | None
+    diff_ci95_low: float | None
+    diff_ci95_high: float | None
+    coverage_pct: float
+    coverage_at_failure_pct: float | None
+    ms_per_step: float
+    conflicts: float
+    min_separation_m: float | None
+    nfz_entries: int
+    paper_steps: float | None = None
+    paper_coverage: float | None = None
+    paper_seconds: float | None = None
+
+
+def mean_ci(x: Sequence[float], level: float = 0.95) -> tuple[float, float, float, float]:
+    """Mean, standard deviation and the ``level`` t-interval of the mean."""
+    a = np.asarray(x, dtype=float)
+    m = float(a.mean())
+    if a.size < 2:
+        return m, 0.0, m, m
+    s = float(a.std(ddof=1))
+    h = float(stats.t.ppf(0.5 + level / 2, a.size - 1)) * s / math.sqrt(a.size)
+    return m, s, m - h, m + h
+
+
+def censored_steps(result: dict[str, Any]) -> int:
+    """Steps to find every target; a run that did not counts as the steps it simulated."""
+    return int(result["steps_to_all"]) if result["found_all"] else int(result["steps"])
+
+
+def summarise(study: Study, store: ResultStore) -> list[Row]:
+    """Summary rows of one study, in the study's method order."""
+    by_method: dict[str, dict[int, dict[str, Any]]] = defaultdict(dict)
+    for r in store.rows(study.name):
+        by_method[r["method"]][r["seed"]] = r["result"]
+    base = by_method.get(study.baseline, {})
+    base_cens = {s: censored_steps(r) for s, r in base.items()}
+    base_mean = float(np.mean(list(base_cens.values()))) if base_cens else None
+    rows = []
+    for label, _ in study.methods:
+        runs = by_method.get(label)
+        if not runs:
+            continue
+        res = list(runs.values())
+        cens = [censored_steps(r) for r in res]
+        ok = [r["steps_to_all"] for r in res if r["found_all"]]
+        m, s, lo, hi = mean_ci(cens)
+        paired = [censored_steps(runs[k]) - base_cens[k] for k in runs if k in base_cens]
+        d = mean_ci(paired) if paired and label != study.baseline else None
+        fail_cov = [next(iter(r["coverage_at"].values())) for r in res if r.get("coverage_at")]
+        seps = [r["min_separation_m"] for r in res if r["min_separation_m"] is not None]
+        paper = study.paper.get(label)
+        rows.append(Row(
+            study=study.name, method=label, runs=len(res), success=len(ok) / len(res),
+            mean_steps=float(np.mean(ok)) if ok else None,
+            median_steps=float(np.median(ok)) if ok else None,
+            censored_mean=m, censored_std=s, ci95_low=lo, ci95_high=hi,
+            change_pct=None if base_mean is None or label == study.baseline
+            else 100.0 * (m - base_mean) / base_mean,
+            diff_vs_baseline=None if d is None else d[0],
+            diff_ci95_low=None if d is None else d[2],
+            diff_ci95_high=None if d is None else d[3],
+            coverage_pct=100.0 * float(np.mean([r["coverage_final"] for r in res])),
+            coverage_at_failure_pct=100.0 * float(np.mean(fail_cov)) if fail_cov else None,
+            ms_per_step=float(np.mean([r["step_time_ms"]["median"] for r in res])),
+            conflicts=float(np.mean([r["assignment_conflicts"] for r in res])),
+            min_separation_m=float(np.min(seps)) if seps else None,
+            nfz_entries=int(sum(r["nfz_entries"] for r in res)),
+            paper_steps=paper.steps if paper else None,
+            paper_coverage=paper.coverage if paper else None,
+            paper_seconds=paper.seconds if paper else None,
+        ))
+    return rows
+
+
+def _fmt(v: float | None, nd: int = 1) -> str:
+    return "-" if v is None else f"{v:.{nd}f}"
+
+
+def markdown_table(study: Study, rows: Sequence[Row]) -> str:
+    """The study's table in Markdown, our numbers beside the paper's."""
+    head = ("| method | runs | success | mean steps (found) | median | censored mean "
+            "[95% CI] | vs baseline [95% CI] | coverage % | ms/step | paper steps / cov % "
+            "/ s |\n|---|---|---|---|---|---|---|---|---|---|\n")
+    lines = []
+    for r in rows:
+        diff = "baseline" if r.method == study.baseline else (
+            f"{_fmt(r.diff_vs_baseline)} [{_fmt(r.diff_ci95_low)}, {_fmt(r.diff_ci95_high)}]"
+            f" ({_fmt(r.change_pct)}%)")
+        paper = "-" if r.paper_steps is None else (
+            f"{r.paper_steps:g} / {r.paper_coverage:g} / {r.paper_seconds:g}")
+        cov = _fmt(r.coverage_pct, 2)
+        if r.coverage_at_failure_pct is not None:
+            cov += f" (at failure {_fmt(r.coverage_at_failure_pct, 2)})"
+        lines.append(
+            f"| {r.method} | {r.runs} | {100 * r.success:.0f}% | {_fmt(r.mean_steps)} | "
+            f"{_fmt(r.median_steps)} | {r.censored_mean:.1f} [{r.ci95_low:.1f}, "
+            f"{r.ci95_high:.1f}] | {diff} | {cov} | {r.ms_per_step:.1f} | {paper} |"
+        )
+    return f"### {study.title or study.name}\n\n" + head + "\n".join(lines) + "\n"
+
+
+def csv_text(rows: Sequence[Row]) -> str:
+    buf = io.StringIO()
+    if rows:
+        w = csv.DictWriter(buf, fieldnames=list(asdict(rows[0])))
+        w.writeheader()
+        for r in rows:
+            w.writerow(asdict(r))
+    return buf.getvalue()
+
+
+def _curves(store: ResultStore, study: Study, key: str) -> dict[str, np.ndarray]:
+    by_method: dict[str, list[list[float]]] = defaultdict(list)
+    for r in store.rows(study.name):
+        by_method[r["method"]].append(r["result"][key])
+    out = {}
+    for m, curves in by_method.items():
+        n = max(len(c) for c in curves)
+        padded = np.array([c + [c[-1]] * (n - len(c)) for c in curves if c], dtype=float)
+        out[m] = padded.mean(axis=0)
+    return out
+
+
+def write_figures(study: Study, store: ResultStore, out: Path, *,
+                  trajectories: bool = True) -> list[Path]:
+    """Detection/coverage curves, trajectory panels (seed 0) and probability maps."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    written = []
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4), dpi=110)
+    for ax, key, ylabel in ((axes[0], "detected_curve", "targets detected"),
+                            (axes[1], "coverage_curve", "coverage")):
+        for m, c in _curves(store, study, key).items():
+            ax.plot(np.arange(1, c.size + 1), 100 * c if key == "coverage_curve" else c,
+                    label=m)
+        ax.set_xlabel("step")
+        ax.set_ylabel(ylabel + (" [%]" if key == "coverage_curve" else ""))
+        ax.grid(alpha=0.3)
+    axes[0].legend(fontsize=8)
+    fig.suptitle(f"{study.title or study.name}: mean over runs")
+    fig.tight_layout()
+    p = out / f"{study.name}_curves.png"
+    fig.savefig(p)
+    plt.close(fig)
+    written.append(p)
+    if trajectories and len(study.methods) <= 8:
+        written += _trajectory_panels(study, out)
+    return written
+
+
+def _trajectory_panels(study: Study, out: Path, seed: int = 0) -> list[Path]:
+    import matplotlib.pyplot as plt
+
+    from crsaet.sim.engine import Mission
+    from crsaet.viz.trajectories import plot_trajectories
+
+    n = len(study.methods)
+    cols = min(n, 3)
+    rows = math.ceil(n / cols)
+    fig, axes = plt.subplots(rows, cols, figsize=(4.2 * cols, 4.2 * rows), dpi=100,
+                             squeeze=False)
+    maps = None
+    for ax, (label, method) in zip(axes.flat, study.methods, strict=False):
+        mission = Mission(study.scenario, method, seed, record=True)
+        res = mission.run()
+        assert mission.recorder is not None
+        traj = mission.recorder.arrays()
+        plot_trajectories(study.scenario, traj, ax=ax,
+                          title=f"{label}: {res.steps_to_all or 'not all'} steps")
+        if label == study.focus:
+            maps = traj
+    for ax in list(axes.flat)[n:]:
+        ax.axis("off")
+    fig.tight_layout()
+    p = out / f"{study.name}_trajectories.png"
+    fig.savefig(p)
+    plt.close(fig)
+    written = [p]
+    if maps is not None:
+        snaps = sorted(k for k in maps if k.startswith("prob_k"))
+        if snaps:
+            fig, axes = plt.subplots(1, len(snaps), figsize=(4.2 * len(snaps), 4), dpi=100,
+                                     squeeze=False)
+            grid = study.scenario.grid
+            lx, ly = study.scenario.area.size
+            for ax, key in zip(axes[0], snaps, strict=True):
+                fleet = maps[key].max(axis=0).reshape(grid.shape)
+                im = ax.imshow(fleet, origin="lower", extent=(0, lx, 0, ly), vmin=0, vmax=1,
+                               cmap="viridis")
+                ax.set_title(f"{study.focus}: max over UAVs, k = {key[6:]}", fontsize=9)
+            fig.colorbar(im, ax=axes[0].tolist(), shrink=0.8, label="existence probability")
+            p = out / f"{study.name}_maps.png"
+            fig.savefig(p)
+            plt.close(fig)
+            written.append(p)
+    return written
+
+
+def propagation_map(study: Study, store: ResultStore, out: Path) -> Path | None:
+    """Fig. 16: mean assignment conflicts (and censored steps) over the mu-nu grid."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    rows = {r.method: r for r in summarise(study, store)}
+    if not rows:
+        return None
+    pairs = [tuple(float(x.split("=")[1]) for x in m.split(",")) for m in rows]
+    mus = sorted({p[0] for p in pairs})
+    nus = sorted({p[1] for p in pairs})
+    conf = np.full((len(mus), len(nus)), np.nan)
+    steps = np.full_like(conf, np.nan)
+    for m, r in rows.items():
+        mu, nu = (float(x.split("=")[1]) for x in m.split(","))
+        conf[mus.index(mu), nus.index(nu)] = r.conflicts
+        steps[mus.index(mu), nus.index(nu)] = r.censored_mean
+    fig, axes = plt.subplots(1, 2, figsize=(10, 4), dpi=110)
+    for ax, data, title in ((axes[0], conf, "assignment conflicts per run"),
+                            (axes[1], steps, "censored mean steps")):
+        im = ax.imshow(data, origin="lower", cmap="magma_r", aspect="auto",
+                       extent=(nus[0] - 0.05, nus[-1] + 0.05, mus[0] - 0.05, mus[-1] + 0.05))
+        ax.set_xlabel("nu")
+        ax.set_ylabel("mu")
+        ax.set_title(title, fontsize=10)
+        fig.colorbar(im, ax=ax)
+    fig.tight_layout()
+    p = out / f"{study.name}_mu_nu.png"
+    fig.savefig(p)
+    plt.close(fig)
+    return p
+
+
+def write_report(studies: Sequence[Study], store: ResultStore, out: Path, *,
+                 figures: bool = True) -> Path:
+    """Write ``report.md``, one CSV per study and the figures into ``out``."""
+    out.mkdir(parents=True, exist_ok=True)
+    parts = ["# crs-aet results\n"]
+    for study in studies:
+        rows = summarise(study, store)
+        if not rows:
+            continue
+        parts.append(markdown_table(study, rows))
+        (out / f"{study.name}.csv").write_text(csv_text(rows))
+        if figures:
+            if study.name == "propagation":
+                p = propagation_map(study, store, out)
+                figs = [p] if p else []
+            else:
+                figs = write_figures(study, store, out)
+            parts.append("\n".join(f"![{f.stem}]({f.name})" for f in figs) + "\n")
+    path = out / "report.md"
+    path.write_text("\n".join(parts))
+    return path

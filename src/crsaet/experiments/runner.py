@@ -1,0 +1,181 @@
+"""Monte Carlo runner: one simulation per task, local processes or a Dask cluster.
+
+Seeds are ``0 .. runs-1`` (or any list); each run derives its streams from its own seed with
+``SeedSequence.spawn`` (see :func:`crsaet.sim.engine.rng_streams`), so a run gives the same
+numbers serially, in a process pool or on a Dask worker. Results are committed to the
+:class:`~crsaet.experiments.store.ResultStore` one by one as they finish.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import traceback
+from collections.abc import Callable, Iterable, Sequence
+from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+from dataclasses import dataclass, field
+from enum import StrEnum
+from typing import Any
+
+import crsaet
+from crsaet.config import MethodConfig, Scenario
+from crsaet.errors import CrsAetError
+from crsaet.experiments.store import ResultStore, RunKey
+
+
+class ExecutorKind(StrEnum):
+    LOCAL = "local"
+    DASK = "dask"
+
+
+@dataclass(frozen=True)
+class RunSpec:
+    """One run of a study: a scenario, a labelled method and a seed."""
+
+    study: str
+    scenario: Scenario
+    label: str
+    method: MethodConfig
+    seed: int
+
+    @property
+    def key(self) -> RunKey:
+        blob = json.dumps(self.method.model_dump(mode="json"), sort_keys=True).encode()
+        return RunKey(
+            study=self.study,
+            scenario=self.scenario.name,
+            scenario_hash=self.scenario.config_hash(),
+            method=self.label,
+            method_hash=hashlib.sha256(blob).hexdigest()[:16],
+            seed=self.seed,
+            version=crsaet.__version__,
+        )
+
+    def payload(self) -> dict[str, Any]:
+        """A plain, picklable description of the run for a worker."""
+        return {
+            "scenario": self.scenario.model_dump(mode="json"),
+            "method": self.method.model_dump(mode="json"),
+            "label": self.label,
+            "seed": self.seed,
+        }
+
+
+def execute(payload: dict[str, Any]) -> dict[str, Any]:
+    """Run one mission in a worker; never raises (a failure is returned with its traceback)."""
+    try:
+        from crsaet.sim.engine import Mission
+
+        scenario = Scenario.model_validate(payload["scenario"])
+        method = MethodConfig.model_validate(payload["method"])
+        res = Mission(scenario, method, int(payload["seed"]), record=False).run()
+        out = res.to_dict()
+        out["method"] = payload["label"]
+        return {"status": "ok", "result": out}
+    except Exception:
+        return {"status": "failed", "traceback": traceback.format_exc()}
+
+
+@dataclass
+class Progress:
+    """Counts reported to a progress callback after each finished run."""
+
+    total: int
+    done: int = 0
+    failed: int = 0
+    skipped: int = 0
+    last: RunSpec | None = field(default=None, repr=False)
+
+
+def run_specs(
+    specs: Sequence[RunSpec],
+    store: ResultStore,
+    *,
+    jobs: int = 1,
+    executor: ExecutorKind = ExecutorKind.LOCAL,
+    address: str | None = None,
+    on_progress: Callable[[Progress], None] | None = None,
+) -> Progress:
+    """Run every spec not already finished in ``store``; commit each result as it lands.
+
+    Args:
+        specs: the runs of the study.
+        store: results database.
+        jobs: local worker processes (1 = run in this process).
+        executor: local processes or a Dask cluster.
+        address: the Dask scheduler address (``tcp://host:8786``); None starts nothing and
+            is an error for the Dask executor.
+        on_progress: called after each finished run.
+    """
+    todo = [s for s in specs if not store.is_done(s.key)]
+    prog = Progress(total=len(specs), skipped=len(specs) - len(todo))
+    if on_progress:
+        on_progress(prog)
+
+    def record(spec: RunSpec, out: dict[str, Any]) -> None:
+        if out["status"] == "ok":
+            store.put_ok(spec.key, out["result"])
+        else:
+            store.put_failed(spec.key, out["traceback"])
+            prog.failed += 1
+        prog.done += 1
+        prog.last = spec
+        if on_progress:
+            on_progress(prog)
+
+    if not todo:
+        return prog
+    if executor is ExecutorKind.DASK:
+        _run_dask(todo, address, record)
+    elif jobs <= 1:
+        for spec in todo:
+            record(spec, execute(spec.payload()))
+    else:
+        _run_pool(todo, jobs, record)
+    return prog
+
+
+def _run_pool(todo: Sequence[RunSpec], jobs: int,
+              record: Callable[[RunSpec, dict[str, Any]], None]) -> None:
+    import multiprocessing as mp
+
+    ctx = mp.get_context("spawn")
+    with ProcessPoolExecutor(max_workers=jobs, mp_context=ctx) as pool:
+        pending: dict[Future[dict[str, Any]], RunSpec] = {}
+        queue = list(todo)
+        # keep a bounded number of tasks in flight so an interrupt loses little work
+        while queue or pending:
+            while queue and len(pending) < 2 * jobs:
+                spec = queue.pop(0)
+                pending[pool.submit(execute, spec.payload())] = spec
+            finished, _ = wait(pending, return_when=FIRST_COMPLETED)
+            for fut in finished:
+                record(pending.pop(fut), fut.result())
+
+
+def _run_dask(todo: Sequence[RunSpec], address: str | None,
+              record: Callable[[RunSpec, dict[str, Any]], None]) -> None:
+    try:
+        from distributed import Client, as_completed
+    except ImportError:
+        raise CrsAetError(
+            "the dask executor needs dask.distributed: pip install 'crs-aet[dask]'"
+        ) from None
+    if not address:
+        raise CrsAetError("--executor dask needs --address tcp://HOST:PORT of a scheduler")
+    with Client(address) as client:
+        futures = {client.submit(execute, s.payload(), pure=False): s for s in todo}
+        for fut in as_completed(futures):
+            record(futures[fut], fut.result())
+
+
+def seeds_for(runs: int, first: int = 0) -> list[int]:
+    """The evaluated seeds ``first .. first + runs - 1`` (tune on 1000 and up)."""
+    return list(range(first, first + runs))
+
+
+def expand(study: str, scenario: Scenario, methods: Iterable[tuple[str, MethodConfig]],
+           seeds: Iterable[int]) -> list[RunSpec]:
+    """Every (method, seed) of one scenario, seeds outermost so partial studies stay balanced."""
+    ms = list(methods)
+    return [RunSpec(study, scenario, label, m, s) for s in seeds for label, m in ms]

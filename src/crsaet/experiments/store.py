@@ -1,0 +1,160 @@
+"""The results database: SQLite (stdlib), one row per run, committed as each run finishes.
+
+A row is keyed by (study, scenario hash, method label, method hash, seed, code version), so
+an interrupted study resumes by skipping what is finished and never loses a finished run.
+A run that raised is stored as ``failed`` with its traceback, and is tried again on the next
+invocation.
+"""
+
+from __future__ import annotations
+
+import json
+import sqlite3
+import time
+from collections.abc import Iterator
+from contextlib import closing
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from crsaet.errors import StoreError
+
+SCHEMA_NAME = "crsaet-results"
+SCHEMA_VERSION = "1"
+
+_SCHEMA = """
+CREATE TABLE IF NOT EXISTS meta (key TEXT PRIMARY KEY, value TEXT NOT NULL);
+CREATE TABLE IF NOT EXISTS runs (
+    study TEXT NOT NULL,
+    scenario TEXT NOT NULL,
+    scenario_hash TEXT NOT NULL,
+    method TEXT NOT NULL,
+    method_hash TEXT NOT NULL,
+    seed INTEGER NOT NULL,
+    version TEXT NOT NULL,
+    status TEXT NOT NULL CHECK (status IN ('ok', 'failed')),
+    result TEXT,
+    traceback TEXT,
+    finished REAL NOT NULL,
+    PRIMARY KEY (study, scenario_hash, method, method_hash, seed, version)
+);
+"""
+
+
+@dataclass(frozen=True)
+class RunKey:
+    """Identity of one run in the store."""
+
+    study: str
+    scenario: str
+    scenario_hash: str
+    method: str
+    method_hash: str
+    seed: int
+    version: str
+
+
+class ResultStore:
+    """A results database file.
+
+    Example:
+        >>> import tempfile, os
+        >>> path = os.path.join(tempfile.mkdtemp(), "r.sqlite")
+        >>> store = ResultStore(path)
+        >>> key = RunKey("s", "scenario1", "h", "sweep", "m", 0, "0.1.0")
+        >>> store.put_ok(key, {"steps": 3})
+        >>> store.is_done(key)
+        True
+    """
+
+    def __init__(self, path: str | Path) -> None:
+        self.path = Path(path)
+        if self.path.exists() and self.path.is_dir():
+            raise StoreError(f"{self.path}: is a folder; give a file path for --db")
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        try:
+            self._conn = sqlite3.connect(self.path, timeout=30.0)
+            self._check_or_init()
+        except sqlite3.DatabaseError as exc:
+            raise StoreError(
+                f"{self.path}: not a crs-aet results database ({exc}); give another --db "
+                "path or move this file away"
+            ) from None
+
+    def _check_or_init(self) -> None:
+        c = self._conn
+        tables = {r[0] for r in c.execute("SELECT name FROM sqlite_master WHERE type='table'")}
+        if tables and "meta" not in tables:
+            raise StoreError(
+                f"{self.path}: this SQLite file belongs to something else (tables: "
+                f"{', '.join(sorted(tables))}); give another --db path"
+            )
+        if "meta" in tables:
+            meta = dict(c.execute("SELECT key, value FROM meta").fetchall())
+            if meta.get("schema") != SCHEMA_NAME:
+                raise StoreError(f"{self.path}: not a crs-aet results database; give another "
+                                 "--db path")
+            if meta.get("schema_version") != SCHEMA_VERSION:
+                raise StoreError(
+                    f"{self.path}: results schema {meta.get('schema_version')} is not "
+                    f"{SCHEMA_VERSION}; use a new --db file"
+                )
+            return
+        with c:
+            c.executescript(_SCHEMA)
+            c.executemany("INSERT INTO meta VALUES (?, ?)",
+                          [("schema", SCHEMA_NAME), ("schema_version", SCHEMA_VERSION)])
+
+    def close(self) -> None:
+        self._conn.close()
+
+    def __enter__(self) -> ResultStore:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    # ------------------------------------------------------------------ writes
+    def _put(self, key: RunKey, status: str, result: str | None, tb: str | None) -> None:
+        with self._conn:
+            self._conn.execute(
+                "INSERT OR REPLACE INTO runs VALUES (?,?,?,?,?,?,?,?,?,?,?)",
+                (key.study, key.scenario, key.scenario_hash, key.method, key.method_hash,
+                 key.seed, key.version, status, result, tb, time.time()),
+            )
+
+    def put_ok(self, key: RunKey, result: dict[str, Any]) -> None:
+        """Store a finished run (committed at once)."""
+        self._put(key, "ok", json.dumps(result), None)
+
+    def put_failed(self, key: RunKey, traceback: str) -> None:
+        """Store a run that raised, with its traceback."""
+        self._put(key, "failed", None, traceback)
+
+    # ------------------------------------------------------------------ reads
+    def is_done(self, key: RunKey) -> bool:
+        row = self._conn.execute(
+            "SELECT status FROM runs WHERE study=? AND scenario_hash=? AND method=? AND "
+            "method_hash=? AND seed=? AND version=?",
+            (key.study, key.scenario_hash, key.method, key.method_hash, key.seed, key.version),
+        ).fetchone()
+        return row is not None and row[0] == "ok"
+
+    def rows(self, study: str | None = None, status: str = "ok") -> Iterator[dict[str, Any]]:
+        """Stored runs as dicts (``result`` decoded), in insertion order."""
+        q = "SELECT study, scenario, method, seed, version, status, result, traceback FROM runs"
+        q += " WHERE status=?" + (" AND study=?" if study else "") + " ORDER BY rowid"
+        args: tuple[Any, ...] = (status, study) if study else (status,)
+        with closing(self._conn.execute(q, args)) as cur:
+            for st, sc, m, seed, ver, status_, res, tb in cur:
+                yield {"study": st, "scenario": sc, "method": m, "seed": seed, "version": ver,
+                       "status": status_, "result": json.loads(res) if res else None,
+                       "traceback": tb}
+
+    def studies(self) -> list[str]:
+        return [r[0] for r in self._conn.execute(
+            "SELECT DISTINCT study FROM runs ORDER BY study")]
+
+    def count(self, status: str = "ok") -> int:
+        return int(self._conn.execute("SELECT COUNT(*) FROM runs WHERE status=?",
+                                      (status,)).fetchone()[0])

@@ -1,0 +1,123 @@
+"""Monte Carlo runner and results store: resume, failures, foreign files, Dask equality."""
+
+from __future__ import annotations
+
+import sqlite3
+from pathlib import Path
+
+import pytest
+
+from crsaet.errors import StoreError
+from crsaet.experiments import runner
+from crsaet.experiments.runner import ExecutorKind, RunSpec, expand, run_specs
+from crsaet.experiments.store import ResultStore
+from crsaet.scenarios import resolve
+from crsaet.sim.methods import get_method
+
+
+def small_specs(n_seeds: int = 3) -> list[RunSpec]:
+    sc = resolve("prediction").model_copy(update={"max_steps": 12})
+    methods = [("sweep", get_method("sweep")), ("greedy", get_method("greedy"))]
+    return expand("t", sc, methods, range(n_seeds))
+
+
+def timing_free(store: ResultStore) -> dict[tuple[str, int], dict[str, object]]:
+    out = {}
+    for r in store.rows("t"):
+        res = dict(r["result"])
+        res.pop("step_time_ms")
+        out[(r["method"], r["seed"])] = res
+    return out
+
+
+class Interrupt(Exception):
+    pass
+
+
+def test_interrupted_study_resumes_without_rerunning(tmp_path: Path,
+                                                     monkeypatch: pytest.MonkeyPatch) -> None:
+    specs = small_specs()
+    db = tmp_path / "r.sqlite"
+    calls: list[int] = []
+    real = runner.execute
+
+    def counting(payload: dict[str, object]) -> dict[str, object]:
+        calls.append(int(payload["seed"]))  # type: ignore[call-overload]
+        return real(payload)
+
+    monkeypatch.setattr(runner, "execute", counting)
+
+    def stop_after_two(p: runner.Progress) -> None:
+        if p.done == 2:
+            raise Interrupt
+
+    with ResultStore(db) as store, pytest.raises(Interrupt):
+        run_specs(specs, store, on_progress=stop_after_two)
+    with ResultStore(db) as store:
+        assert store.count() == 2
+        first = timing_free(store)
+        stamps = dict(sqlite3.connect(db).execute(
+            "SELECT method || seed, finished FROM runs").fetchall())
+    calls.clear()
+    with ResultStore(db) as store:
+        prog = run_specs(specs, store)
+        assert prog.skipped == 2 and prog.done == len(specs) - 2
+        assert store.count() == len(specs)
+        again = timing_free(store)
+    assert len(calls) == len(specs) - 2
+    for k, v in first.items():
+        assert again[k] == v
+    later = dict(sqlite3.connect(db).execute("SELECT method || seed, finished FROM runs"))
+    for k, t in stamps.items():
+        assert later[k] == t  # finished runs were not written again
+
+
+def test_failed_run_is_recorded_and_study_goes_on(tmp_path: Path) -> None:
+    specs = small_specs(2)
+    bad = RunSpec("t", specs[0].scenario, "broken",
+                  get_method("sweep", {"planner": {"horizon": 3}}), 99)
+    # an impossible payload: the method dict is corrupted inside the worker
+    broken_payload = bad.payload()
+    broken_payload["method"]["planner"]["kind"] = "warp-drive"
+    out = runner.execute(broken_payload)
+    assert out["status"] == "failed" and "warp-drive" in out["traceback"]
+    with ResultStore(tmp_path / "r.sqlite") as store:
+        store.put_failed(bad.key, out["traceback"])
+        run_specs(specs, store)
+        assert store.count("failed") == 1 and store.count("ok") == len(specs)
+        assert not store.is_done(bad.key)
+
+
+def test_foreign_and_corrupt_databases_are_refused(tmp_path: Path) -> None:
+    foreign = tmp_path / "foreign.sqlite"
+    con = sqlite3.connect(foreign)
+    con.execute("CREATE TABLE customers (id INTEGER)")
+    con.commit()
+    con.close()
+    with pytest.raises(StoreError, match="belongs to something else"):
+        ResultStore(foreign)
+    corrupt = tmp_path / "corrupt.sqlite"
+    corrupt.write_bytes(b"this is not a database at all" * 100)
+    with pytest.raises(StoreError, match="not a crs-aet results database"):
+        ResultStore(corrupt)
+
+
+def test_process_pool_equals_serial(tmp_path: Path) -> None:
+    specs = small_specs(2)
+    with ResultStore(tmp_path / "a.sqlite") as a, ResultStore(tmp_path / "b.sqlite") as b:
+        run_specs(specs, a, jobs=1)
+        run_specs(specs, b, jobs=2)
+        assert timing_free(a) == timing_free(b)
+
+
+def test_dask_local_cluster_equals_local_executor(tmp_path: Path) -> None:
+    distributed = pytest.importorskip("distributed")
+    specs = small_specs(2)
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, host="127.0.0.1",
+                                  dashboard_address=None, processes=True) as cluster:
+        with ResultStore(tmp_path / "d.sqlite") as d:
+            run_specs(specs, d, executor=ExecutorKind.DASK, address=cluster.scheduler_address)
+            dask_results = timing_free(d)
+    with ResultStore(tmp_path / "l.sqlite") as loc:
+        run_specs(specs, loc)
+        assert timing_free(loc) == dask_results
