@@ -310,6 +310,23 @@ class AllocationConfig(Frozen):
     """Algorithm 1 line 7 eligibility limit |dpsi_ij| <= dpsi_max (off by default)."""
     target_graph: bool = False
     """P_target from a target-proximity graph instead of the identity."""
+    target_graph_radius: PositiveFloat = 1600.0
+    """[m] Two track estimates closer than this are linked in the target-proximity graph
+    (default 2 R_s: one sensor footprint's width, so one pass can cover both)."""
+    bearing_limit_angle: PositiveFloat | None = None
+    """[rad] |dpsi_ij| allowed by the bearing limit; None = the fleet's dpsi_max."""
+    clip_distance: bool = True
+    """Clip d_ij / d_max to [0, 1] in Eq. 31 (beyond d_max the quadratic term would make
+    the farthest target the most attractive)."""
+    min_bid: float | None = None
+    """Bids b_ij below this are withdrawn; None keeps every bid (the price is uniform, so
+    with utilities <= 1 and price 0.8 bids are usually negative and still win)."""
+    fill_first: bool = True
+    """Raise target capacity level by level (every target gets its first UAV before any
+    gets a second, up to n_max); False = capacity n_max from the first round."""
+    dhba_load_term: bool = True
+    """DHBA: keep Eq. 31's load term as slot values rho (1 - k / n_max) of the k-th copy of
+    each target; False drops the term."""
 
 
 class PlannerKind(StrEnum):
