@@ -274,6 +274,16 @@ class PredictionConfig(Frozen):
     """Grid-graph connectivity, 4 or 8."""
     adaptive: bool = False
     """Re-estimate the escape direction from the track's own motion each step."""
+    diffusion_form: Annotated[str, Field(pattern=r"^(row-sum|flux)$")] = "row-sum"
+    """Directional Laplacian: "row-sum" (SPEC Eq. 29, cells gather from upwind) or "flux"
+    (conservative for every heading field); see docs/prediction.md."""
+    substeps: Annotated[int, Field(ge=1)] | None = None
+    """Forward-Euler substeps per prediction (each of dt / substeps); None = the fewest
+    that keep gamma * dt / substeps * max degree < 1 (1 for the defaults)."""
+    gate_steps: Annotated[int, Field(ge=1)] = 3
+    """P of the track gate R_gate = v T_s P + 2 dx [steps] (the planner horizon)."""
+    adaptive_gain: Annotated[float, Field(gt=0.0, le=1.0)] = 0.5
+    """Exponential smoothing gain of a track's velocity, used when ``adaptive``."""
 
     @model_validator(mode="after")
     def _check(self) -> Self:

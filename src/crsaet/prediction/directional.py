@@ -1,0 +1,181 @@
+"""DG-Prediction: directional stretching and directional graph diffusion (SPEC §5, §3.2).
+
+For every valid track of UAV i (peak ``g_peak``, escape heading ``phi_j``, speed ``v_j``):
+
+1. **Stretching** (Eq. 19-21), on the cells within the influence radius R_inf of the peak
+   (the nearest peak when discs overlap): ``theta_m = atan2(y_m - y_peak, x_m - x_peak)``;
+   ``d(m) = w_o vbar`` inside the sector ``|wrap(theta_m - phi_j)| <= 3 sigma_theta``, ``vbar``
+   elsewhere in the disc, 0 outside every disc; ``vbar = v_j T_s / dx`` is the speed in cells
+   per step (SPEC Decision); ``p~ = p + min(lambda_d d, 1) (mean_8(p) - p)``, clipped to [0, 1].
+2. **Directional diffusion** (Eq. 22-30): one step of :func:`crsaet.prediction.graph.diffuse`
+   with the per-cell heading ``phi_j`` inside the discs and isotropic (kappa = 1) elsewhere,
+   then clipped to [0, 1].
+
+Every UAV predicts on its own map with its own tracks; the fleet is one batched call.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from crsaet.config import PredictionConfig, Scenario
+from crsaet.geometry.angles import wrap
+from crsaet.geometry.grid import Grid
+from crsaet.prediction.graph import diffuse, max_degree, neighbour_mean
+from crsaet.prediction.isotropic import euler_substeps
+from crsaet.prediction.tracks import Tracks
+from crsaet.sim.knowledge import Knowledge
+
+
+@dataclass(frozen=True)
+class DirectionalFields:
+    """Per-cell inputs of DG-Prediction for a batch of maps.
+
+    Attributes:
+        heading: ``(n, N_y, N_x)`` escape heading [rad] of the nearest peak within R_inf,
+            NaN outside every influence disc (isotropic there).
+        gain: ``(n, N_y, N_x)`` stretching gain ``min(lambda_d d(m), 1)`` (0 outside).
+        sector: ``(n, N_y, N_x)`` bool, inside a peak's ``3 sigma_theta`` sector.
+    """
+
+    heading: NDArray[np.float64]
+    gain: NDArray[np.float64]
+    sector: NDArray[np.bool_]
+
+
+def directional_fields(
+    grid: Grid,
+    position: NDArray[np.float64],
+    heading: NDArray[np.float64],
+    speed: NDArray[np.float64],
+    valid: NDArray[np.bool_],
+    influence_radius: float,
+    sigma_theta: float,
+    w_o: float,
+    lambda_d: float,
+    step_seconds: float,
+) -> DirectionalFields:
+    """Build the heading and stretching-gain fields of a batch of maps (Eq. 19-20).
+
+    Args:
+        grid: the grid.
+        position: ``(n, T, 2)`` track peaks [m].
+        heading: ``(n, T)`` escape headings [rad].
+        speed: ``(n, T)`` target speeds [m/s].
+        valid: ``(n, T)`` which tracks exist.
+        influence_radius: R_inf [m].
+        sigma_theta: kernel width [rad]; the sector is ``3 sigma_theta`` wide each side.
+        w_o: boost inside the sector.
+        lambda_d: stretching gain.
+        step_seconds: T_s [s].
+
+    Returns:
+        The fields; the cost grows with the number of tracks, not with M.
+    """
+    n = position.shape[0]
+    ny, nx = grid.shape
+    head = np.full((n, ny, nx), np.nan)
+    gain = np.zeros((n, ny, nx))
+    sector = np.zeros((n, ny, nx), dtype=bool)
+    best = np.full((n, ny, nx), np.inf)
+    r = float(influence_radius)
+    half = 3.0 * sigma_theta
+    for i, j in zip(*np.nonzero(valid), strict=True):
+        px, py = position[i, j]
+        if not (np.isfinite(px) and np.isfinite(py)):
+            continue
+        x0 = max(int(np.floor((px - r) / grid.dx - 0.5)), 0)
+        x1 = min(int(np.ceil((px + r) / grid.dx - 0.5)), nx - 1)
+        y0 = max(int(np.floor((py - r) / grid.dy - 0.5)), 0)
+        y1 = min(int(np.ceil((py + r) / grid.dy - 0.5)), ny - 1)
+        if x1 < x0 or y1 < y0:
+            continue
+        ddx = (np.arange(x0, x1 + 1) + 0.5) * grid.dx - px
+        ddy = (np.arange(y0, y1 + 1) + 0.5) * grid.dy - py
+        d2 = ddx[None, :] ** 2 + ddy[:, None] ** 2
+        box = (i, slice(y0, y1 + 1), slice(x0, x1 + 1))
+        closer = (d2 <= r * r) & (d2 < best[box])
+        if not closer.any():
+            continue
+        phi = float(heading[i, j])
+        theta = np.arctan2(
+            np.broadcast_to(ddy[:, None], d2.shape), np.broadcast_to(ddx[None, :], d2.shape)
+        )
+        insec = (np.abs(wrap(theta - phi)) <= half) | (d2 == 0.0)
+        vbar = float(speed[i, j]) * step_seconds / grid.dx  # [cells / step]
+        g = np.minimum(lambda_d * np.where(insec, w_o * vbar, vbar), 1.0)
+        best[box] = np.where(closer, d2, best[box])
+        head[box] = np.where(closer, phi, head[box])
+        gain[box] = np.where(closer, g, gain[box])
+        sector[box] = np.where(closer, insec, sector[box])
+    return DirectionalFields(head, gain, sector)
+
+
+def stretch(p: NDArray[np.float64], gain: NDArray[np.float64], grid: Grid) -> NDArray[np.float64]:
+    """Eq. 21: ``p + gain (mean_8(p) - p)``, clipped to [0, 1]. Shapes as in ``gain``."""
+    q = p + gain * (neighbour_mean(p, grid) - p)
+    return np.clip(q, 0.0, 1.0)
+
+
+class DirectionalPredictor:
+    """DG-Prediction on every active UAV's map with its own tracks."""
+
+    name = "directional"
+
+    def __init__(self, config: PredictionConfig, scenario: Scenario) -> None:
+        self.config = config
+        self.scenario = scenario
+        self.grid = scenario.grid
+        self.influence_radius = float(
+            config.influence_radius
+            if config.influence_radius is not None
+            else scenario.prior.spread
+        )
+        self.substeps = euler_substeps(
+            config, max_degree(self.grid, config.connectivity, config.sigma_s)
+        )
+
+    def fields(self, tracks: Tracks, rows: NDArray[np.int64]) -> DirectionalFields:
+        """The stretching and heading fields of UAVs ``rows``."""
+        c = self.config
+        return directional_fields(
+            self.grid,
+            tracks.position[rows],
+            tracks.heading[rows],
+            tracks.speed[rows],
+            tracks.valid[rows],
+            self.influence_radius,
+            c.sigma_theta,
+            c.w_o,
+            c.lambda_d,
+            self.scenario.step_seconds,
+        )
+
+    def predict(
+        self, prob: NDArray[np.float64], knowledge: Knowledge, tracks: Tracks
+    ) -> NDArray[np.float64]:
+        out = np.array(prob, dtype=np.float64, copy=True)
+        rows = np.flatnonzero(np.asarray(knowledge.active, dtype=bool))
+        if rows.size == 0:
+            return out
+        c = self.config
+        f = self.fields(tracks, rows)
+        p = out[rows].reshape(rows.size, *self.grid.shape)
+        p = stretch(p, f.gain, self.grid)
+        for _ in range(self.substeps):
+            p = diffuse(
+                p,
+                self.grid,
+                c.gamma,
+                heading=f.heading,
+                sigma_theta=c.sigma_theta,
+                connectivity=c.connectivity,
+                sigma_s=c.sigma_s,
+                dt=c.dt / self.substeps,
+                form=c.diffusion_form,
+            )
+        out[rows] = np.clip(p.reshape(rows.size, -1), 0.0, 1.0)
+        return out

@@ -1,0 +1,51 @@
+"""GP-Baseline (ref. [19]): isotropic Gaussian blur of every map (SPEC §5).
+
+``sigma = v_max T_s`` expressed in cells per axis, ``v_max`` the fastest reported target
+speed (before any report: the fastest target speed of the scenario's threat list), borders
+by reflection (``scipy.ndimage.gaussian_filter``, ``mode='reflect'``).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy import ndimage
+
+from crsaet.config import Scenario
+from crsaet.prediction.tracks import Tracks
+from crsaet.sim.knowledge import Knowledge
+
+
+def max_reported_speed(knowledge: Knowledge, scenario: Scenario) -> float:
+    """Fastest speed [m/s] among the reports issued so far, else among the scenario's targets."""
+    if knowledge.reports:
+        return float(max(r.speed for r in knowledge.reports))
+    return float(max(t.speed for t in scenario.targets))
+
+
+class GaussianPredictor:
+    """Blur each active UAV's map with ``sigma = v_max T_s`` (in cells)."""
+
+    name = "gaussian"
+
+    def __init__(self, scenario: Scenario) -> None:
+        self.scenario = scenario
+        self.grid = scenario.grid
+
+    def sigma_cells(self, knowledge: Knowledge) -> tuple[float, float]:
+        """Blur widths ``(sigma_y, sigma_x)`` [cells]."""
+        s = max_reported_speed(knowledge, self.scenario) * self.scenario.step_seconds
+        return s / self.grid.dy, s / self.grid.dx
+
+    def predict(
+        self, prob: NDArray[np.float64], knowledge: Knowledge, tracks: Tracks
+    ) -> NDArray[np.float64]:
+        out = np.array(prob, dtype=np.float64, copy=True)
+        rows = np.flatnonzero(np.asarray(knowledge.active, dtype=bool))
+        sy, sx = self.sigma_cells(knowledge)
+        if rows.size == 0 or (sy == 0.0 and sx == 0.0):
+            return out
+        maps = out[rows].reshape(rows.size, *self.grid.shape)
+        blurred = ndimage.gaussian_filter(maps, sigma=(0.0, sy, sx), mode="reflect")
+        out[rows] = np.clip(blurred.reshape(rows.size, -1), 0.0, 1.0)
+        return out

@@ -1,0 +1,62 @@
+"""Isotropic graph heat diffusion ``p_s = (I - gamma dt L) p`` (SPEC §5, Eq. 26)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numpy.typing import NDArray
+
+from crsaet.config import PredictionConfig, Scenario
+from crsaet.prediction.graph import diffuse, max_degree
+from crsaet.prediction.tracks import Tracks
+from crsaet.sim.knowledge import Knowledge
+
+
+def euler_substeps(config: PredictionConfig, degree: float) -> int:
+    """Forward-Euler substeps: ``config.substeps``, or the fewest that are stable.
+
+    Example:
+        >>> euler_substeps(PredictionConfig(), 6.13)
+        1
+        >>> euler_substeps(PredictionConfig(gamma=0.2), 6.13)
+        2
+    """
+    if config.substeps is not None:
+        return int(config.substeps)
+    return max(1, math.floor(config.gamma * config.dt * degree) + 1)
+
+
+class IsotropicPredictor:
+    """Standard-Laplacian diffusion of every active UAV's map, values clipped to [0, 1]."""
+
+    name = "isotropic"
+
+    def __init__(self, config: PredictionConfig, scenario: Scenario) -> None:
+        self.config = config
+        self.grid = scenario.grid
+        self.substeps = euler_substeps(
+            config, max_degree(self.grid, config.connectivity, config.sigma_s)
+        )
+
+    def predict(
+        self, prob: NDArray[np.float64], knowledge: Knowledge, tracks: Tracks
+    ) -> NDArray[np.float64]:
+        out = np.array(prob, dtype=np.float64, copy=True)
+        rows = np.flatnonzero(np.asarray(knowledge.active, dtype=bool))
+        if rows.size == 0:
+            return out
+        c = self.config
+        p = out[rows]
+        for _ in range(self.substeps):
+            p = diffuse(
+                p,
+                self.grid,
+                c.gamma,
+                connectivity=c.connectivity,
+                sigma_s=c.sigma_s,
+                dt=c.dt / self.substeps,
+                form=c.diffusion_form,
+            )
+        out[rows] = np.clip(p, 0.0, 1.0)
+        return out
