@@ -1,0 +1,263 @@
+"""UAV step motion (SPEC §2): exact kinematics of the Dubins step and accuracy of its table."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from numpy.typing import NDArray
+from scipy.optimize import brentq
+
+from crsaet.config import scenario_from_dict
+from crsaet.geometry.angles import wrap
+from crsaet.world.uav import StepModel
+
+D, R_MIN, MAX_TURN = 125.0, 80.0, math.pi / 4
+
+
+@pytest.fixture(scope="module")
+def model() -> StepModel:
+    return StepModel(step_distance=D, min_turn_radius=R_MIN, max_turn=MAX_TURN)
+
+
+def random_poses(rng: np.random.Generator, n: int) -> NDArray[np.float64]:
+    return np.column_stack([rng.uniform(0, 6000, (n, 2)), rng.uniform(-np.pi, np.pi, n)])
+
+
+def mirror(q: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Reflection about the x axis: (x, y, psi) -> (x, -y, -psi)."""
+    return q * np.array([1.0, -1.0, -1.0])
+
+
+def reversal_command() -> float:
+    """Smallest dpsi > 0 for which LSR is infeasible: the start's left circle and the goal's
+    right circle are 2 R apart (inner tangent of length zero)."""
+
+    def gap(a: float) -> float:
+        gx = D * math.cos(a) + R_MIN * math.sin(a)
+        gy = D * math.sin(a) - R_MIN * math.cos(a)
+        return math.hypot(gx, gy - R_MIN) - 2 * R_MIN
+
+    return brentq(gap, 0.1, MAX_TURN, xtol=1e-15)
+
+
+# --------------------------------------------------------------------------- the step's words
+def test_step_words_and_discontinuity(model: StepModel) -> None:
+    a_star = reversal_command()
+    np.testing.assert_allclose(model.discontinuities, [-a_star, a_star], atol=1e-12)
+    np.testing.assert_allclose(model.breakpoints, [-a_star, 0.0, a_star], atol=1e-12)
+    dpsi = np.linspace(-MAX_TURN, MAX_TURN, 20_001)
+    dpsi = dpsi[np.abs(np.abs(dpsi) - a_star) > 1e-9]
+    words = model.exact_paths(dpsi).words
+    left = (dpsi > 1e-6) & (dpsi < a_star)
+    right = (dpsi < -1e-6) & (dpsi > -a_star)
+    assert set(words[left]) == {"LSR"}
+    assert set(words[right]) == {"RSL"}
+    assert set(words[dpsi > a_star]) == {"RSL"}
+    assert set(words[dpsi < -a_star]) == {"LSR"}
+
+
+def test_beyond_the_discontinuity_the_step_is_a_full_rate_opposite_arc(model: StepModel) -> None:
+    # The shortest path to a goal past the LSR limit is a long RSL loop whose first arc is
+    # longer than d: the step is a right arc of d / R_min for a left command (and mirrored).
+    a_star = reversal_command()
+    turn = D / R_MIN
+    arc = np.array([R_MIN * math.sin(turn), -R_MIN * (1 - math.cos(turn)), -turn])
+    dpsi = np.linspace(a_star + 1e-6, MAX_TURN, 50)
+    np.testing.assert_allclose(model.exact_local(dpsi), np.tile(arc, (50, 1)), atol=1e-9)
+    np.testing.assert_allclose(model.exact_local(-dpsi), np.tile(mirror(arc), (50, 1)), atol=1e-9)
+    origin = np.zeros((50, 3))
+    np.testing.assert_allclose(model.advance(origin, dpsi), np.tile(arc, (50, 1)), atol=1e-6)
+
+
+# --------------------------------------------------------------------------- kinematics
+@pytest.mark.parametrize("dpsi", [-MAX_TURN, -0.7, -0.5, -0.1, -1e-4, 0.0, 1e-4, 0.3, 0.6885, 0.7])
+def test_executed_step_has_arc_length_d_and_bounded_curvature(
+    model: StepModel, dpsi: float
+) -> None:
+    pose = np.array([1500.0, 2500.0, 2.0])
+    n = 4000
+    samples = model.path(pose, dpsi, n=n)
+    assert samples.shape == (n + 1, 3)
+    np.testing.assert_allclose(samples[0], pose, atol=1e-12)
+    np.testing.assert_allclose(samples[-1], model.exact_advance(pose, dpsi), atol=1e-9)
+    ds = D / n
+    chords = np.hypot(*np.diff(samples[:, :2], axis=0).T)
+    # constant speed: every sample is ds of arc further; a chord is shorter than its arc by at
+    # most ds^3 / (24 R^2), so the polyline length brackets d tightly
+    assert (chords <= ds + 1e-9).all()
+    assert chords.sum() == pytest.approx(D, abs=n * ds**3 / (24 * R_MIN**2) + 1e-9)
+    # discrete curvature: heading turns by at most ds / R_min between samples, and the
+    # Menger curvature of every triple of samples is at most 1 / R_min
+    dh = np.abs(wrap(np.diff(samples[:, 2])))
+    assert dh.max() <= ds / R_MIN * (1 + 1e-9)
+    p0, p1, p2 = samples[:-2, :2], samples[1:-1, :2], samples[2:, :2]
+    cross = np.abs(np.cross(p1 - p0, p2 - p0))
+    sides = (
+        np.linalg.norm(p1 - p0, axis=1)
+        * np.linalg.norm(p2 - p1, axis=1)
+        * np.linalg.norm(p2 - p0, axis=1)
+    )
+    assert (2 * cross / sides).max() <= (1 + 1e-6) / R_MIN
+
+
+def test_heading_change_per_step(model: StepModel) -> None:
+    a_star = reversal_command()
+    dpsi = np.linspace(-MAX_TURN, MAX_TURN, 40_001)
+    dh = model.exact_local(dpsi)[:, 2]
+    # never more than the curvature bound allows
+    assert np.abs(dh).max() <= D / R_MIN + 1e-12
+    # up to the discontinuity the UAV turns the commanded way, by at most dpsi_max
+    inside = np.abs(dpsi) <= a_star
+    assert np.abs(dh[inside]).max() <= MAX_TURN + 1e-12
+    assert (np.sign(dh[inside]) == np.sign(dpsi[inside])).all()
+    # and the tabulated step agrees
+    tab = model.advance(np.zeros((dpsi.size, 3)), dpsi)[:, 2]
+    assert np.abs(tab[inside]).max() <= MAX_TURN + 1e-9
+
+
+def test_zero_command_flies_straight(model: StepModel) -> None:
+    rng = np.random.default_rng(0)
+    q = random_poses(rng, 420)
+    out = model.advance(q, 0.0)
+    expected = q + D * np.column_stack([np.cos(q[:, 2]), np.sin(q[:, 2]), np.zeros(420)])
+    np.testing.assert_allclose(out[:, :2], expected[:, :2], atol=1e-9)
+    np.testing.assert_allclose(wrap(out[:, 2] - q[:, 2]), 0.0, atol=1e-15)
+    line = model.path(q[0], 0.0, n=8)
+    np.testing.assert_allclose(
+        line[:, :2],
+        q[0, :2] + np.outer(np.linspace(0, D, 9), [math.cos(q[0, 2]), math.sin(q[0, 2])]),
+    )
+
+
+def test_small_turn_matches_first_order_geometry(model: StepModel) -> None:
+    # For a small command the goal is nearly reached: the step ends close to q_goal.
+    dpsi = 0.01
+    local = model.exact_local(dpsi)
+    goal = [D * math.cos(dpsi), D * math.sin(dpsi), dpsi]
+    np.testing.assert_allclose(local, goal, atol=1e-3)
+
+
+@settings(max_examples=200, deadline=None)
+@given(
+    x=st.floats(-1e4, 1e4),
+    y=st.floats(-1e4, 1e4),
+    psi=st.floats(-math.pi, math.pi),
+    dpsi=st.floats(-1.0, 1.0),
+)
+def test_mirror_symmetry(model: StepModel, x: float, y: float, psi: float, dpsi: float) -> None:
+    q = np.array([x, y, psi])
+    a = model.advance(q, dpsi)
+    b = model.advance(mirror(q), -dpsi)
+    np.testing.assert_allclose(mirror(b)[:2], a[:2], atol=1e-9)
+    assert abs(wrap(-b[2] - a[2])) < 1e-12
+
+
+# --------------------------------------------------------------------------- table accuracy
+def test_table_matches_exact_step(model: StepModel) -> None:
+    err = model.table_error()
+    assert err.position < 1e-3
+    assert err.heading < 1e-5
+    assert model.max_table_error() == err.position
+    rng = np.random.default_rng(1)
+    q = random_poses(rng, 5000)
+    dpsi = rng.uniform(-MAX_TURN, MAX_TURN, 5000)
+    table, exact = model.advance(q, dpsi), model.exact_advance(q, dpsi)
+    assert np.hypot(*(table - exact)[:, :2].T).max() < 1e-3
+    assert np.abs(wrap(table[:, 2] - exact[:, 2])).max() < 1e-5
+
+
+def test_table_is_right_on_both_sides_of_the_discontinuity(model: StepModel) -> None:
+    a_star = reversal_command()
+    for side in (-1.0, 1.0):
+        dpsi = side * (a_star + np.array([-1e-3, -1e-6, -1e-9, 1e-9, 1e-6, 1e-3]))
+        table = model.advance(np.zeros((6, 3)), dpsi)
+        np.testing.assert_allclose(table, model.exact_local(dpsi), atol=1e-3)
+
+
+def test_table_converges_with_resolution() -> None:
+    coarse = StepModel(D, R_MIN, MAX_TURN, resolution=257).table_error().position
+    fine = StepModel(D, R_MIN, MAX_TURN, resolution=4097).table_error().position
+    assert fine < coarse / 50  # linear interpolation: error ~ h^2
+
+
+@pytest.mark.parametrize(("d", "r", "max_turn"), [(50.0, 80.0, 1.0), (300.0, 40.0, 2.0)])
+def test_other_geometries_are_tabulated_correctly(d: float, r: float, max_turn: float) -> None:
+    other = StepModel(d, r, max_turn)
+    assert other.max_table_error() < 1e-3
+
+
+def test_paths_table_matches_exact_path(model: StepModel) -> None:
+    rng = np.random.default_rng(2)
+    q = random_poses(rng, 200)
+    dpsi = rng.uniform(-1.2 * MAX_TURN, 1.2 * MAX_TURN, 200)  # includes clamped commands
+    many = model.paths(q, dpsi, n=16)
+    assert many.shape == (200, 17, 3)
+    for i in range(0, 200, 7):
+        exact = model.path(q[i], float(dpsi[i]), n=16)
+        np.testing.assert_allclose(many[i, :, :2], exact[:, :2], atol=1e-3)
+        assert np.abs(wrap(many[i, :, 2] - exact[:, 2])).max() < 1e-5
+    np.testing.assert_allclose(many[:, -1], model.advance(q, dpsi), atol=1e-9)
+    np.testing.assert_allclose(many[:, 0], q, atol=1e-9)
+
+
+# --------------------------------------------------------------------------- API
+def test_commands_are_clamped(model: StepModel) -> None:
+    q = np.array([[0.0, 0.0, 0.3], [10.0, 5.0, -2.0]])
+    np.testing.assert_array_equal(
+        model.advance(q, [5.0, -5.0]), model.advance(q, [MAX_TURN, -MAX_TURN])
+    )
+    np.testing.assert_allclose(model.path(q[0], 5.0), model.path(q[0], MAX_TURN))
+
+
+def test_rollout_is_repeated_advance(model: StepModel) -> None:
+    rng = np.random.default_rng(3)
+    q = random_poses(rng, 20).reshape(4, 5, 3)
+    seq = rng.uniform(-MAX_TURN, MAX_TURN, (4, 5, 3))
+    out = model.rollout(q, seq)
+    assert out.shape == (4, 5, 3, 3)
+    step = q
+    for k in range(3):
+        step = model.advance(step, seq[..., k])
+        np.testing.assert_array_equal(out[..., k, :], step)
+    # one pose, many candidate plans: the leading axes broadcast
+    plans = model.rollout(q[0, 0], seq[0])
+    assert plans.shape == (5, 3, 3)
+    np.testing.assert_array_equal(
+        plans[:, 0], model.advance(np.broadcast_to(q[0, 0], (5, 3)), seq[0, :, 0])
+    )
+
+
+def test_advance_broadcasts_and_wraps(model: StepModel) -> None:
+    q = np.array([0.0, 0.0, 3.1])
+    out = model.advance(q, np.linspace(-MAX_TURN, MAX_TURN, 7))
+    assert out.shape == (7, 3)
+    assert (np.abs(out[:, 2]) <= np.pi).all()
+    assert model.advance(q, 0.5).shape == (3,)
+
+
+def test_invalid_parameters_are_rejected() -> None:
+    with pytest.raises(ValueError, match="step_distance"):
+        StepModel(0.0, 80.0, 0.5)
+    with pytest.raises(ValueError, match="min_turn_radius"):
+        StepModel(125.0, -1.0, 0.5)
+    with pytest.raises(ValueError, match="max_turn"):
+        StepModel(125.0, 80.0, 4.0)
+    with pytest.raises(ValueError, match="resolution"):
+        StepModel(125.0, 80.0, 0.5, resolution=10)
+
+
+def test_from_scenario_uses_the_fleet_parameters() -> None:
+    scenario = scenario_from_dict(
+        {
+            "uav": {"speed": 20.0, "min_turn_radius": 60.0, "max_turn": 0.5},
+            "uavs": [{"position": [100.0, 100.0]}],
+            "targets": [{"position": [3000.0, 1500.0]}],
+        }
+    )
+    built = StepModel.from_scenario(scenario, resolution=513)
+    assert (built.step_distance, built.min_turn_radius, built.max_turn) == (100.0, 60.0, 0.5)
+    assert built.resolution == 513
