@@ -45,32 +45,42 @@ def reversal_command() -> float:
 
 
 # --------------------------------------------------------------------------- the step's words
-def test_step_words_and_discontinuity(model: StepModel) -> None:
+def test_commands_are_bounded_below_the_reversal(model: StepModel) -> None:
+    # Past a_star the shortest Dubins path to the paper's goal pose is a long loop that
+    # starts by turning the other way: the step would turn right for a left command. The
+    # step model bounds commands just below a_star instead (SPEC correction, docs/model.md).
     a_star = reversal_command()
-    np.testing.assert_allclose(model.discontinuities, [-a_star, a_star], atol=1e-12)
-    np.testing.assert_allclose(model.breakpoints, [-a_star, 0.0, a_star], atol=1e-12)
-    dpsi = np.linspace(-MAX_TURN, MAX_TURN, 20_001)
-    dpsi = dpsi[np.abs(np.abs(dpsi) - a_star) > 1e-9]
+    assert model.requested_max_turn == MAX_TURN
+    assert model.max_turn == pytest.approx(a_star, abs=2e-6) and model.max_turn < a_star
+    assert model.discontinuities.size == 0
+    np.testing.assert_allclose(model.breakpoints, [0.0])
+    dpsi = np.linspace(-model.max_turn, model.max_turn, 20_001)
     words = model.exact_paths(dpsi).words
-    left = (dpsi > 1e-6) & (dpsi < a_star)
-    right = (dpsi < -1e-6) & (dpsi > -a_star)
-    assert set(words[left]) == {"LSR"}
-    assert set(words[right]) == {"RSL"}
-    assert set(words[dpsi > a_star]) == {"RSL"}
-    assert set(words[dpsi < -a_star]) == {"LSR"}
+    assert set(words[dpsi > 1e-6]) == {"LSR"}
+    assert set(words[dpsi < -1e-6]) == {"RSL"}
 
 
-def test_beyond_the_discontinuity_the_step_is_a_full_rate_opposite_arc(model: StepModel) -> None:
-    # The shortest path to a goal past the LSR limit is a long RSL loop whose first arc is
-    # longer than d: the step is a right arc of d / R_min for a left command (and mirrored).
+def test_beyond_the_reversal_the_raw_dubins_step_turns_the_other_way() -> None:
+    # The unbounded exact step shows why: the first arc of the RSL loop is longer than d.
     a_star = reversal_command()
-    turn = D / R_MIN
-    arc = np.array([R_MIN * math.sin(turn), -R_MIN * (1 - math.cos(turn)), -turn])
-    dpsi = np.linspace(a_star + 1e-6, MAX_TURN, 50)
-    np.testing.assert_allclose(model.exact_local(dpsi), np.tile(arc, (50, 1)), atol=1e-9)
-    np.testing.assert_allclose(model.exact_local(-dpsi), np.tile(mirror(arc), (50, 1)), atol=1e-9)
-    origin = np.zeros((50, 3))
-    np.testing.assert_allclose(model.advance(origin, dpsi), np.tile(arc, (50, 1)), atol=1e-6)
+    raw = StepModel(D, R_MIN, a_star + 1e-3)
+    assert raw.max_turn < a_star  # bounded as well
+    from crsaet.geometry.dubins import shortest_paths
+    from crsaet.world.uav import local_goal
+
+    beyond = np.linspace(a_star + 1e-6, MAX_TURN, 50)
+    paths = shortest_paths(np.zeros(3), local_goal(beyond, D), R_MIN)
+    assert set(paths.words) == {"RSL"}
+    assert (paths.segments[:, 0] > D).all()
+
+
+def test_heading_change_is_monotone_in_the_command_and_within_dpsi_max(model: StepModel) -> None:
+    dpsi = np.linspace(-MAX_TURN, MAX_TURN, 4001)
+    dh = model.advance(np.zeros((dpsi.size, 3)), dpsi)[:, 2]
+    assert np.all(np.diff(dh) >= -1e-12)
+    assert np.all(np.sign(dh[np.abs(dpsi) > 1e-9]) == np.sign(dpsi[np.abs(dpsi) > 1e-9]))
+    assert np.abs(dh).max() <= MAX_TURN
+    assert np.abs(dh).max() == pytest.approx(0.7786, abs=1e-3)
 
 
 # --------------------------------------------------------------------------- kinematics
@@ -95,7 +105,8 @@ def test_executed_step_has_arc_length_d_and_bounded_curvature(
     dh = np.abs(wrap(np.diff(samples[:, 2])))
     assert dh.max() <= ds / R_MIN * (1 + 1e-9)
     p0, p1, p2 = samples[:-2, :2], samples[1:-1, :2], samples[2:, :2]
-    cross = np.abs(np.cross(p1 - p0, p2 - p0))
+    u, v = p1 - p0, p2 - p0
+    cross = np.abs(u[..., 0] * v[..., 1] - u[..., 1] * v[..., 0])
     sides = (
         np.linalg.norm(p1 - p0, axis=1)
         * np.linalg.norm(p2 - p1, axis=1)

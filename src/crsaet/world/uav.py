@@ -14,19 +14,21 @@ handful of array operations.
 The outcome is not smooth in ``dpsi``: the shortest word changes, and where the word that
 turns towards the command becomes infeasible (its inner tangent vanishes, the straight
 shrinks like a square root) the shortest path switches to a long loop that starts by turning
-the *other* way, so the outcome jumps. For d = 125 m, R_min = 80 m, dpsi_max = pi/4 the step
-uses LSR for dpsi in (0, 0.6886] rad and RSL beyond (the UAV then flies a full-rate right arc
-of d / R_min = 1.5625 rad for a left command), mirrored for dpsi < 0, and a straight at 0.
-The table is therefore split at every change of word or jump, found by bisection, and each
-piece is sampled on Chebyshev-clustered nodes, which resolve the square-root behaviour at the
-ends of a piece; the interpolation never crosses a breakpoint.
+the *other* way. For d = 125 m, R_min = 80 m that happens at dpsi = 0.6886 rad (39.45 deg):
+the paper's dpsi_max = pi/4 would let a left command make the UAV fly a full-rate right arc.
+**SPEC correction:** the step model bounds commands just below that reversal
+(``max_turn`` = min(dpsi_max, reversal); ``requested_max_turn`` keeps dpsi_max). The heading
+change actually flown then spans +-0.7786 rad, within dpsi_max, and grows monotonically with
+the command; the step uses LSR for dpsi > 0, RSL for dpsi < 0 and a straight at 0. The table
+is split at every change of word (found by bisection) and each piece is sampled on
+Chebyshev-clustered nodes, which resolve the square-root behaviour near the bound.
 
 Example:
     >>> model = StepModel(step_distance=125.0, min_turn_radius=80.0, max_turn=np.pi / 4)
     >>> np.round(model.advance(np.array([0.0, 0.0, 0.0]), 0.0), 9).tolist()
     [125.0, 0.0, 0.0]
-    >>> [round(float(b), 4) for b in model.breakpoints]
-    [-0.6886, 0.0, 0.6886]
+    >>> round(model.max_turn, 4), [float(b) for b in model.breakpoints]
+    (0.6886, [0.0])
     >>> model.max_table_error() < 1e-3
     True
 """
@@ -49,6 +51,8 @@ if TYPE_CHECKING:
 __all__ = ["StepModel", "TableError", "local_goal", "transform"]
 
 _BISECTIONS = 64
+_REVERSAL_MARGIN = 1e-6
+"""Commands stay this far [rad] below the reversal, where rounding could flip the word."""
 _JUMP = 0.25
 """A segment change larger than this fraction of R_min between scan points is a jump [-]."""
 
@@ -154,9 +158,16 @@ class StepModel:
             raise ValueError(f"resolution must be at least 64 nodes, got {resolution}")
         self.step_distance = float(step_distance)
         self.min_turn_radius = float(min_turn_radius)
+        self.requested_max_turn = float(max_turn)
         self.max_turn = float(max_turn)
         self.resolution = int(resolution)
         lo, hi = self._find_breakpoints()
+        reversal = self._first_reversal(lo, hi)
+        if reversal is not None:
+            # SPEC correction: beyond this command the shortest path loops and the step
+            # turns against the command; commands are bounded here instead.
+            self.max_turn = reversal - _REVERSAL_MARGIN
+            lo, hi = self._find_breakpoints()
         self._break_lo = lo
         self._break_hi = hi
         self._build_table()
@@ -372,6 +383,16 @@ class StepModel:
         return self.table_error().position
 
     # ----------------------------------------------------------------- construction
+    def _first_reversal(self, lo: NDArray[np.float64], hi: NDArray[np.float64]) -> float | None:
+        """The largest command [rad] below the first jump where the step turns against the
+        command (the shortest path becomes a loop), or None when there is none."""
+        for a, b in zip(lo, hi, strict=True):
+            left, right = self.exact_local(a), self.exact_local(b)
+            jump = math.hypot(left[0] - right[0], left[1] - right[1]) > 1e-3
+            if jump and float(right[2]) < 0.0 < float(left[2]):
+                return float(a)
+        return None
+
     def _scan_signature(self, paths: DubinsPaths) -> NDArray[np.float64]:
         return paths.segments / self.min_turn_radius
 
