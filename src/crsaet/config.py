@@ -284,6 +284,10 @@ class PredictionConfig(Frozen):
     """P of the track gate R_gate = v T_s P + 2 dx [steps] (the planner horizon)."""
     adaptive_gain: Annotated[float, Field(gt=0.0, le=1.0)] = 0.5
     """Exponential smoothing gain of a track's velocity, used when ``adaptive``."""
+    reacquire: bool = True
+    """When no cell of the gate holds a fix (one detection's evidence over the background),
+    search the disc the target can have reached since the track's last fix for one (False:
+    the SPEC §5.1 gate only)."""
 
     @model_validator(mode="after")
     def _check(self) -> Self:
@@ -372,6 +376,20 @@ class PlannerConfig(Frozen):
     social: float = 1.49
     sweep_overlap: Annotated[float, Field(ge=0.0, lt=1.0)] = 0.1
     """Fraction of a sweep lane's width shared with the next lane."""
+    velocity_clamp: Annotated[float, Field(gt=0.0, le=1.0)] = 0.25
+    """PSO speed limit per iteration, as a fraction of the box width 2 dpsi_max."""
+    repulsion_gain: NonNegFloat = 1.0
+    """k_f of Eq. 13 (C2)."""
+    repulsion_decay: NonNegFloat = 0.1
+    """omega_f of Eq. 13 per D_safe: F = k_f exp(-omega_f D / D_safe) (docs/planning.md)."""
+    repulsion_sector: Annotated[float, Field(gt=0.0, le=math.pi)] = 0.75 * math.pi
+    """phi_max [rad]: half-angle of the sector ahead in which neighbours repel (C2)."""
+    greedy_candidates: Annotated[int, Field(ge=2)] = 15
+    """Heading changes the greedy planner compares, evenly spread over +-dpsi_max."""
+    safety_candidates: Annotated[int, Field(ge=3)] = 61
+    """First commands examined when the optimised one fails the no-fly-zone check."""
+    safety_samples: Annotated[int, Field(ge=2)] = 16
+    """Path samples per step in the no-fly-zone check."""
 
 
 class MethodConfig(Frozen):
@@ -422,7 +440,10 @@ def format_validation_error(exc: ValidationError, source: str) -> str:
         elif kind == "missing":
             lines.append(f"  {path}: required key is missing")
         else:
-            lines.append(f"  {path}: {err['msg']} (got {err.get('input')!r})")
+            msg = err["msg"].removeprefix("Value error, ")
+            if err["loc"] and not isinstance(err.get("input"), dict | list):
+                msg += f" (got {err.get('input')!r})"
+            lines.append(f"  {path}: {msg}")
     return "\n".join(lines)
 
 

@@ -1,0 +1,133 @@
+"""The mission loop: determinism, the belief/truth wall, kinematics, events, metrics."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from crsaet.checks import TruthWallBreach, check_determinism, check_truth_wall
+from crsaet.geometry.angles import wrap
+from crsaet.scenarios import resolve
+from crsaet.sim.engine import Mission, rng_streams
+from crsaet.sim.methods import get_method, preset_names
+
+FAST = {"planner": {"particles": 8, "iterations": 6}}
+
+
+def fast(name: str) -> object:
+    m = get_method(name)
+    return m.with_overrides(FAST) if m.planner.kind.value == "dcrto" else m
+
+
+@pytest.mark.parametrize("method", ["sweep", "greedy", "crs-aet", "dhba"])
+def test_same_seed_same_result(method: str) -> None:
+    check_determinism(resolve("scenario1"), fast(method), seed=4, max_steps=15)  # type: ignore[arg-type]
+
+
+def test_different_seeds_differ() -> None:
+    a = Mission(resolve("prediction"), get_method("sweep"), 0, record=False, max_steps=30).run()
+    b = Mission(resolve("prediction"), get_method("sweep"), 1, record=False, max_steps=30).run()
+    assert a.detected_curve != b.detected_curve or a.detection_steps != b.detection_steps
+
+
+def test_streams_are_independent_children() -> None:
+    s = rng_streams(0)
+    draws = {k: g.random() for k, g in s.items()}
+    assert len(set(draws.values())) == len(draws)
+    assert rng_streams(0)["targets"].random() == draws["targets"]
+
+
+@pytest.mark.parametrize("method", [n for n in preset_names() if n != "oracle"])
+def test_no_stage_reads_the_ground_truth(method: str) -> None:
+    check_truth_wall(resolve("scenario3"), fast(method), seed=0, max_steps=8)  # type: ignore[arg-type]
+
+
+def test_the_oracle_is_caught_reading_the_truth() -> None:
+    with pytest.raises(TruthWallBreach):
+        check_truth_wall(resolve("scenario1"), fast("oracle"), seed=0, max_steps=3)  # type: ignore[arg-type]
+
+
+@pytest.mark.parametrize("method", ["sweep", "greedy", "crs-aet"])
+def test_executed_trajectories_are_fixed_wing_feasible(method: str) -> None:
+    sc = resolve("scenario1")
+    m = Mission(sc, fast(method), 2, record=True, max_steps=40)  # type: ignore[arg-type]
+    m.run()
+    assert m.recorder is not None
+    tr = m.recorder.arrays()
+    paths = tr["uav_paths"]  # (T, n, s, 3)
+    act = tr["uav_active"][:-1]
+    seg = np.linalg.norm(np.diff(paths[..., :2], axis=2), axis=-1)  # chord lengths
+    ds = sc.step_distance / (paths.shape[2] - 1)
+    assert np.all(seg[act] <= ds + 1e-6)  # constant speed: arc d per step, chords <= arc
+    assert np.all(seg[act] >= 0.98 * ds)
+    dh = np.abs(wrap(np.diff(paths[..., 2], axis=2)))
+    assert np.all(dh[act] <= ds / sc.uav.min_turn_radius + 1e-6)  # curvature <= 1/R_min
+    turn = np.abs(wrap(paths[:, :, -1, 2] - paths[:, :, 0, 2]))
+    assert np.all(turn[act] <= sc.uav.max_turn + 1e-9)
+    # consecutive steps join up
+    np.testing.assert_allclose(paths[1:, :, 0][act[1:]], paths[:-1, :, -1][act[1:]], atol=1e-9)
+
+
+def test_uav_failure_removes_uav_and_its_maps() -> None:
+    sc = resolve("scenario2")
+    m = Mission(sc, get_method("sweep"), 0, record=True, max_steps=35)
+    res = m.run()
+    assert m.recorder is not None
+    act = m.recorder.arrays()["uav_active"]
+    assert act[30, 3] and not act[31, 3]  # index t holds the state after t steps
+    assert act[31:, [0, 1, 2, 4, 5, 6]].all()
+    assert not m.world.uav_active[3]
+    assert "30" in res.coverage_at and 0 < res.coverage_at["30"] < 1
+    assert res.path_length_m[3] == pytest.approx(30 * sc.step_distance)
+
+
+def test_targets_appear_on_their_step_and_reports_arrive_then() -> None:
+    sc = resolve("scenario3")
+    m = Mission(sc, get_method("sweep"), 0, record=True, max_steps=20)
+    m.run()
+    assert m.recorder is not None
+    tact = m.recorder.arrays()["target_active"]
+    assert not tact[:13, 3].any() and tact[14:, 3].all()
+    assert not tact[:, 4].any()  # appears at 28
+    assert sorted(r.target for r in m.reports) == [0, 1, 2, 3]
+    assert [r.step for r in m.reports if r.target == 3] == [13]
+
+
+def test_detection_needs_a_confirmed_cell_and_stops_the_target() -> None:
+    sc = resolve("prediction")
+    m = Mission(sc, get_method("sweep"), 0, record=True)
+    res = m.run()
+    for j, k in enumerate(res.detection_steps):
+        if k is None:
+            continue
+        assert res.detected_curve[k - 1] >= 1
+        assert m.world.targets.speed[j] == 0.0
+    if res.found_all:
+        assert res.steps_to_all == max(res.detection_steps)  # type: ignore[type-var]
+        assert res.steps == res.steps_to_all
+    assert all(0 <= a <= b <= 1 for a, b in zip(res.coverage_curve, res.coverage_curve[1:],
+                                                strict=False))
+
+
+def test_references_stay_out_of_no_fly_zones_over_a_mission() -> None:
+    for method in ("sweep", "greedy"):
+        res = Mission(resolve("scenario1"), get_method(method), 1, record=False).run()
+        assert res.nfz_entries == 0, method
+        assert res.min_separation_m is None or res.min_separation_m > 0
+
+
+def test_sweep_lane_geometry() -> None:
+    from crsaet.planning.sweep import lane_centres
+
+    lanes = lane_centres(6000.0, 800.0, 0.1, 3)
+    assert np.diff(lanes).max() <= 2 * 800 * 0.9 + 1e-9  # every gap is covered
+    assert lanes[0] <= 800 and 6000 - lanes[-1] <= 800
+
+
+def test_sweep_covers_the_area_in_one_pass() -> None:
+    sc = resolve("prediction").model_copy(update={"max_steps": 50})
+    res = Mission(sc, get_method("sweep"), 0, record=False).run()
+    assert res.coverage_final > 0.97
+    assert math.isfinite(res.step_time_ms["median"])
