@@ -484,12 +484,11 @@ def neighbour_mean(p: ArrayLike, grid: Grid) -> NDArray[np.float64]:
     arr = np.asarray(p, dtype=np.float64)
     b3 = _as_batch(arr, grid, "p")
     _, ny, nx = b3.shape
-    total = np.zeros_like(b3)
-    count = _neighbour_count(ny, nx)
-    for ox, oy in _OFFSETS_8:
-        dst, src = _slices(ox, oy, ny, nx)
-        total[(slice(None), *dst)] += b3[(slice(None), *src)]
-    return (total / count).reshape(arr.shape)
+    ring = np.ones((1, 3, 3))
+    ring[0, 1, 1] = 0.0
+    total = ndimage.correlate(b3, ring, mode="constant", cval=0.0)
+    total /= _neighbour_count(ny, nx)
+    return total.reshape(arr.shape)
 
 
 def _neighbour_count(ny: int, nx: int) -> NDArray[np.float64]:

@@ -8,6 +8,7 @@ ground truth (except the ``oracle`` reference). :class:`Tracker` keeps them up t
 
 from __future__ import annotations
 
+import copy
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
@@ -75,19 +76,21 @@ def gate_radius(
 def gate_peaks(
     prob: NDArray[np.float64],
     centres: NDArray[np.float64],
-    radius: float,
+    radius: ArrayLike,
     grid: Grid,
+    prefer: NDArray[np.float64] | None = None,
 ) -> NDArray[np.int64]:
     """Flat index of the most probable cell of each map inside a disc gate.
 
-    Ties (a flat map) go to the cell nearest the gate's centre. A gate that contains no
-    cell centre falls back to the cell containing its centre.
+    Ties (a flat map) go to the cell nearest ``prefer`` (default: the gate's centre). A
+    gate that contains no cell centre falls back to the cell containing its centre.
 
     Args:
         prob: ``(n, M)`` maps.
         centres: ``(n, 2)`` gate centres [m], one per map.
-        radius: gate radius [m].
+        radius: gate radius [m], scalar or ``(n,)``.
         grid: the grid.
+        prefer: ``(n, 2)`` points [m] that break ties, or None.
 
     Returns:
         ``(n,)`` flat indices.
@@ -95,8 +98,10 @@ def gate_peaks(
     n = prob.shape[0]
     if n == 0:
         return np.zeros(0, dtype=np.int64)
-    rx = int(np.ceil(radius / grid.dx)) + 1
-    ry = int(np.ceil(radius / grid.dy)) + 1
+    rad = np.broadcast_to(np.asarray(radius, dtype=np.float64), (n,))
+    rmax = float(rad.max())
+    rx = min(int(np.ceil(rmax / grid.dx)) + 1, grid.nx)
+    ry = min(int(np.ceil(rmax / grid.dy)) + 1, grid.ny)
     mx, my = np.meshgrid(np.arange(-rx, rx + 1), np.arange(-ry, ry + 1))
     ox, oy = mx.ravel(), my.ravel()
     cx = np.clip(np.floor(centres[:, 0] / grid.dx).astype(np.int64), 0, grid.nx - 1)
@@ -104,13 +109,18 @@ def gate_peaks(
     gx = cx[:, None] + ox[None, :]
     gy = cy[:, None] + oy[None, :]
     inside = (gx >= 0) & (gx < grid.nx) & (gy >= 0) & (gy < grid.ny)
-    d2 = ((gx + 0.5) * grid.dx - centres[:, :1]) ** 2 + ((gy + 0.5) * grid.dy - centres[:, 1:]) ** 2
-    ok = inside & (d2 <= radius * radius)
+    px = (gx + 0.5) * grid.dx
+    py = (gy + 0.5) * grid.dy
+    d2 = (px - centres[:, :1]) ** 2 + (py - centres[:, 1:]) ** 2
+    ok = inside & (d2 <= (rad * rad)[:, None])
     # the cell containing the centre is always a candidate
     ok |= (ox[None, :] == 0) & (oy[None, :] == 0)
+    if prefer is not None:
+        d2 = (px - prefer[:, :1]) ** 2 + (py - prefer[:, 1:]) ** 2
     idx = np.clip(gy, 0, grid.ny - 1) * grid.nx + np.clip(gx, 0, grid.nx - 1)
     vals = np.take_along_axis(prob, idx, axis=1)
-    score = np.where(ok, vals - 1e-9 * d2 / max(radius * radius, 1e-12), -np.inf)
+    scale = max(float(grid.size[0]) ** 2 + float(grid.size[1]) ** 2, 1e-12)
+    score = np.where(ok, vals - 1e-9 * d2 / scale, -np.inf)
     best = np.argmax(score, axis=1)
     return idx[np.arange(n), best]
 
@@ -215,11 +225,24 @@ class Tracker:
         self._failed = np.zeros(self.n_uavs, dtype=bool)
         self._closed = np.zeros(self.n_targets, dtype=bool)
         self._velocity = np.zeros((self.n_uavs, self.n_targets, 2))
+        b, pd, pf = (
+            scenario.prior.background,
+            scenario.uav.detection_prob,
+            scenario.uav.false_alarm_prob,
+        )
+        # a fix: a cell holding at least one detection's worth of evidence over the background
+        self.fix_threshold = pd * b / (pd * b + pf * (1.0 - b)) - 1e-9
+        self._fix = np.full((self.n_uavs, self.n_targets, 2), np.nan)
+        self._since = np.zeros((self.n_uavs, self.n_targets), dtype=np.int64)
 
     @property
     def tracks(self) -> Tracks:
         """The current tracks (a copy)."""
         return self._tracks.copy()
+
+    def copy(self) -> Tracker:
+        """An independent copy (to roll predictions forward without touching this one)."""
+        return copy.deepcopy(self)
 
     def start(self, report: Report) -> None:
         """Every (non-failed) UAV starts a track of ``report.target`` from the report."""
@@ -237,6 +260,8 @@ class Tracker:
         t.speed[live, j] = float(report.speed)
         t.valid[live, j] = True
         self._velocity[live, j] = 0.0
+        self._fix[live, j] = t.position[live, j]
+        self._since[live, j] = 0
 
     def update(self, prob: NDArray[np.float64], knowledge: Knowledge) -> Tracks:
         """Advance every valid track with the UAVs' maps ``prob`` ``(n_uav, M)``.
@@ -265,22 +290,32 @@ class Tracker:
         step = t.speed * self.step_seconds  # (n_uav, T) [m]
         old = t.position.copy()
         # 1. gate peaks, vectorised over UAVs for each target
+        cell = max(self.grid.dx, self.grid.dy)
         for j in np.flatnonzero(t.valid.any(axis=0)):
             rows = np.flatnonzero(t.valid[:, j])
             ahead = old[rows, j] + step[rows, j, None] * np.stack(
                 [np.cos(t.heading[rows, j]), np.sin(t.heading[rows, j])], axis=-1
             )
             ahead = np.clip(ahead, 0.0, np.asarray(self.size))
-            radius = float(
-                gate_radius(
-                    t.speed[rows, j].max(),
-                    self.step_seconds,
-                    self.config.gate_steps,
-                    max(self.grid.dx, self.grid.dy),
-                )
-            )
+            speed = float(t.speed[rows, j].max())
+            radius = float(gate_radius(speed, self.step_seconds, self.config.gate_steps, cell))
             cells = gate_peaks(prob[rows], ahead, radius, self.grid)
+            fixed = prob[rows, cells] >= self.fix_threshold
+            if self.config.reacquire and not fixed.all():
+                lost = rows[~fixed]
+                self._since[lost, j] += 1
+                reach = radius + speed * self.step_seconds * self._since[lost, j]
+                alt = gate_peaks(
+                    prob[lost], self._fix[lost, j], reach, self.grid, prefer=ahead[~fixed]
+                )
+                found_again = prob[lost, alt] >= self.fix_threshold
+                sub = cells[~fixed]
+                sub[found_again] = alt[found_again]
+                cells[~fixed] = sub
+                fixed[~fixed] = found_again
             t.position[rows, j] = self.grid.center(cells)
+            self._fix[rows[fixed], j] = t.position[rows[fixed], j]
+            self._since[rows[fixed], j] = 0
         # 2. smoothed own motion (used by the adaptive variant)
         moved = np.where(t.valid[..., None], t.position - old, 0.0)
         a = self.config.adaptive_gain
