@@ -237,6 +237,18 @@ class Scenario(Frozen):
     def n_targets(self) -> int:
         return len(self.targets)
 
+    def redacted(self) -> Scenario:
+        """The scenario as the UAVs may know it: the targets' true states are erased.
+
+        Positions, headings and speeds become NaN and appearance steps -1; what a target
+        is like in general (its sense radius R_t) is kept. Stages are built from this copy,
+        so reading the truth through the scenario poisons the result with NaN.
+        """
+        nan = float("nan")
+        hidden = [t.model_copy(update={"position": (nan, nan), "heading": nan, "speed": nan,
+                                       "appears_at": -1}) for t in self.targets]
+        return self.model_copy(update={"targets": hidden})
+
     def config_hash(self) -> str:
         """A stable hash of the scenario's content (name and description excluded)."""
         data = self.model_dump(mode="json", exclude={"name", "description"})

@@ -99,14 +99,15 @@ class Stages:
 
 
 def build_stages(method: MethodConfig, scenario: Scenario) -> Stages:
-    """Instantiate the stages a method names, for one scenario."""
+    """Instantiate the stages a method names, for one scenario (truth redacted)."""
     from crsaet.allocation import make_allocator
     from crsaet.planning import make_planner
     from crsaet.prediction import make_predictor
 
+    known = scenario.redacted()  # the stages never see the targets' true states
     return Stages(
-        tracker=Tracker(scenario.grid, method.prediction, scenario),
-        predictor=make_predictor(method.prediction, scenario),
-        allocator=make_allocator(method.allocation, scenario),
-        planner=make_planner(method.planner, scenario),
+        tracker=Tracker(known.grid, method.prediction, known),
+        predictor=make_predictor(method.prediction, known),
+        allocator=make_allocator(method.allocation, known),
+        planner=make_planner(method.planner, known),
     )
