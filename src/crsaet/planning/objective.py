@@ -1,0 +1,906 @@
+"""The DC-RTO objective, Eq. 18 of the paper, for batches of candidate horizons (SPEC §7).
+
+For UAV i and a candidate heading-change sequence ``dpsi_0 .. dpsi_{P-1}`` the predicted
+positions ``p_1 .. p_P`` (step motion of SPEC §2) define the objective to maximise::
+
+    J = w1 J_T + w2 J_F - w3 C1 - w4 C2 - w5 C3 - w_border B + w_A J_A
+
+- :func:`target_gain` J_T (Eq. 10): sum over the *union* of the horizon footprints of
+  ``(1 - xi_m) p_m``, ``xi_m = [p_m >= delta_p]`` (confirmed cells earn nothing).
+- :func:`information_gain` J_F (Eq. 11): sum over the same union of ``chi_m p_m``.
+- :func:`turn_cost` C1 (Eq. 12): ``sum_q |dpsi_q|``.
+- :func:`collision_cost` C2 (Eq. 13-14, SPEC Decision): repulsion from neighbours'
+  predicted trajectories, zero unless a neighbour is within D_safe inside the sector
+  ``|phi_ij| <= phi_max`` ahead.
+- :func:`zone_cost` C3 (Eq. 15-16): ``sum over zones and horizon segments of
+  (R_all - d_f)`` where ``d_f < R_all``.
+- :func:`border_cost` B (beyond the paper): metres outside the area at the horizon
+  positions, plus how far the terminal loiter circle would leave it.
+- :func:`assignment_progress` J_A (SPEC §6 Decision): progress towards the assigned goal
+  over the horizon, in steps of d; zero without a goal.
+
+Every term is a separate function batched over ``(n_uav, n_particles)`` candidates. The
+planners use :class:`PlanningObjective`, which prepares what depends only on the step (the
+local windows of the maps, the neighbours' predictions) once and then evaluates whole
+swarms. Two devices make it fast:
+
+- **Local windows and row intervals.** A horizon's reach is ``P d + R_s`` (1175 m, ~41
+  cells), so each UAV's weight map is cut once per step to a ``41 x 41`` window with row
+  prefix sums. In every window row a footprint disc covers one interval of columns; the
+  union of a horizon's discs is computed per row as bit masks (one 64-bit word per row),
+  and a row whose union is one interval (almost all rows) is summed with two prefix-sum
+  look-ups. Rows with a gap fall back to an exact bitwise sum. Because J_T and J_F sum over
+  the same union, ``w1 J_T + w2 J_F`` is one union sum of the combined weights
+  ``w1 (1 - xi) p + w2 chi p``.
+- **Whole-horizon motion.** :class:`PlanningMotion` looks up all P step outcomes of a swarm
+  at once in the step model's own table and composes them with cumulative sums.
+
+:func:`footprint_union_reference` is the slow, obviously correct definition the tests hold
+the window implementation to.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Protocol
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from crsaet.geometry.angles import wrap
+from crsaet.geometry.grid import Grid
+
+F64 = NDArray[np.float64]
+
+_WORD = 62
+"""Columns per bit-mask word (``1 << 62`` still fits a signed 64-bit integer)."""
+_EMPTY = 1.0e9
+"""Half-width [cells] given to rows a disc does not reach, so their interval is empty."""
+
+
+class StepMotion(Protocol):
+    """The part of :class:`crsaet.world.uav.StepModel` the planners use."""
+
+    step_distance: float
+    min_turn_radius: float
+    max_turn: float
+
+    @property
+    def nodes(self) -> F64: ...
+
+    def advance(self, poses: ArrayLike, dpsi: ArrayLike) -> F64: ...
+
+    def rollout(self, poses: ArrayLike, dpsi_seq: ArrayLike) -> F64: ...
+
+    def paths(self, poses: ArrayLike, dpsi: ArrayLike, n: int = 16) -> F64: ...
+
+
+# --------------------------------------------------------------------------- motion
+class PlanningMotion:
+    """Whole-horizon rollouts for swarms of candidates, from a step model's own table.
+
+    The step outcome ``(dx, dy, dheading)`` in the UAV frame depends on the command only
+    (SPEC §2). This class samples the step model at its table nodes once (through its public
+    :meth:`~crsaet.world.uav.StepModel.advance`) and interpolates linearly in the command, so
+    all P steps of a swarm need one table look-up, then cumulative sums compose them. It
+    agrees with :meth:`StepModel.rollout` to well under a millimetre (tested).
+
+    Args:
+        model: the step model the world moves the UAVs with.
+    """
+
+    def __init__(self, model: StepMotion) -> None:
+        self.model = model
+        self.step_distance = float(model.step_distance)
+        self.max_turn = float(model.max_turn)
+        nodes = np.asarray(model.nodes, dtype=np.float64)
+        local = np.asarray(model.advance(np.zeros((nodes.size, 3)), nodes), dtype=np.float64)
+        width = np.diff(nodes)
+        inv = np.divide(1.0, width, out=np.zeros_like(width), where=width > 0.0)
+        slope = np.zeros_like(local)
+        slope[:-1] = np.diff(local, axis=0) * inv[:, None]
+        self._nodes = nodes
+        # One row per node: value and slope of dx, dy, dheading (a single gather per look-up).
+        self._table = np.ascontiguousarray(np.hstack([local, slope]))
+
+    def local(self, dpsi: F64) -> tuple[F64, F64, F64]:
+        """Step outcomes ``(dx [m], dy [m], dheading [rad])`` of commands (clamped)."""
+        a = np.minimum(np.abs(dpsi), self.max_turn)
+        i = np.searchsorted(self._nodes, a, side="right") - 1
+        np.minimum(i, self._nodes.size - 1, out=i)
+        row = self._table[i]
+        f = a - self._nodes[i]
+        sign = np.where(dpsi < 0.0, -1.0, 1.0)
+        dx = row[..., 0] + f * row[..., 3]
+        dy = (row[..., 1] + f * row[..., 4]) * sign
+        dh = (row[..., 2] + f * row[..., 5]) * sign
+        return dx, dy, dh
+
+    def rollout_steps(self, poses: F64, dpsi: F64) -> tuple[F64, F64, F64]:
+        """Horizon states in step-major layout.
+
+        Args:
+            poses: ``(N, 3)`` start poses.
+            dpsi: ``(P, N)`` commands, step-major.
+
+        Returns:
+            ``x, y, psi`` each ``(P + 1, N)``; row 0 is the start, ``psi`` is not wrapped.
+        """
+        dx, dy, dh = self.local(dpsi)
+        p, n = dpsi.shape
+        psi = np.empty((p + 1, n))
+        psi[0] = poses[:, 2]
+        np.cumsum(dh, axis=0, out=psi[1:])
+        psi[1:] += poses[:, 2]
+        c = np.cos(psi[:-1])
+        s = np.sin(psi[:-1])
+        x = np.empty((p + 1, n))
+        y = np.empty((p + 1, n))
+        x[0] = poses[:, 0]
+        y[0] = poses[:, 1]
+        np.cumsum(c * dx - s * dy, axis=0, out=x[1:])
+        np.cumsum(s * dx + c * dy, axis=0, out=y[1:])
+        x[1:] += poses[:, 0]
+        y[1:] += poses[:, 1]
+        return x, y, psi
+
+    def rollout(self, poses: ArrayLike, dpsi_seq: ArrayLike) -> F64:
+        """Poses after each step, like :meth:`StepModel.rollout`.
+
+        Args:
+            poses: ``(n, 3)`` start poses.
+            dpsi_seq: ``(n, K, P)`` commands (K candidates per pose).
+
+        Returns:
+            ``(n, K, P, 3)`` poses, heading wrapped to (-pi, pi].
+        """
+        q = np.asarray(poses, dtype=np.float64)
+        seq = np.asarray(dpsi_seq, dtype=np.float64)
+        n, k, p = seq.shape
+        flat = np.ascontiguousarray(seq.reshape(n * k, p).T)
+        x, y, psi = self.rollout_steps(np.repeat(q, k, axis=0), flat)
+        out = np.stack([x[1:], y[1:], wrap(psi[1:])], axis=-1)  # (P, N, 3)
+        return np.ascontiguousarray(out.transpose(1, 0, 2)).reshape(n, k, p, 3)
+
+
+@dataclass(frozen=True)
+class Loiter:
+    """The full-rate turning circles a UAV can hold forever (the terminal safe set).
+
+    Repeating the command ``+dpsi_max`` (or ``-dpsi_max``) repeats one rigid motion in the
+    UAV's frame, so the UAV circles a fixed centre. If that circle is clear of a hazard, the
+    UAV can stay clear forever from there. The centres are given in the UAV frame (x
+    forward, y left).
+
+    Attributes:
+        commands: ``(2,)`` the two loiter commands ``(+dpsi_max, -dpsi_max)`` [rad].
+        centers: ``(2, 2)`` loiter centres in the UAV frame [m].
+        radius: largest distance [m] from a centre to the path flown around it.
+    """
+
+    commands: F64
+    centers: F64
+    radius: float
+
+    @classmethod
+    def from_model(cls, model: StepMotion, samples: int = 64) -> Loiter:
+        cmds = np.array([model.max_turn, -model.max_turn])
+        centers = np.zeros((2, 2))
+        radius = 0.0
+        for k, cmd in enumerate(cmds):
+            out = np.asarray(model.advance(np.zeros(3), cmd), dtype=np.float64)
+            th = float(out[2])
+            rot = np.array([[math.cos(th), -math.sin(th)], [math.sin(th), math.cos(th)]])
+            if abs(th) < 1e-9:  # no rotation: no circle (cannot happen for dpsi_max > 0)
+                centers[k] = (np.inf, np.inf)
+                radius = np.inf
+                continue
+            centers[k] = np.linalg.solve(np.eye(2) - rot, out[:2])
+            path = np.asarray(model.paths(np.zeros((1, 3)), np.array([cmd]), samples))[0]
+            radius = max(radius, float(np.max(np.hypot(*(path[:, :2] - centers[k]).T))))
+        return cls(commands=cmds, centers=centers, radius=radius)
+
+    def world_centers(self, x: F64, y: F64, psi: F64) -> tuple[F64, F64]:
+        """Loiter centres ``(2, ...)`` x and y [m] of poses ``(...)``."""
+        c, s = np.cos(psi), np.sin(psi)
+        lx = self.centers[:, 0].reshape((2,) + (1,) * np.ndim(x))
+        ly = self.centers[:, 1].reshape((2,) + (1,) * np.ndim(x))
+        return x + c * lx - s * ly, y + s * lx + c * ly
+
+
+# --------------------------------------------------------------------------- maps
+def confirmed(prob: F64, threshold: float) -> NDArray[np.bool_]:
+    """xi_m of Eq. 10: cells whose existence probability reached delta_p."""
+    return np.asarray(prob >= threshold)
+
+
+def target_weights(prob: F64, threshold: float) -> F64:
+    """Per-cell summand of J_T: ``(1 - xi_m) p_m`` (confirmed cells earn nothing)."""
+    return np.where(prob >= threshold, 0.0, prob)
+
+
+def information_weights(prob: F64, unc: F64) -> F64:
+    """Per-cell summand of J_F: ``chi_m p_m``."""
+    return np.asarray(unc * prob)
+
+
+def footprint_union_reference(
+    grid: Grid, weights: F64, positions: ArrayLike, radius: float
+) -> float:
+    """Sum of ``weights`` over the union of the discs around ``positions`` (slow, exact).
+
+    A cell belongs to the union when its centre lies within ``radius`` of at least one
+    position; it is counted once however many discs contain it.
+
+    Args:
+        grid: the search grid.
+        weights: ``(M,)`` per-cell weights.
+        positions: ``(P, 2)`` predicted positions [m].
+        radius: R_s [m].
+    """
+    pts = np.atleast_2d(np.asarray(positions, dtype=np.float64))
+    c = grid.centers
+    inside = np.zeros(grid.n_cells, dtype=bool)
+    for x, y in pts:
+        inside |= (c[:, 0] - x) ** 2 + (c[:, 1] - y) ** 2 <= radius * radius
+    return float(weights[inside].sum())
+
+
+class CoverageWindow:
+    """Union-of-footprints sums on per-UAV local windows (the fast J_T / J_F kernel).
+
+    Args:
+        grid: the search grid.
+        weights: ``(n, M)`` one weight map per UAV.
+        centers: ``(n, 2)`` the UAVs' current positions [m].
+        reach: largest distance [m] of a horizon position from its UAV's current position.
+        radius: footprint radius R_s [m].
+
+    Every position later passed to :meth:`union_sum` must lie within ``reach`` of its UAV's
+    centre (true by construction for horizons of ``P`` steps and ``reach >= P d``); the
+    window then contains every cell of every footprint.
+    """
+
+    def __init__(self, grid: Grid, weights: F64, centers: F64, reach: float, radius: float) -> None:
+        n = centers.shape[0]
+        self.grid = grid
+        self.radius = float(radius)
+        span = reach + radius
+        self.width = wc = min(grid.nx, math.floor(2.0 * span / grid.dx) + 2)
+        self.height = hr = min(grid.ny, math.floor(2.0 * span / grid.dy) + 2)
+        c0 = np.ceil((centers[:, 0] - span) / grid.dx - 0.5).astype(np.int64)
+        r0 = np.ceil((centers[:, 1] - span) / grid.dy - 0.5).astype(np.int64)
+        self.col0 = np.clip(c0, 0, grid.nx - wc)
+        self.row0 = np.clip(r0, 0, grid.ny - hr)
+        maps = np.asarray(weights, dtype=np.float64).reshape(n, grid.ny, grid.nx)
+        rows = self.row0[:, None] + np.arange(hr)
+        cols = self.col0[:, None] + np.arange(wc)
+        win = maps[np.arange(n)[:, None, None], rows[:, :, None], cols[:, None, :]]
+        self.window = np.ascontiguousarray(win)  # (n, H, W)
+        # Row prefix sums, with one empty row after each window where the scan rows of a
+        # candidate that needs fewer rows than the batch's longest scan may end.
+        pre = np.zeros((n, hr + 1, wc + 1))
+        np.cumsum(win, axis=2, out=pre[:, :hr, 1:])
+        self._prefix = pre.reshape(-1)
+        self._padded = np.zeros((n, hr + 1, wc))
+        self._padded[:, :hr] = win
+        self._words = -(-wc // _WORD)
+        self._rho_y = self.radius / grid.dy  # disc radius in rows
+        self._rho2 = (self.radius / grid.dx) ** 2
+        self._aspect2 = (grid.dy / grid.dx) ** 2
+        k = np.arange(hr, dtype=np.float64)
+        self._powers = np.column_stack([np.ones(hr), k, k * k])
+        self._scan = np.arange(hr, dtype=np.int64)[:, None]
+        self._cache: dict[bytes, tuple[F64, F64, NDArray[np.int64]]] = {}
+        self._shifts = np.arange(_WORD, dtype=np.int64)
+        self._buffers: dict[tuple[int, int], dict[str, NDArray[np.generic]]] = {}
+
+    def _workspace(self, p: int, n: int) -> dict[str, NDArray[np.generic]]:
+        ws = self._buffers.get((p, n))
+        if ws is None:
+            shape = (self.height * p * n,)
+            ws = {
+                "h": np.empty(shape),
+                "b": np.empty(shape),
+                "ai": np.empty(shape, dtype=np.int32),
+                "bi": np.empty(shape, dtype=np.int32),
+                "m": np.empty(shape, dtype=np.int64),
+                "coef": np.empty((3, p * n)),
+            }
+            self._buffers[(p, n)] = ws
+        return ws
+
+    def _layout(self, uav: NDArray[np.intp]) -> tuple[F64, F64, NDArray[np.int64]]:
+        """Per-candidate constants (cached): the ``(N,)`` offsets [cells] from grid to window
+        coordinates and the ``(N,)`` first padded prefix row of each candidate's window."""
+        key = uav.tobytes()
+        hit = self._cache.get(key)
+        if hit is not None:
+            return hit
+        first = (uav * (self.height + 1)).astype(np.int64)
+        made = (
+            np.asarray(self.col0[uav] + 0.5, dtype=np.float64),
+            np.asarray(self.row0[uav] + 0.5, dtype=np.float64),
+            first,
+        )
+        if len(self._cache) > 8:
+            self._cache.clear()
+        self._cache[key] = made
+        return made
+
+    def union_sum(self, x: F64, y: F64, uav: NDArray[np.intp]) -> F64:
+        """Sums of the weights over the union of each candidate's footprints.
+
+        Args:
+            x, y: ``(P, N)`` horizon positions [m] of N candidates, step-major.
+            uav: ``(N,)`` the window (UAV row of ``weights``) of each candidate.
+
+        Returns:
+            ``(N,)`` union sums.
+        """
+        g = self.grid
+        p, n = x.shape
+        wc = self.width
+        off_x, off_y, first = self._layout(uav)
+        xs = (x * (1.0 / g.dx) - off_x).reshape(-1)  # window columns
+        ys = y * (1.0 / g.dy) - off_y  # window rows, (P, N)
+        # Each candidate scans the window rows its discs can reach, from its own first row;
+        # the batch scans as many rows as its longest candidate needs.
+        last = self.height - 1
+        top = np.clip(np.ceil(ys.min(axis=0) - self._rho_y), 0.0, last)
+        bottom = np.clip(np.floor(ys.max(axis=0) + self._rho_y), -1.0, last)
+        hr = max(1, int(np.max(bottom - top)) + 1)
+        ys = (ys - top).reshape(-1)
+        ws = self._workspace(p, n)
+        size = hr * p * n
+        # Squared half-width [cells^2] of each disc's chord on each scan row k, as one
+        # product: rho^2 - s^2 (k - y)^2 = [1, k, k^2] . [rho^2 - s^2 y^2, 2 s^2 y, -s^2].
+        coef = ws["coef"]
+        np.multiply(ys, ys, out=coef[0])
+        coef[0] *= -self._aspect2
+        coef[0] += self._rho2
+        np.multiply(ys, 2.0 * self._aspect2, out=coef[1])
+        coef[2] = -self._aspect2
+        h = np.matmul(self._powers[:hr], coef, out=ws["h"][:size].reshape(hr, p * n))
+        with np.errstate(invalid="ignore"):
+            np.sqrt(h, out=h)  # NaN on rows the disc does not reach
+        np.fmax(h, -_EMPTY, out=h)  # ... which become empty intervals
+        b = np.add(xs + 1.0, h, out=ws["b"][:size].reshape(hr, p * n))
+        np.clip(b, 0.0, wc, out=b)
+        np.floor(b, out=b)  # one past the last column inside
+        a = np.subtract(xs, h, out=h)
+        np.clip(a, 0.0, wc, out=a)
+        np.ceil(a, out=a)  # first column inside
+        ai = ws["ai"][:size].reshape(hr, p * n)
+        bi = ws["bi"][:size].reshape(hr, p * n)
+        np.copyto(ai, a, casting="unsafe")
+        np.copyto(bi, b, casting="unsafe")
+        a3 = ai.reshape(hr, p, n)
+        b3 = bi.reshape(hr, p, n)
+        lo = a3.min(axis=1)  # (H, N) leftmost start of any interval, W if none
+        hi = b3.max(axis=1)  # rightmost end, 0 if none
+        np.maximum(bi, ai, out=bi)  # an empty interval is [a, a)
+        np.maximum(hi, lo, out=hi)
+        rel = np.minimum(top.astype(np.int64)[None, :] + self._scan[:hr], self.height)
+        row = first[None, :] + rel  # rows past the window read the empty row
+        base = row * (wc + 1)
+        total = self._prefix.take(base + hi) - self._prefix.take(base + lo)
+        m = np.asarray(ws["m"][:size], dtype=np.int64).reshape(hr, p * n)
+        tmp = ws["b"][:size].view(np.int64).reshape(hr, p * n)  # the float buffer is free
+        one = np.int64(1)
+        gap = np.zeros((hr, n), dtype=bool)
+        unions = []
+        for w in range(self._words):
+            if self._words == 1:
+                aw, bw, low, high = ai, bi, lo, hi
+            else:
+                aw = np.clip(ai - w * _WORD, 0, _WORD)
+                bw = np.clip(bi - w * _WORD, 0, _WORD)
+                low = np.clip(lo - w * _WORD, 0, _WORD)
+                high = np.clip(hi - w * _WORD, 0, _WORD)
+            np.left_shift(one, bw, out=m)
+            np.left_shift(one, aw, out=tmp)
+            m -= tmp
+            u = np.bitwise_or.reduce(m.reshape(hr, p, n), axis=1)
+            gap |= u != (np.left_shift(one, high) - np.left_shift(one, low))
+            unions.append(u)
+        gi = np.flatnonzero(gap)
+        if gi.size:
+            total.reshape(-1)[gi] = self._exact_rows(gi, unions, row)
+        return np.asarray(total.sum(axis=0))
+
+    def _exact_rows(
+        self, gi: NDArray[np.intp], unions: list[NDArray[np.int64]], row: NDArray[np.int64]
+    ) -> F64:
+        """Exact sums of the scan rows (flat indices ``gi`` of ``(H, N)``) with a gap."""
+        win = self._padded.reshape(-1, self.width)[row.reshape(-1)[gi]]  # (g, W)
+        out = np.zeros(gi.size)
+        for w, u in enumerate(unions):
+            c0 = w * _WORD
+            c1 = min(self.width, c0 + _WORD)
+            bits = (u.reshape(-1)[gi][:, None] >> self._shifts[: c1 - c0]) & 1
+            out += (bits * win[:, c0:c1]).sum(axis=1)
+        return out
+
+
+def target_gain(window: CoverageWindow, x: F64, y: F64, uav: NDArray[np.intp]) -> F64:
+    """J_T (Eq. 10) of N candidates: union sum of :func:`target_weights`.
+
+    Args:
+        window: a :class:`CoverageWindow` built on ``target_weights(p, delta_p)``.
+        x, y: ``(P, N)`` horizon positions [m] (steps 1..P), step-major.
+        uav: ``(N,)`` each candidate's UAV (row of the window's weights).
+    """
+    return window.union_sum(x, y, uav)
+
+
+def information_gain(window: CoverageWindow, x: F64, y: F64, uav: NDArray[np.intp]) -> F64:
+    """J_F (Eq. 11) of N candidates: union sum of :func:`information_weights`.
+
+    Args:
+        window: a :class:`CoverageWindow` built on ``information_weights(p, chi)``.
+        x, y: ``(P, N)`` horizon positions [m] (steps 1..P), step-major.
+        uav: ``(N,)`` each candidate's UAV.
+    """
+    return window.union_sum(x, y, uav)
+
+
+# --------------------------------------------------------------------------- costs
+def turn_cost(dpsi: F64) -> F64:
+    """C1 (Eq. 12): ``sum_q |dpsi_q|`` [rad] over the last axis (the horizon)."""
+    return np.asarray(np.abs(dpsi).sum(axis=-1))
+
+
+def collision_cost(
+    x: F64,
+    y: F64,
+    psi: F64,
+    others_x: F64,
+    others_y: F64,
+    pairs: NDArray[np.bool_],
+    safe_distance: float,
+    gain: float,
+    decay: float,
+    sector: float,
+) -> F64:
+    """C2 (Eq. 13-14, SPEC Decision): repulsion from neighbours' predicted trajectories.
+
+    At every horizon step q = 0..P-1, neighbour j repels UAV i with
+    ``F_ij = k_f exp(-omega_f D_ij / D_safe) (p_i - p_j) / D_ij`` when ``D_ij <= D_safe``
+    and j lies inside the sector ``|phi_ij| <= phi_max`` around i's heading (neighbours
+    behind are the trailing UAV's business). With ``F_q = sum_j F_ij`` and ``theta_q`` the
+    angle between F_q and i's displacement over step q+1::
+
+        C2 = sum_q (exp(|F_q|) - 1) (1 - cos theta_q) / 2
+
+    zero without a neighbour in the sector, zero when the step moves with the force, up to
+    ``exp(|F|) - 1`` when it moves straight against it.
+
+    Args:
+        x, y, psi: ``(P + 1, N)`` candidate states (row 0 the current pose) [m, m, rad].
+        others_x, others_y: ``(P + 1, J)`` the other UAVs' predicted positions [m].
+        pairs: ``(N, J)`` True where candidate n's UAV must consider UAV j.
+        safe_distance: D_safe [m].
+        gain: k_f.
+        decay: omega_f, per D_safe.
+        sector: phi_max [rad].
+
+    Returns:
+        ``(N,)`` costs.
+    """
+    if others_x.shape[1] == 0 or not pairs.any():
+        return np.zeros(x.shape[1])
+    p = x.shape[0] - 1
+    rx = x[:p, :, None] - others_x[:p, None, :]  # (P, N, J) from j to i
+    ry = y[:p, :, None] - others_y[:p, None, :]
+    d2 = rx * rx + ry * ry
+    if not (d2 <= safe_distance * safe_distance).any():
+        return np.zeros(x.shape[1])  # the common case: nobody that close
+    dist = np.sqrt(d2)
+    hx = np.cos(psi[:p])[:, :, None]
+    hy = np.sin(psi[:p])[:, :, None]
+    # j in the sector: angle between i's heading and the direction i -> j (= -r)
+    ahead = -(rx * hx + ry * hy) >= math.cos(sector) * dist
+    near = pairs[None] & (dist <= safe_distance) & (dist > 0.0) & ahead
+    mag = np.where(near, gain * np.exp(-decay * dist / safe_distance), 0.0)
+    inv = np.divide(mag, dist, out=np.zeros_like(dist), where=near)
+    fx = (rx * inv).sum(axis=-1)  # (P, N)
+    fy = (ry * inv).sum(axis=-1)
+    fmag = np.hypot(fx, fy)
+    ux = x[1:] - x[:-1]
+    uy = y[1:] - y[:-1]
+    umag = np.hypot(ux, uy)
+    denom = fmag * umag
+    cos = np.divide(ux * fx + uy * fy, denom, out=np.ones_like(denom), where=denom > 0.0)
+    return np.asarray((np.expm1(fmag) * (1.0 - cos) * 0.5).sum(axis=0))
+
+
+def segment_distances(x: F64, y: F64, centers: F64) -> F64:
+    """Distance [m] from each zone centre to each horizon segment (Eq. 15).
+
+    Args:
+        x, y: ``(P + 1, N)`` horizon positions, row 0 the current position.
+        centers: ``(Z, 2)`` zone centres O_f.
+
+    Returns:
+        ``(Z, P, N)`` distances ``|O_f - (p_q + t (p_{q+1} - p_q))|``, ``t`` clamped to
+        [0, 1] (the foot of the perpendicular).
+    """
+    ax, ay = x[:-1], y[:-1]
+    ux, uy = x[1:] - ax, y[1:] - ay
+    seg2 = ux * ux + uy * uy
+    inv = np.divide(1.0, seg2, out=np.zeros_like(seg2), where=seg2 > 0.0)
+    ox = centers[:, 0, None, None] - ax
+    oy = centers[:, 1, None, None] - ay
+    t = np.clip((ox * ux + oy * uy) * inv, 0.0, 1.0)
+    return np.asarray(np.hypot(ox - t * ux, oy - t * uy))
+
+
+def zone_cost(x: F64, y: F64, centers: F64, cost_radius: F64) -> F64:
+    """C3 (Eq. 15-16): ``sum over zones f and horizon segments of (R_all - d_f)^+`` [m].
+
+    Args:
+        x, y: ``(P + 1, N)`` horizon positions, row 0 the current position.
+        centers: ``(Z, 2)`` zone centres; cost_radius: ``(Z,)`` R_all = R_w + R_m [m].
+
+    Returns:
+        ``(N,)`` costs.
+    """
+    if centers.shape[0] == 0:
+        return np.zeros(x.shape[1])
+    cost = np.zeros(x.shape[1])
+    ax, ay = x[:-1], y[:-1]
+    ux, uy = x[1:] - ax, y[1:] - ay
+    seg2 = ux * ux + uy * uy
+    inv = np.divide(1.0, seg2, out=np.zeros_like(seg2), where=seg2 > 0.0)
+    for (cx, cy), r_all in zip(centers, cost_radius, strict=True):
+        ox = cx - ax
+        oy = cy - ay
+        t = (ox * ux + oy * uy) * inv
+        np.clip(t, 0.0, 1.0, out=t)
+        ox -= t * ux
+        oy -= t * uy
+        d = np.sqrt(ox * ox + oy * oy)
+        np.subtract(r_all, d, out=d)
+        np.maximum(d, 0.0, out=d)
+        cost += d.sum(axis=0)
+    return cost
+
+
+def outside_distance(x: F64, y: F64, size: tuple[float, float]) -> F64:
+    """Distance [m] from points to the area ``[0, L_x] x [0, L_y]`` (0 inside)."""
+    ex = np.maximum(np.maximum(-x, x - size[0]), 0.0)
+    ey = np.maximum(np.maximum(-y, y - size[1]), 0.0)
+    return np.asarray(np.hypot(ex, ey))
+
+
+def border_cost(x: F64, y: F64, psi: F64, size: tuple[float, float], loiter: Loiter | None) -> F64:
+    """Soft border cost B [m] (beyond the paper; SPEC §7 asks UAVs to stay in the area).
+
+    ``B = sum_{q=1..P} dist(p_q, area) + min over the two loiter circles at p_P of how far
+    the circle reaches outside the area``. The second term is a terminal condition: a UAV
+    whose horizon ends heading at the border, too close to turn back, is charged before
+    it is committed, which lets even a one-step horizon (greedy) stay inside.
+
+    Args:
+        x, y, psi: ``(P + 1, N)`` horizon states, row 0 the current pose.
+        size: (L_x, L_y) [m].
+        loiter: the fleet's loiter circles (None: no terminal term).
+
+    Returns:
+        ``(N,)`` costs.
+    """
+    cost = outside_distance(x[1:], y[1:], size).sum(axis=0)
+    if loiter is not None:
+        cx, cy = loiter.world_centers(x[-1], y[-1], psi[-1])
+        r = loiter.radius
+        excess = np.maximum.reduce([r - cx, cx + r - size[0], r - cy, cy + r - size[1]])
+        cost = cost + np.maximum(excess, 0.0).min(axis=0)
+    return np.asarray(cost)
+
+
+def assignment_progress(x: F64, y: F64, goal_x: F64, goal_y: F64, step_distance: float) -> F64:
+    """J_A (SPEC §6 Decision): progress towards the assigned goal over the horizon.
+
+    ``J_A = (|p_0 - g| - |p_P - g|) / d``, in steps of d (at most P); zero where the goal
+    is NaN (no assignment).
+
+    Args:
+        x, y: ``(P + 1, N)`` horizon positions, row 0 the current position.
+        goal_x, goal_y: ``(N,)`` the goal of each candidate's UAV [m] (NaN: none).
+        step_distance: d [m].
+    """
+    has = ~np.isnan(goal_x)
+    gx = np.where(has, goal_x, 0.0)
+    gy = np.where(has, goal_y, 0.0)
+    start = np.hypot(x[0] - gx, y[0] - gy)
+    end = np.hypot(x[-1] - gx, y[-1] - gy)
+    return np.where(has, (start - end) / step_distance, 0.0)
+
+
+# --------------------------------------------------------------------------- total
+@dataclass(frozen=True)
+class Weights:
+    """The weights of Eq. 18 and of the terms beyond the paper."""
+
+    w1: float
+    w2: float
+    w3: float
+    w4: float
+    w5: float
+    w_border: float
+    w_assign: float
+
+
+@dataclass(frozen=True)
+class ObjectiveTerms:
+    """Every term of Eq. 18 for a batch of candidates, each ``(n_uav, n_candidates)``.
+
+    ``total = w1 target + w2 information - w3 turn - w4 collision - w5 zone
+    - w_border border + w_assign assignment``.
+    """
+
+    target: F64
+    information: F64
+    turn: F64
+    collision: F64
+    zone: F64
+    border: F64
+    assignment: F64
+    total: F64
+
+
+@dataclass(frozen=True)
+class _Batch:
+    """Per-batch constants: each candidate's UAV, start pose, goal, and which candidates
+    can have non-zero C2, C3 and border costs."""
+
+    cand: NDArray[np.intp]
+    poses: F64
+    goal_x: F64
+    goal_y: F64
+    near_uav: NDArray[np.intp]
+    near_zone: NDArray[np.intp]
+    near_border: NDArray[np.intp]
+
+
+class PlanningObjective:
+    """Eq. 18 for the UAVs planning this step, prepared once, evaluated on whole swarms.
+
+    Args:
+        motion: the whole-horizon motion model.
+        grid: the search grid; size: the area (L_x, L_y) [m].
+        weights: term weights.
+        poses: ``(n, 3)`` current poses of the UAVs that plan (in this order).
+        prob, unc: ``(n, M)`` each planning UAV's own prior and uncertainty maps.
+        confirm_threshold: delta_p.
+        sensor_radius: R_s [m].
+        horizon: P.
+        goals: ``(n, 2)`` assigned goals [m], NaN for none.
+        others: ``(P + 1, J, 2)`` predicted positions of the UAVs that may repel (row 0
+            their current positions).
+        pairs: ``(n, J)`` True where planning UAV i must consider UAV j.
+        safe_distance, repulsion_gain, repulsion_decay, repulsion_sector: C2 parameters.
+        zone_centers: ``(Z, 2)``; zone_cost_radius: ``(Z,)`` R_all [m].
+        loiter: terminal loiter circles for the border cost (None: no terminal term).
+    """
+
+    def __init__(
+        self,
+        *,
+        motion: PlanningMotion,
+        grid: Grid,
+        size: tuple[float, float],
+        weights: Weights,
+        poses: F64,
+        prob: F64,
+        unc: F64,
+        confirm_threshold: float,
+        sensor_radius: float,
+        horizon: int,
+        goals: F64,
+        others: F64,
+        pairs: NDArray[np.bool_],
+        safe_distance: float,
+        repulsion_gain: float,
+        repulsion_decay: float,
+        repulsion_sector: float,
+        zone_centers: F64,
+        zone_cost_radius: F64,
+        loiter: Loiter | None,
+    ) -> None:
+        self.motion = motion
+        self.grid = grid
+        self.size = size
+        self.weights = weights
+        self.poses = np.asarray(poses, dtype=np.float64)
+        self.n_uav = self.poses.shape[0]
+        self.horizon = int(horizon)
+        self.prob = prob
+        self.unc = unc
+        self.confirm_threshold = confirm_threshold
+        self.sensor_radius = sensor_radius
+        self.reach = self.horizon * motion.step_distance
+        tw = target_weights(prob, confirm_threshold)
+        iw = information_weights(prob, unc)
+        self.coverage = CoverageWindow(
+            grid,
+            weights.w1 * tw + weights.w2 * iw,
+            self.poses[:, :2],
+            self.reach,
+            sensor_radius,
+        )
+        self.goals = np.asarray(goals, dtype=np.float64)
+        self.safe_distance = safe_distance
+        self.repulsion = (repulsion_gain, repulsion_decay, repulsion_sector)
+        self.zone_centers = zone_centers
+        self.zone_cost_radius = zone_cost_radius
+        self.loiter = loiter
+        self._tw = tw
+        self._iw = iw
+        # Which UAVs' candidates can have a non-zero cost at all: the others are skipped.
+        xy = self.poses[:, :2]
+        step = motion.step_distance
+        others = np.asarray(others, dtype=np.float64)
+        lead = np.arange(self.horizon)[:, None, None] * step  # reach at step q [m]
+        gap = np.hypot(
+            xy[None, :, None, 0] - others[: self.horizon, None, :, 0],
+            xy[None, :, None, 1] - others[: self.horizon, None, :, 1],
+        )
+        pairs = np.asarray(pairs, dtype=bool) & (gap - lead <= safe_distance).any(axis=0)
+        keep = pairs.any(axis=0)
+        self.others_x = np.ascontiguousarray(others[..., 0][:, keep])
+        self.others_y = np.ascontiguousarray(others[..., 1][:, keep])
+        self.pairs = pairs[:, keep]
+        self._near_uav: NDArray[np.bool_] = np.asarray(self.pairs.any(axis=1))
+        if zone_centers.shape[0]:
+            dz = np.hypot(xy[:, None, 0] - zone_centers[:, 0], xy[:, None, 1] - zone_centers[:, 1])
+            self._near_zone = (dz - zone_cost_radius).min(axis=1) <= self.reach
+        else:
+            self._near_zone = np.zeros(self.n_uav, dtype=bool)
+        extent = self.reach
+        if loiter is not None:
+            extent += float(np.max(np.hypot(*loiter.centers.T))) + loiter.radius
+        edge = np.minimum(
+            np.minimum(xy[:, 0], size[0] - xy[:, 0]), np.minimum(xy[:, 1], size[1] - xy[:, 1])
+        )
+        self._near_border = edge <= extent
+        self._batches: dict[tuple[bytes, int], _Batch] = {}
+
+    # ------------------------------------------------------------------ evaluation
+    def _batch(self, rows: NDArray[np.intp] | None, k: int) -> _Batch:
+        """Constants of a batch of ``k`` candidates per UAV of ``rows`` (cached)."""
+        uav = np.arange(self.n_uav) if rows is None else np.asarray(rows, dtype=np.intp)
+        key = (uav.tobytes(), k)
+        batch = self._batches.get(key)
+        if batch is None:
+            cand = np.repeat(uav, k)
+            batch = _Batch(
+                cand=cand,
+                poses=np.ascontiguousarray(self.poses[cand]),
+                goal_x=self.goals[cand, 0].copy(),
+                goal_y=self.goals[cand, 1].copy(),
+                near_uav=np.flatnonzero(self._near_uav[cand]),
+                near_zone=np.flatnonzero(self._near_zone[cand]),
+                near_border=np.flatnonzero(self._near_border[cand]),
+            )
+            if len(self._batches) > 8:
+                self._batches.clear()
+            self._batches[key] = batch
+        return batch
+
+    def _states(
+        self, dpsi: F64, rows: NDArray[np.intp] | None
+    ) -> tuple[F64, F64, F64, F64, _Batch]:
+        n, k, p = dpsi.shape
+        if p != self.horizon:
+            raise ValueError(
+                f"candidates have {p} steps, the objective's horizon is {self.horizon}"
+            )
+        batch = self._batch(rows, k)
+        if batch.cand.size != n * k:
+            raise ValueError(f"{n} candidate rows for {batch.cand.size // k} UAVs")
+        flat = np.ascontiguousarray(dpsi.reshape(n * k, p).T)  # (P, N)
+        x, y, psi = self.motion.rollout_steps(batch.poses, flat)
+        return flat, x, y, psi, batch
+
+    def _parts(
+        self, flat: F64, x: F64, y: F64, psi: F64, batch: _Batch
+    ) -> tuple[F64, F64, F64, F64, F64]:
+        gain, decay, sector = self.repulsion
+        n = batch.cand.size
+
+        def on(idx: NDArray[np.intp], fn: Callable[[F64, F64, F64], F64]) -> F64:
+            """``fn(x, y, psi)`` if any candidate may have a non-zero cost, else zeros.
+
+            The cost is computed for the whole batch: it is exactly zero for the other
+            candidates, and slicing the batch would cost more than it saves.
+            """
+            return fn(x, y, psi) if idx.size else np.zeros(n)
+
+        cand = batch.cand
+        c1 = turn_cost(flat.T)
+        c2 = on(
+            batch.near_uav,
+            lambda xs, ys, ps: collision_cost(
+                xs,
+                ys,
+                ps,
+                self.others_x,
+                self.others_y,
+                self.pairs[cand],
+                self.safe_distance,
+                gain,
+                decay,
+                sector,
+            ),
+        )
+        c3 = on(
+            batch.near_zone,
+            lambda xs, ys, ps: zone_cost(xs, ys, self.zone_centers, self.zone_cost_radius),
+        )
+        bord = on(
+            batch.near_border, lambda xs, ys, ps: border_cost(xs, ys, ps, self.size, self.loiter)
+        )
+        ja = assignment_progress(x, y, batch.goal_x, batch.goal_y, self.motion.step_distance)
+        return c1, c2, c3, bord, ja
+
+    def __call__(self, dpsi: F64, rows: NDArray[np.intp] | None = None) -> F64:
+        """Objective values ``(n, K)`` of candidates ``dpsi`` ``(n, K, P)``.
+
+        Args:
+            dpsi: heading-change sequences [rad] (clamped to +-dpsi_max by the motion).
+            rows: which planning UAVs the n candidate rows belong to (default: all, in
+                order).
+        """
+        n, k, _ = dpsi.shape
+        flat, x, y, psi, batch = self._states(dpsi, rows)
+        w = self.weights
+        total = self.coverage.union_sum(x[1:], y[1:], batch.cand)
+        c1, c2, c3, bord, ja = self._parts(flat, x, y, psi, batch)
+        total -= w.w3 * c1
+        if batch.near_uav.size:
+            total -= w.w4 * c2
+        if batch.near_zone.size:
+            total -= w.w5 * c3
+        if batch.near_border.size:
+            total -= w.w_border * bord
+        total += w.w_assign * ja
+        return np.asarray(total.reshape(n, k))
+
+    def terms(self, dpsi: F64, rows: NDArray[np.intp] | None = None) -> ObjectiveTerms:
+        """Every term separately (diagnostics and tests; slower than :meth:`__call__`)."""
+        n, k, _ = dpsi.shape
+        flat, x, y, psi, batch = self._states(dpsi, rows)
+        cand = batch.cand
+        centers = self.poses[:, :2]
+        jt = target_gain(
+            CoverageWindow(self.grid, self._tw, centers, self.reach, self.sensor_radius),
+            x[1:],
+            y[1:],
+            cand,
+        )
+        jf = information_gain(
+            CoverageWindow(self.grid, self._iw, centers, self.reach, self.sensor_radius),
+            x[1:],
+            y[1:],
+            cand,
+        )
+        c1, c2, c3, bord, ja = self._parts(flat, x, y, psi, batch)
+        w = self.weights
+        total = (
+            w.w1 * jt
+            + w.w2 * jf
+            - w.w3 * c1
+            - w.w4 * c2
+            - w.w5 * c3
+            - w.w_border * bord
+            + w.w_assign * ja
+        )
+
+        def r(v: F64) -> F64:
+            return np.asarray(v).reshape(n, k)
+
+        return ObjectiveTerms(r(jt), r(jf), r(c1), r(c2), r(c3), r(bord), r(ja), r(total))

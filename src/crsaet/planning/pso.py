@@ -1,0 +1,149 @@
+"""Particle swarm optimisation batched over UAVs and particles (SPEC §7, paper §3.4).
+
+Every UAV runs its own swarm (the problems are independent: DMPC plans each UAV on its own
+maps), but all swarms advance in lock-step as one array ``(n_uav, n_particles, P)``, so one
+objective call evaluates the whole fleet's particles.
+
+The update is the standard inertia-weight PSO::
+
+    v <- w v + c1 r1 (pbest - x) + c2 r2 (gbest - x),   |v| <= v_max
+    x <- clamp(x + v, lower, upper)
+
+Bounds are enforced by clamping (never by penalty); a coordinate that hits a bound loses its
+velocity (an absorbing wall), so particles can settle on a bound, where optimal turns often
+are. Seeds (the paper's redesigned initialisation) replace the first particles of a swarm.
+
+Example:
+    >>> import numpy as np
+    >>> target = np.array([0.3, -0.2])
+    >>> f = lambda x: -((x - target) ** 2).sum(axis=-1)
+    >>> r = maximise(f, n_uav=1, dim=2, bound=1.0, rng=np.random.default_rng(0),
+    ...              particles=20, iterations=60)
+    >>> bool(np.allclose(r.best[0], target, atol=1e-3))
+    True
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+F64 = NDArray[np.float64]
+
+Objective = Callable[[F64], F64]
+"""``f(X (n_uav, n_particles, dim)) -> (n_uav, n_particles)`` values to maximise."""
+
+
+@dataclass(frozen=True)
+class PsoResult:
+    """Outcome of :func:`maximise`.
+
+    Attributes:
+        best: ``(n_uav, dim)`` the best position found per swarm.
+        value: ``(n_uav,)`` its objective value.
+        iterations: swarm evaluations performed (the initial swarm counts as the first).
+        evaluations: objective values computed, over all swarms
+            (``n_uav * particles * iterations``).
+        history: ``(iterations, n_uav)`` best value after each iteration (non-decreasing).
+    """
+
+    best: F64
+    value: F64
+    iterations: int
+    evaluations: int
+    history: F64
+
+
+def maximise(
+    objective: Objective,
+    *,
+    n_uav: int,
+    dim: int,
+    bound: float,
+    rng: np.random.Generator,
+    particles: int = 20,
+    iterations: int = 50,
+    inertia: float = 0.72,
+    cognitive: float = 1.49,
+    social: float = 1.49,
+    velocity_clamp: float = 0.25,
+    seeds: F64 | None = None,
+) -> PsoResult:
+    """Maximise ``objective`` over the box ``[-bound, bound]^dim``, one swarm per UAV.
+
+    Args:
+        objective: batched objective, see :data:`Objective`; NaN counts as -inf.
+        n_uav: number of independent swarms.
+        dim: decision variables per swarm (the horizon P).
+        bound: half-width of the box [rad].
+        rng: the only source of randomness.
+        particles: particles per swarm (M_pop).
+        iterations: swarm evaluations including the initial one (N_pso).
+        inertia, cognitive, social: w, c1, c2.
+        velocity_clamp: v_max as a fraction of the box width ``2 bound``.
+        seeds: optional ``(n_uav, S, dim)`` initial particles (S <= particles); rows
+            containing NaN are drawn uniformly instead. Seeds are clamped to the box.
+
+    Returns:
+        A :class:`PsoResult`.
+    """
+    if particles < 1 or iterations < 1:
+        raise ValueError(f"need particles >= 1 and iterations >= 1, got {particles}, {iterations}")
+    shape = (n_uav, particles, dim)
+    vmax = velocity_clamp * 2.0 * bound
+    x = rng.uniform(-bound, bound, shape)
+    v = rng.uniform(-vmax, vmax, shape)
+    if seeds is not None:
+        s = np.asarray(seeds, dtype=np.float64)
+        if s.ndim != 3 or s.shape[0] != n_uav or s.shape[2] != dim or s.shape[1] > particles:
+            raise ValueError(
+                f"seeds must be (n_uav, S <= particles, dim) = ({n_uav}, "
+                f"<= {particles}, {dim}), got {s.shape}"
+            )
+        use = ~np.isnan(s).any(axis=2)
+        head = x[:, : s.shape[1]]
+        head[use] = np.clip(s[use], -bound, bound)
+    f = _values(objective, x)
+    pbest = x.copy()
+    pval = f
+    arange = np.arange(n_uav)
+    g = np.argmax(pval, axis=1)
+    gbest = pbest[arange, g]
+    gval = pval[arange, g]
+    history = np.empty((iterations, n_uav))
+    history[0] = gval
+    for it in range(1, iterations):
+        r = rng.random((2, *shape))
+        v *= inertia
+        v += cognitive * r[0] * (pbest - x)
+        v += social * r[1] * (gbest[:, None, :] - x)
+        np.clip(v, -vmax, vmax, out=v)
+        x += v
+        hit = np.abs(x) >= bound
+        np.clip(x, -bound, bound, out=x)
+        v[hit] = 0.0
+        f = _values(objective, x)
+        better = f > pval
+        pbest[better] = x[better]
+        pval = np.where(better, f, pval)
+        g = np.argmax(pval, axis=1)
+        gbest = pbest[arange, g]
+        gval = pval[arange, g]
+        history[it] = gval
+    return PsoResult(
+        best=gbest.copy(),
+        value=gval.copy(),
+        iterations=iterations,
+        evaluations=n_uav * particles * iterations,
+        history=history,
+    )
+
+
+def _values(objective: Objective, x: F64) -> F64:
+    f = np.asarray(objective(x), dtype=np.float64)
+    if f.shape != x.shape[:2]:
+        raise ValueError(f"objective returned shape {f.shape}, expected {x.shape[:2]}")
+    return np.where(np.isnan(f), -np.inf, f)
