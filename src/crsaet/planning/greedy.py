@@ -1,0 +1,78 @@
+"""Greedy one-step planner (a reference, SPEC §7): the best admissible heading change now.
+
+Each active UAV compares a fixed set of heading changes evenly spread over
+``[-dpsi_max, dpsi_max]`` (``PlannerConfig.greedy_candidates``, 15 by default) and takes the
+one maximising the one-step version of Eq. 18: the same objective functions as DC-RTO
+(:mod:`crsaet.planning.objective`) with a horizon of one step, so mostly
+``w1 J_T + w2 J_F`` of the footprint it will observe next, minus the turn, collision,
+no-fly-zone and border costs, plus progress towards an assigned goal. Neighbours are
+predicted to fly straight. The no-fly-zone hard check of :class:`~crsaet.planning.dmpc.ZoneGuard`
+and the border cost's terminal loiter condition (which lets a one-step planner stay inside
+the area) are the same as DC-RTO's.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from crsaet.config import PlannerConfig, Scenario
+from crsaet.planning.base import Plan, PlanningContext
+from crsaet.planning.dmpc import ZoneGuard, build_objective, choose_safe, default_step_model
+from crsaet.planning.objective import Loiter, PlanningMotion, StepMotion
+
+
+class Greedy:
+    """One-step greedy planner on each UAV's own map.
+
+    Args:
+        config: planner parameters (weights, ``greedy_candidates``, ``safety_samples``).
+        scenario: the mission.
+        step_model: the world's step model (default: built from the scenario).
+    """
+
+    name = "greedy"
+
+    def __init__(
+        self, config: PlannerConfig, scenario: Scenario, step_model: StepMotion | None = None
+    ) -> None:
+        self.config = config
+        self.scenario = scenario
+        self.model = step_model if step_model is not None else default_step_model(scenario)
+        self.motion = PlanningMotion(self.model)
+        self.loiter = Loiter.from_model(self.model)
+        self.guard = ZoneGuard(scenario, self.model, self.loiter, config.safety_samples)
+        turn = float(self.model.max_turn)  # the commands the step model can fly
+        self.candidates = np.linspace(-turn, turn, config.greedy_candidates)
+
+    def plan(self, ctx: PlanningContext, rng: np.random.Generator) -> Plan:
+        """This step's commands (``rng`` is unused: the planner is deterministic)."""
+        know = ctx.knowledge
+        n = know.n_uavs
+        commands = np.zeros(n)
+        value = np.full(n, np.nan)
+        unsafe = np.zeros(n, dtype=bool)
+        act = np.flatnonzero(know.active)
+        if act.size == 0:
+            return Plan(commands, commands[:, None].copy(), value, 0, unsafe)
+        x, y, _ = self.motion.rollout_steps(know.poses, np.zeros((1, n)))
+        others = np.stack([x, y], axis=-1)  # neighbours fly straight
+        objective = build_objective(
+            self.config, self.scenario, self.motion, self.loiter, ctx, act, 1, others
+        )
+        u, m = act.size, self.candidates.size
+        cand = np.broadcast_to(self.candidates, (u, m))
+        vals = objective(np.ascontiguousarray(cand)[:, :, None])
+        pick = np.argmax(vals, axis=1)
+        flags = np.zeros(u, dtype=bool)
+        near = np.flatnonzero(self.guard.near(know.poses[act]))
+        if near.size:
+            clear, viab = self.guard.assess(
+                np.repeat(know.poses[act][near], m, axis=0), np.tile(self.candidates, near.size)
+            )
+            pick[near], flags[near] = choose_safe(
+                vals[near], clear.reshape(near.size, m), viab.reshape(near.size, m)
+            )
+        commands[act] = self.candidates[pick]
+        value[act] = vals[np.arange(u), pick]
+        unsafe[act] = flags
+        return Plan(commands, commands[:, None].copy(), value, int(vals.size), unsafe)
