@@ -110,7 +110,7 @@ def test_directional_beats_isotropic_over_30_seeds() -> None:
     """Acceptance (issue 3): Table 10 over seeds 0-29."""
     res = run_prediction_study(seeds=range(30), workers=2)
     iso = res.row("isotropic")
-    dg = res.row("directional sigma_theta=pi/6")
+    dg = res.row("directional pi/6")
     assert dg.direction_accuracy > iso.direction_accuracy
     assert dg.rmse_3 < iso.rmse_3
     wins, seeds = res.paired_wins(dg.label)

@@ -22,7 +22,7 @@ from crsaet.prediction import (
     make_predictor,
 )
 from crsaet.prediction.directional import directional_fields, stretch
-from crsaet.prediction.graph import diffuse
+from crsaet.prediction.graph import diffuse, neighbour_mean
 from crsaet.sim.knowledge import Knowledge
 
 SCEN = Scenario.model_validate(
@@ -218,3 +218,12 @@ def test_tracker_and_predictor_work_together() -> None:
         p = pred.predict(p, KNOW, tr.update(p, KNOW))
     assert tr.tracks.valid[:, 0].all()  # started from the report in the knowledge
     assert p.min() >= 0.0 and p.max() <= 1.0
+
+
+def test_compact_stretch_matches_eq_21_everywhere() -> None:
+    rng = np.random.default_rng(5)
+    p = rng.random((2, *GRID.shape))
+    gain = np.where(rng.random(p.shape) < 0.3, rng.uniform(0.0, 1.0, p.shape), 0.0)
+    gain[:, 0, :] = 0.7  # borders: mean over the existing neighbours
+    ref = np.clip(p + gain * (neighbour_mean(p, GRID) - p), 0.0, 1.0)
+    assert np.allclose(stretch(p, gain, GRID), ref)

@@ -183,3 +183,19 @@ def test_gate_peaks_vectorised_rows() -> None:
     p[1, b] = 1.0
     got = gate_peaks(p, np.array([[1050.0, 1000.0], [2000.0, 1900.0]]), 240.0, GRID)
     assert got.tolist() == [int(a), int(b)]
+
+
+@pytest.mark.parametrize("reacquire", [True, False])
+def test_track_reacquires_a_target_detected_beyond_its_gate(reacquire: bool) -> None:
+    tr = Tracker(GRID, PredictionConfig(reacquire=reacquire), SCEN)
+    tr.start(Report(0, 0, (3030.0, 3030.0), math.pi / 2, 8.0))  # 500 m off the target
+    target = GRID.cell_at([3530.0, 3030.0])
+    for _ in range(8):  # swept ground, the target seen in its cell
+        p = flat(0.05)
+        p[:, target] = 0.95
+        t = tr.update(p, knowledge(FAR))
+    err = float(np.hypot(*(t.position[0, 0] - GRID.center(target))))
+    if reacquire:
+        assert err == 0.0
+    else:  # SPEC gate only: the track coasts north and never sees the detection
+        assert err > 400.0

@@ -7,6 +7,7 @@ knows); the fleet is processed in one call over the leading UAV axis.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from typing import Protocol
 
 import numpy as np
@@ -26,3 +27,31 @@ class Predictor(Protocol):
     ) -> NDArray[np.float64]:
         """Return the predicted prior maps; rows of inactive UAVs may be left unchanged."""
         ...
+
+
+def map_active_rows(
+    prob: NDArray[np.float64],
+    active: NDArray[np.bool_],
+    fn: Callable[[NDArray[np.float64]], NDArray[np.float64]],
+) -> NDArray[np.float64]:
+    """Apply ``fn`` to the maps of the active UAVs, clip to [0, 1], leave the others as given.
+
+    ``fn`` receives ``(n_active, M)`` maps and must not modify them. When every UAV is active
+    the maps are passed without a gather/scatter copy (what matters on large grids).
+
+    Example:
+        >>> p = np.array([[0.2, 0.4], [0.6, 0.8]])
+        >>> map_active_rows(p, np.array([False, True]), lambda q: 2 * q).tolist()
+        [[0.2, 0.4], [1.0, 1.0]]
+    """
+    prob = np.asarray(prob, dtype=np.float64)
+    rows = np.flatnonzero(np.asarray(active, dtype=bool))
+    if rows.size == prob.shape[0]:
+        out = np.asarray(fn(prob), dtype=np.float64).reshape(prob.shape)
+        if out is prob or np.shares_memory(out, prob):
+            out = out.copy()
+        return np.clip(out, 0.0, 1.0, out=out)
+    out = prob.copy()
+    if rows.size:
+        out[rows] = np.clip(np.asarray(fn(prob[rows])).reshape(rows.size, -1), 0.0, 1.0)
+    return out

@@ -23,7 +23,7 @@ def render(result: PredictionStudyResult) -> list[Table]:
         ("Table 11 (prediction side): gamma, directional sigma_theta = pi/6", ("11",)),
     ):
         t = Table(title=title, title_justify="left")
-        t.add_column("Variant")
+        t.add_column("Variant", no_wrap=True)
         t.add_column("Direction acc. (%)", justify="right")
         t.add_column("1-step RMSE (m)", justify="right")
         t.add_column("3-step RMSE (m)", justify="right")

@@ -24,7 +24,8 @@ from numpy.typing import NDArray
 from crsaet.config import PredictionConfig, Scenario
 from crsaet.geometry.angles import wrap
 from crsaet.geometry.grid import Grid
-from crsaet.prediction.graph import diffuse, max_degree, neighbour_mean
+from crsaet.prediction.base import map_active_rows
+from crsaet.prediction.graph import diffuse, max_degree, neighbour_mean_at
 from crsaet.prediction.isotropic import euler_substeps
 from crsaet.prediction.tracks import Tracks
 from crsaet.sim.knowledge import Knowledge
@@ -115,9 +116,20 @@ def directional_fields(
 
 
 def stretch(p: NDArray[np.float64], gain: NDArray[np.float64], grid: Grid) -> NDArray[np.float64]:
-    """Eq. 21: ``p + gain (mean_8(p) - p)``, clipped to [0, 1]. Shapes as in ``gain``."""
-    q = p + gain * (neighbour_mean(p, grid) - p)
-    return np.clip(q, 0.0, 1.0)
+    """Eq. 21: ``p + gain (mean_8(p) - p)`` on the cells with a gain, clipped to [0, 1].
+
+    Cells without gain are returned unchanged; the cost grows with the number of cells
+    inside influence discs, not with M. Shapes as in ``gain`` (``(n, N_y, N_x)``).
+    """
+    q = np.array(p, dtype=np.float64, copy=True)
+    idx = np.flatnonzero(gain)
+    if idx.size == 0:
+        return q
+    pf = q.reshape(-1)
+    pm = pf[idx]
+    mean = neighbour_mean_at(q, idx, grid)
+    pf[idx] = np.clip(pm + gain.reshape(-1)[idx] * (mean - pm), 0.0, 1.0)
+    return q
 
 
 class DirectionalPredictor:
@@ -157,25 +169,24 @@ class DirectionalPredictor:
     def predict(
         self, prob: NDArray[np.float64], knowledge: Knowledge, tracks: Tracks
     ) -> NDArray[np.float64]:
-        out = np.array(prob, dtype=np.float64, copy=True)
         rows = np.flatnonzero(np.asarray(knowledge.active, dtype=bool))
-        if rows.size == 0:
-            return out
         c = self.config
         f = self.fields(tracks, rows)
-        p = out[rows].reshape(rows.size, *self.grid.shape)
-        p = stretch(p, f.gain, self.grid)
-        for _ in range(self.substeps):
-            p = diffuse(
-                p,
-                self.grid,
-                c.gamma,
-                heading=f.heading,
-                sigma_theta=c.sigma_theta,
-                connectivity=c.connectivity,
-                sigma_s=c.sigma_s,
-                dt=c.dt / self.substeps,
-                form=c.diffusion_form,
-            )
-        out[rows] = np.clip(p.reshape(rows.size, -1), 0.0, 1.0)
-        return out
+
+        def step(p: NDArray[np.float64]) -> NDArray[np.float64]:
+            q = stretch(p.reshape(rows.size, *self.grid.shape), f.gain, self.grid)
+            for _ in range(self.substeps):
+                q = diffuse(
+                    q,
+                    self.grid,
+                    c.gamma,
+                    heading=f.heading,
+                    sigma_theta=c.sigma_theta,
+                    connectivity=c.connectivity,
+                    sigma_s=c.sigma_s,
+                    dt=c.dt / self.substeps,
+                    form=c.diffusion_form,
+                )
+            return q
+
+        return map_active_rows(prob, knowledge.active, step)

@@ -25,7 +25,7 @@ Example:
     >>> res = run_prediction_study(seeds=range(1), settings=StudySettings(steps=12),
     ...                            variants=table10_variants()[:2])
     >>> [r.label for r in res.rows]
-    ['isotropic', 'directional sigma_theta=pi/4']
+    ['isotropic', 'directional pi/4']
 """
 
 from __future__ import annotations
@@ -51,6 +51,10 @@ from crsaet.prediction import Tracker, make_predictor
 from crsaet.sim.knowledge import Knowledge
 
 _CLAMP = 1e-6
+FIGURE_VARIANTS = ("isotropic", "directional pi/4", "directional pi/6", "adaptive pi/6")
+"""Variants drawn in Fig. 15."""
+FIGURE_SEEDS = 3
+"""The first seeds whose maps are kept for Fig. 15."""
 
 
 # --------------------------------------------------------------------------- settings
@@ -67,7 +71,7 @@ class StudySettings:
         orbit_radius: range [m] of each UAV's stand-off radius around the target.
         orbit_period: steps per revolution of a UAV's aim point around the target.
         target_speed: [m/s].
-        record_step: first step whose prior maps are kept for the figures (first seed only).
+        record_step: first step whose prior maps are kept for Fig. 15 (first seeds only).
     """
 
     steps: int = 60
@@ -95,10 +99,10 @@ def table10_variants() -> list[Variant]:
     """Isotropic, directional sigma_theta = pi/4, pi/6, pi/8, and adaptive (Table 10)."""
     return [
         Variant("isotropic", PredictionConfig(kind=PredictorKind.ISOTROPIC)),
-        Variant("directional sigma_theta=pi/4", PredictionConfig(sigma_theta=math.pi / 4)),
-        Variant("directional sigma_theta=pi/6", PredictionConfig(sigma_theta=math.pi / 6)),
-        Variant("directional sigma_theta=pi/8", PredictionConfig(sigma_theta=math.pi / 8)),
-        Variant("adaptive sigma_theta=pi/6", PredictionConfig(adaptive=True)),
+        Variant("directional pi/4", PredictionConfig(sigma_theta=math.pi / 4)),
+        Variant("directional pi/6", PredictionConfig(sigma_theta=math.pi / 6)),
+        Variant("directional pi/8", PredictionConfig(sigma_theta=math.pi / 8)),
+        Variant("adaptive pi/6", PredictionConfig(adaptive=True)),
     ]
 
 
@@ -106,7 +110,7 @@ def reference_variants() -> list[Variant]:
     """Rows beyond the paper: no prediction, GP-Baseline, and the conservative flux form."""
     return [
         Variant("none", PredictionConfig(kind=PredictorKind.NONE), "ref"),
-        Variant("gaussian (GP-Baseline)", PredictionConfig(kind=PredictorKind.GAUSSIAN), "ref"),
+        Variant("gaussian GP-Baseline", PredictionConfig(kind=PredictorKind.GAUSSIAN), "ref"),
         Variant("directional pi/6, flux form", PredictionConfig(diffusion_form="flux"), "ref"),
     ]
 
@@ -418,8 +422,8 @@ class PredictionStudyResult:
     """Share of the scored moves that were evasions [0, 1]."""
     elapsed: float
     """Wall time [s]."""
-    snapshots: dict[str, dict[int, dict[str, Any]]] = field(default_factory=dict)
-    """Per variant label and step: the first seed's records for the figures."""
+    snapshots: dict[str, dict[tuple[int, int], dict[str, Any]]] = field(default_factory=dict)
+    """Per variant label and (seed, step): records of the first seeds for Fig. 15."""
 
     def row(self, label: str) -> StudyRow:
         return next(r for r in self.rows if r.label == label)
@@ -523,7 +527,7 @@ def _run_seed(
     for v in variants:  # identical configurations (Table 10's pi/6 = Table 11's 0.10) run once
         key = v.config.model_dump_json()
         if key not in done:
-            done[key] = run_variant(chase, v, settings, record)
+            done[key] = run_variant(chase, v, settings, record and v.label in FIGURE_VARIANTS)
         runs.append(done[key])
     k = np.arange(settings.burn_in, settings.steps - 1)
     return runs, float(chase.evading[k].mean()) if k.size else 0.0
@@ -557,7 +561,7 @@ def run_prediction_study(
     if not seed_list:
         raise ValueError("the study needs at least one seed")
     t0 = time.perf_counter()
-    record = [figures_dir is not None and i == 0 for i in range(len(seed_list))]
+    record = [figures_dir is not None and i < FIGURE_SEEDS for i in range(len(seed_list))]
     if workers > 1:
         with ProcessPoolExecutor(max_workers=workers) as ex:
             per_seed = list(
@@ -584,11 +588,13 @@ def run_prediction_study(
                 seed_rmse_3=tuple(_rmse(r.error_3) for r in runs),
             )
         )
-    snaps: dict[str, dict[int, dict[str, Any]]] = {}
-    for j, v in enumerate(vs):
-        rec = per_seed[0][0][j].snapshot
-        if rec is not None:
-            snaps[v.label] = rec
+    snaps: dict[str, dict[tuple[int, int], dict[str, Any]]] = {}
+    for seed, ps in zip(seed_list, per_seed, strict=True):
+        for j, v in enumerate(vs):
+            rec = ps[0][j].snapshot
+            if rec is not None:
+                for k, snap in rec.items():
+                    snaps.setdefault(v.label, {})[(seed, k)] = snap
     result = PredictionStudyResult(
         rows=rows,
         seeds=seed_list,

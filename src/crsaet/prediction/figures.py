@@ -26,11 +26,11 @@ if TYPE_CHECKING:
 
     from crsaet.prediction.evaluation import PredictionStudyResult
 
-FIG15_PANELS = (
+FIG15_PANELS = (  # labels of crsaet.prediction.evaluation.FIGURE_VARIANTS
     ("isotropic", "(a) isotropic"),
-    ("directional sigma_theta=pi/4", "(b) directional, σθ = π/4"),
-    ("directional sigma_theta=pi/6", "(c) directional, σθ = π/6"),
-    ("adaptive sigma_theta=pi/6", "(d) adaptive"),
+    ("directional pi/4", "(b) directional, σθ = π/4"),
+    ("directional pi/6", "(c) directional, σθ = π/6"),
+    ("adaptive pi/6", "(d) adaptive"),
 )
 
 
@@ -142,15 +142,17 @@ def figure_dg_effect(
     return path
 
 
-def pick_step(snaps: dict[str, dict[int, dict[str, Any]]], labels: list[str]) -> int:
-    """The recorded step at which the worst of the panels' track errors is smallest.
+def pick_step(
+    snaps: dict[str, dict[tuple[int, int], dict[str, Any]]], labels: list[str]
+) -> tuple[int, int]:
+    """The recorded (seed, step) at which the worst of the panels' track errors is smallest.
 
     A figure shows one moment; this picks one at which the tracks, and so the directional
-    kernels, sit as close to the target as they get in this chase.
+    kernels, sit as close to the target as they get in the recorded chases.
     """
     steps = sorted(set.intersection(*(set(snaps[lab]) for lab in labels)))
 
-    def worst(k: int) -> float:
+    def worst(k: tuple[int, int]) -> float:
         return max(
             float(np.hypot(*(np.asarray(snaps[lab][k]["peak"]) - snaps[lab][k]["truth_prev"])))
             for lab in labels
@@ -162,8 +164,8 @@ def pick_step(snaps: dict[str, dict[int, dict[str, Any]]], labels: list[str]) ->
 def figure_patterns(result: PredictionStudyResult, path: Path) -> Path | None:
     """Paper Fig. 15: prior maps of the kernel configurations at one step of one chase.
 
-    Every panel is UAV 1's prior map on the study's first chase at the step chosen by
-    :func:`pick_step`; the star is the target's true position, the black arrow its true
+    Every panel is UAV 1's prior map at the (seed, step) chosen by :func:`pick_step` among
+    the study's first chases; the star is the target's true position, the black arrow its true
     next move (x5), the red arrow the predicting UAV's track heading (directional variants)
     drawn from its track peak, the crosses the UAVs.
     """
@@ -210,7 +212,7 @@ def figure_patterns(result: PredictionStudyResult, path: Path) -> Path | None:
         fig.colorbar(im, ax=list(axes), shrink=0.8, label="prior probability")
     ev = "evading" if first["evading"] else "routine motion"
     fig.suptitle(
-        f"Prior maps at step {k} of chase seed {result.seeds[0]} ({ev}); star: "
+        f"Prior maps at step {k[1]} of chase seed {k[0]} ({ev}); star: "
         "target, black: its next move x5, red: predicted heading, x: UAVs"
     )
     path.parent.mkdir(parents=True, exist_ok=True)

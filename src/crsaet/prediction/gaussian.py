@@ -12,6 +12,7 @@ from numpy.typing import NDArray
 from scipy import ndimage
 
 from crsaet.config import Scenario
+from crsaet.prediction.base import map_active_rows
 from crsaet.prediction.tracks import Tracks
 from crsaet.sim.knowledge import Knowledge
 
@@ -40,12 +41,13 @@ class GaussianPredictor:
     def predict(
         self, prob: NDArray[np.float64], knowledge: Knowledge, tracks: Tracks
     ) -> NDArray[np.float64]:
-        out = np.array(prob, dtype=np.float64, copy=True)
-        rows = np.flatnonzero(np.asarray(knowledge.active, dtype=bool))
         sy, sx = self.sigma_cells(knowledge)
-        if rows.size == 0 or (sy == 0.0 and sx == 0.0):
-            return out
-        maps = out[rows].reshape(rows.size, *self.grid.shape)
-        blurred = ndimage.gaussian_filter(maps, sigma=(0.0, sy, sx), mode="reflect")
-        out[rows] = np.clip(blurred.reshape(rows.size, -1), 0.0, 1.0)
-        return out
+        shape = self.grid.shape
+
+        def step(p: NDArray[np.float64]) -> NDArray[np.float64]:
+            if sy == 0.0 and sx == 0.0:
+                return p.copy()
+            maps = p.reshape(p.shape[0], *shape)
+            return ndimage.gaussian_filter(maps, sigma=(0.0, sy, sx), mode="reflect")
+
+        return map_active_rows(prob, knowledge.active, step)

@@ -40,6 +40,7 @@ Example:
 
 from __future__ import annotations
 
+import functools
 import math
 from enum import StrEnum
 from typing import Literal
@@ -399,11 +400,19 @@ def _uniform_stencil(
 def _degree_map(
     ny: int, nx: int, o: NDArray[np.int64], wk: NDArray[np.float64]
 ) -> NDArray[np.float64]:
-    """``sum_o wk_o [m - o inside the grid]`` for every cell m, shape ``(N_y, N_x)``."""
+    """``sum_o wk_o [m - o inside the grid]`` for every cell m, ``(N_y, N_x)``, read-only."""
+    return _degree_map_cached(ny, nx, tuple(map(tuple, o.tolist())), tuple(wk.tolist()))
+
+
+@functools.lru_cache(maxsize=16)
+def _degree_map_cached(
+    ny: int, nx: int, o: tuple[tuple[int, int], ...], wk: tuple[float, ...]
+) -> NDArray[np.float64]:
     deg = np.zeros((ny, nx))
-    for k in range(o.shape[0]):
-        dst, _ = _slices(int(o[k, 0]), int(o[k, 1]), ny, nx)
-        deg[dst] += wk[k]
+    for (ox, oy), w in zip(o, wk, strict=True):
+        dst, _ = _slices(int(ox), int(oy), ny, nx)
+        deg[dst] += w
+    deg.setflags(write=False)
     return deg
 
 
@@ -489,6 +498,24 @@ def neighbour_mean(p: ArrayLike, grid: Grid) -> NDArray[np.float64]:
     total = ndimage.correlate(b3, ring, mode="constant", cval=0.0)
     total /= _neighbour_count(ny, nx)
     return total.reshape(arr.shape)
+
+
+def neighbour_mean_at(
+    p: NDArray[np.float64], idx: NDArray[np.int64], grid: Grid
+) -> NDArray[np.float64]:
+    """:func:`neighbour_mean` at the flat indices ``idx`` of ``p`` (``(B, N_y, N_x)``) only."""
+    ny, nx = grid.shape
+    pf = np.asarray(p, dtype=np.float64).reshape(-1)
+    x = idx % nx
+    y = (idx // nx) % ny
+    total = np.zeros(idx.size)
+    count = np.zeros(idx.size)
+    for ox, oy in _OFFSETS_8:
+        ok = (x + ox >= 0) & (x + ox < nx) & (y + oy >= 0) & (y + oy < ny)
+        nb = np.where(ok, idx + oy * nx + ox, idx)
+        total += np.where(ok, pf[nb], 0.0)
+        count += ok
+    return total / np.maximum(count, 1.0)
 
 
 def _neighbour_count(ny: int, nx: int) -> NDArray[np.float64]:

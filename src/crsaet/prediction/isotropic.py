@@ -8,6 +8,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from crsaet.config import PredictionConfig, Scenario
+from crsaet.prediction.base import map_active_rows
 from crsaet.prediction.graph import diffuse, max_degree
 from crsaet.prediction.tracks import Tracks
 from crsaet.sim.knowledge import Knowledge
@@ -42,21 +43,19 @@ class IsotropicPredictor:
     def predict(
         self, prob: NDArray[np.float64], knowledge: Knowledge, tracks: Tracks
     ) -> NDArray[np.float64]:
-        out = np.array(prob, dtype=np.float64, copy=True)
-        rows = np.flatnonzero(np.asarray(knowledge.active, dtype=bool))
-        if rows.size == 0:
-            return out
         c = self.config
-        p = out[rows]
-        for _ in range(self.substeps):
-            p = diffuse(
-                p,
-                self.grid,
-                c.gamma,
-                connectivity=c.connectivity,
-                sigma_s=c.sigma_s,
-                dt=c.dt / self.substeps,
-                form=c.diffusion_form,
-            )
-        out[rows] = np.clip(p, 0.0, 1.0)
-        return out
+
+        def step(p: NDArray[np.float64]) -> NDArray[np.float64]:
+            for _ in range(self.substeps):
+                p = diffuse(
+                    p,
+                    self.grid,
+                    c.gamma,
+                    connectivity=c.connectivity,
+                    sigma_s=c.sigma_s,
+                    dt=c.dt / self.substeps,
+                    form=c.diffusion_form,
+                )
+            return p
+
+        return map_active_rows(prob, knowledge.active, step)

@@ -79,6 +79,7 @@ def gate_peaks(
     radius: ArrayLike,
     grid: Grid,
     prefer: NDArray[np.float64] | None = None,
+    rows: NDArray[np.int64] | None = None,
 ) -> NDArray[np.int64]:
     """Flat index of the most probable cell of each map inside a disc gate.
 
@@ -91,11 +92,13 @@ def gate_peaks(
         radius: gate radius [m], scalar or ``(n,)``.
         grid: the grid.
         prefer: ``(n, 2)`` points [m] that break ties, or None.
+        rows: if given, gate ``g`` reads map ``prob[rows[g]]`` (no copy of the maps) and
+            ``n = len(rows)``.
 
     Returns:
         ``(n,)`` flat indices.
     """
-    n = prob.shape[0]
+    n = prob.shape[0] if rows is None else len(rows)
     if n == 0:
         return np.zeros(0, dtype=np.int64)
     rad = np.broadcast_to(np.asarray(radius, dtype=np.float64), (n,))
@@ -118,7 +121,10 @@ def gate_peaks(
     if prefer is not None:
         d2 = (px - prefer[:, :1]) ** 2 + (py - prefer[:, 1:]) ** 2
     idx = np.clip(gy, 0, grid.ny - 1) * grid.nx + np.clip(gx, 0, grid.nx - 1)
-    vals = np.take_along_axis(prob, idx, axis=1)
+    if rows is None:
+        vals = np.take_along_axis(prob, idx, axis=1)
+    else:
+        vals = prob[np.asarray(rows)[:, None], idx]
     scale = max(float(grid.size[0]) ** 2 + float(grid.size[1]) ** 2, 1e-12)
     score = np.where(ok, vals - 1e-9 * d2 / scale, -np.inf)
     best = np.argmax(score, axis=1)
@@ -242,7 +248,12 @@ class Tracker:
 
     def copy(self) -> Tracker:
         """An independent copy (to roll predictions forward without touching this one)."""
-        return copy.deepcopy(self)
+        new = copy.copy(self)  # shares the grid, config and constants
+        for name, value in vars(self).items():
+            if isinstance(value, np.ndarray):
+                setattr(new, name, value.copy())
+        new._tracks = self._tracks.copy()
+        return new
 
     def start(self, report: Report) -> None:
         """Every (non-failed) UAV starts a track of ``report.target`` from the report."""
@@ -299,14 +310,14 @@ class Tracker:
             ahead = np.clip(ahead, 0.0, np.asarray(self.size))
             speed = float(t.speed[rows, j].max())
             radius = float(gate_radius(speed, self.step_seconds, self.config.gate_steps, cell))
-            cells = gate_peaks(prob[rows], ahead, radius, self.grid)
+            cells = gate_peaks(prob, ahead, radius, self.grid, rows=rows)
             fixed = prob[rows, cells] >= self.fix_threshold
             if self.config.reacquire and not fixed.all():
                 lost = rows[~fixed]
                 self._since[lost, j] += 1
                 reach = radius + speed * self.step_seconds * self._since[lost, j]
                 alt = gate_peaks(
-                    prob[lost], self._fix[lost, j], reach, self.grid, prefer=ahead[~fixed]
+                    prob, self._fix[lost, j], reach, self.grid, prefer=ahead[~fixed], rows=lost
                 )
                 found_again = prob[lost, alt] >= self.fix_threshold
                 sub = cells[~fixed]
