@@ -309,6 +309,16 @@ def test_objective_is_the_weighted_sum_of_the_reference_terms(
     )
     np.testing.assert_allclose(terms.total, expected, rtol=1e-12)
     np.testing.assert_allclose(terms.turn, np.abs(dpsi).sum(-1))
+    start = np.broadcast_to(poses[:, None, None, :2], (3, 8, 1, 2))
+    path = np.concatenate([start, states[..., :2]], axis=2).reshape(24, 4, 2)
+    ja = assignment_progress(
+        path[:, :, 0].T,
+        path[:, :, 1].T,
+        np.repeat(goals[:, 0], 8),
+        np.repeat(goals[:, 1], 8),
+        125.0,
+    )
+    np.testing.assert_allclose(terms.assignment.reshape(-1), ja, atol=1e-6)
     assert (terms.assignment[1] == 0.0).all()  # no goal
     assert (terms.zone[2] == 0.0).all() and (terms.border[2] == 0.0).all()
     assert terms.zone[0].max() > 0.0  # flying at a zone 400 m ahead

@@ -95,28 +95,32 @@ class PlanningMotion:
         self.model = model
         self.step_distance = float(model.step_distance)
         self.max_turn = float(model.max_turn)
-        nodes = np.asarray(model.nodes, dtype=np.float64)
-        local = np.asarray(model.advance(np.zeros((nodes.size, 3)), nodes), dtype=np.float64)
-        width = np.diff(nodes)
-        inv = np.divide(1.0, width, out=np.zeros_like(width), where=width > 0.0)
+        # A uniform table over [-max_turn, max_turn] (index arithmetic, no search); linear
+        # interpolation on 8192 intervals stays within ~2e-5 m of the step model.
+        n = self.NODES
+        nodes = np.linspace(-self.max_turn, self.max_turn, n)
+        local = np.asarray(model.advance(np.zeros((n, 3)), nodes), dtype=np.float64)
         slope = np.zeros_like(local)
-        slope[:-1] = np.diff(local, axis=0) * inv[:, None]
-        self._nodes = nodes
-        # One row per node: value and slope of dx, dy, dheading (a single gather per look-up).
-        self._table = np.ascontiguousarray(np.hstack([local, slope]))
+        slope[:-1] = np.diff(local, axis=0)  # per interval (the fraction is in [0, 1))
+        self._scale = (n - 1) / (2.0 * self.max_turn)
+        # Rows: value and slope of dx, dy, dheading; one gather per look-up.
+        self._table = np.ascontiguousarray(np.vstack([local.T, slope.T]))  # (6, n)
+
+    NODES = 8193
+    """Table nodes over the admissible commands."""
 
     def local(self, dpsi: F64) -> tuple[F64, F64, F64]:
         """Step outcomes ``(dx [m], dy [m], dheading [rad])`` of commands (clamped)."""
-        a = np.minimum(np.abs(dpsi), self.max_turn)
-        i = np.searchsorted(self._nodes, a, side="right") - 1
-        np.minimum(i, self._nodes.size - 1, out=i)
-        row = self._table[i]
-        f = a - self._nodes[i]
-        sign = np.where(dpsi < 0.0, -1.0, 1.0)
-        dx = row[..., 0] + f * row[..., 3]
-        dy = (row[..., 1] + f * row[..., 4]) * sign
-        dh = (row[..., 2] + f * row[..., 5]) * sign
-        return dx, dy, dh
+        s = np.multiply(dpsi, self._scale)
+        s += self.max_turn * self._scale
+        np.clip(s, 0.0, self.NODES - 1, out=s)
+        i = s.astype(np.intp)
+        np.minimum(i, self.NODES - 2, out=i)
+        s -= i
+        t = self._table.take(i, axis=1)  # (6, ...)
+        out = t[3:] * s
+        out += t[:3]
+        return out[0], out[1], out[2]
 
     def rollout_steps(self, poses: F64, dpsi: F64) -> tuple[F64, F64, F64]:
         """Horizon states in step-major layout.
@@ -131,19 +135,22 @@ class PlanningMotion:
         dx, dy, dh = self.local(dpsi)
         p, n = dpsi.shape
         psi = np.empty((p + 1, n))
-        psi[0] = poses[:, 2]
-        np.cumsum(dh, axis=0, out=psi[1:])
-        psi[1:] += poses[:, 2]
-        c = np.cos(psi[:-1])
-        s = np.sin(psi[:-1])
         x = np.empty((p + 1, n))
         y = np.empty((p + 1, n))
+        psi[0] = poses[:, 2]
         x[0] = poses[:, 0]
         y[0] = poses[:, 1]
-        np.cumsum(c * dx - s * dy, axis=0, out=x[1:])
-        np.cumsum(s * dx + c * dy, axis=0, out=y[1:])
-        x[1:] += poses[:, 0]
-        y[1:] += poses[:, 1]
+        for q in range(p):  # P is small: row-wise sums beat cumsum's overhead
+            np.add(psi[q], dh[q], out=psi[q + 1])
+        c = np.cos(psi[:-1])
+        s = np.sin(psi[:-1])
+        ux = c * dx
+        ux -= s * dy
+        uy = s * dx
+        uy += c * dy
+        for q in range(p):
+            np.add(x[q], ux[q], out=x[q + 1])
+            np.add(y[q], uy[q], out=y[q + 1])
         return x, y, psi
 
     def rollout(self, poses: ArrayLike, dpsi_seq: ArrayLike) -> F64:
@@ -287,6 +294,8 @@ class CoverageWindow:
         self._padded = np.zeros((n, hr + 1, wc))
         self._padded[:, :hr] = win
         self._words = -(-wc // _WORD)
+        self._end_lo = np.array([-wc, 0.0]).reshape(2, 1, 1)
+        self._end_hi = np.array([0.0, wc]).reshape(2, 1, 1)
         self._rho_y = self.radius / grid.dy  # disc radius in rows
         self._rho2 = (self.radius / grid.dx) ** 2
         self._aspect2 = (grid.dy / grid.dx) ** 2
@@ -300,13 +309,13 @@ class CoverageWindow:
     def _workspace(self, p: int, n: int) -> dict[str, NDArray[np.generic]]:
         ws = self._buffers.get((p, n))
         if ws is None:
-            shape = (self.height * p * n,)
+            size = self.height * p * n
             ws = {
-                "h": np.empty(shape),
-                "b": np.empty(shape),
-                "ai": np.empty(shape, dtype=np.int32),
-                "bi": np.empty(shape, dtype=np.int32),
-                "m": np.empty(shape, dtype=np.int64),
+                "h": np.empty(size),
+                "e": np.empty(2 * size),
+                "ie": np.empty(2 * size, dtype=np.int64),
+                "m": np.empty(2 * size, dtype=np.int64),
+                "shift": np.empty(2 * p * n),
                 "coef": np.empty((3, p * n)),
             }
             self._buffers[(p, n)] = ws
@@ -367,16 +376,19 @@ class CoverageWindow:
         with np.errstate(invalid="ignore"):
             np.sqrt(h, out=h)  # NaN on rows the disc does not reach
         np.fmax(h, -_EMPTY, out=h)  # ... which become empty intervals
-        b = np.add(xs + 1.0, h, out=ws["b"][:size].reshape(hr, p * n))
-        np.clip(b, 0.0, wc, out=b)
-        np.floor(b, out=b)  # one past the last column inside
-        a = np.subtract(xs, h, out=h)
-        np.clip(a, 0.0, wc, out=a)
-        np.ceil(a, out=a)  # first column inside
-        ai = ws["ai"][:size].reshape(hr, p * n)
-        bi = ws["bi"][:size].reshape(hr, p * n)
-        np.copyto(ai, a, casting="unsafe")
-        np.copyto(bi, b, casting="unsafe")
+        # Both ends at once: e[0] = -(first column inside) = floor(h - x), clipped to
+        # [-W, 0]; e[1] = one past the last column inside = floor(x + 1 + h), in [0, W].
+        ends = ws["e"][: 2 * size].reshape(2, hr, p * n)
+        shift = ws["shift"][: 2 * p * n].reshape(2, 1, p * n)
+        np.negative(xs, out=shift[0, 0])
+        np.add(xs, 1.0, out=shift[1, 0])
+        np.add(h, shift, out=ends)
+        np.clip(ends, self._end_lo, self._end_hi, out=ends)
+        np.floor(ends, out=ends)
+        iends = ws["ie"][: 2 * size].reshape(2, hr, p * n)
+        np.copyto(iends, ends, casting="unsafe")
+        ai, bi = iends[0], iends[1]
+        np.negative(ai, out=ai)
         a3 = ai.reshape(hr, p, n)
         b3 = bi.reshape(hr, p, n)
         lo = a3.min(axis=1)  # (H, N) leftmost start of any interval, W if none
@@ -387,22 +399,19 @@ class CoverageWindow:
         row = first[None, :] + rel  # rows past the window read the empty row
         base = row * (wc + 1)
         total = self._prefix.take(base + hi) - self._prefix.take(base + lo)
-        m = np.asarray(ws["m"][:size], dtype=np.int64).reshape(hr, p * n)
-        tmp = ws["b"][:size].view(np.int64).reshape(hr, p * n)  # the float buffer is free
+        masks = np.asarray(ws["m"][: 2 * size], dtype=np.int64).reshape(2, hr, p * n)
         one = np.int64(1)
         gap = np.zeros((hr, n), dtype=bool)
         unions = []
         for w in range(self._words):
             if self._words == 1:
-                aw, bw, low, high = ai, bi, lo, hi
+                np.left_shift(one, iends, out=masks)
+                low, high = lo, hi
             else:
-                aw = np.clip(ai - w * _WORD, 0, _WORD)
-                bw = np.clip(bi - w * _WORD, 0, _WORD)
+                np.left_shift(one, np.clip(iends - w * _WORD, 0, _WORD), out=masks)
                 low = np.clip(lo - w * _WORD, 0, _WORD)
                 high = np.clip(hi - w * _WORD, 0, _WORD)
-            np.left_shift(one, bw, out=m)
-            np.left_shift(one, aw, out=tmp)
-            m -= tmp
+            m = np.subtract(masks[1], masks[0], out=masks[1])
             u = np.bitwise_or.reduce(m.reshape(hr, p, n), axis=1)
             gap |= u != (np.left_shift(one, high) - np.left_shift(one, low))
             unions.append(u)
@@ -492,27 +501,29 @@ def collision_cost(
     """
     if others_x.shape[1] == 0 or not pairs.any():
         return np.zeros(x.shape[1])
-    p = x.shape[0] - 1
+    p, n = x.shape[0] - 1, x.shape[1]
     rx = x[:p, :, None] - others_x[:p, None, :]  # (P, N, J) from j to i
     ry = y[:p, :, None] - others_y[:p, None, :]
     d2 = rx * rx + ry * ry
-    if not (d2 <= safe_distance * safe_distance).any():
-        return np.zeros(x.shape[1])  # the common case: nobody that close
-    dist = np.sqrt(d2)
-    hx = np.cos(psi[:p])[:, :, None]
-    hy = np.sin(psi[:p])[:, :, None]
+    close = (d2 <= safe_distance * safe_distance) & (d2 > 0.0) & pairs[None]
+    hit = np.flatnonzero(close)
+    if hit.size == 0:
+        return np.zeros(n)  # the common case: nobody that close
+    # Only the few (step, candidate, neighbour) triples within D_safe are worked on.
+    q, c, _ = np.unravel_index(hit, close.shape)
+    rx_h, ry_h = rx.reshape(-1)[hit], ry.reshape(-1)[hit]
+    dist = np.sqrt(d2.reshape(-1)[hit])
+    heading = psi[q, c]
     # j in the sector: angle between i's heading and the direction i -> j (= -r)
-    ahead = -(rx * hx + ry * hy) >= math.cos(sector) * dist
-    near = pairs[None] & (dist <= safe_distance) & (dist > 0.0) & ahead
-    mag = np.where(near, gain * np.exp(-decay * dist / safe_distance), 0.0)
-    inv = np.divide(mag, dist, out=np.zeros_like(dist), where=near)
-    fx = (rx * inv).sum(axis=-1)  # (P, N)
-    fy = (ry * inv).sum(axis=-1)
+    ahead = -(rx_h * np.cos(heading) + ry_h * np.sin(heading)) >= math.cos(sector) * dist
+    w = np.where(ahead, gain * np.exp(-decay * dist / safe_distance) / dist, 0.0)
+    cell = q * n + c
+    fx = np.bincount(cell, rx_h * w, minlength=p * n).reshape(p, n)  # (P, N)
+    fy = np.bincount(cell, ry_h * w, minlength=p * n).reshape(p, n)
     fmag = np.hypot(fx, fy)
     ux = x[1:] - x[:-1]
     uy = y[1:] - y[:-1]
-    umag = np.hypot(ux, uy)
-    denom = fmag * umag
+    denom = fmag * np.hypot(ux, uy)
     cos = np.divide(ux * fx + uy * fy, denom, out=np.ones_like(denom), where=denom > 0.0)
     return np.asarray((np.expm1(fmag) * (1.0 - cos) * 0.5).sum(axis=0))
 
@@ -534,8 +545,14 @@ def segment_distances(x: F64, y: F64, centers: F64) -> F64:
     inv = np.divide(1.0, seg2, out=np.zeros_like(seg2), where=seg2 > 0.0)
     ox = centers[:, 0, None, None] - ax
     oy = centers[:, 1, None, None] - ay
-    t = np.clip((ox * ux + oy * uy) * inv, 0.0, 1.0)
-    return np.asarray(np.hypot(ox - t * ux, oy - t * uy))
+    t = (ox * ux + oy * uy) * inv
+    np.clip(t, 0.0, 1.0, out=t)
+    ox -= t * ux
+    oy -= t * uy
+    ox *= ox
+    oy *= oy
+    ox += oy
+    return np.sqrt(ox, out=ox)
 
 
 def zone_cost(x: F64, y: F64, centers: F64, cost_radius: F64) -> F64:
@@ -550,23 +567,10 @@ def zone_cost(x: F64, y: F64, centers: F64, cost_radius: F64) -> F64:
     """
     if centers.shape[0] == 0:
         return np.zeros(x.shape[1])
-    cost = np.zeros(x.shape[1])
-    ax, ay = x[:-1], y[:-1]
-    ux, uy = x[1:] - ax, y[1:] - ay
-    seg2 = ux * ux + uy * uy
-    inv = np.divide(1.0, seg2, out=np.zeros_like(seg2), where=seg2 > 0.0)
-    for (cx, cy), r_all in zip(centers, cost_radius, strict=True):
-        ox = cx - ax
-        oy = cy - ay
-        t = (ox * ux + oy * uy) * inv
-        np.clip(t, 0.0, 1.0, out=t)
-        ox -= t * ux
-        oy -= t * uy
-        d = np.sqrt(ox * ox + oy * oy)
-        np.subtract(r_all, d, out=d)
-        np.maximum(d, 0.0, out=d)
-        cost += d.sum(axis=0)
-    return cost
+    d = segment_distances(x, y, centers)  # (Z, P, N)
+    np.subtract(cost_radius[:, None, None], d, out=d)
+    np.maximum(d, 0.0, out=d)
+    return np.asarray(d.reshape(-1, x.shape[1]).sum(axis=0))
 
 
 def outside_distance(x: F64, y: F64, size: tuple[float, float]) -> F64:
@@ -661,7 +665,10 @@ class _Batch:
     poses: F64
     goal_x: F64
     goal_y: F64
+    start_distance: F64
+    progress_scale: F64
     near_uav: NDArray[np.intp]
+    pairs: NDArray[np.bool_]
     near_zone: NDArray[np.intp]
     near_border: NDArray[np.intp]
 
@@ -780,9 +787,14 @@ class PlanningObjective:
             batch = _Batch(
                 cand=cand,
                 poses=np.ascontiguousarray(self.poses[cand]),
-                goal_x=self.goals[cand, 0].copy(),
-                goal_y=self.goals[cand, 1].copy(),
-                near_uav=np.flatnonzero(self._near_uav[cand]),
+                goal_x=(gx := np.nan_to_num(self.goals[cand, 0])),
+                goal_y=(gy := np.nan_to_num(self.goals[cand, 1])),
+                start_distance=np.hypot(self.poses[cand, 0] - gx, self.poses[cand, 1] - gy),
+                progress_scale=np.where(
+                    np.isnan(self.goals[cand, 0]), 0.0, 1.0 / self.motion.step_distance
+                ),
+                near_uav=(near := np.flatnonzero(self._near_uav[cand])),
+                pairs=self.pairs[cand[near]],
                 near_zone=np.flatnonzero(self._near_zone[cand]),
                 near_border=np.flatnonzero(self._near_border[cand]),
             )
@@ -820,23 +832,22 @@ class PlanningObjective:
             """
             return fn(x, y, psi) if idx.size else np.zeros(n)
 
-        cand = batch.cand
         c1 = turn_cost(flat.T)
-        c2 = on(
-            batch.near_uav,
-            lambda xs, ys, ps: collision_cost(
-                xs,
-                ys,
-                ps,
+        c2 = np.zeros(n)
+        if batch.near_uav.size:  # only the few UAVs with a neighbour within reach
+            i = batch.near_uav
+            c2[i] = collision_cost(
+                x[:, i],
+                y[:, i],
+                psi[:, i],
                 self.others_x,
                 self.others_y,
-                self.pairs[cand],
+                batch.pairs,
                 self.safe_distance,
                 gain,
                 decay,
                 sector,
-            ),
-        )
+            )
         c3 = on(
             batch.near_zone,
             lambda xs, ys, ps: zone_cost(xs, ys, self.zone_centers, self.zone_cost_radius),
@@ -844,7 +855,9 @@ class PlanningObjective:
         bord = on(
             batch.near_border, lambda xs, ys, ps: border_cost(xs, ys, ps, self.size, self.loiter)
         )
-        ja = assignment_progress(x, y, batch.goal_x, batch.goal_y, self.motion.step_distance)
+        # J_A: the start distance is fixed per candidate, only the end distance varies.
+        ja = batch.start_distance - np.hypot(x[-1] - batch.goal_x, y[-1] - batch.goal_y)
+        ja *= batch.progress_scale
         return c1, c2, c3, bord, ja
 
     def __call__(self, dpsi: F64, rows: NDArray[np.intp] | None = None) -> F64:
