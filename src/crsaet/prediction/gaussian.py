@@ -1,7 +1,7 @@
 """GP-Baseline (ref. [19]): isotropic Gaussian blur of every map (SPEC §5).
 
 ``sigma = v_max T_s`` expressed in cells per axis, ``v_max`` the fastest reported target
-speed (before any report: the fastest target speed of the scenario's threat list), borders
+speed (before any report nothing is known to move and the map is left as it is), borders
 by reflection (``scipy.ndimage.gaussian_filter``, ``mode='reflect'``).
 """
 
@@ -17,11 +17,9 @@ from crsaet.prediction.tracks import Tracks
 from crsaet.sim.knowledge import Knowledge
 
 
-def max_reported_speed(knowledge: Knowledge, scenario: Scenario) -> float:
-    """Fastest speed [m/s] among the reports issued so far, else among the scenario's targets."""
-    if knowledge.reports:
-        return float(max(r.speed for r in knowledge.reports))
-    return float(max(t.speed for t in scenario.targets))
+def max_reported_speed(knowledge: Knowledge) -> float:
+    """Fastest speed [m/s] among the reports issued so far (0 before any report)."""
+    return float(max((r.speed for r in knowledge.reports), default=0.0))
 
 
 class GaussianPredictor:
@@ -35,7 +33,7 @@ class GaussianPredictor:
 
     def sigma_cells(self, knowledge: Knowledge) -> tuple[float, float]:
         """Blur widths ``(sigma_y, sigma_x)`` [cells]."""
-        s = max_reported_speed(knowledge, self.scenario) * self.scenario.step_seconds
+        s = max_reported_speed(knowledge) * self.scenario.step_seconds
         return s / self.grid.dy, s / self.grid.dx
 
     def predict(
