@@ -56,8 +56,6 @@ F64 = NDArray[np.float64]
 
 _WORD = 62
 """Columns per bit-mask word (``1 << 62`` still fits a signed 64-bit integer)."""
-_EMPTY = 1.0e9
-"""Half-width [cells] given to rows a disc does not reach, so their interval is empty."""
 
 
 class StepMotion(Protocol):
@@ -113,7 +111,8 @@ class PlanningMotion:
         """Step outcomes ``(dx [m], dy [m], dheading [rad])`` of commands (clamped)."""
         s = np.multiply(dpsi, self._scale)
         s += self.max_turn * self._scale
-        np.clip(s, 0.0, self.NODES - 1, out=s)
+        np.maximum(s, 0.0, out=s)  # ufuncs: np.clip's Python wrapper costs more here
+        np.minimum(s, self.NODES - 1, out=s)
         i = s.astype(np.intp)
         np.minimum(i, self.NODES - 2, out=i)
         s -= i
@@ -286,16 +285,14 @@ class CoverageWindow:
         cols = self.col0[:, None] + np.arange(wc)
         win = maps[np.arange(n)[:, None, None], rows[:, :, None], cols[:, None, :]]
         self.window = np.ascontiguousarray(win)  # (n, H, W)
-        # Row prefix sums, with one empty row after each window where the scan rows of a
+        # Row prefix sums, with `hr` empty rows after each window where the scan rows of a
         # candidate that needs fewer rows than the batch's longest scan may end.
-        pre = np.zeros((n, hr + 1, wc + 1))
+        pre = np.zeros((n, 2 * hr, wc + 1))
         np.cumsum(win, axis=2, out=pre[:, :hr, 1:])
         self._prefix = pre.reshape(-1)
-        self._padded = np.zeros((n, hr + 1, wc))
+        self._padded = np.zeros((n, 2 * hr, wc))
         self._padded[:, :hr] = win
         self._words = -(-wc // _WORD)
-        self._end_lo = np.array([-wc, 0.0]).reshape(2, 1, 1)
-        self._end_hi = np.array([0.0, wc]).reshape(2, 1, 1)
         self._rho_y = self.radius / grid.dy  # disc radius in rows
         self._rho2 = (self.radius / grid.dx) ** 2
         self._aspect2 = (grid.dy / grid.dx) ** 2
@@ -328,7 +325,7 @@ class CoverageWindow:
         hit = self._cache.get(key)
         if hit is not None:
             return hit
-        first = (uav * (self.height + 1)).astype(np.int64)
+        first = (uav * (2 * self.height)).astype(np.int64)
         made = (
             np.asarray(self.col0[uav] + 0.5, dtype=np.float64),
             np.asarray(self.row0[uav] + 0.5, dtype=np.float64),
@@ -358,8 +355,11 @@ class CoverageWindow:
         # Each candidate scans the window rows its discs can reach, from its own first row;
         # the batch scans as many rows as its longest candidate needs.
         last = self.height - 1
-        top = np.clip(np.ceil(ys.min(axis=0) - self._rho_y), 0.0, last)
-        bottom = np.clip(np.floor(ys.max(axis=0) + self._rho_y), -1.0, last)
+        top = np.ceil(ys.min(axis=0) - self._rho_y)
+        np.maximum(top, 0.0, out=top)
+        np.minimum(top, last, out=top)
+        bottom = np.floor(ys.max(axis=0) + self._rho_y)
+        np.minimum(bottom, last, out=bottom)
         hr = max(1, int(np.max(bottom - top)) + 1)
         ys = (ys - top).reshape(-1)
         ws = self._workspace(p, n)
@@ -375,28 +375,29 @@ class CoverageWindow:
         h = np.matmul(self._powers[:hr], coef, out=ws["h"][:size].reshape(hr, p * n))
         with np.errstate(invalid="ignore"):
             np.sqrt(h, out=h)  # NaN on rows the disc does not reach
-        np.fmax(h, -_EMPTY, out=h)  # ... which become empty intervals
-        # Both ends at once: e[0] = -(first column inside) = floor(h - x), clipped to
-        # [-W, 0]; e[1] = one past the last column inside = floor(x + 1 + h), in [0, W].
+        # Both ends of every chord in one pass, offset to be non-negative so the integer
+        # cast truncates like floor: e[0] = W - (first column inside) = floor(W - x + h),
+        # e[1] = one past the last column inside = floor(x + 1 + h); both clipped to
+        # [0, W]. fmax turns the NaN of rows not reached into 0: the empty chord [W, 0).
         ends = ws["e"][: 2 * size].reshape(2, hr, p * n)
         shift = ws["shift"][: 2 * p * n].reshape(2, 1, p * n)
-        np.negative(xs, out=shift[0, 0])
+        np.subtract(wc, xs, out=shift[0, 0])
         np.add(xs, 1.0, out=shift[1, 0])
         np.add(h, shift, out=ends)
-        np.clip(ends, self._end_lo, self._end_hi, out=ends)
-        np.floor(ends, out=ends)
+        np.fmax(ends, 0.0, out=ends)
+        np.minimum(ends, wc, out=ends)
         iends = ws["ie"][: 2 * size].reshape(2, hr, p * n)
         np.copyto(iends, ends, casting="unsafe")
         ai, bi = iends[0], iends[1]
-        np.negative(ai, out=ai)
+        np.subtract(wc, ai, out=ai)
         a3 = ai.reshape(hr, p, n)
         b3 = bi.reshape(hr, p, n)
         lo = a3.min(axis=1)  # (H, N) leftmost start of any interval, W if none
         hi = b3.max(axis=1)  # rightmost end, 0 if none
         np.maximum(bi, ai, out=bi)  # an empty interval is [a, a)
         np.maximum(hi, lo, out=hi)
-        rel = np.minimum(top.astype(np.int64)[None, :] + self._scan[:hr], self.height)
-        row = first[None, :] + rel  # rows past the window read the empty row
+        # Rows past the window (for candidates scanning fewer rows) read empty rows.
+        row = (first + top.astype(np.int64))[None, :] + self._scan[:hr]
         base = row * (wc + 1)
         total = self._prefix.take(base + hi) - self._prefix.take(base + lo)
         masks = np.asarray(ws["m"][: 2 * size], dtype=np.int64).reshape(2, hr, p * n)
@@ -546,7 +547,8 @@ def segment_distances(x: F64, y: F64, centers: F64) -> F64:
     ox = centers[:, 0, None, None] - ax
     oy = centers[:, 1, None, None] - ay
     t = (ox * ux + oy * uy) * inv
-    np.clip(t, 0.0, 1.0, out=t)
+    np.maximum(t, 0.0, out=t)
+    np.minimum(t, 1.0, out=t)
     ox -= t * ux
     oy -= t * uy
     ox *= ox

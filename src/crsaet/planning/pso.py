@@ -108,7 +108,7 @@ def maximise(
         head[use] = np.clip(s[use], -bound, bound)
     f = _values(objective, x)
     pbest = x.copy()
-    pval = f
+    pval = f.copy()
     arange = np.arange(n_uav)
     g = np.argmax(pval, axis=1)
     gbest = pbest[arange, g]
@@ -120,15 +120,16 @@ def maximise(
         v *= inertia
         v += cognitive * r[0] * (pbest - x)
         v += social * r[1] * (gbest[:, None, :] - x)
-        np.clip(v, -vmax, vmax, out=v)
+        np.maximum(v, -vmax, out=v)  # ufuncs: cheaper than np.clip on small arrays
+        np.minimum(v, vmax, out=v)
         x += v
-        hit = np.abs(x) >= bound
-        np.clip(x, -bound, bound, out=x)
-        v[hit] = 0.0
+        v *= np.abs(x) < bound  # a coordinate that reaches a bound stops there
+        np.maximum(x, -bound, out=x)
+        np.minimum(x, bound, out=x)
         f = _values(objective, x)
         better = f > pval
-        pbest[better] = x[better]
-        pval = np.where(better, f, pval)
+        np.copyto(pbest, x, where=better[..., None])
+        np.maximum(pval, f, out=pval)
         g = np.argmax(pval, axis=1)
         gbest = pbest[arange, g]
         gval = pval[arange, g]
