@@ -598,12 +598,25 @@ def border_cost(x: F64, y: F64, psi: F64, size: tuple[float, float], loiter: Loi
     Returns:
         ``(N,)`` costs.
     """
-    cost = outside_distance(x[1:], y[1:], size).sum(axis=0)
+    px, py = x[1:], y[1:]
+    if px.min() < 0.0 or py.min() < 0.0 or px.max() > size[0] or py.max() > size[1]:
+        cost = outside_distance(px, py, size).sum(axis=0)
+    else:
+        cost = np.zeros(x.shape[1])  # the usual case: every horizon position inside
     if loiter is not None:
-        cx, cy = loiter.world_centers(x[-1], y[-1], psi[-1])
-        r = loiter.radius
-        excess = np.maximum.reduce([r - cx, cx + r - size[0], r - cy, cy + r - size[1]])
-        cost = cost + np.maximum(excess, 0.0).min(axis=0)
+        cx, cy = loiter.world_centers(x[-1], y[-1], psi[-1])  # (2, N)
+        # How far a circle of radius r around (cx, cy) leaves [0, L_x] x [0, L_y]:
+        # max(|cx - L_x / 2| - (L_x / 2 - r), |cy - L_y / 2| - (L_y / 2 - r), 0).
+        hx, hy = 0.5 * size[0], 0.5 * size[1]
+        cx -= hx
+        cy -= hy
+        np.abs(cx, out=cx)
+        np.abs(cy, out=cy)
+        cx -= hx - loiter.radius
+        cy -= hy - loiter.radius
+        np.maximum(cx, cy, out=cx)
+        np.maximum(cx, 0.0, out=cx)
+        cost += cx.min(axis=0)
     return np.asarray(cost)
 
 
