@@ -137,12 +137,14 @@ def main() -> None:
     # --- mission contexts
     pairs = mission_contexts()
     times = []
-    for ctx_k, last in pairs:
-        p = DcRto(cfg, sc)
-        p.last[:] = last
-        t0 = time.perf_counter()
-        p.plan(ctx_k, np.random.default_rng(1))
-        times.append((time.perf_counter() - t0) * 1e3)
+    for rep in range(3):  # the first pass warms the allocator; passes 2-3 are reported
+        for ctx_k, last in pairs:
+            p = DcRto(cfg, sc)
+            p.last[:] = last
+            t0 = time.perf_counter()
+            p.plan(ctx_k, np.random.default_rng(1))
+            if rep:
+                times.append((time.perf_counter() - t0) * 1e3)
     print(summary("DcRto.plan, scenario1 mission steps 5-40", times))
 
     greedy = Greedy(PlannerConfig(kind=PlannerKind.GREEDY), sc)
