@@ -13,20 +13,45 @@ from crsaet.cli import parse_overrides
 
 
 def crsaet(*args: str) -> subprocess.CompletedProcess[str]:
-    return subprocess.run([sys.executable, "-m", "crsaet.cli", *args], capture_output=True,
-                          text=True, timeout=300)
+    return subprocess.run(
+        [sys.executable, "-m", "crsaet.cli", *args], capture_output=True, text=True, timeout=300
+    )
 
 
 def test_run_writes_result_trajectory_and_picture(tmp_path: Path) -> None:
     out = tmp_path / "s1"
-    r = crsaet("run", "scenario1", "--method", "sweep", "--seed", "0", "--out", str(out),
-               "--max-steps", "25")
+    r = crsaet(
+        "run",
+        "scenario1",
+        "--method",
+        "sweep",
+        "--seed",
+        "0",
+        "--out",
+        str(out),
+        "--max-steps",
+        "25",
+    )
     assert r.returncode == 0, r.stderr
     res = json.loads((out / "result.json").read_text())
-    for key in ("scenario", "method", "seed", "steps", "steps_to_all", "found_all",
-                "detection_steps", "coverage_final", "coverage_curve", "detected_curve",
-                "step_time_ms", "min_separation_m", "nfz_entries", "path_length_m", "version",
-                "config_hash"):
+    for key in (
+        "scenario",
+        "method",
+        "seed",
+        "steps",
+        "steps_to_all",
+        "found_all",
+        "detection_steps",
+        "coverage_final",
+        "coverage_curve",
+        "detected_curve",
+        "step_time_ms",
+        "min_separation_m",
+        "nfz_entries",
+        "path_length_m",
+        "version",
+        "config_hash",
+    ):
         assert key in res
     assert res["steps"] == 25 and len(res["coverage_curve"]) == 25
     assert len(res["detection_steps"]) == 5 and len(res["path_length_m"]) == 7
@@ -35,8 +60,19 @@ def test_run_writes_result_trajectory_and_picture(tmp_path: Path) -> None:
     assert (out / "trajectories.png").read_bytes()[:4] == b"\x89PNG"
     assert "steps to all" in r.stdout
     again = tmp_path / "again"
-    crsaet("run", "scenario1", "--method", "sweep", "--seed", "0", "--out", str(again),
-           "--max-steps", "25", "--no-plot")
+    crsaet(
+        "run",
+        "scenario1",
+        "--method",
+        "sweep",
+        "--seed",
+        "0",
+        "--out",
+        str(again),
+        "--max-steps",
+        "25",
+        "--no-plot",
+    )
     res2 = json.loads((again / "result.json").read_text())
     res.pop("step_time_ms")
     res2.pop("step_time_ms")
@@ -45,8 +81,10 @@ def test_run_writes_result_trajectory_and_picture(tmp_path: Path) -> None:
 
 def test_user_scenario_file_and_listing(tmp_path: Path) -> None:
     p = tmp_path / "mine.toml"
-    p.write_text("max_steps = 5\n[[uavs]]\nposition = [100.0, 100.0]\n"
-                 "[[targets]]\nposition = [3000.0, 1500.0]\n")
+    p.write_text(
+        "max_steps = 5\n[[uavs]]\nposition = [100.0, 100.0]\n"
+        "[[targets]]\nposition = [3000.0, 1500.0]\n"
+    )
     r = crsaet("run", str(p), "--method", "sweep", "--out", str(tmp_path / "o"), "--no-plot")
     assert r.returncode == 0, r.stderr
     assert json.loads((tmp_path / "o" / "result.json").read_text())["scenario"] == "mine"
@@ -61,16 +99,24 @@ def test_user_scenario_file_and_listing(tmp_path: Path) -> None:
 @pytest.mark.parametrize(
     ("body", "needle"),
     [
-        ("[[uavs]]\nposition = [1.0, 1.0]\nheadng = 0.0\n[[targets]]\nposition = [5.0, 5.0]\n",
-         "uavs.0.headng: unknown key"),
-        ("[uav]\nsensor_radius = -1.0\n[[uavs]]\nposition = [1.0, 1.0]\n"
-         "[[targets]]\nposition = [5.0, 5.0]\n", "uav.sensor_radius"),
-        ("[[uavs]]\nposition = [1.0, 1.0]\n[[targets]]\nposition = [9000.0, 5.0]\n",
-         "outside the area"),
+        (
+            "[[uavs]]\nposition = [1.0, 1.0]\nheadng = 0.0\n[[targets]]\nposition = [5.0, 5.0]\n",
+            "uavs.0.headng: unknown key",
+        ),
+        (
+            "[uav]\nsensor_radius = -1.0\n[[uavs]]\nposition = [1.0, 1.0]\n"
+            "[[targets]]\nposition = [5.0, 5.0]\n",
+            "uav.sensor_radius",
+        ),
+        (
+            "[[uavs]]\nposition = [1.0, 1.0]\n[[targets]]\nposition = [9000.0, 5.0]\n",
+            "outside the area",
+        ),
     ],
 )
-def test_bad_scenarios_exit_nonzero_with_one_clear_message(tmp_path: Path, body: str,
-                                                           needle: str) -> None:
+def test_bad_scenarios_exit_nonzero_with_one_clear_message(
+    tmp_path: Path, body: str, needle: str
+) -> None:
     p = tmp_path / "bad.toml"
     p.write_text(body)
     for cmd in (["validate", str(p)], ["run", str(p), "--out", str(tmp_path / "o")]):
@@ -90,7 +136,10 @@ def test_missing_file_and_unknown_method(tmp_path: Path) -> None:
 
 
 def test_parse_overrides() -> None:
-    assert parse_overrides(["planner.w_assign=20", "prediction.kind=isotropic",
-                            "allocation.bearing_limit=true"]) == {
-        "planner": {"w_assign": 20}, "prediction": {"kind": "isotropic"},
-        "allocation": {"bearing_limit": True}}
+    assert parse_overrides(
+        ["planner.w_assign=20", "prediction.kind=isotropic", "allocation.bearing_limit=true"]
+    ) == {
+        "planner": {"w_assign": 20},
+        "prediction": {"kind": "isotropic"},
+        "allocation": {"bearing_limit": True},
+    }

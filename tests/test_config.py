@@ -39,11 +39,21 @@ def test_minimal_file_gets_table1_defaults(tmp_path: Path) -> None:
 
 
 def test_builtins_match_the_paper_tables() -> None:
-    assert set(builtin_names()) >= {"prediction", "scenario1", "scenario2", "scenario3",
-                                     "multi-entry"}
+    assert set(builtin_names()) >= {
+        "prediction",
+        "scenario1",
+        "scenario2",
+        "scenario3",
+        "multi-entry",
+    }
     s1 = resolve("scenario1")
-    assert [t.position for t in s1.targets] == [(3000, 1500), (500, 2300), (2700, 4200),
-                                                (1500, 4800), (5500, 5000)]
+    assert [t.position for t in s1.targets] == [
+        (3000, 1500),
+        (500, 2300),
+        (2700, 4200),
+        (1500, 4800),
+        (5500, 5000),
+    ]
     assert s1.targets[4].speed == 0.0
     assert [z.cost_radius for z in s1.no_fly_zones] == [450.0, 450.0]
     assert [u.position[0] for u in s1.uavs] == [100, 1000, 2000, 3000, 4000, 5000, 6000]
@@ -68,15 +78,21 @@ def test_round_trip_through_toml(tmp_path: Path) -> None:
 @pytest.mark.parametrize(
     ("text", "needles"),
     [
-        (MINIMAL + "\n[uav]\nsensor_radus = 800.0\n", ["uav.sensor_radus", "unknown key",
-                                                        "sensor_radius"]),
+        (
+            MINIMAL + "\n[uav]\nsensor_radus = 800.0\n",
+            ["uav.sensor_radus", "unknown key", "sensor_radius"],
+        ),
         (MINIMAL + "\n[uav]\nsensor_radius = -5.0\n", ["uav.sensor_radius", "greater than 0"]),
-        (MINIMAL.replace("3000.0, 1500.0", "7000.0, 1500.0"), ["targets[0].position",
-                                                                "outside the area"]),
+        (
+            MINIMAL.replace("3000.0, 1500.0", "7000.0, 1500.0"),
+            ["targets[0].position", "outside the area"],
+        ),
         (MINIMAL + "\n[uav]\ndetection_prob = 0.1\n", ["detection_prob", "false_alarm_prob"]),
         ("[[uavs]]\nposition = [1.0, 1.0]\n", ["targets", "required"]),
-        (MINIMAL + "\n[[no_fly_zones]]\ncenter = [100.0, 100.0]\nradius = 300.0\n",
-         ["starts inside no_fly_zones[0]"]),
+        (
+            MINIMAL + "\n[[no_fly_zones]]\ncenter = [100.0, 100.0]\nradius = 300.0\n",
+            ["starts inside no_fly_zones[0]"],
+        ),
         ("this is = not toml [", ["not valid TOML"]),
     ],
 )

@@ -30,9 +30,13 @@ def bench_step(scenario: str, method: str, steps: int, seed: int = 0) -> dict[st
     mission.run(lambda info: times.append(info.decision_ms))
     wall = time.perf_counter() - t0
     t = np.asarray(times)
-    return {"steps": float(t.size), "median_ms": float(np.median(t)),
-            "p95_ms": float(np.percentile(t, 95)), "mean_ms": float(t.mean()),
-            "wall_s_per_step": wall / max(t.size, 1)}
+    return {
+        "steps": float(t.size),
+        "median_ms": float(np.median(t)),
+        "p95_ms": float(np.percentile(t, 95)),
+        "mean_ms": float(t.mean()),
+        "wall_s_per_step": wall / max(t.size, 1),
+    }
 
 
 def register(app: typer.Typer) -> None:
@@ -47,13 +51,21 @@ def register(app: typer.Typer) -> None:
         seed: Annotated[int, typer.Option(help="Seed")] = 0,
     ) -> None:
         """Median and p95 decision time per step (prediction + allocation + planning)."""
-        table = Table(title=f"decision time per step on {scenario} "
-                      f"({platform.processor() or platform.machine()}, "
-                      f"python {platform.python_version()})")
+        table = Table(
+            title=f"decision time per step on {scenario} "
+            f"({platform.processor() or platform.machine()}, "
+            f"python {platform.python_version()})"
+        )
         for col in ("method", "steps", "median ms", "p95 ms", "mean ms", "wall s/step"):
             table.add_column(col, justify="right")
         for m in method or ["crs-aet"]:
             r = bench_step(scenario, m, steps, seed)
-            table.add_row(m, f"{r['steps']:.0f}", f"{r['median_ms']:.2f}", f"{r['p95_ms']:.2f}",
-                          f"{r['mean_ms']:.2f}", f"{r['wall_s_per_step']:.3f}")
+            table.add_row(
+                m,
+                f"{r['steps']:.0f}",
+                f"{r['median_ms']:.2f}",
+                f"{r['p95_ms']:.2f}",
+                f"{r['mean_ms']:.2f}",
+                f"{r['wall_s_per_step']:.3f}",
+            )
         console.print(table)

@@ -76,15 +76,25 @@ def run(
     m = get_method(method, parse_overrides(overrides))
     mission = Mission(sc, m, seed, record=True, max_steps=max_steps)
     out.mkdir(parents=True, exist_ok=True)
-    with Progress(TextColumn("[bold]{task.description}"), BarColumn(),
-                  TextColumn("{task.fields[info]}"), TimeElapsedColumn(),
-                  console=err_console, transient=True, disable=not sys.stderr.isatty()) as prog:
-        task = prog.add_task(f"{sc.name} / {m.name} / seed {seed}", total=mission.max_steps,
-                             info="")
+    with Progress(
+        TextColumn("[bold]{task.description}"),
+        BarColumn(),
+        TextColumn("{task.fields[info]}"),
+        TimeElapsedColumn(),
+        console=err_console,
+        transient=True,
+        disable=not sys.stderr.isatty(),
+    ) as prog:
+        task = prog.add_task(
+            f"{sc.name} / {m.name} / seed {seed}", total=mission.max_steps, info=""
+        )
 
         def on_step(info: StepInfo) -> None:
-            prog.update(task, advance=1, info=f"found {info.detected}/{sc.n_targets}  "
-                        f"coverage {100 * info.coverage:.1f}%")
+            prog.update(
+                task,
+                advance=1,
+                info=f"found {info.detected}/{sc.n_targets}  coverage {100 * info.coverage:.1f}%",
+            )
 
         result = mission.run(on_step)
     (out / "result.json").write_text(json.dumps(result.to_dict(), indent=2) + "\n")
@@ -94,25 +104,34 @@ def run(
         from crsaet.sim.recorder import load_trajectory
         from crsaet.viz.trajectories import plot_trajectories
 
-        plot_trajectories(sc, load_trajectory(out / "trajectory.npz"), out / "trajectories.png",
-                          title=f"{sc.name} - {m.name} - seed {seed}")
-    table = Table(title=f"{sc.name} / {m.name} / seed {seed}"
-                  + (" (reference: reads the truth)" if result.reference else ""))
+        plot_trajectories(
+            sc,
+            load_trajectory(out / "trajectory.npz"),
+            out / "trajectories.png",
+            title=f"{sc.name} - {m.name} - seed {seed}",
+        )
+    table = Table(
+        title=f"{sc.name} / {m.name} / seed {seed}"
+        + (" (reference: reads the truth)" if result.reference else "")
+    )
     table.add_column("metric")
     table.add_column("value", justify="right")
     table.add_row("found all", str(result.found_all))
     table.add_row("steps to all", str(result.steps_to_all))
     table.add_row("detection steps", ", ".join(str(s) for s in result.detection_steps))
     table.add_row("coverage", f"{100 * result.coverage_final:.2f} %")
-    table.add_row("decision time (median / p95)",
-                  f"{result.step_time_ms['median']:.1f} / {result.step_time_ms['p95']:.1f} ms")
+    table.add_row(
+        "decision time (median / p95)",
+        f"{result.step_time_ms['median']:.1f} / {result.step_time_ms['p95']:.1f} ms",
+    )
     sep = result.min_separation_m
     table.add_row("min separation", "-" if sep is None else f"{sep:.0f} m")
     table.add_row("no-fly-zone entries", str(result.nfz_entries))
     table.add_row("assignment conflicts", str(result.assignment_conflicts))
     console.print(table)
-    console.print(f"wrote {out}/result.json, trajectory.npz" + (", trajectories.png" if plot
-                                                               else ""))
+    console.print(
+        f"wrote {out}/result.json, trajectory.npz" + (", trajectories.png" if plot else "")
+    )
 
 
 @app.command()
@@ -125,8 +144,9 @@ def scenarios() -> None:
         table.add_column(col)
     for name in builtin_names():
         s = resolve(name)
-        table.add_row(name, str(s.n_uavs), str(s.n_targets), str(len(s.no_fly_zones)),
-                      s.description)
+        table.add_row(
+            name, str(s.n_uavs), str(s.n_targets), str(len(s.no_fly_zones)), s.description
+        )
     console.print(table)
 
 
@@ -136,8 +156,9 @@ def validate(path: Annotated[Path, typer.Argument(help="Scenario TOML file")]) -
     from crsaet.config import load_scenario
 
     s = load_scenario(path)
-    console.print(f"ok: {s.name} ({s.n_uavs} UAVs, {s.n_targets} targets, "
-                  f"{len(s.no_fly_zones)} no-fly zones)")
+    console.print(
+        f"ok: {s.name} ({s.n_uavs} UAVs, {s.n_targets} targets, {len(s.no_fly_zones)} no-fly zones)"
+    )
 
 
 @app.command()
@@ -149,8 +170,13 @@ def methods() -> None:
     for col in ("name", "prediction", "allocation", "planner", "description"):
         table.add_column(col)
     for name, m in PRESETS.items():
-        table.add_row(name, m.prediction.kind.value, m.allocation.kind.value,
-                      m.planner.kind.value, m.description)
+        table.add_row(
+            name,
+            m.prediction.kind.value,
+            m.allocation.kind.value,
+            m.planner.kind.value,
+            m.description,
+        )
     console.print(table)
 
 

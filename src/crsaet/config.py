@@ -203,17 +203,23 @@ class Scenario(Frozen):
         problems = []
         for i, u in enumerate(self.uavs):
             if not (0.0 <= u.position[0] <= lx and 0.0 <= u.position[1] <= ly):
-                problems.append(f"uavs[{i}].position {list(u.position)} is outside the area "
-                                f"[0, {lx}] x [0, {ly}]")
+                problems.append(
+                    f"uavs[{i}].position {list(u.position)} is outside the area "
+                    f"[0, {lx}] x [0, {ly}]"
+                )
         for j, t in enumerate(self.targets):
             if not (0.0 <= t.position[0] <= lx and 0.0 <= t.position[1] <= ly):
-                problems.append(f"targets[{j}].position {list(t.position)} is outside the "
-                                f"area [0, {lx}] x [0, {ly}]")
+                problems.append(
+                    f"targets[{j}].position {list(t.position)} is outside the "
+                    f"area [0, {lx}] x [0, {ly}]"
+                )
         for f, z in enumerate(self.no_fly_zones):
             for i, u in enumerate(self.uavs):
                 if math.dist(u.position, z.center) <= z.radius:
-                    problems.append(f"uavs[{i}] starts inside no_fly_zones[{f}] (radius "
-                                    f"{z.radius} m around {list(z.center)})")
+                    problems.append(
+                        f"uavs[{i}] starts inside no_fly_zones[{f}] (radius "
+                        f"{z.radius} m around {list(z.center)})"
+                    )
         if problems:
             raise ValueError("; ".join(problems))
         return self
@@ -245,8 +251,12 @@ class Scenario(Frozen):
         so reading the truth through the scenario poisons the result with NaN.
         """
         nan = float("nan")
-        hidden = [t.model_copy(update={"position": (nan, nan), "heading": nan, "speed": nan,
-                                       "appears_at": -1}) for t in self.targets]
+        hidden = [
+            t.model_copy(
+                update={"position": (nan, nan), "heading": nan, "speed": nan, "appears_at": -1}
+            )
+            for t in self.targets
+        ]
         return self.model_copy(update={"targets": hidden})
 
     def config_hash(self) -> str:
@@ -446,8 +456,11 @@ def format_validation_error(exc: ValidationError, source: str) -> str:
         if kind == "extra_forbidden":
             parent_loc = err["loc"][:-1]
             allowed = _allowed_keys(parent_loc)
-            hint = f"unknown key; allowed keys here: {', '.join(allowed)}" if allowed else (
-                "unknown key")
+            hint = (
+                f"unknown key; allowed keys here: {', '.join(allowed)}"
+                if allowed
+                else ("unknown key")
+            )
             lines.append(f"  {path}: {hint}")
         elif kind == "missing":
             lines.append(f"  {path}: required key is missing")
@@ -470,8 +483,9 @@ def _allowed_keys(loc: tuple[Any, ...]) -> list[str]:
         ann = field.annotation
         inner = getattr(ann, "__args__", None)
         candidates = [ann, *(inner or [])]
-        nxt = next((c for c in candidates if isinstance(c, type) and issubclass(c, BaseModel)),
-                   None)
+        nxt = next(
+            (c for c in candidates if isinstance(c, type) and issubclass(c, BaseModel)), None
+        )
         if nxt is None:
             for c in candidates:
                 for a in getattr(c, "__args__", ()) or ():

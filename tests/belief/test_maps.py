@@ -25,10 +25,12 @@ def direct(p: float, b: bool) -> float:
 
 
 @settings(max_examples=200, deadline=None)
-@given(p=st.floats(1e-6, 1 - 1e-6), b=st.booleans(),
-       pd=st.floats(0.51, 0.99), pf=st.floats(0.01, 0.49))
-def test_bayes_stays_in_open_interval_and_moves_the_right_way(p: float, b: bool,
-                                                              pd: float, pf: float) -> None:
+@given(
+    p=st.floats(1e-6, 1 - 1e-6), b=st.booleans(), pd=st.floats(0.51, 0.99), pf=st.floats(0.01, 0.49)
+)
+def test_bayes_stays_in_open_interval_and_moves_the_right_way(
+    p: float, b: bool, pd: float, pf: float
+) -> None:
     q = float(bayes_update(np.array([p]), np.array([b]), pd, pf)[0])
     assert P_MIN <= q <= P_MAX
     if b:
@@ -71,8 +73,7 @@ def test_fuse_applies_each_observation_once_and_decays_uncertainty() -> None:
 
 def test_inactive_uav_maps_are_frozen() -> None:
     maps = BeliefMaps.uniform(2, 3, 0.5)
-    maps.fuse([[obs(0, [0], [True])], [obs(0, [0], [True])]], np.array([True, False]),
-              PD, PF, 0.02)
+    maps.fuse([[obs(0, [0], [True])], [obs(0, [0], [True])]], np.array([True, False]), PD, PF, 0.02)
     np.testing.assert_allclose(maps.prob[1], 0.5)
     np.testing.assert_allclose(maps.unc[1], 1.0)
 
@@ -119,8 +120,9 @@ def test_latency_delays_neighbour_observations_only() -> None:
 
 def test_loss_rate_drops_about_that_fraction() -> None:
     nbrs = ~np.eye(20, dtype=bool)
-    m = delivery_matrix(nbrs, np.ones(20, bool), CommsConfig(loss_rate=0.3),
-                        np.random.default_rng(1))
+    m = delivery_matrix(
+        nbrs, np.ones(20, bool), CommsConfig(loss_rate=0.3), np.random.default_rng(1)
+    )
     off = m[~np.eye(20, dtype=bool)]
     assert off.mean() == pytest.approx(0.7, abs=0.05)
     assert m.diagonal().all()

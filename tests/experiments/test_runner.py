@@ -34,8 +34,9 @@ class Interrupt(Exception):
     pass
 
 
-def test_interrupted_study_resumes_without_rerunning(tmp_path: Path,
-                                                     monkeypatch: pytest.MonkeyPatch) -> None:
+def test_interrupted_study_resumes_without_rerunning(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
     specs = small_specs()
     db = tmp_path / "r.sqlite"
     calls: list[int] = []
@@ -56,8 +57,9 @@ def test_interrupted_study_resumes_without_rerunning(tmp_path: Path,
     with ResultStore(db) as store:
         assert store.count() == 2
         first = timing_free(store)
-        stamps = dict(sqlite3.connect(db).execute(
-            "SELECT method || seed, finished FROM runs").fetchall())
+        stamps = dict(
+            sqlite3.connect(db).execute("SELECT method || seed, finished FROM runs").fetchall()
+        )
     calls.clear()
     with ResultStore(db) as store:
         prog = run_specs(specs, store)
@@ -74,8 +76,9 @@ def test_interrupted_study_resumes_without_rerunning(tmp_path: Path,
 
 def test_failed_run_is_recorded_and_study_goes_on(tmp_path: Path) -> None:
     specs = small_specs(2)
-    bad = RunSpec("t", specs[0].scenario, "broken",
-                  get_method("sweep", {"planner": {"horizon": 3}}), 99)
+    bad = RunSpec(
+        "t", specs[0].scenario, "broken", get_method("sweep", {"planner": {"horizon": 3}}), 99
+    )
     # an impossible payload: the method dict is corrupted inside the worker
     broken_payload = bad.payload()
     broken_payload["method"]["planner"]["kind"] = "warp-drive"
@@ -113,11 +116,18 @@ def test_process_pool_equals_serial(tmp_path: Path) -> None:
 def test_dask_local_cluster_equals_local_executor(tmp_path: Path) -> None:
     distributed = pytest.importorskip("distributed")
     specs = small_specs(2)
-    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, host="127.0.0.1",
-                                  dashboard_address=None, processes=True) as cluster:
-        with ResultStore(tmp_path / "d.sqlite") as d:
-            run_specs(specs, d, executor=ExecutorKind.DASK, address=cluster.scheduler_address)
-            dask_results = timing_free(d)
+    with (
+        distributed.LocalCluster(
+            n_workers=2,
+            threads_per_worker=1,
+            host="127.0.0.1",
+            dashboard_address=None,
+            processes=True,
+        ) as cluster,
+        ResultStore(tmp_path / "d.sqlite") as d,
+    ):
+        run_specs(specs, d, executor=ExecutorKind.DASK, address=cluster.scheduler_address)
+        dask_results = timing_free(d)
     with ResultStore(tmp_path / "l.sqlite") as loc:
         run_specs(specs, loc)
         assert timing_free(loc) == dask_results

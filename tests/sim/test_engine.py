@@ -107,8 +107,9 @@ def test_detection_needs_a_confirmed_cell_and_stops_the_target() -> None:
     if res.found_all:
         assert res.steps_to_all == max(res.detection_steps)  # type: ignore[type-var]
         assert res.steps == res.steps_to_all
-    assert all(0 <= a <= b <= 1 for a, b in zip(res.coverage_curve, res.coverage_curve[1:],
-                                                strict=False))
+    assert all(
+        0 <= a <= b <= 1 for a, b in zip(res.coverage_curve, res.coverage_curve[1:], strict=False)
+    )
 
 
 def test_references_stay_out_of_no_fly_zones_over_a_mission() -> None:

@@ -15,8 +15,17 @@ def test_detection_and_false_alarm_rates() -> None:
     target = g.cell_at([3000.0, 3000.0])
     hits, n, false, empty = 0, 0, 0, 0
     for k in range(400):
-        (o,) = observe(g, np.array([[3000.0, 3000.0]]), np.array([0]), np.array([target]),
-                       800.0, 0.8, 0.2, k, rng)
+        (o,) = observe(
+            g,
+            np.array([[3000.0, 3000.0]]),
+            np.array([0]),
+            np.array([target]),
+            800.0,
+            0.8,
+            0.2,
+            k,
+            rng,
+        )
         occ = o.cells == target
         hits += int(o.readings[occ].sum())
         n += int(occ.sum())
@@ -29,7 +38,16 @@ def test_detection_and_false_alarm_rates() -> None:
 
 def test_target_outside_footprint_is_never_seen_more_than_false_alarms() -> None:
     g = Grid((6000.0, 6000.0), (100, 100))
-    (o,) = observe(g, np.array([[500.0, 500.0]]), np.array([3]), g.cell_at([[5000.0, 5000.0]]),
-                   800.0, 0.8, 0.2, 0, np.random.default_rng(0))
+    (o,) = observe(
+        g,
+        np.array([[500.0, 500.0]]),
+        np.array([3]),
+        g.cell_at([[5000.0, 5000.0]]),
+        800.0,
+        0.8,
+        0.2,
+        0,
+        np.random.default_rng(0),
+    )
     assert o.uav == 3
     assert not np.isin(g.cell_at([5000.0, 5000.0]), o.cells)

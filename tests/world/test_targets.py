@@ -16,15 +16,22 @@ SIZE = (6000.0, 6000.0)
 
 
 def state(xy: tuple[float, float], heading: float = 0.0, speed: float = 8.0) -> TargetState:
-    return TargetState(np.array([xy], float), np.array([heading]), np.array([speed]),
-                       np.array([True]), np.array([900.0]))
+    return TargetState(
+        np.array([xy], float),
+        np.array([heading]),
+        np.array([speed]),
+        np.array([True]),
+        np.array([900.0]),
+    )
 
 
-def step(s: TargetState, uavs: list[tuple[float, float]], seed: int = 0,
-         **model: object) -> tuple[TargetState, np.ndarray]:
+def step(
+    s: TargetState, uavs: list[tuple[float, float]], seed: int = 0, **model: object
+) -> tuple[TargetState, np.ndarray]:
     cfg = TargetModelConfig(**model)  # type: ignore[arg-type]
-    return step_targets(s, np.array(uavs, float).reshape(-1, 2), cfg, 800.0, 5.0, SIZE,
-                        np.random.default_rng(seed))
+    return step_targets(
+        s, np.array(uavs, float).reshape(-1, 2), cfg, 800.0, 5.0, SIZE, np.random.default_rng(seed)
+    )
 
 
 def test_single_uav_pushes_target_straight_away() -> None:
@@ -68,10 +75,17 @@ def test_routine_move_reflects_at_border() -> None:
 
 
 @settings(max_examples=60, deadline=None)
-@given(x=st.floats(0, 6000), y=st.floats(0, 6000), h=st.floats(-4, 4),
-       ux=st.floats(0, 6000), uy=st.floats(0, 6000), seed=st.integers(0, 2**31))
-def test_target_never_leaves_area_and_moves_its_speed(x: float, y: float, h: float,
-                                                      ux: float, uy: float, seed: int) -> None:
+@given(
+    x=st.floats(0, 6000),
+    y=st.floats(0, 6000),
+    h=st.floats(-4, 4),
+    ux=st.floats(0, 6000),
+    uy=st.floats(0, 6000),
+    seed=st.integers(0, 2**31),
+)
+def test_target_never_leaves_area_and_moves_its_speed(
+    x: float, y: float, h: float, ux: float, uy: float, seed: int
+) -> None:
     s = state((x, y), h)
     for _ in range(20):
         s, _ = step(s, [(ux, uy)], seed=seed)

@@ -46,7 +46,8 @@ def bayes_update(
         [0.8, 0.2]
     """
     lo = logit(np.clip(prob, P_MIN, P_MAX)) + np.where(
-        readings, log_likelihood_ratio(detection_prob, false_alarm_prob, True),
+        readings,
+        log_likelihood_ratio(detection_prob, false_alarm_prob, True),
         log_likelihood_ratio(detection_prob, false_alarm_prob, False),
     )
     return np.clip(sigmoid(lo), P_MIN, P_MAX)

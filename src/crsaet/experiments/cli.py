@@ -17,16 +17,21 @@ console = Console(stderr=True)
 def register(app: typer.Typer) -> None:
     @app.command()
     def experiment(
-        study: Annotated[str, typer.Argument(
-            help="paper | prediction | scenario1 | scenario2 | scenario3 | gamma | "
-                 "propagation | connectivity | multi-entry | diffusion-accuracy")],
+        study: Annotated[
+            str,
+            typer.Argument(
+                help="paper | prediction | scenario1 | scenario2 | scenario3 | gamma | "
+                "propagation | connectivity | multi-entry | diffusion-accuracy"
+            ),
+        ],
         runs: Annotated[int, typer.Option(help="Seeds 0..runs-1")] = 30,
         first_seed: Annotated[int, typer.Option(help="First seed (tune on 1000+)")] = 0,
         jobs: Annotated[int, typer.Option(help="Local worker processes")] = 2,
         db: Annotated[Path, typer.Option(help="Results database")] = Path("results.sqlite"),
         out: Annotated[Path | None, typer.Option(help="Write the report here")] = None,
         executor: Annotated[ExecutorKind, typer.Option(help="local or dask")] = (
-            ExecutorKind.LOCAL),
+            ExecutorKind.LOCAL
+        ),
         address: Annotated[str | None, typer.Option(help="Dask scheduler address")] = None,
         figures: Annotated[bool, typer.Option(help="Draw figures in the report")] = True,
     ) -> None:
@@ -34,8 +39,11 @@ def register(app: typer.Typer) -> None:
         if study == "diffusion-accuracy":
             from crsaet.prediction.evaluation import run_prediction_study
 
-            run_prediction_study(seeds=range(first_seed, first_seed + runs), out_dir=out,
-                                 figures_dir=out if figures else None)
+            run_prediction_study(
+                seeds=range(first_seed, first_seed + runs),
+                out_dir=out,
+                figures_dir=out if figures else None,
+            )
             return
         from crsaet.experiments.paper import resolve_studies
         from crsaet.experiments.report import write_report
@@ -46,28 +54,40 @@ def register(app: typer.Typer) -> None:
         seeds = seeds_for(runs, first_seed)
         specs = [s for st in studies for s in st.specs(seeds)]
         with ResultStore(db) as store:
-            with Progress(TextColumn("[bold]{task.description}"), BarColumn(),
-                          MofNCompleteColumn(), TextColumn("{task.fields[info]}"),
-                          TimeRemainingColumn(), console=console) as bar:
+            with Progress(
+                TextColumn("[bold]{task.description}"),
+                BarColumn(),
+                MofNCompleteColumn(),
+                TextColumn("{task.fields[info]}"),
+                TimeRemainingColumn(),
+                console=console,
+            ) as bar:
                 task = bar.add_task(study, total=len(specs), info="")
 
                 def show(p: object) -> None:
                     from crsaet.experiments.runner import Progress as P
 
                     assert isinstance(p, P)
-                    bar.update(task, completed=p.done + p.skipped,
-                               info=f"failed {p.failed}, resumed {p.skipped}")
+                    bar.update(
+                        task,
+                        completed=p.done + p.skipped,
+                        info=f"failed {p.failed}, resumed {p.skipped}",
+                    )
 
-                prog = run_specs(specs, store, jobs=jobs, executor=executor, address=address,
-                                 on_progress=show)
-            console.print(f"{prog.done} runs done, {prog.skipped} already in {db}, "
-                          f"{prog.failed} failed")
+                prog = run_specs(
+                    specs, store, jobs=jobs, executor=executor, address=address, on_progress=show
+                )
+            console.print(
+                f"{prog.done} runs done, {prog.skipped} already in {db}, {prog.failed} failed"
+            )
             if out is not None:
                 path = write_report(studies, store, out, figures=figures)
                 console.print(f"report: {path}")
         if prog.failed:
-            console.print("[yellow]failed runs are stored with their traceback; rerun the "
-                          "same command to retry them[/]")
+            console.print(
+                "[yellow]failed runs are stored with their traceback; rerun the "
+                "same command to retry them[/]"
+            )
 
     @app.command()
     def report(
@@ -86,7 +106,10 @@ def register(app: typer.Typer) -> None:
             raise StoreError(f"{db}: no such results database; run `crsaet experiment` first")
         with ResultStore(db) as store:
             names = store.studies()
-            studies = resolve_studies(study) if study else [
-                s for n, s in all_studies().items() if n in names]
+            studies = (
+                resolve_studies(study)
+                if study
+                else [s for n, s in all_studies().items() if n in names]
+            )
             path = write_report(studies, store, out, figures=figures)
         console.print(f"report: {path}")

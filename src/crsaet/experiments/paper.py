@@ -49,46 +49,70 @@ def _presets(names: Sequence[str]) -> tuple[tuple[str, MethodConfig], ...]:
     return tuple((n, get_method(n)) for n in names)
 
 
-def _variants(base: str, key: str, values: Sequence[object], label: str
-              ) -> tuple[tuple[str, MethodConfig], ...]:
+def _variants(
+    base: str, key: str, values: Sequence[object], label: str
+) -> tuple[tuple[str, MethodConfig], ...]:
     section, param = key.split(".")
     return tuple((f"{label}={v}", get_method(base, {section: {param: v}})) for v in values)
 
 
 def main_studies() -> dict[str, Study]:
     """The four studies of Tables 3, 5, 6 and 8, each with the sweep and oracle references."""
-    s1_paper = {"no-allocation": PaperRow(80, 76.05, 11.26), "dhba": PaperRow(67, 52.42, 11.01),
-                "imraa": PaperRow(47, 60.28, 11.03)}
+    s1_paper = {
+        "no-allocation": PaperRow(80, 76.05, 11.26),
+        "dhba": PaperRow(67, 52.42, 11.01),
+        "imraa": PaperRow(47, 60.28, 11.03),
+    }
     return {
         "prediction": Study(
-            "prediction", resolve("prediction"),
+            "prediction",
+            resolve("prediction"),
             _presets(["gp-baseline", "dg-prediction", "imraa-gaussian", "crs-aet", *REFERENCES]),
-            baseline="gp-baseline", focus="crs-aet", title="Prediction study (Table 3)",
-            paper={"gp-baseline": PaperRow(77, 83.97, 9.37),
-                   "dg-prediction": PaperRow(75, 69.61, 9.17),
-                   "imraa-gaussian": PaperRow(51, 61.89, 9.40),
-                   "crs-aet": PaperRow(48, 57.19, 9.09)}),
+            baseline="gp-baseline",
+            focus="crs-aet",
+            title="Prediction study (Table 3)",
+            paper={
+                "gp-baseline": PaperRow(77, 83.97, 9.37),
+                "dg-prediction": PaperRow(75, 69.61, 9.17),
+                "imraa-gaussian": PaperRow(51, 61.89, 9.40),
+                "crs-aet": PaperRow(48, 57.19, 9.09),
+            },
+        ),
         "scenario1": Study(
-            "scenario1", resolve("scenario1"),
+            "scenario1",
+            resolve("scenario1"),
             _presets(["no-allocation", "dhba", "imraa", *REFERENCES]),
-            baseline="no-allocation", focus="imraa", title="Scenario 1 (Table 5)",
-            paper=s1_paper),
+            baseline="no-allocation",
+            focus="imraa",
+            title="Scenario 1 (Table 5)",
+            paper=s1_paper,
+        ),
         "scenario2": Study(
-            "scenario2", resolve("scenario2"),
+            "scenario2",
+            resolve("scenario2"),
             _presets(["no-allocation", "dhba", "imraa", *REFERENCES]),
-            baseline="no-allocation", focus="imraa",
+            baseline="no-allocation",
+            focus="imraa",
             title="Scenario 2: UAV 4 fails at step 30 (Table 6)",
-            paper={"no-allocation": PaperRow(71, 72.11, 11.11, 37.61),
-                   "dhba": PaperRow(69, 51.33, 11.25, 33.39),
-                   "imraa": PaperRow(53, 61.75, 11.20, 42.81)}),
+            paper={
+                "no-allocation": PaperRow(71, 72.11, 11.11, 37.61),
+                "dhba": PaperRow(69, 51.33, 11.25, 33.39),
+                "imraa": PaperRow(53, 61.75, 11.20, 42.81),
+            },
+        ),
         "scenario3": Study(
-            "scenario3", resolve("scenario3"),
+            "scenario3",
+            resolve("scenario3"),
             _presets(["no-allocation", "dhba", "imraa", *REFERENCES]),
-            baseline="no-allocation", focus="imraa",
+            baseline="no-allocation",
+            focus="imraa",
             title="Scenario 3: targets appearing mid-mission (Table 8)",
-            paper={"no-allocation": PaperRow(114, 87.92, 12.25),
-                   "dhba": PaperRow(72, 57.69, 12.32),
-                   "imraa": PaperRow(54, 57.97, 12.89)}),
+            paper={
+                "no-allocation": PaperRow(114, 87.92, 12.25),
+                "dhba": PaperRow(72, 57.69, 12.32),
+                "imraa": PaperRow(54, 57.97, 12.89),
+            },
+        ),
     }
 
 
@@ -98,25 +122,42 @@ def extra_studies() -> dict[str, Study]:
     grid = [round(0.1 * i, 1) for i in range(6)]
     propagation = tuple(
         (f"mu={mu},nu={nu}", get_method("crs-aet", {"allocation": {"mu": mu, "nu": nu}}))
-        for mu in grid for nu in grid
+        for mu in grid
+        for nu in grid
     )
     return {
-        "gamma": Study("gamma", resolve("prediction"),
-                       _variants("crs-aet", "prediction.gamma", gammas, "gamma"),
-                       baseline="gamma=0.1", focus="gamma=0.1",
-                       title="Diffusion coefficient gamma (Table 11)"),
-        "propagation": Study("propagation", resolve("scenario1"), propagation,
-                             baseline="mu=0.0,nu=0.0", focus="mu=0.2,nu=0.1",
-                             title="Utility propagation mu, nu (Fig. 16)"),
-        "connectivity": Study("connectivity", resolve("scenario1"),
-                              _variants("crs-aet", "prediction.connectivity", [4, 8],
-                                        "connectivity"),
-                              baseline="connectivity=4", focus="connectivity=8",
-                              title="Grid-graph connectivity (Table 9)"),
-        "multi-entry": Study("multi-entry", resolve("multi-entry"),
-                             _presets(["no-allocation", "dhba", "imraa", *REFERENCES]),
-                             baseline="no-allocation", focus="imraa",
-                             title="Multi-entry layout (Supplementary Table S2)"),
+        "gamma": Study(
+            "gamma",
+            resolve("prediction"),
+            _variants("crs-aet", "prediction.gamma", gammas, "gamma"),
+            baseline="gamma=0.1",
+            focus="gamma=0.1",
+            title="Diffusion coefficient gamma (Table 11)",
+        ),
+        "propagation": Study(
+            "propagation",
+            resolve("scenario1"),
+            propagation,
+            baseline="mu=0.0,nu=0.0",
+            focus="mu=0.2,nu=0.1",
+            title="Utility propagation mu, nu (Fig. 16)",
+        ),
+        "connectivity": Study(
+            "connectivity",
+            resolve("scenario1"),
+            _variants("crs-aet", "prediction.connectivity", [4, 8], "connectivity"),
+            baseline="connectivity=4",
+            focus="connectivity=8",
+            title="Grid-graph connectivity (Table 9)",
+        ),
+        "multi-entry": Study(
+            "multi-entry",
+            resolve("multi-entry"),
+            _presets(["no-allocation", "dhba", "imraa", *REFERENCES]),
+            baseline="no-allocation",
+            focus="imraa",
+            title="Multi-entry layout (Supplementary Table S2)",
+        ),
     }
 
 

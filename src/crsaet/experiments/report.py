@@ -98,26 +98,35 @@ def summarise(study: Study, store: ResultStore) -> list[Row]:
         fail_cov = [next(iter(r["coverage_at"].values())) for r in res if r.get("coverage_at")]
         seps = [r["min_separation_m"] for r in res if r["min_separation_m"] is not None]
         paper = study.paper.get(label)
-        rows.append(Row(
-            study=study.name, method=label, runs=len(res), success=len(ok) / len(res),
-            mean_steps=float(np.mean(ok)) if ok else None,
-            median_steps=float(np.median(ok)) if ok else None,
-            censored_mean=m, censored_std=s, ci95_low=lo, ci95_high=hi,
-            change_pct=None if base_mean is None or label == study.baseline
-            else 100.0 * (m - base_mean) / base_mean,
-            diff_vs_baseline=None if d is None else d[0],
-            diff_ci95_low=None if d is None else d[2],
-            diff_ci95_high=None if d is None else d[3],
-            coverage_pct=100.0 * float(np.mean([r["coverage_final"] for r in res])),
-            coverage_at_failure_pct=100.0 * float(np.mean(fail_cov)) if fail_cov else None,
-            ms_per_step=float(np.mean([r["step_time_ms"]["median"] for r in res])),
-            conflicts=float(np.mean([r["assignment_conflicts"] for r in res])),
-            min_separation_m=float(np.min(seps)) if seps else None,
-            nfz_entries=int(sum(r["nfz_entries"] for r in res)),
-            paper_steps=paper.steps if paper else None,
-            paper_coverage=paper.coverage if paper else None,
-            paper_seconds=paper.seconds if paper else None,
-        ))
+        rows.append(
+            Row(
+                study=study.name,
+                method=label,
+                runs=len(res),
+                success=len(ok) / len(res),
+                mean_steps=float(np.mean(ok)) if ok else None,
+                median_steps=float(np.median(ok)) if ok else None,
+                censored_mean=m,
+                censored_std=s,
+                ci95_low=lo,
+                ci95_high=hi,
+                change_pct=None
+                if base_mean is None or label == study.baseline
+                else 100.0 * (m - base_mean) / base_mean,
+                diff_vs_baseline=None if d is None else d[0],
+                diff_ci95_low=None if d is None else d[2],
+                diff_ci95_high=None if d is None else d[3],
+                coverage_pct=100.0 * float(np.mean([r["coverage_final"] for r in res])),
+                coverage_at_failure_pct=100.0 * float(np.mean(fail_cov)) if fail_cov else None,
+                ms_per_step=float(np.mean([r["step_time_ms"]["median"] for r in res])),
+                conflicts=float(np.mean([r["assignment_conflicts"] for r in res])),
+                min_separation_m=float(np.min(seps)) if seps else None,
+                nfz_entries=int(sum(r["nfz_entries"] for r in res)),
+                paper_steps=paper.steps if paper else None,
+                paper_coverage=paper.coverage if paper else None,
+                paper_seconds=paper.seconds if paper else None,
+            )
+        )
     return rows
 
 
@@ -127,16 +136,26 @@ def _fmt(v: float | None, nd: int = 1) -> str:
 
 def markdown_table(study: Study, rows: Sequence[Row]) -> str:
     """The study's table in Markdown, our numbers beside the paper's."""
-    head = ("| method | runs | success | mean steps (found) | median | censored mean "
-            "[95% CI] | vs baseline [95% CI] | coverage % | ms/step | paper steps / cov % "
-            "/ s |\n|---|---|---|---|---|---|---|---|---|---|\n")
+    head = (
+        "| method | runs | success | mean steps (found) | median | censored mean "
+        "[95% CI] | vs baseline [95% CI] | coverage % | ms/step | paper steps / cov % "
+        "/ s |\n|---|---|---|---|---|---|---|---|---|---|\n"
+    )
     lines = []
     for r in rows:
-        diff = "baseline" if r.method == study.baseline else (
-            f"{_fmt(r.diff_vs_baseline)} [{_fmt(r.diff_ci95_low)}, {_fmt(r.diff_ci95_high)}]"
-            f" ({_fmt(r.change_pct)}%)")
-        paper = "-" if r.paper_steps is None else (
-            f"{r.paper_steps:g} / {r.paper_coverage:g} / {r.paper_seconds:g}")
+        diff = (
+            "baseline"
+            if r.method == study.baseline
+            else (
+                f"{_fmt(r.diff_vs_baseline)} [{_fmt(r.diff_ci95_low)}, {_fmt(r.diff_ci95_high)}]"
+                f" ({_fmt(r.change_pct)}%)"
+            )
+        )
+        paper = (
+            "-"
+            if r.paper_steps is None
+            else (f"{r.paper_steps:g} / {r.paper_coverage:g} / {r.paper_seconds:g}")
+        )
         cov = _fmt(r.coverage_pct, 2)
         if r.coverage_at_failure_pct is not None:
             cov += f" (at failure {_fmt(r.coverage_at_failure_pct, 2)})"
@@ -170,8 +189,9 @@ def _curves(store: ResultStore, study: Study, key: str) -> dict[str, np.ndarray]
     return out
 
 
-def write_figures(study: Study, store: ResultStore, out: Path, *,
-                  trajectories: bool = True) -> list[Path]:
+def write_figures(
+    study: Study, store: ResultStore, out: Path, *, trajectories: bool = True
+) -> list[Path]:
     """Detection/coverage curves, trajectory panels (seed 0) and probability maps."""
     import matplotlib
 
@@ -180,11 +200,12 @@ def write_figures(study: Study, store: ResultStore, out: Path, *,
 
     written = []
     fig, axes = plt.subplots(1, 2, figsize=(11, 4), dpi=110)
-    for ax, key, ylabel in ((axes[0], "detected_curve", "targets detected"),
-                            (axes[1], "coverage_curve", "coverage")):
+    for ax, key, ylabel in (
+        (axes[0], "detected_curve", "targets detected"),
+        (axes[1], "coverage_curve", "coverage"),
+    ):
         for m, c in _curves(store, study, key).items():
-            ax.plot(np.arange(1, c.size + 1), 100 * c if key == "coverage_curve" else c,
-                    label=m)
+            ax.plot(np.arange(1, c.size + 1), 100 * c if key == "coverage_curve" else c, label=m)
         ax.set_xlabel("step")
         ax.set_ylabel(ylabel + (" [%]" if key == "coverage_curve" else ""))
         ax.grid(alpha=0.3)
@@ -209,16 +230,16 @@ def _trajectory_panels(study: Study, out: Path, seed: int = 0) -> list[Path]:
     n = len(study.methods)
     cols = min(n, 3)
     rows = math.ceil(n / cols)
-    fig, axes = plt.subplots(rows, cols, figsize=(4.2 * cols, 4.2 * rows), dpi=100,
-                             squeeze=False)
+    fig, axes = plt.subplots(rows, cols, figsize=(4.2 * cols, 4.2 * rows), dpi=100, squeeze=False)
     maps = None
     for ax, (label, method) in zip(axes.flat, study.methods, strict=False):
         mission = Mission(study.scenario, method, seed, record=True)
         res = mission.run()
         assert mission.recorder is not None
         traj = mission.recorder.arrays()
-        plot_trajectories(study.scenario, traj, ax=ax,
-                          title=f"{label}: {res.steps_to_all or 'not all'} steps")
+        plot_trajectories(
+            study.scenario, traj, ax=ax, title=f"{label}: {res.steps_to_all or 'not all'} steps"
+        )
         if label == study.focus:
             maps = traj
     for ax in list(axes.flat)[n:]:
@@ -231,14 +252,16 @@ def _trajectory_panels(study: Study, out: Path, seed: int = 0) -> list[Path]:
     if maps is not None:
         snaps = sorted(k for k in maps if k.startswith("prob_k"))
         if snaps:
-            fig, axes = plt.subplots(1, len(snaps), figsize=(4.2 * len(snaps), 4), dpi=100,
-                                     squeeze=False)
+            fig, axes = plt.subplots(
+                1, len(snaps), figsize=(4.2 * len(snaps), 4), dpi=100, squeeze=False
+            )
             grid = study.scenario.grid
             lx, ly = study.scenario.area.size
             for ax, key in zip(axes[0], snaps, strict=True):
                 fleet = maps[key].max(axis=0).reshape(grid.shape)
-                im = ax.imshow(fleet, origin="lower", extent=(0, lx, 0, ly), vmin=0, vmax=1,
-                               cmap="viridis")
+                im = ax.imshow(
+                    fleet, origin="lower", extent=(0, lx, 0, ly), vmin=0, vmax=1, cmap="viridis"
+                )
                 ax.set_title(f"{study.focus}: max over UAVs, k = {key[6:]}", fontsize=9)
             fig.colorbar(im, ax=axes[0].tolist(), shrink=0.8, label="existence probability")
             p = out / f"{study.name}_maps.png"
@@ -268,10 +291,17 @@ def propagation_map(study: Study, store: ResultStore, out: Path) -> Path | None:
         conf[mus.index(mu), nus.index(nu)] = r.conflicts
         steps[mus.index(mu), nus.index(nu)] = r.censored_mean
     fig, axes = plt.subplots(1, 2, figsize=(10, 4), dpi=110)
-    for ax, data, title in ((axes[0], conf, "assignment conflicts per run"),
-                            (axes[1], steps, "censored mean steps")):
-        im = ax.imshow(data, origin="lower", cmap="magma_r", aspect="auto",
-                       extent=(nus[0] - 0.05, nus[-1] + 0.05, mus[0] - 0.05, mus[-1] + 0.05))
+    for ax, data, title in (
+        (axes[0], conf, "assignment conflicts per run"),
+        (axes[1], steps, "censored mean steps"),
+    ):
+        im = ax.imshow(
+            data,
+            origin="lower",
+            cmap="magma_r",
+            aspect="auto",
+            extent=(nus[0] - 0.05, nus[-1] + 0.05, mus[0] - 0.05, mus[-1] + 0.05),
+        )
         ax.set_xlabel("nu")
         ax.set_ylabel("mu")
         ax.set_title(title, fontsize=10)
@@ -283,8 +313,9 @@ def propagation_map(study: Study, store: ResultStore, out: Path) -> Path | None:
     return p
 
 
-def write_report(studies: Sequence[Study], store: ResultStore, out: Path, *,
-                 figures: bool = True) -> Path:
+def write_report(
+    studies: Sequence[Study], store: ResultStore, out: Path, *, figures: bool = True
+) -> Path:
     """Write ``report.md``, one CSV per study and the figures into ``out``."""
     out.mkdir(parents=True, exist_ok=True)
     parts = ["# crs-aet results\n"]

@@ -135,8 +135,9 @@ def run_specs(
     return prog
 
 
-def _run_pool(todo: Sequence[RunSpec], jobs: int,
-              record: Callable[[RunSpec, dict[str, Any]], None]) -> None:
+def _run_pool(
+    todo: Sequence[RunSpec], jobs: int, record: Callable[[RunSpec, dict[str, Any]], None]
+) -> None:
     import multiprocessing as mp
 
     ctx = mp.get_context("spawn")
@@ -153,8 +154,9 @@ def _run_pool(todo: Sequence[RunSpec], jobs: int,
                 record(pending.pop(fut), fut.result())
 
 
-def _run_dask(todo: Sequence[RunSpec], address: str | None,
-              record: Callable[[RunSpec, dict[str, Any]], None]) -> None:
+def _run_dask(
+    todo: Sequence[RunSpec], address: str | None, record: Callable[[RunSpec, dict[str, Any]], None]
+) -> None:
     try:
         from distributed import Client, as_completed
     except ImportError:
@@ -174,8 +176,12 @@ def seeds_for(runs: int, first: int = 0) -> list[int]:
     return list(range(first, first + runs))
 
 
-def expand(study: str, scenario: Scenario, methods: Iterable[tuple[str, MethodConfig]],
-           seeds: Iterable[int]) -> list[RunSpec]:
+def expand(
+    study: str,
+    scenario: Scenario,
+    methods: Iterable[tuple[str, MethodConfig]],
+    seeds: Iterable[int],
+) -> list[RunSpec]:
     """Every (method, seed) of one scenario, seeds outermost so partial studies stay balanced."""
     ms = list(methods)
     return [RunSpec(study, scenario, label, m, s) for s in seeds for label, m in ms]

@@ -92,8 +92,9 @@ class ResultStore:
         if "meta" in tables:
             meta = dict(c.execute("SELECT key, value FROM meta").fetchall())
             if meta.get("schema") != SCHEMA_NAME:
-                raise StoreError(f"{self.path}: not a crs-aet results database; give another "
-                                 "--db path")
+                raise StoreError(
+                    f"{self.path}: not a crs-aet results database; give another --db path"
+                )
             if meta.get("schema_version") != SCHEMA_VERSION:
                 raise StoreError(
                     f"{self.path}: results schema {meta.get('schema_version')} is not "
@@ -102,8 +103,10 @@ class ResultStore:
             return
         with c:
             c.executescript(_SCHEMA)
-            c.executemany("INSERT INTO meta VALUES (?, ?)",
-                          [("schema", SCHEMA_NAME), ("schema_version", SCHEMA_VERSION)])
+            c.executemany(
+                "INSERT INTO meta VALUES (?, ?)",
+                [("schema", SCHEMA_NAME), ("schema_version", SCHEMA_VERSION)],
+            )
 
     def close(self) -> None:
         self._conn.close()
@@ -119,8 +122,19 @@ class ResultStore:
         with self._conn:
             self._conn.execute(
                 "INSERT OR REPLACE INTO runs VALUES (?,?,?,?,?,?,?,?,?,?,?)",
-                (key.study, key.scenario, key.scenario_hash, key.method, key.method_hash,
-                 key.seed, key.version, status, result, tb, time.time()),
+                (
+                    key.study,
+                    key.scenario,
+                    key.scenario_hash,
+                    key.method,
+                    key.method_hash,
+                    key.seed,
+                    key.version,
+                    status,
+                    result,
+                    tb,
+                    time.time(),
+                ),
             )
 
     def put_ok(self, key: RunKey, result: dict[str, Any]) -> None:
@@ -147,14 +161,21 @@ class ResultStore:
         args: tuple[Any, ...] = (status, study) if study else (status,)
         with closing(self._conn.execute(q, args)) as cur:
             for st, sc, m, seed, ver, status_, res, tb in cur:
-                yield {"study": st, "scenario": sc, "method": m, "seed": seed, "version": ver,
-                       "status": status_, "result": json.loads(res) if res else None,
-                       "traceback": tb}
+                yield {
+                    "study": st,
+                    "scenario": sc,
+                    "method": m,
+                    "seed": seed,
+                    "version": ver,
+                    "status": status_,
+                    "result": json.loads(res) if res else None,
+                    "traceback": tb,
+                }
 
     def studies(self) -> list[str]:
-        return [r[0] for r in self._conn.execute(
-            "SELECT DISTINCT study FROM runs ORDER BY study")]
+        return [r[0] for r in self._conn.execute("SELECT DISTINCT study FROM runs ORDER BY study")]
 
     def count(self, status: str = "ok") -> int:
-        return int(self._conn.execute("SELECT COUNT(*) FROM runs WHERE status=?",
-                                      (status,)).fetchone()[0])
+        return int(
+            self._conn.execute("SELECT COUNT(*) FROM runs WHERE status=?", (status,)).fetchone()[0]
+        )

@@ -8,9 +8,9 @@ trajectories: their last plans shifted by one step (the DMPC convention), flown 
 current poses. The UAV executes the first command and keeps the whole plan to warm-start
 the next step. All UAVs' swarms advance together as one batch; the problems stay separate.
 
-Hard no-fly-zone guarantee (beyond the paper; :class:`ZoneGuard`): the executed step's path
-never enters a zone radius R_w. After the swarm, the first command is checked: the step's
-exact path samples must clear every zone, and from the pose it reaches the UAV must still
+Hard no-fly-zone guarantee (beyond the paper; :mod:`crsaet.planning.safety`): the executed
+step's path never enters a zone radius R_w. After the swarm, the first command is checked:
+the step's exact path samples must clear every zone, and from the pose it reaches the UAV must still
 be able to hold a full-rate loiter circle clear of every zone (so a safe future exists). If
 the check fails, a fine set of admissible first commands (with the rest of the optimised
 horizon) is evaluated and the best one that passes is taken; if none passes, the best one
@@ -33,123 +33,12 @@ from crsaet.planning.objective import (
     PlanningObjective,
     StepMotion,
     Weights,
-    segment_distances,
 )
 from crsaet.planning.pso import maximise
+from crsaet.planning.safety import ZoneGuard, choose_safe, default_step_model
 from crsaet.world.zones import zone_arrays
 
 F64 = NDArray[np.float64]
-
-
-def default_step_model(scenario: Scenario) -> StepMotion:
-    """The world's step model for a scenario (SPEC §2)."""
-    from crsaet.world.uav import StepModel
-
-    return StepModel(scenario.step_distance, scenario.uav.min_turn_radius, scenario.uav.max_turn)
-
-
-class ZoneGuard:
-    """Checks executed steps against the no-fly zones (the hard guarantee).
-
-    Args:
-        scenario: zones and fleet parameters.
-        model: the world's step model (its exact path samples are checked).
-        loiter: the full-rate loiter circles of the fleet.
-        samples: path pieces per step.
-
-    The step's path is checked on ``samples + 1`` exact samples joined by chords; a path of
-    curvature <= 1/R_min leaves a chord of length s by at most ``s^2 / (8 R_min)``, which is
-    subtracted from the clearance, so a non-negative clearance is a proof, not a sample.
-    """
-
-    def __init__(
-        self, scenario: Scenario, model: StepMotion, loiter: Loiter, samples: int = 16
-    ) -> None:
-        self.model = model
-        self.loiter = loiter
-        self.samples = int(samples)
-        self.centers, self.radius, _ = zone_arrays(scenario.no_fly_zones)
-        piece = scenario.step_distance / self.samples
-        self.sagitta = piece * piece / (8.0 * scenario.uav.min_turn_radius)
-        centre_offset = float(np.max(np.hypot(*loiter.centers.T)))
-        # Beyond this distance from every zone, any command passes both checks.
-        self.horizon = scenario.step_distance + centre_offset + loiter.radius + self.sagitta + 1.0
-
-    @property
-    def active(self) -> bool:
-        """True when the scenario has zones."""
-        return bool(self.centers.shape[0])
-
-    def near(self, poses: F64) -> NDArray[np.bool_]:
-        """UAVs ``(k,)`` close enough to a zone to need the check."""
-        if not self.active:
-            return np.zeros(poses.shape[0], dtype=bool)
-        d = np.hypot(poses[:, None, 0] - self.centers[:, 0], poses[:, None, 1] - self.centers[:, 1])
-        return np.asarray((d - self.radius).min(axis=1) <= self.horizon)
-
-    def step_clearance(self, poses: F64, commands: F64) -> tuple[F64, F64]:
-        """Clearance [m] of the executed steps and the poses they reach.
-
-        Args:
-            poses: ``(k, 3)`` start poses; commands: ``(k,)`` [rad].
-
-        Returns:
-            ``(k,)`` guaranteed clearance ``min |path - O_f| - R_w`` (negative: the step may
-            enter a zone; +inf without zones) and the ``(k, 3)`` end poses.
-        """
-        path = np.asarray(self.model.paths(poses, commands, self.samples))
-        end = path[:, -1, :]
-        if not self.active:
-            return np.full(poses.shape[0], np.inf), end
-        x = path[:, :, 0].T
-        y = path[:, :, 1].T
-        d = segment_distances(x, y, self.centers) - self.radius[:, None, None]
-        return np.asarray(d.min(axis=(0, 1)) - self.sagitta), end
-
-    def viability(self, poses: F64) -> F64:
-        """How far [m] the better loiter circle from each pose stays outside every zone.
-
-        Args:
-            poses: ``(k, 3)``.
-
-        Returns:
-            ``(k,)``; non-negative means the UAV can circle there forever (+inf without
-            zones).
-        """
-        if not self.active:
-            return np.full(poses.shape[0], np.inf)
-        cx, cy = self.loiter.world_centers(poses[:, 0], poses[:, 1], poses[:, 2])  # (2, k)
-        d = np.hypot(cx[..., None] - self.centers[:, 0], cy[..., None] - self.centers[:, 1])
-        clear = (d - self.radius - self.loiter.radius).min(axis=-1)  # (2, k)
-        return np.asarray(clear.max(axis=0))
-
-    def assess(self, poses: F64, commands: F64) -> tuple[F64, F64]:
-        """Step clearance and viability after the step, both ``(k,)`` [m]."""
-        clear, end = self.step_clearance(poses, commands)
-        return clear, self.viability(end)
-
-
-def choose_safe(
-    values: F64, clearance: F64, viability: F64
-) -> tuple[NDArray[np.intp], NDArray[np.bool_]]:
-    """Pick one candidate per UAV under the no-fly-zone rule.
-
-    Args:
-        values: ``(u, m)`` objective of each candidate (higher is better).
-        clearance: ``(u, m)`` step clearance [m]; viability: ``(u, m)`` [m].
-
-    Returns:
-        ``(u,)`` indices and ``(u,)`` unsafe flags. Per UAV: the best value among the
-        candidates with a safe step and a safe future; else the most viable candidate with
-        a safe step; else the largest clearance, flagged unsafe.
-    """
-    safe = clearance >= 0.0
-    good = safe & (viability >= 0.0)
-    by_value = np.argmax(np.where(good, values, -np.inf), axis=1)
-    by_future = np.argmax(np.where(safe, viability, -np.inf), axis=1)
-    by_clear = np.argmax(clearance, axis=1)
-    pick = np.where(good.any(axis=1), by_value, np.where(safe.any(axis=1), by_future, by_clear))
-    return pick.astype(np.intp), np.asarray(~safe.any(axis=1))
 
 
 class DcRto:

@@ -6,7 +6,7 @@ one maximising the one-step version of Eq. 18: the same objective functions as D
 (:mod:`crsaet.planning.objective`) with a horizon of one step, so mostly
 ``w1 J_T + w2 J_F`` of the footprint it will observe next, minus the turn, collision,
 no-fly-zone and border costs, plus progress towards an assigned goal. Neighbours are
-predicted to fly straight. The no-fly-zone hard check of :class:`~crsaet.planning.dmpc.ZoneGuard`
+predicted to fly straight. The no-fly-zone hard check of :class:`~crsaet.planning.safety.ZoneGuard`
 and the border cost's terminal loiter condition (which lets a one-step planner stay inside
 the area) are the same as DC-RTO's.
 """
@@ -17,8 +17,9 @@ import numpy as np
 
 from crsaet.config import PlannerConfig, Scenario
 from crsaet.planning.base import Plan, PlanningContext
-from crsaet.planning.dmpc import ZoneGuard, build_objective, choose_safe, default_step_model
+from crsaet.planning.dmpc import build_objective
 from crsaet.planning.objective import Loiter, PlanningMotion, StepMotion
+from crsaet.planning.safety import ZoneGuard, choose_safe, default_step_model
 
 
 class Greedy:

@@ -1,111 +1,164 @@
-"""The hard no-fly-zone guarantee shared by the planners (SPEC §7, beyond the paper).
+"""The hard no-fly-zone guarantee shared by every planner (SPEC §7, beyond the paper).
 
-A command is *viable* when the step it executes stays outside every zone's radius R_w and,
-after it, the UAV can still hold a full-rate turn (left or right) for a whole circle without
-entering a zone: that circle is a loop the UAV may fly forever, so from a viable state a safe
-future always exists. The filter keeps a planner's command when it is viable, otherwise
-takes the viable candidate closest to it; if no candidate is viable, it takes the one with
-the largest clearance and reports the UAV as unsafe.
+A command passes when the executed step's path never enters a zone radius R_w and, from the
+pose it reaches, the UAV can still hold a full-rate loiter circle clear of every zone (so a
+safe future always exists). :class:`ZoneGuard` checks commands; :func:`choose_safe` picks,
+per UAV, the best candidate under that rule: the best value among the candidates that pass;
+else the most viable candidate with a safe step; else the largest clearance, reported as
+unsafe. From a pose that passed, the loiter command itself passes again, so once a UAV is in
+a safe state it never needs the last resort. :func:`guard_commands` applies the rule to a
+planner that only has a preferred command (the sweep).
 """
 
 from __future__ import annotations
-
-import math
 
 import numpy as np
 from numpy.typing import NDArray
 
 from crsaet.config import Scenario
-from crsaet.world.uav import StepModel
-from crsaet.world.zones import clearance, zone_arrays
+from crsaet.planning.objective import Loiter, StepMotion, segment_distances
+from crsaet.world.zones import zone_arrays
 
-CANDIDATES = 33
-"""Admissible first commands examined when a command is not viable."""
-SAMPLES = 8
-"""Path samples per step in the clearance checks."""
+F64 = NDArray[np.float64]
 
 
-class SafetyFilter:
-    """Filters heading-change commands so executed paths never enter a zone."""
+def default_step_model(scenario: Scenario) -> StepMotion:
+    """The world's step model for a scenario (SPEC §2)."""
+    from crsaet.world.uav import StepModel
 
-    def __init__(self, scenario: Scenario, step_model: StepModel | None = None) -> None:
-        self.step_model = step_model or StepModel(
-            scenario.step_distance, scenario.uav.min_turn_radius, scenario.uav.max_turn
-        )
-        self.max_turn = scenario.uav.max_turn
+    return StepModel(scenario.step_distance, scenario.uav.min_turn_radius, scenario.uav.max_turn)
+
+
+class ZoneGuard:
+    """Checks executed steps against the no-fly zones (the hard guarantee).
+
+    Args:
+        scenario: zones and fleet parameters.
+        model: the world's step model (its exact path samples are checked).
+        loiter: the full-rate loiter circles of the fleet.
+        samples: path pieces per step.
+
+    The step's path is checked on ``samples + 1`` exact samples joined by chords; a path of
+    curvature <= 1/R_min leaves a chord of length s by at most ``s^2 / (8 R_min)``, which is
+    subtracted from the clearance, so a non-negative clearance is a proof, not a sample.
+    """
+
+    def __init__(
+        self, scenario: Scenario, model: StepMotion, loiter: Loiter, samples: int = 16
+    ) -> None:
+        self.model = model
+        self.loiter = loiter
+        self.samples = int(samples)
         self.centers, self.radius, _ = zone_arrays(scenario.no_fly_zones)
-        self.n_escape = math.ceil(2.0 * math.pi / self.max_turn)
-        self.reach = (self.n_escape + 1) * scenario.step_distance
+        piece = scenario.step_distance / self.samples
+        self.sagitta = piece * piece / (8.0 * scenario.uav.min_turn_radius)
+        centre_offset = float(np.max(np.hypot(*loiter.centers.T)))
+        # Beyond this distance from every zone, any command passes both checks.
+        self.horizon = scenario.step_distance + centre_offset + loiter.radius + self.sagitta + 1.0
 
-    def margin(self, poses: NDArray[np.float64], commands: NDArray[np.float64]) -> NDArray[np.float64]:
-        """Viability margin [m] of ``commands`` from ``poses`` (both ``(k, ...)``).
+    @property
+    def active(self) -> bool:
+        """True when the scenario has zones."""
+        return bool(self.centers.shape[0])
 
-        The minimum of the executed step's clearance and the better of the two escape
-        circles' clearance; positive means viable.
-        """
-        sm = self.step_model
-        first = sm.paths(poses, commands, SAMPLES)
-        step_clear = clearance(first[:, :, :2], self.centers, self.radius)
-        best_escape = np.full(poses.shape[0], -np.inf)
-        for sign in (-1.0, 1.0):
-            pose = first[:, -1, :]
-            worst = np.full(poses.shape[0], np.inf)
-            turn = np.full(poses.shape[0], sign * self.max_turn)
-            for _ in range(self.n_escape):
-                seg = sm.paths(pose, turn, SAMPLES)
-                worst = np.minimum(worst, clearance(seg[:, :, :2], self.centers, self.radius))
-                pose = seg[:, -1, :]
-            best_escape = np.maximum(best_escape, worst)
-        return np.minimum(step_clear, best_escape)
+    def near(self, poses: F64) -> NDArray[np.bool_]:
+        """UAVs ``(k,)`` close enough to a zone to need the check."""
+        if not self.active:
+            return np.zeros(poses.shape[0], dtype=bool)
+        d = np.hypot(poses[:, None, 0] - self.centers[:, 0], poses[:, None, 1] - self.centers[:, 1])
+        return np.asarray((d - self.radius).min(axis=1) <= self.horizon)
 
-    def filter(
-        self,
-        poses: NDArray[np.float64],
-        desired: NDArray[np.float64],
-        active: NDArray[np.bool_],
-        score: NDArray[np.float64] | None = None,
-    ) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
-        """Make every active UAV's command viable.
+    def step_clearance(self, poses: F64, commands: F64) -> tuple[F64, F64]:
+        """Clearance [m] of the executed steps and the poses they reach.
 
         Args:
-            poses: ``(n, 3)`` current poses.
-            desired: ``(n,)`` planners' commands [rad].
-            active: ``(n,)`` only active UAVs are filtered.
-            score: optional ``(n, CANDIDATES)`` preference of each candidate of
-                :meth:`candidates` (higher is better); default: closeness to ``desired``.
+            poses: ``(k, 3)`` start poses; commands: ``(k,)`` [rad].
 
         Returns:
-            The filtered commands and the ``(n,)`` mask of UAVs left with no viable command.
+            ``(k,)`` guaranteed clearance ``min |path - O_f| - R_w`` (negative: the step may
+            enter a zone; +inf without zones) and the ``(k, 3)`` end poses.
         """
-        commands = np.clip(np.where(active, desired, 0.0), -self.max_turn, self.max_turn)
-        unsafe = np.zeros(poses.shape[0], dtype=bool)
-        if self.centers.shape[0] == 0:
-            return commands, unsafe
-        near = np.min(np.linalg.norm(poses[:, None, :2] - self.centers, axis=-1)
-                      - self.radius, axis=1) <= self.reach
-        check = np.flatnonzero(active & near)
-        if check.size == 0:
-            return commands, unsafe
-        ok = self.margin(poses[check], commands[check]) > 0.0
-        redo = check[~ok]
-        if redo.size == 0:
-            return commands, unsafe
-        cand = self.candidates()
-        k = cand.size
-        margins = self.margin(np.repeat(poses[redo], k, axis=0), np.tile(cand, redo.size))
-        margins = margins.reshape(redo.size, k)
-        if score is None:
-            pref = -np.abs(cand[None, :] - commands[redo, None])
-        else:
-            pref = score[redo]
-        viable = margins > 0.0
-        pick = np.where(viable.any(axis=1),
-                        np.argmax(np.where(viable, pref, -np.inf), axis=1),
-                        np.argmax(margins, axis=1))
-        commands[redo] = cand[pick]
-        unsafe[redo] = ~viable.any(axis=1)
-        return commands, unsafe
+        path = np.asarray(self.model.paths(poses, commands, self.samples))
+        end = path[:, -1, :]
+        if not self.active:
+            return np.full(poses.shape[0], np.inf), end
+        x = path[:, :, 0].T
+        y = path[:, :, 1].T
+        d = segment_distances(x, y, self.centers) - self.radius[:, None, None]
+        return np.asarray(d.min(axis=(0, 1)) - self.sagitta), end
 
-    def candidates(self) -> NDArray[np.float64]:
-        """The admissible first commands examined, ``(CANDIDATES,)`` [rad]."""
-        return np.linspace(-self.max_turn, self.max_turn, CANDIDATES)
+    def viability(self, poses: F64) -> F64:
+        """How far [m] the better loiter circle from each pose stays outside every zone.
+
+        Args:
+            poses: ``(k, 3)``.
+
+        Returns:
+            ``(k,)``; non-negative means the UAV can circle there forever (+inf without
+            zones).
+        """
+        if not self.active:
+            return np.full(poses.shape[0], np.inf)
+        cx, cy = self.loiter.world_centers(poses[:, 0], poses[:, 1], poses[:, 2])  # (2, k)
+        d = np.hypot(cx[..., None] - self.centers[:, 0], cy[..., None] - self.centers[:, 1])
+        clear = (d - self.radius - self.loiter.radius).min(axis=-1)  # (2, k)
+        return np.asarray(clear.max(axis=0))
+
+    def assess(self, poses: F64, commands: F64) -> tuple[F64, F64]:
+        """Step clearance and viability after the step, both ``(k,)`` [m]."""
+        clear, end = self.step_clearance(poses, commands)
+        return clear, self.viability(end)
+
+
+def choose_safe(
+    values: F64, clearance: F64, viability: F64
+) -> tuple[NDArray[np.intp], NDArray[np.bool_]]:
+    """Pick one candidate per UAV under the no-fly-zone rule.
+
+    Args:
+        values: ``(u, m)`` objective of each candidate (higher is better).
+        clearance: ``(u, m)`` step clearance [m]; viability: ``(u, m)`` [m].
+
+    Returns:
+        ``(u,)`` indices and ``(u,)`` unsafe flags. Per UAV: the best value among the
+        candidates with a safe step and a safe future; else the most viable candidate with
+        a safe step; else the largest clearance, flagged unsafe.
+    """
+    safe = clearance >= 0.0
+    good = safe & (viability >= 0.0)
+    by_value = np.argmax(np.where(good, values, -np.inf), axis=1)
+    by_future = np.argmax(np.where(safe, viability, -np.inf), axis=1)
+    by_clear = np.argmax(clearance, axis=1)
+    pick = np.where(good.any(axis=1), by_value, np.where(safe.any(axis=1), by_future, by_clear))
+    return pick.astype(np.intp), np.asarray(~safe.any(axis=1))
+
+
+def guard_commands(
+    guard: ZoneGuard, poses: F64, desired: F64, candidates: F64
+) -> tuple[F64, NDArray[np.bool_]]:
+    """Replace commands that fail the rule by the passing candidate closest to them.
+
+    Args:
+        guard: the zone check.
+        poses: ``(k, 3)``; desired: ``(k,)`` preferred commands [rad].
+        candidates: ``(m,)`` admissible commands examined for the UAVs that fail.
+
+    Returns:
+        The commands and the ``(k,)`` unsafe flags.
+    """
+    commands = desired.copy()
+    unsafe = np.zeros(poses.shape[0], dtype=bool)
+    near = np.flatnonzero(guard.near(poses))
+    if near.size == 0:
+        return commands, unsafe
+    clear, viab = guard.assess(poses[near], desired[near])
+    bad = near[(clear < 0.0) | (viab < 0.0)]
+    if bad.size == 0:
+        return commands, unsafe
+    m = candidates.size
+    clear, viab = guard.assess(np.repeat(poses[bad], m, axis=0), np.tile(candidates, bad.size))
+    values = -np.abs(candidates[None, :] - desired[bad, None])
+    pick, flag = choose_safe(values, clear.reshape(bad.size, m), viab.reshape(bad.size, m))
+    commands[bad] = candidates[pick]
+    unsafe[bad] = flag
+    return commands, unsafe

@@ -13,7 +13,7 @@ among the survivors from their current positions.
 Steering is pure pursuit of a carrot point ``lookahead`` ahead on the current leg; the
 command is the heading error clamped to ``[-dpsi_max, dpsi_max]``, so every executed step is
 a Dubins-feasible step of :class:`~crsaet.world.uav.StepModel`. Lane ends sit one turning
-diameter inside the border. No-fly zones are respected by :mod:`crsaet.planning.safety`.
+diameter inside the border. No-fly zones are respected through :mod:`crsaet.planning.safety`.
 """
 
 from __future__ import annotations
@@ -27,7 +27,8 @@ from scipy.optimize import linear_sum_assignment
 from crsaet.config import PlannerConfig, Scenario
 from crsaet.geometry.angles import wrap
 from crsaet.planning.base import Plan, PlanningContext
-from crsaet.planning.safety import SafetyFilter
+from crsaet.planning.objective import Loiter
+from crsaet.planning.safety import ZoneGuard, default_step_model, guard_commands
 
 LOOKAHEAD_STEPS = 2.0
 """Carrot distance, in steps of d."""
@@ -55,13 +56,17 @@ class Sweep:
     def __init__(self, config: PlannerConfig, scenario: Scenario) -> None:
         self.config = config
         self.scenario = scenario
-        self.safety = SafetyFilter(scenario)
+        model = default_step_model(scenario)
+        self.guard = ZoneGuard(scenario, model, Loiter.from_model(model), config.safety_samples)
+        self.max_turn = float(model.max_turn)
+        self.candidates = np.linspace(-self.max_turn, self.max_turn, config.safety_candidates)
         d = scenario.step_distance
         turn_radius = d / scenario.uav.max_turn
         ly = scenario.area.size[1]
         self.y_ends = (min(2.0 * turn_radius, ly / 2), max(ly - 2.0 * turn_radius, ly / 2))
-        self.lanes = lane_centres(scenario.area.size[0], scenario.uav.sensor_radius,
-                                  config.sweep_overlap, scenario.n_uavs)
+        self.lanes = lane_centres(
+            scenario.area.size[0], scenario.uav.sensor_radius, config.sweep_overlap, scenario.n_uavs
+        )
         self.lookahead = LOOKAHEAD_STEPS * d
         self.capture = d
         self._active: NDArray[np.bool_] | None = None
@@ -78,8 +83,9 @@ class Sweep:
         for b in blocks:
             xs = [self.lanes[b[0]], self.lanes[b[-1]]]
             entries.append([(x, y) for x in xs for y in (y0, y1)])
-        cost = np.array([[min(math.dist(poses[i, :2], e) for e in ent) for ent in entries]
-                         for i in ids])
+        cost = np.array(
+            [[min(math.dist(poses[i, :2], e) for e in ent) for ent in entries] for i in ids]
+        )
         rows, cols = linear_sum_assignment(cost)
         self._routes = [[] for _ in range(self.scenario.n_uavs)]
         for r, c in zip(rows, cols, strict=True):
@@ -137,7 +143,17 @@ class Sweep:
             c = self._carrot(i, know.poses[i, :2])
             bearing = math.atan2(c[1] - know.poses[i, 1], c[0] - know.poses[i, 0])
             desired[i] = float(wrap(bearing - know.poses[i, 2]))
-        desired = np.clip(desired, -self.scenario.uav.max_turn, self.scenario.uav.max_turn)
-        commands, unsafe = self.safety.filter(know.poses, desired, know.active)
-        return Plan(commands=commands, horizon=commands[:, None], value=np.full(n, np.nan),
-                    evaluations=0, unsafe=unsafe)
+        desired = np.clip(desired, -self.max_turn, self.max_turn)
+        commands = np.zeros(n)
+        unsafe = np.zeros(n, dtype=bool)
+        act = np.flatnonzero(know.active)
+        commands[act], unsafe[act] = guard_commands(
+            self.guard, know.poses[act], desired[act], self.candidates
+        )
+        return Plan(
+            commands=commands,
+            horizon=commands[:, None],
+            value=np.full(n, np.nan),
+            evaluations=0,
+            unsafe=unsafe,
+        )

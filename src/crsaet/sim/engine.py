@@ -114,9 +114,15 @@ class Mission:
         sc, w = self.scenario, self.world
         for j in targets:
             rep = make_report(
-                j, step, w.targets.position[j], float(w.targets.heading[j]),
-                float(w.targets.speed[j]), sc.prior.position_sigma, sc.prior.heading_sigma,
-                sc.grid, self.rng["intel"],
+                j,
+                step,
+                w.targets.position[j],
+                float(w.targets.heading[j]),
+                float(w.targets.speed[j]),
+                sc.prior.position_sigma,
+                sc.prior.heading_sigma,
+                sc.grid,
+                self.rng["intel"],
             )
             self.reports.append(rep)
             self.stages.tracker.start(rep)
@@ -129,7 +135,10 @@ class Mission:
         if self.method.allocation.kind is AllocatorKind.ORACLE:
             t = self.world.targets
             tracks_est = truth_tracks(
-                t.position, t.heading, t.speed, t.active & ~self.world.detected,
+                t.position,
+                t.heading,
+                t.speed,
+                t.active & ~self.world.detected,
                 self.scenario.n_uavs,
             )
         return self.stages.allocator.allocate(knowledge, tracks_est)  # type: ignore[arg-type]
@@ -188,15 +197,27 @@ class Mission:
 
             ids = np.flatnonzero(w.uav_active)
             obs = observe(
-                sc.grid, w.uav_poses[ids, :2], ids, w.target_cells(), fleet.sensor_radius,
-                fleet.detection_prob, fleet.false_alarm_prob, k, self.rng["sensing"],
+                sc.grid,
+                w.uav_poses[ids, :2],
+                ids,
+                w.target_cells(),
+                fleet.sensor_radius,
+                fleet.detection_prob,
+                fleet.false_alarm_prob,
+                k,
+                self.rng["sensing"],
             )
             for o in obs:
                 self.covered[o.cells] = True
             nbrs = neighbour_graph(w.uav_poses[:, :2], w.uav_active, fleet.comm_radius)
             received = self.exchange.deliver(obs, nbrs, w.uav_active, k, self.rng["comms"])
-            self.beliefs.fuse(received, w.uav_active, fleet.detection_prob,
-                              fleet.false_alarm_prob, fleet.uncertainty_decay)
+            self.beliefs.fuse(
+                received,
+                w.uav_active,
+                fleet.detection_prob,
+                fleet.false_alarm_prob,
+                fleet.uncertainty_decay,
+            )
 
             newly = self._detection_check()
             for j in np.flatnonzero(newly):
@@ -206,9 +227,17 @@ class Mission:
             coverage_curve.append(float(self.covered.mean()))
             detected_curve.append(int(w.detected.sum()))
             if self.recorder is not None:
-                self.recorder.step(k, w.uav_poses, w.uav_active, paths, w.targets.position,
-                                   w.targets.active, assignment.target, w.detected,
-                                   self.beliefs.prob)
+                self.recorder.step(
+                    k,
+                    w.uav_poses,
+                    w.uav_active,
+                    paths,
+                    w.targets.position,
+                    w.targets.active,
+                    assignment.target,
+                    w.detected,
+                    self.beliefs.prob,
+                )
             if on_step is not None:
                 on_step(StepInfo(k, times[-1], detected_curve[-1], coverage_curve[-1]))
             if k >= all_appeared_at and w.detected.all():
@@ -221,7 +250,8 @@ class Mission:
             seed=self.seed,
             steps=steps,
             steps_to_all=max(s for s in self.detection_steps if s is not None)
-            if found_all else None,
+            if found_all
+            else None,
             found_all=found_all,
             detection_steps=list(self.detection_steps),
             coverage_final=coverage_curve[-1] if coverage_curve else 0.0,

@@ -49,25 +49,48 @@ P, A, K = PredictorKind, AllocatorKind, PlannerKind
 PRESETS: dict[str, MethodConfig] = {
     m.name: m
     for m in [
-        _method("crs-aet", "CRS-AET: DG-Prediction + IMRAA + DC-RTO (the paper's method)",
-                P.DIRECTIONAL, A.IMRAA),
+        _method(
+            "crs-aet",
+            "CRS-AET: DG-Prediction + IMRAA + DC-RTO (the paper's method)",
+            P.DIRECTIONAL,
+            A.IMRAA,
+        ),
         _method("imraa", "IMRAA in scenarios 1-3 (= crs-aet)", P.DIRECTIONAL, A.IMRAA),
-        _method("gp-baseline", "GP-Baseline: Gaussian prediction, no allocation, DC-RTO",
-                P.GAUSSIAN, A.NONE),
-        _method("dg-prediction", "DG-Prediction alone: directional prediction, no allocation",
-                P.DIRECTIONAL, A.NONE),
+        _method(
+            "gp-baseline",
+            "GP-Baseline: Gaussian prediction, no allocation, DC-RTO",
+            P.GAUSSIAN,
+            A.NONE,
+        ),
+        _method(
+            "dg-prediction",
+            "DG-Prediction alone: directional prediction, no allocation",
+            P.DIRECTIONAL,
+            A.NONE,
+        ),
         _method("no-allocation", "No-Allocation (= dg-prediction)", P.DIRECTIONAL, A.NONE),
         _method("imraa-gaussian", "IMRAA with Gaussian prediction", P.GAUSSIAN, A.IMRAA),
-        _method("dhba", "DHBA: directional prediction, one-hop Hungarian allocation",
-                P.DIRECTIONAL, A.DHBA),
-        _method("dcrto", "DC-RTO planner alone: no prediction, no allocation",
-                P.NONE, A.NONE),
-        _method("greedy", "Reference: one-step greedy on each UAV's own map",
-                P.NONE, A.NONE, K.GREEDY),
-        _method("sweep", "Reference: parallel-track (lawnmower) sweep, no map",
-                P.NONE, A.NONE, K.SWEEP),
-        _method("oracle", "Reference bound: CRS-AET with IMRAA on ground-truth target "
-                "positions (reads the truth)", P.DIRECTIONAL, A.ORACLE, reference=True),
+        _method(
+            "dhba",
+            "DHBA: directional prediction, one-hop Hungarian allocation",
+            P.DIRECTIONAL,
+            A.DHBA,
+        ),
+        _method("dcrto", "DC-RTO planner alone: no prediction, no allocation", P.NONE, A.NONE),
+        _method(
+            "greedy", "Reference: one-step greedy on each UAV's own map", P.NONE, A.NONE, K.GREEDY
+        ),
+        _method(
+            "sweep", "Reference: parallel-track (lawnmower) sweep, no map", P.NONE, A.NONE, K.SWEEP
+        ),
+        _method(
+            "oracle",
+            "Reference bound: CRS-AET with IMRAA on ground-truth target "
+            "positions (reads the truth)",
+            P.DIRECTIONAL,
+            A.ORACLE,
+            reference=True,
+        ),
     ]
 }
 

@@ -26,8 +26,13 @@ class Recorder:
     detected: list[NDArray[np.bool_]] = field(default_factory=list)
     snapshots: dict[int, NDArray[np.float32]] = field(default_factory=dict)
 
-    def start(self, uav_poses: NDArray[np.float64], uav_active: NDArray[np.bool_],
-              target_positions: NDArray[np.float64], target_active: NDArray[np.bool_]) -> None:
+    def start(
+        self,
+        uav_poses: NDArray[np.float64],
+        uav_active: NDArray[np.bool_],
+        target_positions: NDArray[np.float64],
+        target_active: NDArray[np.bool_],
+    ) -> None:
         """Record the initial state (index 0 of the pose arrays)."""
         self.uav_poses.append(uav_poses.copy())
         self.uav_active.append(uav_active.copy())

@@ -57,8 +57,7 @@ def plot_trajectories(
                 last = pts[-1]
                 ax.plot(*last, marker="x", ms=10, mew=2.5, color=cmap(i % 10))
     poses = traj["uav_poses"]
-    ax.scatter(poses[0, :, 0], poses[0, :, 1], marker="^", s=50, c="k", zorder=5,
-               label="UAV start")
+    ax.scatter(poses[0, :, 0], poses[0, :, 1], marker="^", s=50, c="k", zorder=5, label="UAV start")
     tpos = traj["target_positions"]
     tact = traj["target_active"]
     for j in range(tpos.shape[1]):
@@ -68,8 +67,7 @@ def plot_trajectories(
         pts = tpos[seen, j]
         ax.plot(pts[:, 0], pts[:, 1], color="0.2", lw=1.4, ls="--")
         ax.scatter(*pts[0], marker="s", s=40, facecolor="white", edgecolor="k", zorder=6)
-        ax.annotate(f"T{j + 1}", pts[0], textcoords="offset points", xytext=(5, 5),
-                    fontsize=9)
+        ax.annotate(f"T{j + 1}", pts[0], textcoords="offset points", xytext=(5, 5), fontsize=9)
     if "detected" in traj and traj["detected"].size:
         det = traj["detected"]
         for j in range(det.shape[1]):

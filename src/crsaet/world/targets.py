@@ -30,8 +30,13 @@ class TargetState:
     """``(n,)`` R_t [m]."""
 
     def copy(self) -> TargetState:
-        return TargetState(self.position.copy(), self.heading.copy(), self.speed.copy(),
-                           self.active.copy(), self.sense_radius.copy())
+        return TargetState(
+            self.position.copy(),
+            self.heading.copy(),
+            self.speed.copy(),
+            self.active.copy(),
+            self.sense_radius.copy(),
+        )
 
 
 def evasion_direction(
