@@ -80,7 +80,7 @@ class Exchange:
                 else:
                     self._pending.append((step + latency, int(i), obs))
         while self._pending and self._pending[0][0] <= step:
-            _, i, obs = self._pending.popleft()
-            if active[i]:
-                received[i].append(obs)
+            _, r, late = self._pending.popleft()
+            if active[r]:
+                received[r].append(late)
         return received

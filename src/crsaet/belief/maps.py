@@ -96,7 +96,7 @@ class BeliefMaps:
         l1 = log_likelihood_ratio(detection_prob, false_alarm_prob, True)
         l0 = log_likelihood_ratio(detection_prob, false_alarm_prob, False)
         n_cells = self.prob.shape[1]
-        for i in np.flatnonzero(active):
+        for i in np.flatnonzero(active).tolist():
             obs = received[i]
             seen = np.zeros(n_cells, dtype=bool)
             if obs:

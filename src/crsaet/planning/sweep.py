@@ -139,7 +139,7 @@ class Sweep:
             self._deal(know.poses, know.active)
         n = know.n_uavs
         desired = np.zeros(n)
-        for i in np.flatnonzero(know.active):
+        for i in np.flatnonzero(know.active).tolist():
             c = self._carrot(i, know.poses[i, :2])
             bearing = math.atan2(c[1] - know.poses[i, 1], c[0] - know.poses[i, 0])
             desired[i] = float(wrap(bearing - know.poses[i, 2]))

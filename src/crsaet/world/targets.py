@@ -106,7 +106,7 @@ def step_targets(
     """
     new = state.copy()
     n = new.position.shape[0]
-    walk = rng.normal(0.0, model.walk_sigma, n) if model.walk_sigma > 0 else np.zeros(n)
+    walk = np.asarray(rng.normal(0.0, model.walk_sigma, n) if model.walk_sigma > 0 else np.zeros(n))
     evading = np.zeros(n, dtype=bool)
     moving = new.active & (new.speed > 0.0)
     for j in np.flatnonzero(moving):
