@@ -306,6 +306,10 @@ class PredictionConfig(Frozen):
     """P of the track gate R_gate = v T_s P + 2 dx [steps] (the planner horizon)."""
     adaptive_gain: Annotated[float, Field(gt=0.0, le=1.0)] = 0.5
     """Exponential smoothing gain of a track's velocity, used when ``adaptive``."""
+    peak_hold: bool = False
+    """Never let prediction lower a cell: p_s = max(p, predicted p) (an option beyond the
+    paper: diffusion then carries probability along with the targets without eroding the
+    evidence a confirmation needs; docs/prediction.md)."""
     reacquire: bool = True
     """When no cell of the gate holds a fix (one detection's evidence over the background),
     search the disc the target can have reached since the track's last fix for one (False:

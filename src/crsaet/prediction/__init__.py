@@ -15,6 +15,9 @@ Example:
 
 from __future__ import annotations
 
+import numpy as np
+from numpy.typing import NDArray
+
 from crsaet.config import PredictionConfig, PredictorKind, Scenario
 from crsaet.prediction.base import Predictor
 from crsaet.prediction.directional import DirectionalPredictor
@@ -22,12 +25,14 @@ from crsaet.prediction.gaussian import GaussianPredictor
 from crsaet.prediction.isotropic import IsotropicPredictor
 from crsaet.prediction.none import NonePredictor
 from crsaet.prediction.tracks import Tracker, Tracks
+from crsaet.sim.knowledge import Knowledge
 
 __all__ = [
     "DirectionalPredictor",
     "GaussianPredictor",
     "IsotropicPredictor",
     "NonePredictor",
+    "PeakHold",
     "Predictor",
     "Tracker",
     "Tracks",
@@ -35,8 +40,29 @@ __all__ = [
 ]
 
 
+class PeakHold:
+    """Wraps a predictor so that no cell's probability decreases: ``max(p, predicted)``."""
+
+    def __init__(self, inner: Predictor) -> None:
+        self.inner = inner
+        self.name = f"{inner.name}+peak-hold"
+
+    def predict(
+        self, prob: NDArray[np.float64], knowledge: Knowledge, tracks: Tracks
+    ) -> NDArray[np.float64]:
+        out = self.inner.predict(prob, knowledge, tracks)
+        rows = np.flatnonzero(knowledge.active)
+        out[rows] = np.maximum(out[rows], prob[rows])
+        return out
+
+
 def make_predictor(config: PredictionConfig, scenario: Scenario) -> Predictor:
     """The predictor named by ``config.kind``, built for ``scenario``."""
+    inner = _make(config, scenario)
+    return PeakHold(inner) if config.peak_hold else inner
+
+
+def _make(config: PredictionConfig, scenario: Scenario) -> Predictor:
     kind = PredictorKind(config.kind)
     if kind is PredictorKind.NONE:
         return NonePredictor()
