@@ -16,6 +16,9 @@ from crsaet.scenarios import resolve
 from crsaet.sim.methods import get_method
 
 REFERENCES = ("sweep", "oracle")
+PLUS_PREDICTION = ("gp-baseline+", "dg-prediction+", "imraa-gaussian+", "crs-aet+")
+PLUS_SCENARIO = ("no-allocation+", "dhba+", "imraa+")
+"""The peak-hold variants (beyond the paper), reported beside the paper's presets."""
 
 
 @dataclass(frozen=True)
@@ -67,7 +70,16 @@ def main_studies() -> dict[str, Study]:
         "prediction": Study(
             "prediction",
             resolve("prediction"),
-            _presets(["gp-baseline", "dg-prediction", "imraa-gaussian", "crs-aet", *REFERENCES]),
+            _presets(
+                [
+                    "gp-baseline",
+                    "dg-prediction",
+                    "imraa-gaussian",
+                    "crs-aet",
+                    *PLUS_PREDICTION,
+                    *REFERENCES,
+                ]
+            ),
             baseline="gp-baseline",
             focus="crs-aet",
             title="Prediction study (Table 3)",
@@ -81,7 +93,7 @@ def main_studies() -> dict[str, Study]:
         "scenario1": Study(
             "scenario1",
             resolve("scenario1"),
-            _presets(["no-allocation", "dhba", "imraa", *REFERENCES]),
+            _presets(["no-allocation", "dhba", "imraa", *PLUS_SCENARIO, *REFERENCES]),
             baseline="no-allocation",
             focus="imraa",
             title="Scenario 1 (Table 5)",
@@ -90,7 +102,7 @@ def main_studies() -> dict[str, Study]:
         "scenario2": Study(
             "scenario2",
             resolve("scenario2"),
-            _presets(["no-allocation", "dhba", "imraa", *REFERENCES]),
+            _presets(["no-allocation", "dhba", "imraa", *PLUS_SCENARIO, *REFERENCES]),
             baseline="no-allocation",
             focus="imraa",
             title="Scenario 2: UAV 4 fails at step 30 (Table 6)",
@@ -103,7 +115,7 @@ def main_studies() -> dict[str, Study]:
         "scenario3": Study(
             "scenario3",
             resolve("scenario3"),
-            _presets(["no-allocation", "dhba", "imraa", *REFERENCES]),
+            _presets(["no-allocation", "dhba", "imraa", *PLUS_SCENARIO, *REFERENCES]),
             baseline="no-allocation",
             focus="imraa",
             title="Scenario 3: targets appearing mid-mission (Table 8)",
@@ -153,7 +165,7 @@ def extra_studies() -> dict[str, Study]:
         "multi-entry": Study(
             "multi-entry",
             resolve("multi-entry"),
-            _presets(["no-allocation", "dhba", "imraa", *REFERENCES]),
+            _presets(["no-allocation", "dhba", "imraa", *PLUS_SCENARIO, *REFERENCES]),
             baseline="no-allocation",
             focus="imraa",
             title="Multi-entry layout (Supplementary Table S2)",

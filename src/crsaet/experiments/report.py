@@ -216,7 +216,7 @@ def write_figures(
     fig.savefig(p)
     plt.close(fig)
     written.append(p)
-    if trajectories and len(study.methods) <= 8:
+    if trajectories and len(study.methods) <= 12:
         written += _trajectory_panels(study, out)
     return written
 

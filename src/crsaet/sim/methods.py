@@ -95,6 +95,28 @@ PRESETS: dict[str, MethodConfig] = {
 }
 
 
+PAPER_WITH_PREDICTION = (
+    "crs-aet",
+    "imraa",
+    "gp-baseline",
+    "dg-prediction",
+    "no-allocation",
+    "imraa-gaussian",
+    "dhba",
+)
+"""Presets of the paper whose prediction erodes evidence (SPEC §5) and get a ``+`` variant."""
+
+for _name in PAPER_WITH_PREDICTION:
+    _base = PRESETS[_name]
+    PRESETS[f"{_name}+"] = _base.with_overrides(
+        {
+            "name": f"{_name}+",
+            "description": f"{_name} with peak-hold prediction (beyond the paper)",
+            "prediction": {"peak_hold": True},
+        }
+    )
+
+
 def preset_names() -> list[str]:
     return list(PRESETS)
 
