@@ -58,7 +58,7 @@ SetOpt = Annotated[
 @app.command()
 def run(
     scenario: ScenarioArg,
-    method: Annotated[str, typer.Option(help="Method preset (see `crsaet methods`)")] = "crs-aet",
+    method: Annotated[str, typer.Option(help="Method preset (see `crsaet methods`)")] = "crs-aet+",
     seed: Annotated[int, typer.Option(help="Run seed")] = 0,
     out: Annotated[Path, typer.Option(help="Output folder")] = Path("runs/latest"),
     max_steps: Annotated[int | None, typer.Option(help="Override max_steps")] = None,
