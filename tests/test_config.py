@@ -121,3 +121,11 @@ def test_config_hash_ignores_name_but_not_content() -> None:
 def test_builtin_files_exist() -> None:
     for name in builtin_names():
         assert builtin_path(name).is_file()
+
+
+def test_method_table_is_checked_when_the_scenario_loads(tmp_path: Path) -> None:
+    with pytest.raises(ScenarioError) as exc:
+        load_scenario(write(tmp_path, MINIMAL + "\n[method.planner]\nhorizn = 3\n"))
+    assert "planner.horizn: unknown key" in str(exc.value) and "horizon" in str(exc.value)
+    ok = load_scenario(write(tmp_path, MINIMAL + "\n[method.planner]\nhorizon = 2\n"))
+    assert ok.method == {"planner": {"horizon": 2}}

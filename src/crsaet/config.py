@@ -222,6 +222,11 @@ class Scenario(Frozen):
                     )
         if problems:
             raise ValueError("; ".join(problems))
+        if self.method:
+            try:
+                MethodConfig().with_overrides(self.method)
+            except MethodError as exc:
+                raise ValueError(str(exc).replace("\n", " ")) from None
         return self
 
     # derived values
@@ -437,7 +442,7 @@ class MethodConfig(Frozen):
         try:
             return MethodConfig.model_validate(data)
         except ValidationError as exc:
-            raise MethodError(format_validation_error(exc, "method")) from None
+            raise MethodError(format_validation_error(exc, "method", MethodConfig)) from None
 
 
 def _deep_merge(base: dict[str, Any], extra: dict[str, Any]) -> dict[str, Any]:
@@ -451,15 +456,20 @@ def _deep_merge(base: dict[str, Any], extra: dict[str, Any]) -> dict[str, Any]:
 
 
 # --------------------------------------------------------------------------- IO
-def format_validation_error(exc: ValidationError, source: str) -> str:
-    """One readable message naming the source, every bad key path and the fix."""
+def format_validation_error(
+    exc: ValidationError, source: str, root: type[BaseModel] | None = None
+) -> str:
+    """One readable message naming the source, every bad key path and the fix.
+
+    ``root`` is the model the key paths start from (default: :class:`Scenario`).
+    """
     lines = [f"{source}: invalid configuration"]
     for err in exc.errors():
         path = ".".join(str(p) for p in err["loc"]) or "(top level)"
         kind = err["type"]
         if kind == "extra_forbidden":
             parent_loc = err["loc"][:-1]
-            allowed = _allowed_keys(parent_loc)
+            allowed = _allowed_keys(parent_loc, root or Scenario)
             hint = (
                 f"unknown key; allowed keys here: {', '.join(allowed)}"
                 if allowed
@@ -476,8 +486,8 @@ def format_validation_error(exc: ValidationError, source: str) -> str:
     return "\n".join(lines)
 
 
-def _allowed_keys(loc: tuple[Any, ...]) -> list[str]:
-    model: Any = Scenario
+def _allowed_keys(loc: tuple[Any, ...], root: type[BaseModel]) -> list[str]:
+    model: Any = root
     for part in loc:
         if isinstance(part, int):
             continue

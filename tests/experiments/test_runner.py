@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import sqlite3
 from pathlib import Path
 
@@ -131,3 +132,20 @@ def test_dask_local_cluster_equals_local_executor(tmp_path: Path) -> None:
     with ResultStore(tmp_path / "l.sqlite") as loc:
         run_specs(specs, loc)
         assert timing_free(loc) == dask_results
+
+
+def test_report_uses_only_the_current_configuration(tmp_path: Path) -> None:
+    from crsaet.experiments.paper import Study
+    from crsaet.experiments.report import summarise
+
+    specs = small_specs(2)
+    sc = specs[0].scenario
+    study = Study("t", sc, (("sweep", get_method("sweep")),), baseline="sweep", focus="sweep")
+    with ResultStore(tmp_path / "r.sqlite") as store:
+        run_specs(study.specs([0, 1]), store)
+        # an older definition of the same label: another method configuration
+        old = RunSpec("t", sc, "sweep", get_method("sweep", {"planner": {"sweep_overlap": 0.3}}), 2)
+        store.put_ok(old.key, {"bogus": True})
+        (row,) = summarise(study, store)
+        assert row.runs == 2
+        assert math.isnan(row.ci95_low) is False

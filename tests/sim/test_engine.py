@@ -132,3 +132,25 @@ def test_sweep_covers_the_area_in_one_pass() -> None:
     res = Mission(sc, get_method("sweep"), 0, record=False).run()
     assert res.coverage_final > 0.97
     assert math.isfinite(res.step_time_ms["median"])
+
+
+def test_uniform_prior_gives_the_fleet_no_reports() -> None:
+    sc = resolve("prediction")
+    sc = sc.model_copy(update={"prior": sc.prior.model_copy(update={"kind": "uniform"})})
+    m = Mission(sc, get_method("dg-prediction"), 0, record=False, max_steps=3)
+    m.run()
+    assert m.reports == []
+    assert not m.stages.tracker.tracks.valid.any()
+
+
+def test_mission_ends_when_every_uav_has_failed() -> None:
+    sc = resolve("scenario2")
+    sc = sc.model_copy(update={"uavs": [u.model_copy(update={"fails_at": 4}) for u in sc.uavs]})
+    res = Mission(sc, get_method("sweep"), 0, record=False).run()
+    assert res.steps == 4 and not res.found_all
+
+
+def test_sweep_keeps_covering_after_a_failure() -> None:
+    res = Mission(resolve("scenario2"), get_method("sweep"), 0, record=False, max_steps=90).run()
+    assert res.coverage_at["30"] < 0.8
+    assert res.coverage_final > 0.99

@@ -65,7 +65,7 @@ def mean_ci(x: Sequence[float], level: float = 0.95) -> tuple[float, float, floa
     a = np.asarray(x, dtype=float)
     m = float(a.mean())
     if a.size < 2:
-        return m, 0.0, m, m
+        return m, float("nan"), float("nan"), float("nan")
     s = float(a.std(ddof=1))
     h = float(stats.t.ppf(0.5 + level / 2, a.size - 1)) * s / math.sqrt(a.size)
     return m, s, m - h, m + h
@@ -76,11 +76,28 @@ def censored_steps(result: dict[str, Any]) -> int:
     return int(result["steps_to_all"]) if result["found_all"] else int(result["steps"])
 
 
+def current_runs(study: Study, store: ResultStore) -> dict[str, dict[int, dict[str, Any]]]:
+    """Per method label and seed, the stored results of the study *as it is defined now*.
+
+    Rows of another scenario content, method configuration or code version (an older study
+    under the same name) are left out, so a report never mixes configurations.
+    """
+    from crsaet.experiments.runner import RunSpec
+
+    wanted = {}
+    for label, method in study.methods:
+        key = RunSpec(study.name, study.scenario, label, method, 0).key
+        wanted[label] = (key.scenario_hash, key.method_hash, key.version)
+    out: dict[str, dict[int, dict[str, Any]]] = defaultdict(dict)
+    for r in store.rows(study.name):
+        if wanted.get(r["method"]) == (r["scenario_hash"], r["method_hash"], r["version"]):
+            out[r["method"]][r["seed"]] = r["result"]
+    return out
+
+
 def summarise(study: Study, store: ResultStore) -> list[Row]:
     """Summary rows of one study, in the study's method order."""
-    by_method: dict[str, dict[int, dict[str, Any]]] = defaultdict(dict)
-    for r in store.rows(study.name):
-        by_method[r["method"]][r["seed"]] = r["result"]
+    by_method = current_runs(study, store)
     base = by_method.get(study.baseline, {})
     base_cens = {s: censored_steps(r) for s, r in base.items()}
     base_mean = float(np.mean(list(base_cens.values()))) if base_cens else None
@@ -178,9 +195,9 @@ def csv_text(rows: Sequence[Row]) -> str:
 
 
 def _curves(store: ResultStore, study: Study, key: str) -> dict[str, np.ndarray]:
-    by_method: dict[str, list[list[float]]] = defaultdict(list)
-    for r in store.rows(study.name):
-        by_method[r["method"]].append(r["result"][key])
+    by_method = {
+        m: [r[key] for r in runs.values()] for m, runs in current_runs(study, store).items()
+    }
     out = {}
     for m, curves in by_method.items():
         n = max(len(c) for c in curves)

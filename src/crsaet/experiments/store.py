@@ -156,21 +156,29 @@ class ResultStore:
 
     def rows(self, study: str | None = None, status: str = "ok") -> Iterator[dict[str, Any]]:
         """Stored runs as dicts (``result`` decoded), in insertion order."""
-        q = "SELECT study, scenario, method, seed, version, status, result, traceback FROM runs"
+        q = (
+            "SELECT study, scenario, scenario_hash, method, method_hash, seed, version, status,"
+            " result, traceback FROM runs"
+        )
         q += " WHERE status=?" + (" AND study=?" if study else "") + " ORDER BY rowid"
         args: tuple[Any, ...] = (status, study) if study else (status,)
+        names = (
+            "study",
+            "scenario",
+            "scenario_hash",
+            "method",
+            "method_hash",
+            "seed",
+            "version",
+            "status",
+            "result",
+            "traceback",
+        )
         with closing(self._conn.execute(q, args)) as cur:
-            for st, sc, m, seed, ver, status_, res, tb in cur:
-                yield {
-                    "study": st,
-                    "scenario": sc,
-                    "method": m,
-                    "seed": seed,
-                    "version": ver,
-                    "status": status_,
-                    "result": json.loads(res) if res else None,
-                    "traceback": tb,
-                }
+            for row in cur:
+                out = dict(zip(names, row, strict=True))
+                out["result"] = json.loads(out["result"]) if out["result"] else None
+                yield out
 
     def studies(self) -> list[str]:
         return [r[0] for r in self._conn.execute("SELECT DISTINCT study FROM runs ORDER BY study")]

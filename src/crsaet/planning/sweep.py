@@ -13,7 +13,9 @@ among the survivors from their current positions.
 Steering is pure pursuit of a carrot point ``lookahead`` ahead on the current leg; the
 command is the heading error clamped to ``[-dpsi_max, dpsi_max]``, so every executed step is
 a Dubins-feasible step of :class:`~crsaet.world.uav.StepModel`. Lane ends sit one turning
-diameter inside the border. No-fly zones are respected through :mod:`crsaet.planning.safety`.
+diameter inside the border. After a (re)deal each UAV first flies to its block's entry
+point, so a lane is always swept from one end to the other. No-fly zones are respected
+through :mod:`crsaet.planning.safety`.
 """
 
 from __future__ import annotations
@@ -72,11 +74,15 @@ class Sweep:
         self._active: NDArray[np.bool_] | None = None
         self._routes: list[list[NDArray[np.float64]]] = []
         self._leg = np.zeros(scenario.n_uavs, dtype=np.int64)
+        self._approach: list[NDArray[np.float64] | None] = [None] * scenario.n_uavs
 
     # ------------------------------------------------------------------ routes
     def _deal(self, poses: NDArray[np.float64], active: NDArray[np.bool_]) -> None:
         """Deal lane blocks to the active UAVs and build each one's waypoint loop."""
         ids = np.flatnonzero(active)
+        self._active = active.copy()
+        if ids.size == 0:
+            return
         blocks = np.array_split(np.arange(len(self.lanes)), max(len(ids), 1))
         y0, y1 = self.y_ends
         entries = []
@@ -112,11 +118,19 @@ class Sweep:
                 low = not low
             self._routes[i] = route + back
             self._leg[i] = 1
-        self._active = active.copy()
+            self._approach[i] = poses[i, :2].copy()  # fly to the block's entry first
 
     def _carrot(self, i: int, xy: NDArray[np.float64]) -> NDArray[np.float64]:
         route = self._routes[i]
         n = len(route)
+        start = self._approach[i]
+        if start is not None:
+            ab = route[0] - start
+            length = float(np.hypot(*ab))
+            s = float(np.dot(xy - start, ab)) / length if length > 1e-9 else length
+            if math.dist(xy, route[0]) > self.capture and s < length:
+                return start + ab / length * min(max(s, 0.0) + self.lookahead, length)
+            self._approach[i] = None
         for _ in range(n):
             a, b = route[(self._leg[i] - 1) % n], route[self._leg[i] % n]
             ab = b - a

@@ -126,10 +126,9 @@ class Mission:
             )
             self.reports.append(rep)
             self.stages.tracker.start(rep)
-            if sc.prior.kind is PriorKind.REPORTS:
-                bump = report_bump(rep, sc.grid, sc.prior.spread, sc.prior.amplitude)
-                act = w.uav_active
-                self.beliefs.prob[act] = apply_report(self.beliefs.prob[act], bump)
+            bump = report_bump(rep, sc.grid, sc.prior.spread, sc.prior.amplitude)
+            act = w.uav_active
+            self.beliefs.prob[act] = apply_report(self.beliefs.prob[act], bump)
 
     def _allocate(self, knowledge: Knowledge, tracks_est: object) -> Assignment:
         if self.method.allocation.kind is AllocatorKind.ORACLE:
@@ -176,7 +175,10 @@ class Mission:
             w.apply_events(ev)
             if k in failure_steps:
                 coverage_at[str(k)] = float(self.covered.mean())
-            self._issue_reports(k, ev.appearances)
+            if sc.prior.kind is PriorKind.REPORTS:
+                self._issue_reports(k, ev.appearances)
+            if not w.uav_active.any():
+                break  # nothing left to search with
             know = self.knowledge(k)
 
             t0 = time.perf_counter()
