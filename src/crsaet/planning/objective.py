@@ -301,19 +301,18 @@ class CoverageWindow:
         self._scan = np.arange(hr, dtype=np.int64)[:, None]
         self._cache: dict[bytes, tuple[F64, F64, NDArray[np.int64]]] = {}
         self._shifts = np.arange(_WORD, dtype=np.int64)
-        self._buffers: dict[tuple[int, int], dict[str, NDArray[np.generic]]] = {}
+        self._buffers: dict[tuple[int, int], dict[str, F64]] = {}
 
-    def _workspace(self, p: int, n: int) -> dict[str, NDArray[np.generic]]:
+    def _workspace(self, p: int, n: int) -> dict[str, F64]:
         ws = self._buffers.get((p, n))
         if ws is None:
             size = self.height * p * n
             ws = {
                 "h": np.empty(size),
                 "e": np.empty(2 * size),
-                "ie": np.empty(2 * size, dtype=np.int64),
-                "m": np.empty(2 * size, dtype=np.int64),
+                "red": np.empty(4 * self.height * n),
                 "shift": np.empty(2 * p * n),
-                "coef": np.empty((3, p * n)),
+                "coef": np.empty((p, 3, n)),
             }
             self._buffers[(p, n)] = ws
         return ws
@@ -365,72 +364,112 @@ class CoverageWindow:
         ws = self._workspace(p, n)
         size = hr * p * n
         # Squared half-width [cells^2] of each disc's chord on each scan row k, as one
-        # product: rho^2 - s^2 (k - y)^2 = [1, k, k^2] . [rho^2 - s^2 y^2, 2 s^2 y, -s^2].
+        # product per disc: rho^2 - s^2 (k - y)^2 = [1, k, k^2] . [rho^2 - s^2 y^2, 2 s^2 y,
+        # -s^2]. Disc-major layout (P, H, N): the reductions over discs below then read
+        # contiguous blocks.
         coef = ws["coef"]
-        np.multiply(ys, ys, out=coef[0])
-        coef[0] *= -self._aspect2
-        coef[0] += self._rho2
-        np.multiply(ys, 2.0 * self._aspect2, out=coef[1])
-        coef[2] = -self._aspect2
-        h = np.matmul(self._powers[:hr], coef, out=ws["h"][:size].reshape(hr, p * n))
+        yq = ys.reshape(p, n)
+        np.multiply(yq, yq, out=coef[:, 0])
+        coef[:, 0] *= -self._aspect2
+        coef[:, 0] += self._rho2
+        np.multiply(yq, 2.0 * self._aspect2, out=coef[:, 1])
+        coef[:, 2] = -self._aspect2
+        h = np.matmul(self._powers[:hr], coef, out=ws["h"][:size].reshape(p, hr, n))
         with np.errstate(invalid="ignore"):
             np.sqrt(h, out=h)  # NaN on rows the disc does not reach
-        # Both ends of every chord in one pass, offset to be non-negative so the integer
-        # cast truncates like floor: e[0] = W - (first column inside) = floor(W - x + h),
-        # e[1] = one past the last column inside = floor(x + 1 + h); both clipped to
-        # [0, W]. fmax turns the NaN of rows not reached into 0: the empty chord [W, 0).
-        ends = ws["e"][: 2 * size].reshape(2, hr, p * n)
-        shift = ws["shift"][: 2 * p * n].reshape(2, 1, p * n)
-        np.subtract(wc, xs, out=shift[0, 0])
-        np.add(xs, 1.0, out=shift[1, 0])
+        # Both ends of every chord, offset to be non-negative so the integer cast truncates
+        # like floor: e[0] = W - (first column inside) = floor(W - x + h), e[1] = one past
+        # the last column inside = floor(x + 1 + h), both clipped to [0, W]; NaN (row not
+        # reached) counts as 0, the empty chord [W, 0).
+        ends = ws["e"][: 2 * size].reshape(2, p, hr, n)
+        shift = ws["shift"].reshape(2, p, 1, n)
+        np.subtract(wc, xs.reshape(p, 1, n), out=shift[0])
+        np.add(xs.reshape(p, 1, n), 1.0, out=shift[1])
         np.add(h, shift, out=ends)
-        np.fmax(ends, 0.0, out=ends)
-        np.minimum(ends, wc, out=ends)
-        iends = ws["ie"][: 2 * size].reshape(2, hr, p * n)
-        np.copyto(iends, ends, casting="unsafe")
-        ai, bi = iends[0], iends[1]
-        np.subtract(wc, ai, out=ai)
-        a3 = ai.reshape(hr, p, n)
-        b3 = bi.reshape(hr, p, n)
-        lo = a3.min(axis=1)  # (H, N) leftmost start of any interval, W if none
-        hi = b3.max(axis=1)  # rightmost end, 0 if none
-        np.maximum(bi, ai, out=bi)  # an empty interval is [a, a)
+        # Per scan row, over the discs: the largest ends (fmax: rows not reached count as 0)
+        # give lo (leftmost start) and hi (rightmost end); the smallest ends over the discs
+        # that reach the row (fmin skips NaN) give the rightmost start and leftmost end.
+        # Clipping and flooring are monotone, so they commute with max and min and are
+        # applied to the reduced arrays only.
+        e = ends.reshape(2, p, hr * n)
+        red = ws["red"][: 4 * hr * n].reshape(4, hr * n)
+        np.fmax(e[:, 0], e[:, min(1, p - 1)], out=red[:2])
+        np.fmin(e[:, 0], e[:, min(1, p - 1)], out=red[2:])
+        for q in range(2, p):
+            np.fmax(red[:2], e[:, q], out=red[:2])
+            np.fmin(red[2:], e[:, q], out=red[2:])
+        np.fmax(red, 0.0, out=red)
+        np.minimum(red, wc, out=red)
+        ired = red.astype(np.int64).reshape(4, hr, n)
+        lo = np.subtract(wc, ired[0], out=ired[0])  # (H, N), W if no disc reaches the row
+        hi = ired[1]  # 0 if none
+        # A row has no gap when every disc reaching it has a non-empty chord and all of
+        # them overlap (rightmost start < leftmost end), or when [lo, hi) is empty.
+        sure = np.subtract(wc, ired[2], out=ired[2]) < ired[3]
+        sure |= hi <= lo
         np.maximum(hi, lo, out=hi)
         # Rows past the window (for candidates scanning fewer rows) read empty rows.
         row = (first + top.astype(np.int64))[None, :] + self._scan[:hr]
         base = row * (wc + 1)
         total = self._prefix.take(base + hi) - self._prefix.take(base + lo)
-        masks = np.asarray(ws["m"][: 2 * size], dtype=np.int64).reshape(2, hr, p * n)
+        check = np.flatnonzero(~sure)
+        if check.size:
+            r, c = np.divmod(check, n)
+            chords = ends[:, :, r, c]  # (2, P, g)
+            np.fmax(chords, 0.0, out=chords)
+            np.minimum(chords, wc, out=chords)
+            ic = chords.astype(np.int64)
+            a = np.subtract(wc, ic[0], out=ic[0])
+            b = np.maximum(ic[1], a, out=ic[1])  # an empty interval is [a, a)
+            gi, unions = self._gaps(a, b, lo.reshape(-1)[check], hi.reshape(-1)[check])
+            if gi.size:
+                rows = check[gi]
+                total.reshape(-1)[rows] = self._exact_rows(unions, row.reshape(-1)[rows])
+        return np.asarray(total.sum(axis=0))
+
+    def _gaps(
+        self,
+        a: NDArray[np.int64],
+        b: NDArray[np.int64],
+        lo: NDArray[np.int64],
+        hi: NDArray[np.int64],
+    ) -> tuple[NDArray[np.intp], list[NDArray[np.int64]]]:
+        """Which of ``g`` scan rows have a gap in their union of chords.
+
+        Args:
+            a, b: ``(P, g)`` chord intervals ``[a, b)`` [columns] of the rows' discs.
+            lo, hi: ``(g,)`` the rows' leftmost start and rightmost end.
+
+        Returns:
+            The indices of the rows whose union is not ``[lo, hi)``, and the union bit masks
+            ``(g,)`` of those rows, one array per 62-column word.
+        """
         one = np.int64(1)
-        gap = np.zeros((hr, n), dtype=bool)
+        gap = np.zeros(lo.size, dtype=bool)
         unions = []
         for w in range(self._words):
             if self._words == 1:
-                np.left_shift(one, iends, out=masks)
+                ma, mb = np.left_shift(one, a), np.left_shift(one, b)
                 low, high = lo, hi
             else:
-                np.left_shift(one, np.clip(iends - w * _WORD, 0, _WORD), out=masks)
+                ma = np.left_shift(one, np.clip(a - w * _WORD, 0, _WORD))
+                mb = np.left_shift(one, np.clip(b - w * _WORD, 0, _WORD))
                 low = np.clip(lo - w * _WORD, 0, _WORD)
                 high = np.clip(hi - w * _WORD, 0, _WORD)
-            m = np.subtract(masks[1], masks[0], out=masks[1])
-            u = np.bitwise_or.reduce(m.reshape(hr, p, n), axis=1)
+            u = np.bitwise_or.reduce(mb - ma, axis=0)
             gap |= u != (np.left_shift(one, high) - np.left_shift(one, low))
             unions.append(u)
         gi = np.flatnonzero(gap)
-        if gi.size:
-            total.reshape(-1)[gi] = self._exact_rows(gi, unions, row)
-        return np.asarray(total.sum(axis=0))
+        return gi, [u[gi] for u in unions]
 
-    def _exact_rows(
-        self, gi: NDArray[np.intp], unions: list[NDArray[np.int64]], row: NDArray[np.int64]
-    ) -> F64:
-        """Exact sums of the scan rows (flat indices ``gi`` of ``(H, N)``) with a gap."""
-        win = self._padded.reshape(-1, self.width)[row.reshape(-1)[gi]]  # (g, W)
-        out = np.zeros(gi.size)
+    def _exact_rows(self, unions: list[NDArray[np.int64]], row: NDArray[np.int64]) -> F64:
+        """Exact sums of scan rows with a gap, from their union masks (one per word)."""
+        win = self._padded.reshape(-1, self.width)[row]  # (g, W)
+        out = np.zeros(row.size)
         for w, u in enumerate(unions):
             c0 = w * _WORD
             c1 = min(self.width, c0 + _WORD)
-            bits = (u.reshape(-1)[gi][:, None] >> self._shifts[: c1 - c0]) & 1
+            bits = (u[:, None] >> self._shifts[: c1 - c0]) & 1
             out += (bits * win[:, c0:c1]).sum(axis=1)
         return out
 
