@@ -438,14 +438,17 @@ def _directional_correction(
     deg = np.zeros(idx.size)
     corr = np.zeros(idx.size)
     sign = 1 if form is DiffusionForm.FLUX else -1  # flux: n -> n + o; row-sum: m <- m - o
+    if isinstance(sig, float):
+        # The cells of one track share its heading: the kernel is evaluated once per
+        # distinct heading and gathered (the same values, elementwise).
+        heads, which = np.unique(phi, return_inverse=True)
     for k in range(o.shape[0]):
         ox, oy = sign * int(o[k, 0]), sign * int(o[k, 1])
         ok = (x + ox >= 0) & (x + ox < nx) & (y + oy >= 0) & (y + oy < ny)
-        kap = kernel(
-            ang[k],
-            phi if np.all(ok) else phi[ok],
-            sig if isinstance(sig, float) or np.all(ok) else sig[ok],
-        )
+        if isinstance(sig, float):
+            kap = kernel(ang[k], heads, sig)[which if np.all(ok) else which[ok]]
+        else:
+            kap = kernel(ang[k], phi if np.all(ok) else phi[ok], sig if np.all(ok) else sig[ok])
         sel = slice(None) if np.all(ok) else ok
         other = idx[sel] + oy * nx + ox
         deg[sel] += w[k] * kap
