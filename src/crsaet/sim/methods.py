@@ -106,6 +106,16 @@ PAPER_WITH_PREDICTION = (
 )
 """Presets of the paper whose prediction erodes evidence (SPEC §5) and get a ``+`` variant."""
 
+# The oracle is a bound: it gets the evidence-preserving prediction too, so that what it
+# measures is the value of knowing where the targets are.
+PRESETS["oracle"] = PRESETS["oracle"].with_overrides(
+    {
+        "description": "Reference bound: crs-aet+ with IMRAA on ground-truth target "
+        "positions (reads the truth)",
+        "prediction": {"peak_hold": True},
+    }
+)
+
 for _name in PAPER_WITH_PREDICTION:
     _base = PRESETS[_name]
     PRESETS[f"{_name}+"] = _base.with_overrides(
