@@ -133,7 +133,7 @@ def extra_studies() -> dict[str, Study]:
     gammas = [0.02, 0.05, 0.10, 0.15, 0.20]
     grid = [round(0.1 * i, 1) for i in range(6)]
     propagation = tuple(
-        (f"mu={mu},nu={nu}", get_method("crs-aet", {"allocation": {"mu": mu, "nu": nu}}))
+        (f"mu={mu},nu={nu}", get_method("crs-aet+", {"allocation": {"mu": mu, "nu": nu}}))
         for mu in grid
         for nu in grid
     )
@@ -152,7 +152,7 @@ def extra_studies() -> dict[str, Study]:
             propagation,
             baseline="mu=0.0,nu=0.0",
             focus="mu=0.2,nu=0.1",
-            title="Utility propagation mu, nu (Fig. 16)",
+            title="Utility propagation mu, nu on crs-aet+ (Fig. 16)",
         ),
         "connectivity": Study(
             "connectivity",
