@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from crsaet.checks import TruthWallBreach, check_determinism, check_truth_wall
+from crsaet.config import PriorKind
 from crsaet.geometry.angles import wrap
 from crsaet.scenarios import resolve
 from crsaet.sim.engine import Mission, rng_streams
@@ -136,7 +137,7 @@ def test_sweep_covers_the_area_in_one_pass() -> None:
 
 def test_uniform_prior_gives_the_fleet_no_reports() -> None:
     sc = resolve("prediction")
-    sc = sc.model_copy(update={"prior": sc.prior.model_copy(update={"kind": "uniform"})})
+    sc = sc.model_copy(update={"prior": sc.prior.model_copy(update={"kind": PriorKind.UNIFORM})})
     m = Mission(sc, get_method("dg-prediction"), 0, record=False, max_steps=3)
     m.run()
     assert m.reports == []
