@@ -35,7 +35,13 @@ from crsaet.planning.objective import (
     Weights,
 )
 from crsaet.planning.pso import maximise
-from crsaet.planning.safety import ZoneGuard, choose_safe, default_step_model
+from crsaet.planning.safety import (
+    ZoneGuard,
+    choose_safe,
+    default_step_model,
+    separation_clearance,
+)
+from crsaet.sim.knowledge import Knowledge
 from crsaet.world.zones import zone_arrays
 
 F64 = NDArray[np.float64]
@@ -110,8 +116,25 @@ class DcRto:
         out[:, 2] = turn_towards(self.motion, self._candidates, poses, goals, p)
         return out
 
+    def neighbour_paths(self, know: Knowledge, act: NDArray[np.intp]) -> F64:
+        """Predicted step positions ``(u, n, S + 1, 2)`` of each planning UAV's neighbours.
+
+        Neighbours fly their shifted last plan; their positions over the step are linearly
+        interpolated between the predicted start and end (NaN for non-neighbours).
+        """
+        pred = self.predictions(know.poses)  # (P + 1, n, 2)
+        t = np.linspace(0.0, 1.0, self.config.safety_samples + 1)[:, None]
+        steps = pred[0][:, None, :] + t * (pred[1] - pred[0])[:, None, :]  # (n, S + 1, 2)
+        mask = know.neighbours[act]  # (u, n)
+        return np.where(mask[:, :, None, None], steps[None], np.nan)
+
     def secure(
-        self, objective: PlanningObjective, poses: F64, best: F64, value: F64
+        self,
+        objective: PlanningObjective,
+        poses: F64,
+        best: F64,
+        value: F64,
+        others: F64 | None = None,
     ) -> tuple[F64, F64, NDArray[np.bool_], int]:
         """Apply the hard no-fly-zone rule to optimised horizons (see module docstring).
 
@@ -124,11 +147,17 @@ class DcRto:
             extra objective evaluations.
         """
         unsafe = np.zeros(poses.shape[0], dtype=bool)
+        samples = self.config.safety_samples
+        dsafe = self.scenario.uav.safe_distance
         near = np.flatnonzero(self.guard.near(poses))
-        if near.size == 0:
-            return best, value, unsafe, 0
-        clear, viab = self.guard.assess(poses[near], best[near, 0])
-        bad = near[(clear < 0.0) | (viab < 0.0)]
+        flagged = np.zeros(poses.shape[0], dtype=bool)
+        if near.size:
+            clear, viab = self.guard.assess(poses[near], best[near, 0])
+            flagged[near] = (clear < 0.0) | (viab < 0.0)
+        if others is not None:
+            path = np.asarray(self.model.paths(poses, best[:, 0], samples))[:, :, :2]
+            flagged |= separation_clearance(path, others, dsafe) < 0.0
+        bad = np.flatnonzero(flagged)
         if bad.size == 0:
             return best, value, unsafe, 0
         cand = self._candidates
@@ -136,8 +165,16 @@ class DcRto:
         x = np.repeat(best[bad, None, :], m, axis=1)
         x[:, :, 0] = cand
         vals = objective(x, rows=bad)
-        clear, viab = self.guard.assess(np.repeat(poses[bad], m, axis=0), np.tile(cand, bad.size))
-        pick, flag = choose_safe(vals, clear.reshape(bad.size, m), viab.reshape(bad.size, m))
+        rep = np.repeat(poses[bad], m, axis=0)
+        clear, viab = self.guard.assess(rep, np.tile(cand, bad.size))
+        clear, viab = clear.reshape(bad.size, m), viab.reshape(bad.size, m)
+        pick, flag = choose_safe(vals, clear, viab)
+        if others is not None:
+            path = np.asarray(self.model.paths(rep, np.tile(cand, bad.size), samples))[:, :, :2]
+            sep = separation_clearance(path, np.repeat(others[bad], m, axis=0), dsafe)
+            good = (clear >= 0.0) & (viab >= 0.0) & (sep.reshape(bad.size, m) >= 0.0)
+            by_value = np.argmax(np.where(good, vals, -np.inf), axis=1)
+            pick = np.where(good.any(axis=1), by_value, pick)
         best = best.copy()
         value = value.copy()
         best[bad] = x[np.arange(bad.size), pick]
@@ -175,7 +212,10 @@ class DcRto:
             velocity_clamp=cfg.velocity_clamp,
             seeds=self.seeds(know.poses[act], shifted[act], ctx.assignment.goal[act]),
         )
-        best, val, flags, extra = self.secure(objective, know.poses[act], res.best, res.value)
+        others = self.neighbour_paths(know, act) if cfg.hard_separation else None
+        best, val, flags, extra = self.secure(
+            objective, know.poses[act], res.best, res.value, others
+        )
         horizon[act] = best
         commands[act] = best[:, 0]
         value[act] = val

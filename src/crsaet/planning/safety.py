@@ -133,6 +133,29 @@ def choose_safe(
     return pick.astype(np.intp), np.asarray(~safe.any(axis=1))
 
 
+def separation_clearance(paths: F64, others: F64, distance: float) -> F64:
+    """How far [m] beyond ``distance`` each step stays from the neighbours' predicted steps.
+
+    Args:
+        paths: ``(k, S + 1, 2)`` sampled positions of k candidate steps.
+        others: ``(k, J, S + 1, 2)`` the neighbours' predicted positions at the same sample
+            times (NaN rows for non-neighbours).
+        distance: the separation to keep, D_safe [m].
+
+    Returns:
+        ``(k,)`` minimum over neighbours and samples of ``|p - q| - distance`` (+inf with no
+        neighbour).
+    """
+    d = np.linalg.norm(paths[:, None, :, :] - others, axis=-1)
+    with np.errstate(invalid="ignore"):
+        out = (
+            np.nanmin(np.where(np.isnan(d), np.inf, d), axis=(1, 2))
+            if d.size
+            else (np.full(paths.shape[0], np.inf))
+        )
+    return np.asarray(out - distance)
+
+
 def guard_commands(
     guard: ZoneGuard, poses: F64, desired: F64, candidates: F64
 ) -> tuple[F64, NDArray[np.bool_]]:
