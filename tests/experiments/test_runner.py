@@ -149,3 +149,22 @@ def test_report_uses_only_the_current_configuration(tmp_path: Path) -> None:
         (row,) = summarise(study, store)
         assert row.runs == 2
         assert math.isnan(row.ci95_low) is False
+
+
+def test_method_identity_ignores_defaults_but_not_changes() -> None:
+    base = RunSpec("t", resolve("scenario1"), "crs-aet", get_method("crs-aet"), 0).key
+    same = RunSpec(
+        "t",
+        resolve("scenario1"),
+        "crs-aet",
+        get_method("crs-aet", {"planner": {"hard_separation": False}}),
+        0,
+    ).key
+    other = RunSpec(
+        "t",
+        resolve("scenario1"),
+        "crs-aet",
+        get_method("crs-aet", {"planner": {"w_assign": 10.0}}),
+        0,
+    ).key
+    assert base.method_hash == same.method_hash != other.method_hash

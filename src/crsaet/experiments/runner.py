@@ -40,7 +40,9 @@ class RunSpec:
 
     @property
     def key(self) -> RunKey:
-        blob = json.dumps(self.method.model_dump(mode="json"), sort_keys=True).encode()
+        # Only the values that differ from the defaults are hashed, so a new option added
+        # with a default leaves the identity of every stored run unchanged.
+        blob = json.dumps(method_identity(self.method), sort_keys=True).encode()
         return RunKey(
             study=self.study,
             scenario=self.scenario.name,
@@ -59,6 +61,11 @@ class RunSpec:
             "label": self.label,
             "seed": self.seed,
         }
+
+
+def method_identity(method: MethodConfig) -> dict[str, Any]:
+    """The method's non-default values: what identifies it in the results store."""
+    return method.model_dump(mode="json", exclude_defaults=True)
 
 
 def execute(payload: dict[str, Any]) -> dict[str, Any]:
