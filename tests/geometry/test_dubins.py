@@ -237,8 +237,10 @@ def test_path_starts_and_ends_on_the_poses(
 ) -> None:
     path = shortest_path(q0, q1, radius)
     start, goal = path.sample(0.0), path.sample(path.length)
+    # rounding grows with the distance flown (a full loop of 2 pi R ends ~1e-9 m off)
+    tol = 1e-9 * max(1.0, path.length)
     np.testing.assert_allclose(start[:2], q0[:2], atol=1e-9)
-    np.testing.assert_allclose(goal[:2], q1[:2], atol=1e-9)
+    np.testing.assert_allclose(goal[:2], q1[:2], atol=tol)
     assert angle_diff(start[2], q0[2]) < 1e-12
     assert angle_diff(goal[2], q1[2]) < 1e-9
     assert path.length == sum(path.segments)
