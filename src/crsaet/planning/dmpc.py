@@ -36,6 +36,7 @@ from crsaet.planning.objective import (
 )
 from crsaet.planning.pso import maximise
 from crsaet.planning.safety import (
+    Kinematics,
     ZoneGuard,
     choose_safe,
     default_step_model,
@@ -63,13 +64,16 @@ class DcRto:
     ) -> None:
         self.config = config
         self.scenario = scenario
-        self.model = step_model if step_model is not None else default_step_model(scenario)
-        self.motion = PlanningMotion(self.model)
-        self.loiter = Loiter.from_model(self.model)
-        self.guard = ZoneGuard(scenario, self.model, self.loiter, config.safety_samples)
+        kin = Kinematics.build(scenario, config.safety_samples, step_model)
+        self.model, self.motion, self.loiter, self.guard = (
+            kin.model,
+            kin.motion,
+            kin.loiter,
+            kin.guard,
+        )
         # The step model may bound commands below dpsi_max (where a Dubins step would turn
         # against its command); the swarm searches the commands it can actually fly.
-        self.max_turn = float(self.model.max_turn)
+        self.max_turn = kin.max_turn
         self.horizon = config.horizon
         self.last = np.zeros((scenario.n_uavs, self.horizon))
         self._candidates = np.linspace(-self.max_turn, self.max_turn, config.safety_candidates)

@@ -18,8 +18,8 @@ import numpy as np
 from crsaet.config import PlannerConfig, Scenario
 from crsaet.planning.base import Plan, PlanningContext
 from crsaet.planning.dmpc import build_objective
-from crsaet.planning.objective import Loiter, PlanningMotion, StepMotion
-from crsaet.planning.safety import ZoneGuard, choose_safe, default_step_model
+from crsaet.planning.objective import StepMotion
+from crsaet.planning.safety import Kinematics, choose_safe
 
 
 class Greedy:
@@ -38,11 +38,14 @@ class Greedy:
     ) -> None:
         self.config = config
         self.scenario = scenario
-        self.model = step_model if step_model is not None else default_step_model(scenario)
-        self.motion = PlanningMotion(self.model)
-        self.loiter = Loiter.from_model(self.model)
-        self.guard = ZoneGuard(scenario, self.model, self.loiter, config.safety_samples)
-        turn = float(self.model.max_turn)  # the commands the step model can fly
+        kin = Kinematics.build(scenario, config.safety_samples, step_model)
+        self.model, self.motion, self.loiter, self.guard = (
+            kin.model,
+            kin.motion,
+            kin.loiter,
+            kin.guard,
+        )
+        turn = kin.max_turn  # the commands the step model can fly
         self.candidates = np.linspace(-turn, turn, config.greedy_candidates)
 
     def plan(self, ctx: PlanningContext, rng: np.random.Generator) -> Plan:

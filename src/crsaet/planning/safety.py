@@ -12,11 +12,13 @@ planner that only has a preferred command (the sweep).
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 from numpy.typing import NDArray
 
 from crsaet.config import Scenario
-from crsaet.planning.objective import Loiter, StepMotion, segment_distances
+from crsaet.planning.objective import Loiter, PlanningMotion, StepMotion, segment_distances
 from crsaet.world.zones import zone_arrays
 
 F64 = NDArray[np.float64]
@@ -27,6 +29,33 @@ def default_step_model(scenario: Scenario) -> StepMotion:
     from crsaet.world.uav import StepModel
 
     return StepModel(scenario.step_distance, scenario.uav.min_turn_radius, scenario.uav.max_turn)
+
+
+@dataclass(frozen=True)
+class Kinematics:
+    """What every planner flies with: the step model, its planning view, the loiter
+    circles and the zone guard built on them."""
+
+    model: StepMotion
+    motion: PlanningMotion
+    loiter: Loiter
+    guard: ZoneGuard
+
+    @classmethod
+    def build(
+        cls, scenario: Scenario, samples: int, step_model: StepMotion | None = None
+    ) -> Kinematics:
+        """For ``scenario`` (``samples`` path pieces per step in the zone check)."""
+        model = step_model if step_model is not None else default_step_model(scenario)
+        loiter = Loiter.from_model(model)
+        return cls(
+            model, PlanningMotion(model), loiter, ZoneGuard(scenario, model, loiter, samples)
+        )
+
+    @property
+    def max_turn(self) -> float:
+        """The largest command [rad] the step model flies (may be below dpsi_max)."""
+        return float(self.model.max_turn)
 
 
 class ZoneGuard:

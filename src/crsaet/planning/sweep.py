@@ -29,8 +29,7 @@ from scipy.optimize import linear_sum_assignment
 from crsaet.config import PlannerConfig, Scenario
 from crsaet.geometry.angles import wrap
 from crsaet.planning.base import Plan, PlanningContext
-from crsaet.planning.objective import Loiter
-from crsaet.planning.safety import ZoneGuard, default_step_model, guard_commands
+from crsaet.planning.safety import Kinematics, guard_commands
 
 LOOKAHEAD_STEPS = 2.0
 """Carrot distance, in steps of d."""
@@ -58,9 +57,9 @@ class Sweep:
     def __init__(self, config: PlannerConfig, scenario: Scenario) -> None:
         self.config = config
         self.scenario = scenario
-        model = default_step_model(scenario)
-        self.guard = ZoneGuard(scenario, model, Loiter.from_model(model), config.safety_samples)
-        self.max_turn = float(model.max_turn)
+        kin = Kinematics.build(scenario, config.safety_samples)
+        self.guard = kin.guard
+        self.max_turn = kin.max_turn
         self.candidates = np.linspace(-self.max_turn, self.max_turn, config.safety_candidates)
         d = scenario.step_distance
         turn_radius = d / scenario.uav.max_turn
