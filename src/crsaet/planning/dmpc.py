@@ -36,7 +36,7 @@ from crsaet.planning.objective import (
 )
 from crsaet.planning.pso import maximise
 from crsaet.planning.safety import (
-    Kinematics,
+    GuardedPlanner,
     ZoneGuard,
     choose_safe,
     default_step_model,
@@ -48,7 +48,7 @@ from crsaet.world.zones import zone_arrays
 F64 = NDArray[np.float64]
 
 
-class DcRto:
+class DcRto(GuardedPlanner):
     """The DC-RTO planner (SPEC §7): per-UAV PSO over the DMPC horizon.
 
     Args:
@@ -62,18 +62,7 @@ class DcRto:
     def __init__(
         self, config: PlannerConfig, scenario: Scenario, step_model: StepMotion | None = None
     ) -> None:
-        self.config = config
-        self.scenario = scenario
-        kin = Kinematics.build(scenario, config.safety_samples, step_model)
-        self.model, self.motion, self.loiter, self.guard = (
-            kin.model,
-            kin.motion,
-            kin.loiter,
-            kin.guard,
-        )
-        # The step model may bound commands below dpsi_max (where a Dubins step would turn
-        # against its command); the swarm searches the commands it can actually fly.
-        self.max_turn = kin.max_turn
+        super().__init__(config, scenario, step_model)
         self.horizon = config.horizon
         self.last = np.zeros((scenario.n_uavs, self.horizon))
         self._candidates = np.linspace(-self.max_turn, self.max_turn, config.safety_candidates)

@@ -19,10 +19,10 @@ from crsaet.config import PlannerConfig, Scenario
 from crsaet.planning.base import Plan, PlanningContext
 from crsaet.planning.dmpc import build_objective
 from crsaet.planning.objective import StepMotion
-from crsaet.planning.safety import Kinematics, choose_safe
+from crsaet.planning.safety import GuardedPlanner, choose_safe
 
 
-class Greedy:
+class Greedy(GuardedPlanner):
     """One-step greedy planner on each UAV's own map.
 
     Args:
@@ -36,17 +36,8 @@ class Greedy:
     def __init__(
         self, config: PlannerConfig, scenario: Scenario, step_model: StepMotion | None = None
     ) -> None:
-        self.config = config
-        self.scenario = scenario
-        kin = Kinematics.build(scenario, config.safety_samples, step_model)
-        self.model, self.motion, self.loiter, self.guard = (
-            kin.model,
-            kin.motion,
-            kin.loiter,
-            kin.guard,
-        )
-        turn = kin.max_turn  # the commands the step model can fly
-        self.candidates = np.linspace(-turn, turn, config.greedy_candidates)
+        super().__init__(config, scenario, step_model)
+        self.candidates = np.linspace(-self.max_turn, self.max_turn, config.greedy_candidates)
 
     def plan(self, ctx: PlanningContext, rng: np.random.Generator) -> Plan:
         """This step's commands (``rng`` is unused: the planner is deterministic)."""

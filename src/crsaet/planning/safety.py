@@ -17,7 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from crsaet.config import Scenario
+from crsaet.config import PlannerConfig, Scenario
 from crsaet.planning.objective import Loiter, PlanningMotion, StepMotion, segment_distances
 from crsaet.world.zones import zone_arrays
 
@@ -56,6 +56,27 @@ class Kinematics:
     def max_turn(self) -> float:
         """The largest command [rad] the step model flies (may be below dpsi_max)."""
         return float(self.model.max_turn)
+
+
+class GuardedPlanner:
+    """Base of the map-based planners: configuration, scenario and the fleet's kinematics.
+
+    Sets ``config``, ``scenario``, ``model``, ``motion``, ``loiter``, ``guard`` and
+    ``max_turn`` (the largest command the step model flies, which may be below dpsi_max:
+    the planners search only commands the UAV can actually fly).
+    """
+
+    def __init__(
+        self, config: PlannerConfig, scenario: Scenario, step_model: StepMotion | None = None
+    ) -> None:
+        self.config = config
+        self.scenario = scenario
+        kin = Kinematics.build(scenario, config.safety_samples, step_model)
+        self.model = kin.model
+        self.motion = kin.motion
+        self.loiter = kin.loiter
+        self.guard = kin.guard
+        self.max_turn = kin.max_turn
 
 
 class ZoneGuard:

@@ -25,8 +25,8 @@ from crsaet.config import PredictionConfig, Scenario
 from crsaet.geometry.angles import wrap
 from crsaet.geometry.grid import Grid
 from crsaet.prediction.base import map_active_rows
-from crsaet.prediction.graph import diffuse, max_degree, neighbour_mean_at
-from crsaet.prediction.isotropic import euler_substeps
+from crsaet.prediction.graph import max_degree, neighbour_mean_at
+from crsaet.prediction.isotropic import diffuse_substeps, euler_substeps
 from crsaet.prediction.tracks import Tracks
 from crsaet.sim.knowledge import Knowledge
 
@@ -175,18 +175,6 @@ class DirectionalPredictor:
 
         def step(p: NDArray[np.float64]) -> NDArray[np.float64]:
             q = stretch(p.reshape(rows.size, *self.grid.shape), f.gain, self.grid)
-            for _ in range(self.substeps):
-                q = diffuse(
-                    q,
-                    self.grid,
-                    c.gamma,
-                    heading=f.heading,
-                    sigma_theta=c.sigma_theta,
-                    connectivity=c.connectivity,
-                    sigma_s=c.sigma_s,
-                    dt=c.dt / self.substeps,
-                    form=c.diffusion_form,
-                )
-            return q
+            return diffuse_substeps(q, self.grid, c, self.substeps, heading=f.heading)
 
         return map_active_rows(prob, knowledge.active, step)

@@ -8,6 +8,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from crsaet.config import PredictionConfig, Scenario
+from crsaet.geometry.grid import Grid
 from crsaet.prediction.base import map_active_rows
 from crsaet.prediction.graph import diffuse, max_degree
 from crsaet.prediction.tracks import Tracks
@@ -28,6 +29,33 @@ def euler_substeps(config: PredictionConfig, degree: float) -> int:
     return max(1, math.floor(config.gamma * config.dt * degree) + 1)
 
 
+def diffuse_substeps(
+    p: NDArray[np.float64],
+    grid: Grid,
+    config: PredictionConfig,
+    substeps: int,
+    heading: float | NDArray[np.float64] | None = None,
+) -> NDArray[np.float64]:
+    """One prediction's diffusion: ``substeps`` Euler steps of ``dt / substeps`` each.
+
+    ``heading`` None is the isotropic Laplacian; otherwise the directional kernel of
+    width ``config.sigma_theta`` (see :func:`crsaet.prediction.graph.diffuse`).
+    """
+    for _ in range(substeps):
+        p = diffuse(
+            p,
+            grid,
+            config.gamma,
+            heading=heading,
+            sigma_theta=config.sigma_theta,
+            connectivity=config.connectivity,
+            sigma_s=config.sigma_s,
+            dt=config.dt / substeps,
+            form=config.diffusion_form,
+        )
+    return p
+
+
 class IsotropicPredictor:
     """Standard-Laplacian diffusion of every active UAV's map, values clipped to [0, 1]."""
 
@@ -46,16 +74,6 @@ class IsotropicPredictor:
         c = self.config
 
         def step(p: NDArray[np.float64]) -> NDArray[np.float64]:
-            for _ in range(self.substeps):
-                p = diffuse(
-                    p,
-                    self.grid,
-                    c.gamma,
-                    connectivity=c.connectivity,
-                    sigma_s=c.sigma_s,
-                    dt=c.dt / self.substeps,
-                    form=c.diffusion_form,
-                )
-            return p
+            return diffuse_substeps(p, self.grid, c, self.substeps)
 
         return map_active_rows(prob, knowledge.active, step)
