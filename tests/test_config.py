@@ -85,13 +85,16 @@ def test_round_trip_through_toml(tmp_path: Path) -> None:
         (MINIMAL + "\n[uav]\nsensor_radius = -5.0\n", ["uav.sensor_radius", "greater than 0"]),
         (
             MINIMAL.replace("3000.0, 1500.0", "7000.0, 1500.0"),
-            ["targets[0].position", "outside the area"],
+            ["targets.0.position: [7000.0, 1500.0] is outside the area"],
         ),
-        (MINIMAL + "\n[uav]\ndetection_prob = 0.1\n", ["detection_prob", "false_alarm_prob"]),
+        (
+            MINIMAL + "\n[uav]\ndetection_prob = 0.1\n",
+            ["uav.detection_prob: 0.1 must exceed false_alarm_prob"],
+        ),
         ("[[uavs]]\nposition = [1.0, 1.0]\n", ["targets", "required"]),
         (
             MINIMAL + "\n[[no_fly_zones]]\ncenter = [100.0, 100.0]\nradius = 300.0\n",
-            ["starts inside no_fly_zones[0]"],
+            ["uavs.0.position: [100.0, 100.0] is inside no_fly_zones.0"],
         ),
         ("this is = not toml [", ["not valid TOML"]),
     ],

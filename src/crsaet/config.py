@@ -18,13 +18,24 @@ from __future__ import annotations
 import hashlib
 import json
 import math
+import os
 import tomllib
-from enum import StrEnum
+import types
+import typing
+from enum import Enum, StrEnum
 from pathlib import Path
 from typing import Annotated, Any, Self
 
 import tomli_w
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+from pydantic import (
+    BaseModel,
+    ConfigDict,
+    Field,
+    ValidationError,
+    ValidationInfo,
+    field_validator,
+    model_validator,
+)
 
 from crsaet.errors import MethodError, ScenarioError
 from crsaet.geometry.grid import Grid
@@ -35,10 +46,84 @@ Probability = Annotated[float, Field(gt=0.0, lt=1.0)]
 Point = tuple[float, float]
 
 
-class Frozen(BaseModel):
-    """Base of every configuration model: immutable, unknown keys rejected."""
+class Problems(ValueError):
+    """Several located problems of one model, raised from a model validator.
 
-    model_config = ConfigDict(frozen=True, extra="forbid", validate_default=True)
+    Each problem is ``(key path, message)``; the path is relative to the model that raised
+    (``("uavs", 0, "position")``), so :func:`format_validation_error` can name it in full.
+    """
+
+    def __init__(self, problems: list[tuple[tuple[str | int, ...], str]]) -> None:
+        self.problems = problems
+        super().__init__("; ".join(f"{_path(loc)}: {msg}" for loc, msg in problems))
+
+
+def _path(loc: tuple[Any, ...]) -> str:
+    return ".".join(str(p) for p in loc)
+
+
+def _scalar_kinds(annotation: Any) -> set[type]:
+    """The scalar types a field annotation admits (through Annotated, unions, containers)."""
+    if annotation is Any:
+        return {object}
+    origin = typing.get_origin(annotation)
+    if origin is Annotated:
+        return _scalar_kinds(typing.get_args(annotation)[0])
+    if origin is typing.Union or origin is types.UnionType:
+        return set().union(*(_scalar_kinds(a) for a in typing.get_args(annotation)))
+    if origin in (tuple, list, set, frozenset):
+        args = [a for a in typing.get_args(annotation) if a is not Ellipsis]
+        return set().union(*(_scalar_kinds(a) for a in args)) if args else {object}
+    if origin is dict or annotation is dict:
+        return {object}
+    if isinstance(annotation, type):
+        return {annotation}
+    return {object}
+
+
+def _strict_leaf(value: Any, kinds: set[type]) -> str | None:
+    """Why ``value`` cannot stand where ``kinds`` are expected (None: let pydantic judge)."""
+    if object in kinds or any(isinstance(k, type) and issubclass(k, BaseModel) for k in kinds):
+        return None
+    numeric = bool(kinds & {int, float})
+    if isinstance(value, bool):
+        if bool not in kinds and numeric:
+            return "a boolean where a number belongs"
+        return None
+    if isinstance(value, str):
+        if numeric and not any(issubclass(k, str) for k in kinds):
+            return "a string where a number belongs; write the number without quotes"
+        return None
+    if bool in kinds and not numeric and isinstance(value, int | float):
+        return "a number where true or false belongs"
+    return None
+
+
+class Frozen(BaseModel):
+    """Base of every configuration model: immutable, unknown keys rejected, strict numbers.
+
+    Every float of every model must be finite (``allow_inf_nan=False``); a boolean or a
+    string is never read as a number, and a number never as a boolean (TOML integers are
+    still accepted for float fields).
+    """
+
+    model_config = ConfigDict(
+        frozen=True, extra="forbid", validate_default=True, allow_inf_nan=False
+    )
+
+    @field_validator("*", mode="before")
+    @classmethod
+    def _strict_scalars(cls, value: Any, info: ValidationInfo) -> Any:
+        field = cls.model_fields.get(info.field_name or "")
+        if field is None:
+            return value
+        kinds = _scalar_kinds(field.annotation)
+        leaves = value if isinstance(value, list | tuple) else [value]
+        for leaf in leaves:
+            why = _strict_leaf(leaf, kinds)
+            if why is not None:
+                raise ValueError(why)
+        return value
 
 
 # --------------------------------------------------------------------------- scenario
@@ -78,9 +163,14 @@ class FleetConfig(Frozen):
     @model_validator(mode="after")
     def _check(self) -> Self:
         if self.detection_prob <= self.false_alarm_prob:
-            raise ValueError(
-                f"detection_prob ({self.detection_prob}) must exceed false_alarm_prob "
-                f"({self.false_alarm_prob}), or a detection would carry no information"
+            raise Problems(
+                [
+                    (
+                        ("detection_prob",),
+                        f"{self.detection_prob} must exceed false_alarm_prob "
+                        f"({self.false_alarm_prob}), or a detection would carry no information",
+                    )
+                ]
             )
         return self
 
@@ -200,33 +290,71 @@ class Scenario(Frozen):
     @model_validator(mode="after")
     def _check_geometry(self) -> Self:
         lx, ly = self.area.size
-        problems = []
+        problems: list[tuple[tuple[str | int, ...], str]] = []
+        dx, dy = lx / self.area.cells[0], ly / self.area.cells[1]
+        if max(dx, dy) > self.uav.sensor_radius:
+            problems.append(
+                (
+                    ("area", "cells"),
+                    f"cells of {dx:g} x {dy:g} m are wider than the sensor radius "
+                    f"uav.sensor_radius = {self.uav.sensor_radius:g} m, so one look would "
+                    f"cover whole cells; use at least "
+                    f"[{math.ceil(lx / self.uav.sensor_radius)}, "
+                    f"{math.ceil(ly / self.uav.sensor_radius)}] cells",
+                )
+            )
         for i, u in enumerate(self.uavs):
             if not (0.0 <= u.position[0] <= lx and 0.0 <= u.position[1] <= ly):
                 problems.append(
-                    f"uavs[{i}].position {list(u.position)} is outside the area "
-                    f"[0, {lx}] x [0, {ly}]"
+                    (
+                        ("uavs", i, "position"),
+                        f"{list(u.position)} is outside the area [0, {lx}] x [0, {ly}]",
+                    )
+                )
+            if u.fails_at is not None and u.fails_at >= self.max_steps:
+                problems.append(
+                    (
+                        ("uavs", i, "fails_at"),
+                        f"step {u.fails_at} is beyond the mission (max_steps = "
+                        f"{self.max_steps}, steps 0..{self.max_steps - 1}); remove it or "
+                        "lower it",
+                    )
                 )
         for j, t in enumerate(self.targets):
             if not (0.0 <= t.position[0] <= lx and 0.0 <= t.position[1] <= ly):
                 problems.append(
-                    f"targets[{j}].position {list(t.position)} is outside the "
-                    f"area [0, {lx}] x [0, {ly}]"
+                    (
+                        ("targets", j, "position"),
+                        f"{list(t.position)} is outside the area [0, {lx}] x [0, {ly}]",
+                    )
+                )
+            if t.appears_at >= self.max_steps:
+                problems.append(
+                    (
+                        ("targets", j, "appears_at"),
+                        f"step {t.appears_at} is beyond the mission (max_steps = "
+                        f"{self.max_steps}, steps 0..{self.max_steps - 1})",
+                    )
                 )
         for f, z in enumerate(self.no_fly_zones):
             for i, u in enumerate(self.uavs):
                 if math.dist(u.position, z.center) <= z.radius:
                     problems.append(
-                        f"uavs[{i}] starts inside no_fly_zones[{f}] (radius "
-                        f"{z.radius} m around {list(z.center)})"
+                        (
+                            ("uavs", i, "position"),
+                            f"{list(u.position)} is inside no_fly_zones.{f} (radius "
+                            f"{z.radius:g} m around {list(z.center)})",
+                        )
                     )
-        if problems:
-            raise ValueError("; ".join(problems))
         if self.method:
             try:
-                MethodConfig().with_overrides(self.method)
-            except MethodError as exc:
-                raise ValueError(str(exc).replace("\n", " ")) from None
+                MethodConfig.model_validate(_deep_merge(MethodConfig().model_dump(), self.method))
+            except ValidationError as exc:
+                problems += [
+                    (("method", *loc), msg) for loc, msg in located_problems(exc, MethodConfig)
+                ]
+        if problems:
+            raise Problems(problems)
         return self
 
     # derived values
@@ -323,7 +451,7 @@ class PredictionConfig(Frozen):
     @model_validator(mode="after")
     def _check(self) -> Self:
         if self.connectivity not in (4, 8):
-            raise ValueError(f"connectivity must be 4 or 8, got {self.connectivity}")
+            raise Problems([(("connectivity",), f"must be 4 or 8 (got {self.connectivity})")])
         return self
 
 
@@ -438,15 +566,20 @@ class MethodConfig(Frozen):
     allocation: AllocationConfig = AllocationConfig()
     planner: PlannerConfig = PlannerConfig()
 
-    def with_overrides(self, overrides: dict[str, Any] | None) -> MethodConfig:
-        """Return a copy with nested overrides applied (and validated)."""
+    def with_overrides(
+        self, overrides: dict[str, Any] | None, source: str = "method"
+    ) -> MethodConfig:
+        """Return a copy with nested overrides applied (and validated).
+
+        ``source`` names where the overrides came from in an error (``--set``).
+        """
         if not overrides:
             return self
         data = _deep_merge(self.model_dump(), overrides)
         try:
             return MethodConfig.model_validate(data)
         except ValidationError as exc:
-            raise MethodError(format_validation_error(exc, "method", MethodConfig)) from None
+            raise MethodError(format_validation_error(exc, source, MethodConfig)) from None
 
 
 def _deep_merge(base: dict[str, Any], extra: dict[str, Any]) -> dict[str, Any]:
@@ -460,33 +593,81 @@ def _deep_merge(base: dict[str, Any], extra: dict[str, Any]) -> dict[str, Any]:
 
 
 # --------------------------------------------------------------------------- IO
-def format_validation_error(
-    exc: ValidationError, source: str, root: type[BaseModel] | None = None
-) -> str:
-    """One readable message naming the source, every bad key path and the fix.
+def located_problems(
+    exc: ValidationError, root: type[BaseModel] | None = None
+) -> list[tuple[tuple[str | int, ...], str]]:
+    """Every problem of ``exc`` as ``(key path, message)``, one per mistake.
 
-    ``root`` is the model the key paths start from (default: :class:`Scenario`).
+    A model validator's :class:`Problems` are unfolded under the model's own path; errors of
+    the alternatives of one union (``int | None``) are reported once.
     """
-    lines = [f"{source}: invalid configuration"]
+    out: list[tuple[tuple[str | int, ...], str]] = []
+    seen: set[tuple[str | int, ...]] = set()
+    model = root or Scenario
     for err in exc.errors():
-        path = ".".join(str(p) for p in err["loc"]) or "(top level)"
+        loc = tuple(err["loc"])
         kind = err["type"]
+        cause = (err.get("ctx") or {}).get("error")
+        if isinstance(cause, Problems):
+            for sub, msg in cause.problems:
+                out.append(((*loc, *sub), msg))
+            continue
+        # the union member tag ("int", "none", "function-after[...]") is not a key
+        while loc and isinstance(loc[-1], str) and not _is_key(loc, model):
+            loc = loc[:-1]
+        if loc in seen:
+            continue
+        seen.add(loc)
         if kind == "extra_forbidden":
-            parent_loc = err["loc"][:-1]
-            allowed = _allowed_keys(parent_loc, root or Scenario)
+            allowed = _allowed_keys(loc[:-1], model)
             hint = (
                 f"unknown key; allowed keys here: {', '.join(allowed)}"
                 if allowed
-                else ("unknown key")
+                else "unknown key"
             )
-            lines.append(f"  {path}: {hint}")
+            out.append((loc, hint))
         elif kind == "missing":
-            lines.append(f"  {path}: required key is missing")
+            out.append((loc, "required key is missing"))
         else:
             msg = err["msg"].removeprefix("Value error, ")
-            if err["loc"] and not isinstance(err.get("input"), dict | list):
-                msg += f" (got {err.get('input')!r})"
-            lines.append(f"  {path}: {msg}")
+            if kind == "finite_number":
+                msg = "must be a finite number (nan and inf are not allowed)"
+            inp = err.get("input")
+            if loc and not isinstance(inp, dict | list | tuple):
+                msg += f" (got {_show(inp)})"
+            out.append((loc, msg))
+    return out
+
+
+def _show(value: Any) -> str:
+    if isinstance(value, bool):
+        return str(value).lower()
+    if isinstance(value, Enum):
+        return repr(value.value)
+    return repr(value)
+
+
+_UNION_TAGS = {"int", "float", "bool", "str", "none", "tuple", "list", "dict"}
+
+
+def _is_key(loc: tuple[Any, ...], root: type[BaseModel]) -> bool:
+    """False when the last element of ``loc`` is a union member's tag, not a key."""
+    last = str(loc[-1])
+    if "[" not in last and last not in _UNION_TAGS:
+        return True
+    return last in _allowed_keys(loc[:-1], root)
+
+
+def format_validation_error(
+    exc: ValidationError, source: str, root: type[BaseModel] | None = None
+) -> str:
+    """One line per mistake, each naming the source, the key path and the fix.
+
+    ``root`` is the model the key paths start from (default: :class:`Scenario`).
+    """
+    lines = []
+    for loc, msg in located_problems(exc, root):
+        lines.append(f"{source}: {_path(loc) or '(whole file)'}: {msg}")
     return "\n".join(lines)
 
 
@@ -515,6 +696,126 @@ def _allowed_keys(loc: tuple[Any, ...], root: type[BaseModel]) -> list[str]:
     return sorted(getattr(model, "model_fields", {}))
 
 
+MEMORY_LIMIT_ENV = "CRSAET_MEMORY_LIMIT"
+"""Environment variable holding the belief-map memory limit (bytes, or e.g. ``16GiB``)."""
+DEFAULT_MEMORY_LIMIT = 4 * 1024**3
+"""Default belief-map memory limit [bytes]."""
+BYTES_PER_CELL = 8
+"""float64 per cell and map."""
+MAPS_PER_UAV = 4
+"""Maps of one grid size held per UAV at once: probability, uncertainty, the predicted
+prior and the planner's working copy."""
+
+_UNITS = {"": 1, "b": 1, "k": 1024, "kb": 1024, "kib": 1024, "m": 1024**2, "mb": 1024**2}
+_UNITS |= {"mib": 1024**2, "g": 1024**3, "gb": 1024**3, "gib": 1024**3}
+_UNITS |= {"t": 1024**4, "tb": 1024**4, "tib": 1024**4}
+
+
+def parse_bytes(text: str, what: str = MEMORY_LIMIT_ENV) -> int:
+    """``"512MiB"`` -> 536870912; a plain number is bytes.
+
+    Example:
+        >>> parse_bytes("2GiB")
+        2147483648
+    """
+    t = text.strip().lower().replace(" ", "")
+    num = t.rstrip("abcdefghijklmnopqrstuvwxyz")
+    unit = t[len(num) :]
+    try:
+        value = float(num)
+    except ValueError:
+        value = -1.0
+    if unit not in _UNITS or not math.isfinite(value) or value <= 0:
+        raise ScenarioError(
+            f"{what}: {text!r} is not a memory size; give a positive number of bytes or "
+            "one with a unit, e.g. 8GiB or 512MiB"
+        )
+    return int(value * _UNITS[unit])
+
+
+def memory_limit() -> int:
+    """The belief-map memory limit [bytes]: ``$CRSAET_MEMORY_LIMIT`` or 4 GiB."""
+    raw = os.environ.get(MEMORY_LIMIT_ENV)
+    return DEFAULT_MEMORY_LIMIT if not raw else parse_bytes(raw)
+
+
+def belief_bytes(scenario: Scenario) -> int:
+    """Estimated bytes of the fleet's maps: UAVs x cells x bytes per cell x maps."""
+    return scenario.n_uavs * scenario.grid.n_cells * BYTES_PER_CELL * MAPS_PER_UAV
+
+
+def _gib(n: float) -> str:
+    """A byte count in the largest binary unit that keeps it at least 1."""
+    for unit, size in (("TiB", 1024**4), ("GiB", 1024**3), ("MiB", 1024**2), ("KiB", 1024)):
+        if n >= size:
+            return f"{n / size:.3g} {unit}"
+    return f"{n:.0f} B"
+
+
+def check_memory(scenario: Scenario, source: str, limit: int | None = None) -> None:
+    """Refuse a scenario whose belief maps would not fit in ``limit`` bytes."""
+    limit = memory_limit() if limit is None else limit
+    need = belief_bytes(scenario)
+    if need > limit:
+        nx, ny = scenario.area.cells
+        raise ScenarioError(
+            f"{source}: area.cells: [{nx}, {ny}] cells x {scenario.n_uavs} UAVs need about "
+            f"{_gib(need)} of belief maps ({scenario.n_uavs} x {nx * ny} cells x "
+            f"{BYTES_PER_CELL} B x {MAPS_PER_UAV} maps), over the limit of {_gib(limit)}; "
+            f"use fewer cells, or raise the limit with --memory-limit or {MEMORY_LIMIT_ENV}"
+        )
+
+
+def start_problems(scenario: Scenario) -> list[tuple[tuple[str | int, ...], str]]:
+    """Starts a mission must not have: UAVs closer than D_safe, or inside a zone's margin.
+
+    These hold for a mission's first step, not for any state a model may describe (a test
+    may put a UAV beside a zone on purpose), so they are checked where scenarios are read
+    (:func:`load_scenario`, through :func:`check_mission`), not by :class:`Scenario` itself.
+    """
+    problems: list[tuple[tuple[str | int, ...], str]] = []
+    d_safe = scenario.uav.safe_distance
+    uavs = scenario.uavs
+    for i, u in enumerate(uavs):
+        for i2 in range(i):
+            d = math.dist(u.position, uavs[i2].position)
+            if d < d_safe:
+                problems.append(
+                    (
+                        ("uavs", i, "position"),
+                        f"{list(u.position)} is {d:g} m from uavs.{i2}.position; UAVs must "
+                        f"start at least uav.safe_distance = {d_safe:g} m apart",
+                    )
+                )
+    for f, z in enumerate(scenario.no_fly_zones):
+        for i, u in enumerate(uavs):
+            d = math.dist(u.position, z.center)
+            if z.radius < d <= z.cost_radius:
+                problems.append(
+                    (
+                        ("uavs", i, "position"),
+                        f"{list(u.position)} is {d:g} m from the centre of no_fly_zones.{f}, "
+                        f"inside its margin; a UAV must start beyond radius + margin "
+                        f"({z.radius:g} + {z.margin:g} = {z.cost_radius:g} m)",
+                    )
+                )
+    return problems
+
+
+def check_mission(scenario: Scenario, source: str) -> Scenario:
+    """The checks of a scenario file beyond the model: safe starts and the memory limit.
+
+    Raises:
+        ScenarioError: one line per problem (:func:`start_problems`), or the belief maps
+            would not fit :func:`memory_limit`.
+    """
+    problems = start_problems(scenario)
+    if problems:
+        raise ScenarioError("\n".join(f"{source}: {_path(loc)}: {msg}" for loc, msg in problems))
+    check_memory(scenario, source)
+    return scenario
+
+
 def scenario_from_dict(data: dict[str, Any], source: str = "scenario") -> Scenario:
     """Validate a scenario mapping, raising :class:`ScenarioError` with a clear message."""
     try:
@@ -524,7 +825,7 @@ def scenario_from_dict(data: dict[str, Any], source: str = "scenario") -> Scenar
 
 
 def load_scenario(path: str | Path) -> Scenario:
-    """Read and validate a scenario TOML file."""
+    """Read and validate a scenario TOML file (the model, safe starts, the memory limit)."""
     p = Path(path)
     if not p.is_file():
         raise ScenarioError(
@@ -533,10 +834,17 @@ def load_scenario(path: str | Path) -> Scenario:
         )
     try:
         data = tomllib.loads(p.read_text(encoding="utf-8"))
+    except UnicodeDecodeError as exc:
+        raise ScenarioError(
+            f"{p}: not UTF-8 text (byte {exc.start}: {exc.object[exc.start : exc.start + 1]!r});"
+            " save the scenario as UTF-8"
+        ) from None
     except tomllib.TOMLDecodeError as exc:
         raise ScenarioError(f"{p}: not valid TOML: {exc}") from None
+    except OSError as exc:
+        raise ScenarioError(f"{p}: cannot read the scenario file: {exc.strerror}") from None
     data.setdefault("name", p.stem)
-    return scenario_from_dict(data, str(p))
+    return check_mission(scenario_from_dict(data, str(p)), str(p))
 
 
 def dump_scenario(scenario: Scenario) -> str:
