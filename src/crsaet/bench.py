@@ -12,6 +12,7 @@ from typing import Annotated
 import numpy as np
 import typer
 from rich.console import Console
+from rich.markup import escape
 from rich.table import Table
 
 console = Console()
@@ -46,22 +47,37 @@ def register(app: typer.Typer) -> None:
     @bench.command("step")
     def step(
         scenario: Annotated[str, typer.Argument(help="Scenario")] = "scenario1",
-        method: Annotated[list[str] | None, typer.Option(help="Method(s)")] = None,
-        steps: Annotated[int, typer.Option(help="Steps per method")] = 60,
-        seed: Annotated[int, typer.Option(help="Seed")] = 0,
+        method: Annotated[
+            list[str] | None, typer.Option(help="Method(s); default crs-aet+, as `run`")
+        ] = None,
+        steps: Annotated[int, typer.Option(min=1, help="Steps per method (1 or more)")] = 60,
+        seed: Annotated[int, typer.Option(min=0, help="Seed (0 or more)")] = 0,
     ) -> None:
         """Median and p95 decision time per step (prediction + allocation + planning)."""
+        from crsaet.errors import MethodError
+        from crsaet.scenarios import resolve
+        from crsaet.sim.methods import get_method
+
+        resolve(scenario)
+        names = method or ["crs-aet+"]
+        for m in names:
+            try:
+                get_method(m)
+            except MethodError as exc:
+                raise MethodError(f"--method: {exc}") from None
         table = Table(
-            title=f"decision time per step on {scenario} "
-            f"({platform.processor() or platform.machine()}, "
-            f"python {platform.python_version()})"
+            title=escape(
+                f"decision time per step on {scenario} "
+                f"({platform.processor() or platform.machine()}, "
+                f"python {platform.python_version()})"
+            )
         )
         for col in ("method", "steps", "median ms", "p95 ms", "mean ms", "wall s/step"):
             table.add_column(col, justify="right")
-        for m in method or ["crs-aet"]:
+        for m in names:
             r = bench_step(scenario, m, steps, seed)
             table.add_row(
-                m,
+                escape(m),
                 f"{r['steps']:.0f}",
                 f"{r['median_ms']:.2f}",
                 f"{r['p95_ms']:.2f}",

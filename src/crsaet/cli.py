@@ -1,18 +1,39 @@
-"""The ``crsaet`` command: a thin shell that builds the same objects as the library."""
+"""The ``crsaet`` command: a thin shell that builds the same objects as the library.
+
+One error policy (docs/user-guide.md, "Errors and exit status"):
+
+- bad input or usage: one line ``error: ...`` on stderr, exit status 2, no traceback;
+- interrupted (SIGINT, SIGTERM): what was kept and how to resume, exit status 130 or 143;
+- a study in which runs failed: the report is written, then exit status 1;
+- a bug (a broken invariant or any unexpected exception): the traceback, a line saying it is
+  a bug, exit status 1.
+"""
 
 from __future__ import annotations
 
-import json
+import os
+import signal
 import sys
 import tomllib
+import traceback
 from pathlib import Path
+from types import FrameType
 from typing import Annotated, Any
 
 import typer
 from rich.console import Console
+from rich.markup import escape
 from rich.table import Table
 
-from crsaet.errors import CrsAetError, MethodError
+from crsaet.config import MEMORY_LIMIT_ENV, MethodConfig, parse_bytes
+from crsaet.errors import (
+    CrsAetError,
+    Interrupted,
+    InvariantError,
+    MethodError,
+    note_signal,
+    signal_seen,
+)
 
 app = typer.Typer(
     name="crsaet",
@@ -23,6 +44,23 @@ app = typer.Typer(
 )
 console = Console()
 err_console = Console(stderr=True)
+
+
+@app.callback()
+def _options(
+    memory_limit: Annotated[
+        str | None,
+        typer.Option(
+            "--memory-limit",
+            help=f"Largest belief-map memory a scenario may need, e.g. 16GiB (default 4GiB; "
+            f"also ${MEMORY_LIMIT_ENV})",
+        ),
+    ] = None,
+) -> None:
+    """Cooperative search for evasive targets by fixed-wing UAV swarms (CRS-AET)."""
+    if memory_limit is not None:
+        parse_bytes(memory_limit, "--memory-limit")
+        os.environ[MEMORY_LIMIT_ENV] = memory_limit  # read by every scenario load and worker
 
 
 def parse_overrides(items: list[str] | None) -> dict[str, Any]:
@@ -42,10 +80,26 @@ def parse_overrides(items: list[str] | None) -> dict[str, Any]:
             value = raw
         node = out
         parts = key.strip().split(".")
+        if not all(parts):
+            raise MethodError(f"--set {item!r}: empty key part; write e.g. planner.w_assign=20")
         for p in parts[:-1]:
-            node = node.setdefault(p, {})
+            nxt = node.setdefault(p, {})
+            if not isinstance(nxt, dict):
+                raise MethodError(f"--set {item!r}: {p} was already given a value")
+            node = nxt
         node[parts[-1]] = value
     return out
+
+
+def method_from_options(name: str, overrides: list[str] | None) -> MethodConfig:
+    """The ``--method`` preset with the ``--set`` overrides, errors naming the option."""
+    from crsaet.sim.methods import get_method
+
+    try:
+        base = get_method(name)
+    except MethodError as exc:
+        raise MethodError(f"--method: {exc}") from None
+    return base.with_overrides(parse_overrides(overrides), source="--set")
 
 
 ScenarioArg = Annotated[str, typer.Argument(help="Built-in scenario name or path to a .toml")]
@@ -59,23 +113,25 @@ SetOpt = Annotated[
 def run(
     scenario: ScenarioArg,
     method: Annotated[str, typer.Option(help="Method preset (see `crsaet methods`)")] = "crs-aet+",
-    seed: Annotated[int, typer.Option(help="Run seed")] = 0,
+    seed: Annotated[int, typer.Option(min=0, help="Run seed (0 or more)")] = 0,
     out: Annotated[Path, typer.Option(help="Output folder")] = Path("runs/latest"),
-    max_steps: Annotated[int | None, typer.Option(help="Override max_steps")] = None,
+    max_steps: Annotated[
+        int | None, typer.Option(min=1, help="Override max_steps (1 or more)")
+    ] = None,
     overrides: SetOpt = None,
     plot: Annotated[bool, typer.Option(help="Write trajectories.png")] = True,
 ) -> None:
     """Simulate one mission and write result.json, trajectory.npz and trajectories.png."""
     from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
+    from crsaet.outputs import prepare_out_dir, write_json
     from crsaet.scenarios import resolve
     from crsaet.sim.engine import Mission, StepInfo
-    from crsaet.sim.methods import get_method
 
     sc = resolve(scenario)
-    m = get_method(method, parse_overrides(overrides))
+    m = method_from_options(method, overrides)
+    prepare_out_dir(out)
     mission = Mission(sc, m, seed, record=True, max_steps=max_steps)
-    out.mkdir(parents=True, exist_ok=True)
     with Progress(
         TextColumn("[bold]{task.description}"),
         BarColumn(),
@@ -96,8 +152,15 @@ def run(
                 info=f"found {info.detected}/{sc.n_targets}  coverage {100 * info.coverage:.1f}%",
             )
 
-        result = mission.run(on_step)
-    (out / "result.json").write_text(json.dumps(result.to_dict(), indent=2) + "\n")
+        try:
+            result = mission.run(on_step)
+        except KeyboardInterrupt:
+            raise Interrupted(
+                f"the mission was stopped before its end; nothing was written to {out}. "
+                "Run the same command again (a mission always starts from step 0)",
+                signal_seen(),
+            ) from None
+    write_json(out / "result.json", result.to_dict())
     assert mission.recorder is not None
     mission.recorder.save(out / "trajectory.npz")
     if plot:
@@ -111,8 +174,10 @@ def run(
             title=f"{sc.name} - {m.name} - seed {seed}",
         )
     table = Table(
-        title=f"{sc.name} / {m.name} / seed {seed}"
-        + (" (reference: reads the truth)" if result.reference else "")
+        title=escape(
+            f"{sc.name} / {m.name} / seed {seed}"
+            + (" (reference: reads the truth)" if result.reference else "")
+        )
     )
     table.add_column("metric")
     table.add_column("value", justify="right")
@@ -130,7 +195,8 @@ def run(
     table.add_row("assignment conflicts", str(result.assignment_conflicts))
     console.print(table)
     console.print(
-        f"wrote {out}/result.json, trajectory.npz" + (", trajectories.png" if plot else "")
+        escape(f"wrote {out}/result.json, trajectory.npz") + (", trajectories.png" if plot else ""),
+        highlight=False,
     )
 
 
@@ -145,19 +211,23 @@ def scenarios() -> None:
     for name in builtin_names():
         s = resolve(name)
         table.add_row(
-            name, str(s.n_uavs), str(s.n_targets), str(len(s.no_fly_zones)), s.description
+            name, str(s.n_uavs), str(s.n_targets), str(len(s.no_fly_zones)), escape(s.description)
         )
     console.print(table)
 
 
 @app.command()
-def validate(path: Annotated[Path, typer.Argument(help="Scenario TOML file")]) -> None:
-    """Check a scenario file; print "ok" or every problem with its key path."""
-    from crsaet.config import load_scenario
+def validate(scenario: ScenarioArg) -> None:
+    """Check a scenario; print "ok" or one line per problem with its key path."""
+    from crsaet.scenarios import resolve
 
-    s = load_scenario(path)
+    s = resolve(scenario)
     console.print(
-        f"ok: {s.name} ({s.n_uavs} UAVs, {s.n_targets} targets, {len(s.no_fly_zones)} no-fly zones)"
+        escape(
+            f"ok: {s.name} ({s.n_uavs} UAVs, {s.n_targets} targets, "
+            f"{len(s.no_fly_zones)} no-fly zones)"
+        ),
+        highlight=False,
     )
 
 
@@ -175,7 +245,7 @@ def methods() -> None:
             m.prediction.kind.value,
             m.allocation.kind.value,
             m.planner.kind.value,
-            m.description,
+            escape(m.description),
         )
     console.print(table)
 
@@ -197,22 +267,88 @@ def _register_optional() -> None:
 _register_optional()
 
 
-def main() -> None:
-    """Entry point: user errors print one clear message and exit 2."""
-    try:
-        app(standalone_mode=False)
-    except CrsAetError as exc:
-        err_console.print(f"[bold red]error:[/] {exc}", highlight=False, soft_wrap=True)
-        raise SystemExit(2) from None
-    except typer.Abort:
-        raise SystemExit(130) from None
-    except Exception as exc:  # click usage errors
-        import click
+def _on_sigterm(signum: int, frame: FrameType | None) -> None:
+    """SIGTERM takes the same path as Ctrl-C, so every command can say what it kept."""
+    note_signal(signum)
+    raise KeyboardInterrupt
 
-        if isinstance(exc, click.ClickException):
-            exc.show()
-            raise SystemExit(exc.exit_code) from None
+
+def _click_exceptions() -> tuple[type[BaseException], tuple[type[BaseException], ...]]:
+    """The ClickException and Abort classes of the click that this typer raises.
+
+    Typer before 0.22 raises the exceptions of the installed ``click``; later versions raise
+    those of the click they bundle. Both are found through ``typer.BadParameter``.
+    """
+    click_exc = next(c for c in typer.BadParameter.__mro__ if c.__name__ == "ClickException")
+    module = sys.modules[click_exc.__module__]
+    aborts = tuple({typer.Abort, getattr(module, "Abort", typer.Abort)})
+    return click_exc, aborts
+
+
+def _error(message: str) -> None:
+    """Print ``error: ...`` lines to stderr (plain text: no markup can swallow user text)."""
+    lines = [ln for ln in str(message).splitlines() if ln.strip()] or ["(no message)"]
+    for line in lines:
+        sys.stderr.write(f"error: {line.strip()}\n")
+    sys.stderr.flush()
+
+
+def _bug(exc: BaseException) -> None:
+    traceback.print_exception(exc)
+    sys.stderr.write(
+        f"crsaet {_version()}: this is a bug in crs-aet, not a problem with your input "
+        "(please report it with the traceback above and the command you ran)\n"
+    )
+
+
+def _version() -> str:
+    import crsaet
+
+    return crsaet.__version__
+
+
+def main(argv: list[str] | None = None) -> None:
+    """Entry point: every outcome ends in the exit status the policy promises."""
+    click_exception, aborts = _click_exceptions()
+    stops: tuple[type[BaseException], ...] = (*aborts, KeyboardInterrupt)
+    previous = signal.signal(signal.SIGTERM, _on_sigterm)
+    try:
+        rv = app(args=argv, prog_name="crsaet", standalone_mode=False)
+    except Interrupted as exc:
+        sys.stderr.write(f"interrupted: {exc}\n")
+        raise SystemExit(128 + exc.signum) from None
+    except InvariantError as exc:
+        _bug(exc)
+        raise SystemExit(1) from None
+    except CrsAetError as exc:
+        _error(str(exc))
+        raise SystemExit(2) from None
+    except stops:
+        sys.stderr.write(
+            "interrupted: the command stopped before it finished, so what it was writing "
+            "may be incomplete; run it again\n"
+        )
+        raise SystemExit(128 + signal_seen()) from None
+    except click_exception as exc:
+        if type(exc).__name__ == "NoArgsIsHelpError":
+            sys.stdout.write(exc.format_message() + "\n")  # type: ignore[attr-defined]
+            raise SystemExit(0) from None
+        msg = exc.format_message()  # type: ignore[attr-defined]
+        ctx = getattr(exc, "ctx", None)
+        if ctx is not None and type(exc).__name__ in ("UsageError", "NoSuchOption"):
+            msg += f" (see `{ctx.command_path} --help`)"
+        _error(msg)
+        raise SystemExit(int(getattr(exc, "exit_code", 2))) from None
+    except SystemExit:
         raise
+    except BrokenPipeError:
+        raise SystemExit(1) from None
+    except Exception as exc:
+        _bug(exc)
+        raise SystemExit(1) from None
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+    raise SystemExit(rv if isinstance(rv, int) else 0)
 
 
 if __name__ == "__main__":

@@ -2,7 +2,10 @@
 
 Every error a user can cause (a malformed scenario, an impossible parameter, a missing
 file, a foreign results database) is a :class:`CrsAetError`; the command line prints its
-message and exits non-zero without a traceback.
+message as one ``error: ...`` line and exits with status 2, without a traceback.
+
+:class:`InvariantError` is the exception: a broken invariant is a bug, so the command line
+shows its traceback and exits with status 1 (docs/user-guide.md, "Errors and exit status").
 """
 
 from __future__ import annotations
@@ -26,3 +29,25 @@ class StoreError(CrsAetError):
 
 class InvariantError(CrsAetError):
     """A checked model invariant was violated (a bug, never a user error)."""
+
+
+class Interrupted(CrsAetError):
+    """The user stopped a command (SIGINT or SIGTERM); the message says what was kept."""
+
+    def __init__(self, message: str, signum: int = 2) -> None:
+        super().__init__(message)
+        self.signum = signum
+
+
+_signal_seen = 0
+
+
+def note_signal(signum: int) -> None:
+    """Remember the signal that is stopping the command (set by the command line's handler)."""
+    global _signal_seen
+    _signal_seen = int(signum)
+
+
+def signal_seen() -> int:
+    """The signal that interrupted the command: the one noted, else SIGINT (2)."""
+    return _signal_seen or 2

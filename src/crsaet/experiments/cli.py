@@ -7,8 +7,10 @@ from typing import Annotated
 
 import typer
 from rich.console import Console
+from rich.markup import escape
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
 
+from crsaet.errors import Interrupted, signal_seen
 from crsaet.experiments.runner import ExecutorKind
 
 console = Console(stderr=True)
@@ -24,9 +26,11 @@ def register(app: typer.Typer) -> None:
                 "propagation | connectivity | multi-entry | diffusion-accuracy"
             ),
         ],
-        runs: Annotated[int, typer.Option(help="Seeds 0..runs-1")] = 30,
-        first_seed: Annotated[int, typer.Option(help="First seed (tune on 1000+)")] = 0,
-        jobs: Annotated[int, typer.Option(help="Local worker processes")] = 2,
+        runs: Annotated[int, typer.Option(min=1, help="Seeds 0..runs-1 (1 or more)")] = 30,
+        first_seed: Annotated[
+            int, typer.Option(min=0, help="First seed, 0 or more (tune on 1000+)")
+        ] = 0,
+        jobs: Annotated[int, typer.Option(min=1, help="Local worker processes (1 or more)")] = 2,
         db: Annotated[Path, typer.Option(help="Results database")] = Path("results.sqlite"),
         out: Annotated[Path | None, typer.Option(help="Write the report here")] = None,
         executor: Annotated[ExecutorKind, typer.Option(help="local or dask")] = (
@@ -35,59 +39,112 @@ def register(app: typer.Typer) -> None:
         address: Annotated[str | None, typer.Option(help="Dask scheduler address")] = None,
         figures: Annotated[bool, typer.Option(help="Draw figures in the report")] = True,
     ) -> None:
-        """Run a seeded Monte Carlo study (resumable) and optionally report it."""
+        """Run a seeded Monte Carlo study (resumable) and optionally report it.
+
+        Exit status 1 when any run failed (the report is still written), 130 or 143 when
+        interrupted (every finished run is kept; the same command resumes).
+        """
+        from crsaet.outputs import check_out_file, prepare_out_dir
+
+        if out is not None:
+            prepare_out_dir(out)
         if study == "diffusion-accuracy":
             from crsaet.prediction.evaluation import run_prediction_study
 
-            run_prediction_study(
-                seeds=range(first_seed, first_seed + runs),
-                out_dir=out,
-                figures_dir=out if figures else None,
-            )
+            try:
+                run_prediction_study(
+                    seeds=range(first_seed, first_seed + runs),
+                    out_dir=out,
+                    figures_dir=out if figures else None,
+                    workers=jobs,
+                )
+            except KeyboardInterrupt:
+                raise Interrupted(
+                    "the diffusion-accuracy study keeps no partial results; run the same "
+                    "command again",
+                    signal_seen(),
+                ) from None
             return
         from crsaet.experiments.paper import resolve_studies
         from crsaet.experiments.report import write_report
-        from crsaet.experiments.runner import run_specs, seeds_for
+        from crsaet.experiments.runner import check_dask, run_specs, seeds_for
         from crsaet.experiments.store import ResultStore
 
         studies = resolve_studies(study)
         seeds = seeds_for(runs, first_seed)
         specs = [s for st in studies for s in st.specs(seeds)]
+        check_out_file(db, "--db")
+        if executor is ExecutorKind.DASK:
+            check_dask(address)
+        n_methods = sum(len(st.methods) for st in studies)
+        console.print(
+            escape(
+                f"{study}: {n_methods} methods x {len(seeds)} seeds = {len(specs)} missions"
+                + (f" over {len(studies)} studies" if len(studies) > 1 else "")
+            ),
+            highlight=False,
+        )
         with ResultStore(db) as store:
-            with Progress(
-                TextColumn("[bold]{task.description}"),
-                BarColumn(),
-                MofNCompleteColumn(),
-                TextColumn("{task.fields[info]}"),
-                TimeRemainingColumn(),
-                console=console,
-            ) as bar:
-                task = bar.add_task(study, total=len(specs), info="")
+            store.check_writable()
+            latest: list[object] = []
+            try:
+                with Progress(
+                    TextColumn("[bold]{task.description}"),
+                    BarColumn(),
+                    MofNCompleteColumn(),
+                    TextColumn("{task.fields[info]}"),
+                    TimeRemainingColumn(),
+                    console=console,
+                ) as bar:
+                    task = bar.add_task(escape(study), total=len(specs), info="")
 
-                def show(p: object) -> None:
-                    from crsaet.experiments.runner import Progress as P
+                    def show(p: object) -> None:
+                        from crsaet.experiments.runner import Progress as P
 
-                    assert isinstance(p, P)
-                    bar.update(
-                        task,
-                        completed=p.done + p.skipped,
-                        info=f"failed {p.failed}, resumed {p.skipped}",
+                        assert isinstance(p, P)
+                        latest[:] = [p]
+                        bar.update(
+                            task,
+                            completed=p.done + p.skipped,
+                            info=f"failed {p.failed}, resumed {p.skipped}",
+                        )
+
+                    prog = run_specs(
+                        specs,
+                        store,
+                        jobs=jobs,
+                        executor=executor,
+                        address=address,
+                        on_progress=show,
                     )
+            except KeyboardInterrupt:
+                from crsaet.experiments.runner import Progress as P
 
-                prog = run_specs(
-                    specs, store, jobs=jobs, executor=executor, address=address, on_progress=show
-                )
+                last = latest[0] if latest else None
+                kept = (last.done - last.failed + last.skipped) if isinstance(last, P) else 0
+                raise Interrupted(
+                    f"{kept} of {len(specs)} runs are stored in {db}; run the same command "
+                    "again to resume (finished runs are skipped)",
+                    signal_seen(),
+                ) from None
             console.print(
-                f"{prog.done} runs done, {prog.skipped} already in {db}, {prog.failed} failed"
+                escape(
+                    f"{prog.done} runs done, {prog.skipped} already in {db}, {prog.failed} failed"
+                ),
+                highlight=False,
             )
             if out is not None:
-                path = write_report(studies, store, out, figures=figures)
-                console.print(f"report: {path}")
+                path = write_report(studies, store, out, figures=figures, progress=console)
+                console.print(escape(f"report: {path}"), highlight=False)
         if prog.failed:
             console.print(
-                "[yellow]failed runs are stored with their traceback; rerun the "
-                "same command to retry them[/]"
+                escape(
+                    f"error: {prog.failed} of {len(specs)} runs failed; each is stored with its "
+                    f"traceback in {db}, and rerunning the same command retries them"
+                ),
+                highlight=False,
             )
+            raise typer.Exit(1)
 
     @app.command()
     def report(
@@ -101,15 +158,19 @@ def register(app: typer.Typer) -> None:
         from crsaet.experiments.paper import all_studies, resolve_studies
         from crsaet.experiments.report import write_report
         from crsaet.experiments.store import ResultStore
+        from crsaet.outputs import prepare_out_dir
 
         if not db.is_file():
-            raise StoreError(f"{db}: no such results database; run `crsaet experiment` first")
-        with ResultStore(db) as store:
+            raise StoreError(f"--db {db}: no such results database; run `crsaet experiment` first")
+        if study:
+            resolve_studies(study)
+        prepare_out_dir(out)
+        with ResultStore(db, readonly=True) as store:
             names = store.studies()
             studies = (
                 resolve_studies(study)
                 if study
                 else [s for n, s in all_studies().items() if n in names]
             )
-            path = write_report(studies, store, out, figures=figures)
-        console.print(f"report: {path}")
+            path = write_report(studies, store, out, figures=figures, progress=console)
+        console.print(escape(f"report: {path}"), highlight=False)

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import signal
 import traceback
 from collections.abc import Callable, Iterable, Sequence
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
@@ -142,13 +143,20 @@ def run_specs(
     return prog
 
 
+def _ignore_interrupts() -> None:
+    """Workers leave Ctrl-C and SIGTERM to the parent, which stops them (no stray tracebacks)."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+
+
 def _run_pool(
     todo: Sequence[RunSpec], jobs: int, record: Callable[[RunSpec, dict[str, Any]], None]
 ) -> None:
     import multiprocessing as mp
 
     ctx = mp.get_context("spawn")
-    with ProcessPoolExecutor(max_workers=jobs, mp_context=ctx) as pool:
+    pool = ProcessPoolExecutor(max_workers=jobs, mp_context=ctx, initializer=_ignore_interrupts)
+    try:
         pending: dict[Future[dict[str, Any]], RunSpec] = {}
         queue = list(todo)
         # keep a bounded number of tasks in flight so an interrupt loses little work
@@ -159,6 +167,15 @@ def _run_pool(
             finished, _ = wait(pending, return_when=FIRST_COMPLETED)
             for fut in finished:
                 record(pending.pop(fut), fut.result())
+    except BaseException:
+        # interrupted (or the store failed): stop the workers now instead of finishing
+        # the runs in flight; every run already recorded stays committed
+        processes = list((getattr(pool, "_processes", None) or {}).values())
+        pool.shutdown(wait=False, cancel_futures=True)
+        for proc in processes:
+            proc.terminate()
+        raise
+    pool.shutdown(wait=True)
 
 
 def _run_dask(
@@ -170,12 +187,42 @@ def _run_dask(
         raise CrsAetError(
             "the dask executor needs dask.distributed: pip install 'crs-aet[dask]'"
         ) from None
-    if not address:
-        raise CrsAetError("--executor dask needs --address tcp://HOST:PORT of a scheduler")
-    with Client(address) as client:
+    check_dask(address)
+    with Client(address, timeout=DASK_CONNECT_TIMEOUT) as client:
         futures = {client.submit(execute, s.payload(), pure=False): s for s in todo}
         for fut in as_completed(futures):
             record(futures[fut], fut.result())
+
+
+DASK_CONNECT_TIMEOUT = "5s"
+"""How long to wait for a Dask scheduler before giving up."""
+
+
+def check_dask(address: str | None) -> None:
+    """Refuse, before any run, a Dask executor without a reachable scheduler.
+
+    Raises:
+        CrsAetError: dask.distributed is missing, no address is given, or no scheduler
+            answers at it within :data:`DASK_CONNECT_TIMEOUT`.
+    """
+    try:
+        from distributed import Client
+    except ImportError:
+        raise CrsAetError(
+            "--executor dask needs dask.distributed: pip install 'crs-aet[dask]'"
+        ) from None
+    if not address:
+        raise CrsAetError("--executor dask needs --address tcp://HOST:PORT of a scheduler")
+    try:
+        with Client(address, timeout=DASK_CONNECT_TIMEOUT):
+            pass
+    except (OSError, TimeoutError, ValueError) as exc:
+        reason = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        raise CrsAetError(
+            f"--address {address}: no Dask scheduler answered within "
+            f"{DASK_CONNECT_TIMEOUT} ({reason}); start one (`dask scheduler`) or check "
+            "the address"
+        ) from None
 
 
 def seeds_for(runs: int, first: int = 0) -> list[int]:

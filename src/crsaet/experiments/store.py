@@ -18,6 +18,7 @@ from pathlib import Path
 from typing import Any
 
 from crsaet.errors import StoreError
+from crsaet.outputs import dumps
 
 SCHEMA_NAME = "crsaet-results"
 SCHEMA_VERSION = "1"
@@ -67,23 +68,59 @@ class ResultStore:
         True
     """
 
-    def __init__(self, path: str | Path) -> None:
+    def __init__(self, path: str | Path, *, readonly: bool = False) -> None:
         self.path = Path(path)
+        self.readonly = readonly
         if self.path.exists() and self.path.is_dir():
-            raise StoreError(f"{self.path}: is a folder; give a file path for --db")
-        self.path.parent.mkdir(parents=True, exist_ok=True)
+            raise StoreError(f"--db {self.path}: is a folder; give a file path")
         try:
-            self._conn = sqlite3.connect(self.path, timeout=30.0)
+            if readonly:
+                uri = f"{self.path.resolve().as_uri()}?mode=ro"
+                self._conn = sqlite3.connect(uri, uri=True, timeout=30.0)
+            else:
+                self.path.parent.mkdir(parents=True, exist_ok=True)
+                self._conn = sqlite3.connect(self.path, timeout=30.0)
             self._check_or_init()
+        except sqlite3.OperationalError as exc:
+            raise StoreError(
+                f"--db {self.path}: cannot open the results database ({exc}); give a "
+                "writable file path"
+            ) from None
         except sqlite3.DatabaseError as exc:
             raise StoreError(
-                f"{self.path}: not a crs-aet results database ({exc}); give another --db "
-                "path or move this file away"
+                f"--db {self.path}: not a crs-aet results database ({exc}); give another "
+                "--db path or move this file away"
+            ) from None
+        except OSError as exc:
+            raise StoreError(
+                f"--db {self.path}: cannot create the results database ({exc.strerror}); "
+                "give a writable file path"
+            ) from None
+
+    def check_writable(self) -> None:
+        """Prove that a finished run could be stored, before any run starts.
+
+        A write is tried inside a transaction that is rolled back, so a read-only file, a
+        read-only folder (SQLite needs its journal beside the file) or a read-only file
+        system is refused up front instead of losing the first finished mission.
+        """
+        try:
+            self._conn.execute("BEGIN IMMEDIATE")
+            try:
+                self._conn.execute("CREATE TABLE write_probe (x INTEGER)")
+            finally:
+                self._conn.execute("ROLLBACK")
+        except sqlite3.OperationalError as exc:
+            raise StoreError(
+                f"--db {self.path}: the results database is not writable ({exc}); give a "
+                "writable --db path, or copy the file somewhere writable"
             ) from None
 
     def _check_or_init(self) -> None:
         c = self._conn
         tables = {r[0] for r in c.execute("SELECT name FROM sqlite_master WHERE type='table'")}
+        if not tables and self.readonly:
+            raise StoreError(f"--db {self.path}: an empty file, not a crs-aet results database")
         if tables and "meta" not in tables:
             raise StoreError(
                 f"{self.path}: this SQLite file belongs to something else (tables: "
@@ -139,7 +176,7 @@ class ResultStore:
 
     def put_ok(self, key: RunKey, result: dict[str, Any]) -> None:
         """Store a finished run (committed at once)."""
-        self._put(key, "ok", json.dumps(result), None)
+        self._put(key, "ok", dumps(result), None)
 
     def put_failed(self, key: RunKey, traceback: str) -> None:
         """Store a run that raised, with its traceback."""

@@ -7,6 +7,7 @@ from typing import TYPE_CHECKING, Annotated
 
 import typer
 from rich.console import Console
+from rich.markup import escape
 from rich.table import Table
 
 if TYPE_CHECKING:
@@ -17,6 +18,8 @@ console = Console()
 
 def render(result: PredictionStudyResult) -> list[Table]:
     """The study's tables as rich tables (Table 10 with references, Table 11)."""
+    from crsaet.prediction.evaluation import pm
+
     tables = []
     for title, groups in (
         ("Table 10: prediction accuracy of the diffusion variants", ("10", "ref")),
@@ -35,9 +38,9 @@ def render(result: PredictionStudyResult) -> list[Table]:
             w, n = result.paired_wins(r.label) if has_iso else (0, 0)
             t.add_row(
                 r.label + (" (ref.)" if r.table == "ref" else ""),
-                f"{r.direction_accuracy:.1f} ± {r.ci95(r.seed_accuracy):.1f}",
-                f"{r.rmse_1:.1f} ± {r.ci95(r.seed_rmse_1):.1f}",
-                f"{r.rmse_3:.1f} ± {r.ci95(r.seed_rmse_3):.1f}",
+                pm(r.direction_accuracy, r.ci95(r.seed_accuracy)),
+                pm(r.rmse_1, r.ci95(r.seed_rmse_1)),
+                pm(r.rmse_3, r.ci95(r.seed_rmse_3)),
                 f"{w}/{n}",
             )
         tables.append(t)
@@ -49,25 +52,35 @@ def register(app: typer.Typer) -> None:
 
     @app.command("eval-prediction")
     def eval_prediction(
-        seeds: Annotated[int, typer.Option(help="Chases (seeds 0..N-1)")] = 30,
+        seeds: Annotated[int, typer.Option(min=1, help="Chases (seeds 0..N-1, 1 or more)")] = 30,
         out: Annotated[
             Path | None, typer.Option(help="Write prediction_study.md and .csv here")
         ] = None,
         figures: Annotated[
             Path | None, typer.Option(help="Write Fig. 5 and Fig. 15 (PNG) here")
         ] = None,
-        workers: Annotated[int, typer.Option(help="Worker processes")] = 1,
+        workers: Annotated[int, typer.Option(min=1, help="Worker processes (1 or more)")] = 1,
     ) -> None:
         """Direction accuracy and 1-/3-step position RMSE of the diffusion variants on
         simulated evasive chases (paper Table 10) and their gamma sensitivity (Table 11)."""
+        from crsaet.errors import Interrupted, signal_seen
+        from crsaet.outputs import prepare_out_dir
         from crsaet.prediction.evaluation import run_prediction_study
 
-        if seeds < 1:
-            raise typer.BadParameter("--seeds must be at least 1")
-        with console.status(f"running {seeds} chases ..."):
-            result = run_prediction_study(
-                seeds=range(seeds), out_dir=out, figures_dir=figures, workers=workers
-            )
+        if out is not None:
+            prepare_out_dir(out)
+        if figures is not None:
+            prepare_out_dir(figures, "--figures")
+        try:
+            with console.status(f"running {seeds} chases ..."):
+                result = run_prediction_study(
+                    seeds=range(seeds), out_dir=out, figures_dir=figures, workers=workers
+                )
+        except KeyboardInterrupt:
+            raise Interrupted(
+                "the prediction study keeps no partial results; run the same command again",
+                signal_seen(),
+            ) from None
         s = result.settings
         console.print(
             f"{len(result.seeds)} chases x {s.n_uavs} UAVs x {s.steps} steps, "
@@ -78,6 +91,6 @@ def register(app: typer.Typer) -> None:
             console.print(t)
         console.print("± : 95% interval of the mean over seeds; see docs/prediction.md")
         if out is not None:
-            console.print(f"tables written to {out}")
+            console.print(escape(f"tables written to {out}"), highlight=False)
         if figures is not None:
-            console.print(f"figures written to {figures}")
+            console.print(escape(f"figures written to {figures}"), highlight=False)

@@ -1,0 +1,5 @@
+"""``python -m crsaet``: the ``crsaet`` command."""
+
+from crsaet.cli import main
+
+main()
