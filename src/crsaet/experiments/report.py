@@ -147,8 +147,23 @@ def summarise(study: Study, store: ResultStore) -> list[Row]:
     return rows
 
 
+MIN_RUNS_FOR_INTERVAL = 3
+"""Fewer runs than this print ``n/a`` for an interval: with one run it is undefined, with
+two the t-interval is so wide that it spans impossible (negative) step counts."""
+
+
 def _fmt(v: float | None, nd: int = 1) -> str:
-    return "-" if v is None else f"{v:.{nd}f}"
+    if v is None:
+        return "-"
+    return f"{v:.{nd}f}" if math.isfinite(v) else "n/a"
+
+
+def _interval(lo: float | None, hi: float | None, runs: int) -> str:
+    if lo is None or hi is None:
+        return "[-]"
+    if runs < MIN_RUNS_FOR_INTERVAL or not (math.isfinite(lo) and math.isfinite(hi)):
+        return "[n/a]"
+    return f"[{lo:.1f}, {hi:.1f}]"
 
 
 def markdown_table(study: Study, rows: Sequence[Row]) -> str:
@@ -164,7 +179,7 @@ def markdown_table(study: Study, rows: Sequence[Row]) -> str:
             "baseline"
             if r.method == study.baseline
             else (
-                f"{_fmt(r.diff_vs_baseline)} [{_fmt(r.diff_ci95_low)}, {_fmt(r.diff_ci95_high)}]"
+                f"{_fmt(r.diff_vs_baseline)} {_interval(r.diff_ci95_low, r.diff_ci95_high, r.runs)}"
                 f" ({_fmt(r.change_pct)}%)"
             )
         )
@@ -178,10 +193,17 @@ def markdown_table(study: Study, rows: Sequence[Row]) -> str:
             cov += f" (at failure {_fmt(r.coverage_at_failure_pct, 2)})"
         lines.append(
             f"| {r.method} | {r.runs} | {100 * r.success:.0f}% | {_fmt(r.mean_steps)} | "
-            f"{_fmt(r.median_steps)} | {r.censored_mean:.1f} [{r.ci95_low:.1f}, "
-            f"{r.ci95_high:.1f}] | {diff} | {cov} | {r.ms_per_step:.1f} | {paper} |"
+            f"{_fmt(r.median_steps)} | {_fmt(r.censored_mean)} "
+            f"{_interval(r.ci95_low, r.ci95_high, r.runs)} | {diff} | {cov} | "
+            f"{_fmt(r.ms_per_step)} | {paper} |"
         )
-    return f"### {study.title or study.name}\n\n" + head + "\n".join(lines) + "\n"
+    note = ""
+    if any(r.runs < MIN_RUNS_FOR_INTERVAL for r in rows):
+        note = (
+            f"\nn/a: a 95% interval needs at least {MIN_RUNS_FOR_INTERVAL} runs "
+            "(run the study with more seeds).\n"
+        )
+    return f"### {study.title or study.name}\n\n" + head + "\n".join(lines) + "\n" + note
 
 
 def csv_text(rows: Sequence[Row]) -> str:
@@ -331,15 +353,38 @@ def propagation_map(study: Study, store: ResultStore, out: Path) -> Path | None:
 
 
 def write_report(
-    studies: Sequence[Study], store: ResultStore, out: Path, *, figures: bool = True
+    studies: Sequence[Study],
+    store: ResultStore,
+    out: Path,
+    *,
+    figures: bool = True,
+    progress: Any = None,
 ) -> Path:
-    """Write ``report.md``, one CSV per study and the figures into ``out``."""
+    """Write ``report.md``, one CSV per study and the figures into ``out``.
+
+    ``progress``: a rich console to show what is being drawn (figures take seconds each).
+    """
     out.mkdir(parents=True, exist_ok=True)
     parts = ["# crs-aet results\n"]
-    for study in studies:
-        rows = summarise(study, store)
-        if not rows:
-            continue
+    for i, study in enumerate(studies, 1):
+        if progress is not None:
+            progress.print(
+                f"report {i}/{len(studies)}: {study.name}"
+                + (" (tables, curves, trajectory panels, maps)" if figures else " (tables)"),
+                markup=False,
+                highlight=False,
+            )
+        _report_study(study, store, out, figures, parts)
+    path = out / "report.md"
+    path.write_text("\n".join(parts))
+    return path
+
+
+def _report_study(
+    study: Study, store: ResultStore, out: Path, figures: bool, parts: list[str]
+) -> None:
+    rows = summarise(study, store)
+    if rows:
         parts.append(markdown_table(study, rows))
         (out / f"{study.name}.csv").write_text(csv_text(rows))
         if figures:
@@ -349,6 +394,3 @@ def write_report(
             else:
                 figs = write_figures(study, store, out)
             parts.append("\n".join(f"![{f.stem}]({f.name})" for f in figs) + "\n")
-    path = out / "report.md"
-    path.write_text("\n".join(parts))
-    return path

@@ -464,9 +464,9 @@ class PredictionStudyResult:
                 )
                 out.write(
                     f"| {r.label}{' (ref.)' if r.table == 'ref' else ''} "
-                    f"| {r.direction_accuracy:.1f} ± {r.ci95(r.seed_accuracy):.1f} "
-                    f"| {r.rmse_1:.1f} ± {r.ci95(r.seed_rmse_1):.1f} "
-                    f"| {r.rmse_3:.1f} ± {r.ci95(r.seed_rmse_3):.1f} "
+                    f"| {pm(r.direction_accuracy, r.ci95(r.seed_accuracy))} "
+                    f"| {pm(r.rmse_1, r.ci95(r.seed_rmse_1))} "
+                    f"| {pm(r.rmse_3, r.ci95(r.seed_rmse_3))} "
                     f"| {w}/{s} | {r.samples} |\n"
                 )
             out.write("\n")
@@ -497,11 +497,11 @@ class PredictionStudyResult:
                     r.table,
                     r.label,
                     f"{r.direction_accuracy:.3f}",
-                    f"{r.ci95(r.seed_accuracy):.3f}",
+                    na(r.ci95(r.seed_accuracy), 3),
                     f"{r.rmse_1:.3f}",
-                    f"{r.ci95(r.seed_rmse_1):.3f}",
+                    na(r.ci95(r.seed_rmse_1), 3),
                     f"{r.rmse_3:.3f}",
-                    f"{r.ci95(r.seed_rmse_3):.3f}",
+                    na(r.ci95(r.seed_rmse_3), 3),
                     r.samples,
                     len(self.seeds),
                 ]
@@ -516,6 +516,23 @@ class PredictionStudyResult:
         cs = out_dir / "prediction_study.csv"
         cs.write_text(self.to_csv(), encoding="utf-8")
         return [md, cs]
+
+
+def na(value: float, digits: int = 1) -> str:
+    """``value`` with ``digits`` decimals, or ``n/a`` where it is undefined (not finite).
+
+    Example:
+        >>> na(float("nan")), na(2.345, 2)
+        ('n/a', '2.35')
+    """
+    return f"{value:.{digits}f}" if math.isfinite(value) else "n/a"
+
+
+def pm(value: float, half_width: float, digits: int = 1) -> str:
+    """``value ± half_width``; the interval reads n/a when it is undefined (one seed)."""
+    if not math.isfinite(half_width):
+        return f"{na(value, digits)} (± n/a)"
+    return f"{na(value, digits)} ± {half_width:.{digits}f}"
 
 
 def _run_seed(

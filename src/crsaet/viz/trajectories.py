@@ -38,15 +38,34 @@ def plot_trajectories(
 
     own = ax is None
     if own:
-        fig, ax = plt.subplots(figsize=(7.0, 7.0), dpi=110)
+        fig, ax = plt.subplots(figsize=(8.6, 7.0), dpi=110)
     else:
         fig = ax.figure
     lx, ly = scenario.area.size
-    for z in scenario.no_fly_zones:
-        ax.add_patch(Circle(z.center, z.cost_radius, color="tab:red", alpha=0.12, lw=0))
-        ax.add_patch(Circle(z.center, z.radius, color="tab:red", alpha=0.35, lw=0))
+    for f, z in enumerate(scenario.no_fly_zones):
+        ax.add_patch(
+            Circle(
+                z.center,
+                z.cost_radius,
+                color="tab:red",
+                alpha=0.12,
+                lw=0,
+                label="no-fly zone margin" if f == 0 else None,
+            )
+        )
+        ax.add_patch(
+            Circle(
+                z.center,
+                z.radius,
+                color="tab:red",
+                alpha=0.35,
+                lw=0,
+                label="no-fly zone" if f == 0 else None,
+            )
+        )
     cmap = plt.get_cmap("tab10")
     active = traj["uav_active"]
+    first_lost = True
     if "uav_paths" in traj and traj["uav_paths"].size:
         paths = traj["uav_paths"]  # (T, n, s, 3)
         for i in range(paths.shape[1]):
@@ -55,26 +74,71 @@ def plot_trajectories(
             ax.plot(pts[:, 0], pts[:, 1], color=cmap(i % 10), lw=1.1, label=f"UAV {i + 1}")
             if not active[-1, i]:
                 last = pts[-1]
-                ax.plot(*last, marker="x", ms=10, mew=2.5, color=cmap(i % 10))
+                ax.plot(
+                    *last,
+                    marker="x",
+                    ms=10,
+                    mew=2.5,
+                    color=cmap(i % 10),
+                    ls="none",
+                    label="UAV lost" if first_lost else None,
+                )
+                first_lost = False
     poses = traj["uav_poses"]
     ax.scatter(poses[0, :, 0], poses[0, :, 1], marker="^", s=50, c="k", zorder=5, label="UAV start")
     tpos = traj["target_positions"]
     tact = traj["target_active"]
+    first_target = first_hit = True
     for j in range(tpos.shape[1]):
         seen = tact[:, j]
         if not seen.any():
             continue
         pts = tpos[seen, j]
-        ax.plot(pts[:, 0], pts[:, 1], color="0.2", lw=1.4, ls="--")
-        ax.scatter(*pts[0], marker="s", s=40, facecolor="white", edgecolor="k", zorder=6)
-        ax.annotate(f"T{j + 1}", pts[0], textcoords="offset points", xytext=(5, 5), fontsize=9)
+        ax.plot(
+            pts[:, 0],
+            pts[:, 1],
+            color="0.2",
+            lw=1.4,
+            ls="--",
+            label="target path" if first_target else None,
+        )
+        ax.scatter(
+            *pts[0],
+            marker="s",
+            s=40,
+            facecolor="white",
+            edgecolor="k",
+            zorder=6,
+            label="target start" if first_target else None,
+        )
+        first_target = False
+        # the label sits above and right of the marker, drawn over every marker
+        ax.annotate(
+            f"T{j + 1}",
+            pts[0],
+            textcoords="offset points",
+            xytext=(7, 7),
+            fontsize=9,
+            fontweight="bold",
+            zorder=10,
+            bbox={"boxstyle": "round,pad=0.15", "fc": "white", "ec": "none", "alpha": 0.75},
+        )
     if "detected" in traj and traj["detected"].size:
         det = traj["detected"]
         for j in range(det.shape[1]):
             hit = np.flatnonzero(det[:, j])
             if hit.size:
                 p = tpos[hit[0] + 1, j]
-                ax.scatter(*p, marker="*", s=220, c="gold", edgecolor="k", zorder=7)
+                ax.scatter(
+                    *p,
+                    marker="*",
+                    s=220,
+                    c="gold",
+                    edgecolor="k",
+                    zorder=7,
+                    label="detection" if first_hit else None,
+                )
+                first_hit = False
     ax.set_xlim(0, lx)
     ax.set_ylim(0, ly)
     ax.set_aspect("equal")
@@ -83,7 +147,14 @@ def plot_trajectories(
     if title:
         ax.set_title(title, fontsize=10)
     if own:
-        ax.legend(loc="upper right", fontsize=7, ncol=2, framealpha=0.8)
+        # outside the area, so it never hides a target, a start or a zone
+        ax.legend(
+            loc="upper left",
+            bbox_to_anchor=(1.02, 1.0),
+            fontsize=8,
+            markerscale=0.7,
+            borderaxespad=0.0,
+        )
         fig.tight_layout()
         if path is not None:
             fig.savefig(path)
