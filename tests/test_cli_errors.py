@@ -1,0 +1,411 @@
+"""The error policy of the installed ``crsaet`` command (docs/user-guide.md, "Errors").
+
+Every probe runs the entry point in a subprocess and checks the exit status, that no
+traceback is shown, and that the message names the key path or the option to fix.
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+import signal
+import sqlite3
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from crsaet.errors import StoreError
+from crsaet.experiments.store import ResultStore, RunKey
+
+BASE = """max_steps = 50
+[[uavs]]
+position = [100.0, 100.0]
+[[targets]]
+position = [3000.0, 1500.0]
+"""
+
+
+def command() -> list[str]:
+    """The installed console script when it runs this checkout, else ``python -m crsaet``."""
+    exe = shutil.which("crsaet")
+    return [exe] if exe else [sys.executable, "-m", "crsaet"]
+
+
+def crsaet(
+    *args: str, cwd: Path | None = None, env: dict[str, str] | None = None, timeout: float = 300
+) -> subprocess.CompletedProcess[str]:
+    return subprocess.run(
+        [*command(), *args],
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+        cwd=cwd,
+        env={**os.environ, **(env or {})},
+    )
+
+
+def scenario_file(tmp_path: Path, body: str, name: str = "bad.toml") -> str:
+    p = tmp_path / name
+    p.write_text(body, encoding="utf-8")
+    return str(p)
+
+
+def test_the_entry_point_runs_this_checkout() -> None:
+    r = subprocess.run(
+        [*command(), "--help"], capture_output=True, text=True, timeout=60, env=os.environ
+    )
+    assert r.returncode == 0 and "experiment" in r.stdout
+    r = subprocess.run(
+        [sys.executable, "-m", "crsaet", "methods"], capture_output=True, text=True, timeout=60
+    )
+    assert r.returncode == 0 and "crs-aet+" in r.stdout
+
+
+# (arguments, scenario body or None, what the message must name)
+SCENARIO_PROBES: list[tuple[str, str, list[str]]] = [
+    (
+        "heading-nan",
+        BASE.replace("position = [100.0, 100.0]", "position = [100.0, 100.0]\nheading = nan"),
+        ["uavs.0.heading", "finite"],
+    ),
+    (
+        "target-speed-inf",
+        BASE + "speed = inf\n",
+        ["targets.0.speed", "finite"],
+    ),
+    ("sensor-radius-inf", BASE + "[uav]\nsensor_radius = inf\n", ["uav.sensor_radius", "finite"]),
+    ("step-seconds-inf", "step_seconds = inf\n" + BASE, ["step_seconds", "finite"]),
+    (
+        "area-size-inf",
+        BASE + "[area]\nsize = [inf, 6000.0]\n",
+        ["area.size.0", "finite"],
+    ),
+    (
+        "huge-grid",
+        BASE + "[area]\ncells = [100000, 100000]\n",
+        ["area.cells", "GiB", "--memory-limit", "CRSAET_MEMORY_LIMIT"],
+    ),
+    ("one-cell", BASE + "[area]\ncells = [1, 1]\n", ["area.cells", "sensor radius"]),
+    ("speed-true", BASE + "[uav]\nspeed = true\n", ["uav.speed", "boolean"]),
+    ("speed-string", BASE + '[uav]\nspeed = "8.0"\n', ["uav.speed", "string"]),
+    ("evade-number", BASE + "[target_model]\nevade = 1\n", ["target_model.evade", "true or false"]),
+    ("probability-above-1", BASE + "[uav]\ndetection_prob = 1.5\n", ["uav.detection_prob"]),
+    ("probability-below-0", BASE + "[prior]\nbackground = -0.1\n", ["prior.background"]),
+    (
+        "same-start",
+        BASE + "[[uavs]]\nposition = [100.0, 100.0]\n",
+        ["uavs.1.position", "safe_distance"],
+    ),
+    (
+        "start-in-margin",
+        BASE + "[[no_fly_zones]]\ncenter = [400.0, 100.0]\nradius = 200.0\n",
+        ["uavs.0.position", "margin"],
+    ),
+    (
+        "start-in-zone",
+        BASE + "[[no_fly_zones]]\ncenter = [150.0, 100.0]\nradius = 200.0\n",
+        ["uavs.0.position", "inside no_fly_zones.0"],
+    ),
+    ("appears-late", BASE + "appears_at = 50\n", ["targets.0.appears_at", "max_steps"]),
+    (
+        "fails-late",
+        BASE.replace("position = [100.0, 100.0]", "position = [100.0, 100.0]\nfails_at = 80"),
+        ["uavs.0.fails_at", "max_steps"],
+    ),
+    (
+        "outside-area",
+        BASE.replace("3000.0, 1500.0", "7000.0, 1500.0"),
+        ["targets.0.position", "[7000.0, 1500.0]", "outside the area"],
+    ),
+    ("method-table-nan", BASE + "[method.planner]\nw_assign = nan\n", ["method.planner.w_assign"]),
+    ("method-table-key", BASE + "[method.planner]\nhorizn = 3\n", ["method.planner.horizn"]),
+    ("unknown-key", BASE + "[uav]\nsensor_radus = 3.0\n", ["uav.sensor_radus", "sensor_radius"]),
+    ("missing-targets", "[[uavs]]\nposition = [100.0, 100.0]\n", ["targets", "missing"]),
+    ("not-toml", "this is = not toml [", ["not valid TOML"]),
+]
+
+
+RUN_TOO = {"heading-nan", "sensor-radius-inf", "huge-grid", "speed-true", "same-start"}
+"""Probes also sent through ``run`` (the ones that once passed validation and then crashed)."""
+
+
+@pytest.mark.parametrize(("name", "body", "needles"), SCENARIO_PROBES, ids=lambda v: str(v)[:20])
+def test_bad_scenario_is_one_error_line_naming_the_key(
+    tmp_path: Path, name: str, body: str, needles: list[str]
+) -> None:
+    path = scenario_file(tmp_path, body)
+    commands = [["validate", path]]
+    if name in RUN_TOO:
+        commands.append(["run", path, "--out", str(tmp_path / "o"), "--no-plot"])
+    for args in commands:
+        r = crsaet(*args)
+        assert r.returncode == 2, (name, r.stdout, r.stderr)
+        assert "Traceback" not in r.stderr + r.stdout
+        lines = r.stderr.strip().splitlines()
+        assert len(lines) == 1 and lines[0].startswith("error: "), r.stderr
+        for n in needles:
+            assert n in lines[0], (n, lines[0])
+    assert not (tmp_path / "o" / "result.json").exists()
+
+
+def test_non_utf8_scenario(tmp_path: Path) -> None:
+    p = tmp_path / "latin.toml"
+    p.write_bytes(BASE.encode() + b'description = "caf\xe9"\n')
+    r = crsaet("validate", str(p))
+    assert r.returncode == 2 and "Traceback" not in r.stderr
+    assert r.stderr.startswith("error: ") and "UTF-8" in r.stderr
+
+
+CLI_PROBES: list[tuple[list[str], list[str]]] = [
+    (["run", "scenario1", "--seed", "abc"], ["--seed"]),
+    (["run"], ["scenario"]),
+    (["run", "scenario1", "--bogus"], ["--bogus"]),
+    (["nosuchcmd"], ["nosuchcmd"]),
+    (["eval-prediction", "--seeds", "0"], ["--seeds"]),
+    (["eval-prediction", "--workers", "0"], ["--workers"]),
+    (["run", "scenario1", "--seed", "-1"], ["--seed"]),
+    (["run", "scenario1", "--max-steps", "-5"], ["--max-steps"]),
+    (["run", "scenario1", "--max-steps", "0"], ["--max-steps"]),
+    (["run", "scenario1", "--method", "teleport"], ["--method", "teleport"]),
+    (["run", "scenario1", "--set", "planner.inertia=inf"], ["--set", "planner.inertia"]),
+    (["run", "scenario1", "--set", "planner.w_assign=nan"], ["--set", "planner.w_assign"]),
+    (["run", "scenario1", "--set", "planner.particles=1"], ["--set", "planner.particles"]),
+    (["run", "scenario1", "--set", "allocation.mu=true"], ["--set", "allocation.mu"]),
+    (["run", "scenario1", "--set", "noequals"], ["--set", "KEY=VALUE"]),
+    (["run", "nosuchscenario"], ["nosuchscenario", "built-in"]),
+    (["experiment", "prediction", "--runs", "1", "--first-seed", "-1"], ["--first-seed"]),
+    (["experiment", "scenario1", "--runs", "0"], ["--runs"]),
+    (["experiment", "scenario1", "--runs", "-2"], ["--runs"]),
+    (["experiment", "scenario1", "--jobs", "0"], ["--jobs"]),
+    (["experiment", "nosuchstudy"], ["unknown study", "nosuchstudy"]),
+    (["experiment", "scenario1", "--executor", "dask"], ["--address"]),
+    (["experiment", "scenario1", "--executor", "cluster"], ["--executor"]),
+    (["bench", "step", "--steps", "0"], ["--steps"]),
+    (["bench", "step", "--method", "teleport"], ["--method", "teleport"]),
+    (["report", "--db", "nothere.sqlite"], ["--db", "nothere.sqlite"]),
+    (["--memory-limit", "lots", "validate", "scenario1"], ["--memory-limit"]),
+    (["--memory-limit", "1KiB", "validate", "scenario1"], ["area.cells", "--memory-limit"]),
+]
+
+
+@pytest.mark.parametrize(("args", "needles"), CLI_PROBES, ids=lambda v: " ".join(v)[:40])
+def test_usage_error_is_one_line_and_status_2(
+    tmp_path: Path, args: list[str], needles: list[str]
+) -> None:
+    r = crsaet(*args, cwd=tmp_path)
+    assert r.returncode == 2, (args, r.stdout, r.stderr)
+    out = r.stdout + r.stderr
+    assert "Traceback" not in out
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("error: "), r.stderr
+    for n in needles:
+        # click spells an argument SCENARIO in some versions and 'scenario' in others
+        assert n.lower() in lines[0].lower(), (n, lines[0])
+    assert not list(tmp_path.iterdir()), "a refused command must write nothing"
+
+
+def test_validate_takes_builtin_names_and_the_memory_limit_can_be_raised(tmp_path: Path) -> None:
+    r = crsaet("validate", "scenario1")
+    assert r.returncode == 0 and r.stdout.startswith("ok: scenario1")
+    big = scenario_file(tmp_path, BASE + "[area]\ncells = [2000, 2000]\n")
+    r = crsaet("--memory-limit", "64MiB", "validate", big)
+    assert r.returncode == 2 and "122 MiB" in r.stderr and "64 MiB" in r.stderr
+    assert crsaet("--memory-limit", "1GiB", "validate", big).returncode == 0
+    r = crsaet("validate", big, env={"CRSAET_MEMORY_LIMIT": "64MiB"})
+    assert r.returncode == 2 and "area.cells" in r.stderr
+
+
+def out_probes(tmp_path: Path) -> list[tuple[str, list[str]]]:
+    """``--out`` values that cannot be used: a file, a path under a file, unwritable."""
+    afile = tmp_path / "afile"
+    afile.write_text("x")
+    return [
+        (str(afile), ["--out", "is a file"]),
+        (str(afile / "sub"), ["--out", "is a file"]),
+        ("/proc/crsaet-out", ["--out", "cannot write"]),
+    ]
+
+
+@pytest.mark.parametrize(
+    "cmd",
+    [
+        ["run", "scenario1", "--max-steps", "2"],
+        ["experiment", "connectivity", "--runs", "1", "--no-figures"],
+        ["report"],
+        ["eval-prediction", "--seeds", "1"],
+    ],
+    ids=lambda v: v[0],
+)
+def test_unusable_out_is_refused_before_any_work(tmp_path: Path, cmd: list[str]) -> None:
+    db = tmp_path / "r.sqlite"
+    if cmd[0] == "report":
+        ResultStore(db).close()
+    for out, needles in out_probes(tmp_path):
+        t0 = time.perf_counter()
+        db_args = ["--db", str(db)] if cmd[0] in ("experiment", "report") else []
+        r = crsaet(*cmd, *db_args, "--out", out)
+        assert r.returncode == 2, (out, r.stderr)
+        assert "Traceback" not in r.stderr
+        line = r.stderr.strip().splitlines()
+        assert len(line) == 1 and all(n in line[0] for n in needles), r.stderr
+        assert time.perf_counter() - t0 < 30, "refused before any mission ran"
+    if cmd[0] == "experiment":
+        assert not db.exists(), "no results database was started"
+
+
+def test_unwritable_results_database_is_refused_up_front(tmp_path: Path) -> None:
+    r = crsaet("experiment", "connectivity", "--runs", "1", "--db", "/proc/crsaet.sqlite")
+    assert r.returncode == 2 and "--db" in r.stderr and "Traceback" not in r.stderr
+    db = tmp_path / "ro.sqlite"
+    with ResultStore(db) as store:
+        store.put_ok(RunKey("s", "scenario1", "h", "sweep", "m", 0, "0"), {"steps": 1})
+    if subprocess.run(["chattr", "+i", str(db)], capture_output=True).returncode != 0:
+        pytest.skip("cannot make a file read-only here (chattr +i)")
+    try:
+        t0 = time.perf_counter()
+        r = crsaet("experiment", "connectivity", "--runs", "1", "--db", str(db))
+        assert r.returncode == 2, r.stderr
+        assert "Traceback" not in r.stderr
+        assert "--db" in r.stderr and "not writable" in r.stderr
+        assert time.perf_counter() - t0 < 30, "refused before any mission ran"
+    finally:
+        subprocess.run(["chattr", "-i", str(db)], check=True)
+    # a writable file in a folder where SQLite cannot create its journal
+    folder = tmp_path / "frozen"
+    folder.mkdir()
+    inner = folder / "r.sqlite"
+    ResultStore(inner).close()
+    subprocess.run(["chattr", "+i", str(folder)], check=True)
+    try:
+        r = crsaet("experiment", "connectivity", "--runs", "1", "--db", str(inner))
+        assert r.returncode == 2 and "Traceback" not in r.stderr, r.stderr
+        assert f"--db {folder}" in r.stderr and "cannot write" in r.stderr
+        with ResultStore(inner) as store, pytest.raises(StoreError, match="not writable"):
+            store.check_writable()  # the library's own check, behind the command's
+    finally:
+        subprocess.run(["chattr", "-i", str(folder)], check=True)
+
+
+def test_unreachable_dask_scheduler_fails_fast(tmp_path: Path) -> None:
+    pytest.importorskip("distributed")
+    t0 = time.perf_counter()
+    r = crsaet(
+        "experiment",
+        "connectivity",
+        "--runs",
+        "1",
+        "--executor",
+        "dask",
+        "--address",
+        "tcp://127.0.0.1:1",
+        "--db",
+        str(tmp_path / "r.sqlite"),
+    )
+    took = time.perf_counter() - t0
+    assert r.returncode == 2 and "Traceback" not in r.stderr
+    assert "--address tcp://127.0.0.1:1" in r.stderr
+    assert took < 25
+
+
+def run_python(code: str, tmp_path: Path) -> subprocess.CompletedProcess[str]:
+    return subprocess.run(
+        [sys.executable, "-c", code],
+        capture_output=True,
+        text=True,
+        timeout=300,
+        cwd=tmp_path,
+        env=os.environ,
+    )
+
+
+def test_a_broken_invariant_is_shown_as_a_bug(tmp_path: Path) -> None:
+    code = (
+        "import crsaet.scenarios as s\n"
+        "from crsaet.errors import InvariantError\n"
+        "def broken():\n"
+        "    raise InvariantError('IMRAA assigned a UAV twice')\n"
+        "s.builtin_names = broken\n"
+        "from crsaet.cli import main\n"
+        "main(['scenarios'])\n"
+    )
+    r = run_python(code, tmp_path)
+    assert r.returncode == 1
+    assert "Traceback" in r.stderr and "InvariantError" in r.stderr
+    assert "this is a bug in crs-aet" in r.stderr
+
+
+def test_an_unexpected_exception_is_shown_as_a_bug(tmp_path: Path) -> None:
+    code = (
+        "import crsaet.scenarios as s\n"
+        "def broken():\n"
+        "    return [][1]\n"
+        "s.builtin_names = broken\n"
+        "from crsaet.cli import main\n"
+        "main(['scenarios'])\n"
+    )
+    r = run_python(code, tmp_path)
+    assert r.returncode == 1
+    assert "IndexError" in r.stderr and "this is a bug in crs-aet" in r.stderr
+
+
+def test_a_study_with_failed_runs_writes_its_report_and_exits_1(tmp_path: Path) -> None:
+    code = (
+        "import crsaet.sim.engine as e\n"
+        "def broken(self, on_step=None):\n"
+        "    raise RuntimeError('planner exploded')\n"
+        "e.Mission.run = broken\n"
+        "from crsaet.cli import main\n"
+        "main(['experiment', 'connectivity', '--runs', '2', '--jobs', '1', '--db', 'r.sqlite',"
+        " '--out', 'rep', '--no-figures'])\n"
+    )
+    r = run_python(code, tmp_path)
+    assert r.returncode == 1, r.stderr
+    assert "2 methods x 2 seeds = 4 missions" in r.stderr
+    assert "4 of 4 runs failed" in r.stderr
+    assert (tmp_path / "rep" / "report.md").is_file()
+    with sqlite3.connect(tmp_path / "r.sqlite") as c:
+        tb = c.execute("SELECT traceback FROM runs WHERE status='failed'").fetchall()
+    assert len(tb) == 4 and all("planner exploded" in t[0] for t in tb)
+
+
+def stored_runs(db: Path) -> int:
+    if not db.exists():
+        return 0
+    try:
+        with sqlite3.connect(f"{db.resolve().as_uri()}?mode=ro", uri=True, timeout=1) as c:
+            return int(c.execute("SELECT COUNT(*) FROM runs").fetchone()[0])
+    except sqlite3.OperationalError:
+        return 0
+
+
+@pytest.mark.parametrize(
+    ("sig", "status", "jobs"), [(signal.SIGINT, 130, "1"), (signal.SIGTERM, 143, "2")]
+)
+def test_interrupted_study_says_what_was_kept_and_how_to_resume(
+    tmp_path: Path, sig: signal.Signals, status: int, jobs: str
+) -> None:
+    db = tmp_path / "r.sqlite"
+    proc = subprocess.Popen(
+        [*command(), "experiment", "scenario1", "--runs", "3", "--jobs", jobs, "--db", str(db)],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        cwd=tmp_path,
+        env=os.environ,
+    )
+    deadline = time.monotonic() + 240
+    while stored_runs(db) < 1 and proc.poll() is None and time.monotonic() < deadline:
+        time.sleep(0.2)
+    assert proc.poll() is None, "the study ended before it could be interrupted"
+    proc.send_signal(sig)
+    out, err = proc.communicate(timeout=120)
+    assert proc.returncode == status, err
+    assert "Traceback" not in out + err
+    assert "8 methods x 3 seeds = 24 missions" in err
+    kept = stored_runs(db)
+    assert kept >= 1
+    assert f"{kept} of 24 runs are stored in {db}" in err
+    assert "run the same command again to resume" in err
