@@ -210,6 +210,9 @@ def test_usage_error_is_one_line_and_status_2(
 def test_validate_takes_builtin_names_and_the_memory_limit_can_be_raised(tmp_path: Path) -> None:
     r = crsaet("validate", "scenario1")
     assert r.returncode == 0 and r.stdout.startswith("ok: scenario1")
+    marked = scenario_file(tmp_path, 'name = "[bold]s[/bold] [nan, 1.0]"\n' + BASE)
+    r = crsaet("validate", marked)
+    assert r.returncode == 0 and "ok: [bold]s[/bold] [nan, 1.0]" in r.stdout  # no markup
     big = scenario_file(tmp_path, BASE + "[area]\ncells = [2000, 2000]\n")
     r = crsaet("--memory-limit", "64MiB", "validate", big)
     assert r.returncode == 2 and "122 MiB" in r.stderr and "64 MiB" in r.stderr

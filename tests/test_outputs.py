@@ -119,3 +119,25 @@ def test_trajectory_picture_has_a_legend_for_targets_starts_and_zones() -> None:
     import matplotlib.pyplot as plt
 
     plt.close(fig)
+
+
+def test_a_store_that_fails_mid_study_is_a_clear_error(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    import sqlite3
+
+    from crsaet.errors import StoreError
+
+    store = ResultStore(tmp_path / "r.sqlite")
+    key = RunKey("s", "prediction", "h", "sweep", "m", 4, "0")
+    store.put_ok(key, {"steps": 1})
+
+    def full(*args: object) -> None:
+        raise sqlite3.OperationalError("database or disk is full")
+
+    monkeypatch.setattr(store, "_insert", full)
+    with pytest.raises(StoreError, match=r"could not store the run sweep seed 4.*disk is full"):
+        store.put_ok(key, {"steps": 2})
+    monkeypatch.undo()
+    assert store.count() == 1
+    store.close()

@@ -142,7 +142,7 @@ def run(
         disable=not sys.stderr.isatty(),
     ) as prog:
         task = prog.add_task(
-            f"{sc.name} / {m.name} / seed {seed}", total=mission.max_steps, info=""
+            escape(f"{sc.name} / {m.name} / seed {seed}"), total=mission.max_steps, info=""
         )
 
         def on_step(info: StepInfo) -> None:

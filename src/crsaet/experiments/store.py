@@ -156,6 +156,16 @@ class ResultStore:
 
     # ------------------------------------------------------------------ writes
     def _put(self, key: RunKey, status: str, result: str | None, tb: str | None) -> None:
+        try:
+            self._insert(key, status, result, tb)
+        except sqlite3.OperationalError as exc:
+            raise StoreError(
+                f"--db {self.path}: could not store the run {key.method} seed {key.seed} "
+                f"({exc}); every run stored before it is kept, and rerunning the same "
+                "command resumes once the database is writable"
+            ) from None
+
+    def _insert(self, key: RunKey, status: str, result: str | None, tb: str | None) -> None:
         with self._conn:
             self._conn.execute(
                 "INSERT OR REPLACE INTO runs VALUES (?,?,?,?,?,?,?,?,?,?,?)",
