@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import hashlib
 import json
-import signal
 import traceback
 from collections.abc import Callable, Iterable, Sequence
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
@@ -22,6 +21,7 @@ import crsaet
 from crsaet.config import MethodConfig, Scenario
 from crsaet.errors import CrsAetError
 from crsaet.experiments.store import ResultStore, RunKey
+from crsaet.parallel import ignore_interrupts, stop_now
 
 
 class ExecutorKind(StrEnum):
@@ -143,19 +143,13 @@ def run_specs(
     return prog
 
 
-def _ignore_interrupts() -> None:
-    """Workers leave Ctrl-C and SIGTERM to the parent, which stops them (no stray tracebacks)."""
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-    signal.signal(signal.SIGTERM, signal.SIG_DFL)
-
-
 def _run_pool(
     todo: Sequence[RunSpec], jobs: int, record: Callable[[RunSpec, dict[str, Any]], None]
 ) -> None:
     import multiprocessing as mp
 
     ctx = mp.get_context("spawn")
-    pool = ProcessPoolExecutor(max_workers=jobs, mp_context=ctx, initializer=_ignore_interrupts)
+    pool = ProcessPoolExecutor(max_workers=jobs, mp_context=ctx, initializer=ignore_interrupts)
     try:
         pending: dict[Future[dict[str, Any]], RunSpec] = {}
         queue = list(todo)
@@ -170,10 +164,7 @@ def _run_pool(
     except BaseException:
         # interrupted (or the store failed): stop the workers now instead of finishing
         # the runs in flight; every run already recorded stays committed
-        processes = list((getattr(pool, "_processes", None) or {}).values())
-        pool.shutdown(wait=False, cancel_futures=True)
-        for proc in processes:
-            proc.terminate()
+        stop_now(pool)
         raise
     pool.shutdown(wait=True)
 

@@ -47,6 +47,7 @@ from crsaet.belief.reports import Report, apply_report, report_bump
 from crsaet.config import PredictionConfig, PredictorKind, Scenario
 from crsaet.geometry.angles import wrap
 from crsaet.geometry.grid import Grid
+from crsaet.parallel import ignore_interrupts, stop_now
 from crsaet.prediction import Tracker, make_predictor
 from crsaet.sim.knowledge import Knowledge
 
@@ -580,10 +581,15 @@ def run_prediction_study(
     t0 = time.perf_counter()
     record = [figures_dir is not None and i < FIGURE_SEEDS for i in range(len(seed_list))]
     if workers > 1:
-        with ProcessPoolExecutor(max_workers=workers) as ex:
+        ex = ProcessPoolExecutor(max_workers=workers, initializer=ignore_interrupts)
+        try:
             per_seed = list(
                 ex.map(_run_seed, seed_list, [vs] * len(seed_list), [st] * len(seed_list), record)
             )
+        except BaseException:
+            stop_now(ex)  # interrupted: do not wait for the remaining chases
+            raise
+        ex.shutdown()
     else:
         per_seed = [_run_seed(s, vs, st, r) for s, r in zip(seed_list, record, strict=True)]
     rows = []
