@@ -21,6 +21,7 @@ import crsaet
 from crsaet.config import MethodConfig, Scenario
 from crsaet.errors import CrsAetError
 from crsaet.experiments.store import ResultStore, RunKey
+from crsaet.parallel import ignore_interrupts, stop_now
 
 
 class ExecutorKind(StrEnum):
@@ -148,7 +149,8 @@ def _run_pool(
     import multiprocessing as mp
 
     ctx = mp.get_context("spawn")
-    with ProcessPoolExecutor(max_workers=jobs, mp_context=ctx) as pool:
+    pool = ProcessPoolExecutor(max_workers=jobs, mp_context=ctx, initializer=ignore_interrupts)
+    try:
         pending: dict[Future[dict[str, Any]], RunSpec] = {}
         queue = list(todo)
         # keep a bounded number of tasks in flight so an interrupt loses little work
@@ -159,6 +161,12 @@ def _run_pool(
             finished, _ = wait(pending, return_when=FIRST_COMPLETED)
             for fut in finished:
                 record(pending.pop(fut), fut.result())
+    except BaseException:
+        # interrupted (or the store failed): stop the workers now instead of finishing
+        # the runs in flight; every run already recorded stays committed
+        stop_now(pool)
+        raise
+    pool.shutdown(wait=True)
 
 
 def _run_dask(
@@ -170,12 +178,42 @@ def _run_dask(
         raise CrsAetError(
             "the dask executor needs dask.distributed: pip install 'crs-aet[dask]'"
         ) from None
-    if not address:
-        raise CrsAetError("--executor dask needs --address tcp://HOST:PORT of a scheduler")
-    with Client(address) as client:
+    check_dask(address)
+    with Client(address, timeout=DASK_CONNECT_TIMEOUT) as client:
         futures = {client.submit(execute, s.payload(), pure=False): s for s in todo}
         for fut in as_completed(futures):
             record(futures[fut], fut.result())
+
+
+DASK_CONNECT_TIMEOUT = "5s"
+"""How long to wait for a Dask scheduler before giving up."""
+
+
+def check_dask(address: str | None) -> None:
+    """Refuse, before any run, a Dask executor without a reachable scheduler.
+
+    Raises:
+        CrsAetError: dask.distributed is missing, no address is given, or no scheduler
+            answers at it within :data:`DASK_CONNECT_TIMEOUT`.
+    """
+    try:
+        from distributed import Client
+    except ImportError:
+        raise CrsAetError(
+            "--executor dask needs dask.distributed: pip install 'crs-aet[dask]'"
+        ) from None
+    if not address:
+        raise CrsAetError("--executor dask needs --address tcp://HOST:PORT of a scheduler")
+    try:
+        with Client(address, timeout=DASK_CONNECT_TIMEOUT):
+            pass
+    except (OSError, TimeoutError, ValueError) as exc:
+        reason = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        raise CrsAetError(
+            f"--address {address}: no Dask scheduler answered within "
+            f"{DASK_CONNECT_TIMEOUT} ({reason}); start one (`dask scheduler`) or check "
+            "the address"
+        ) from None
 
 
 def seeds_for(runs: int, first: int = 0) -> list[int]:

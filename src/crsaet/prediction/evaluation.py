@@ -47,6 +47,7 @@ from crsaet.belief.reports import Report, apply_report, report_bump
 from crsaet.config import PredictionConfig, PredictorKind, Scenario
 from crsaet.geometry.angles import wrap
 from crsaet.geometry.grid import Grid
+from crsaet.parallel import ignore_interrupts, stop_now
 from crsaet.prediction import Tracker, make_predictor
 from crsaet.sim.knowledge import Knowledge
 
@@ -464,9 +465,9 @@ class PredictionStudyResult:
                 )
                 out.write(
                     f"| {r.label}{' (ref.)' if r.table == 'ref' else ''} "
-                    f"| {r.direction_accuracy:.1f} ± {r.ci95(r.seed_accuracy):.1f} "
-                    f"| {r.rmse_1:.1f} ± {r.ci95(r.seed_rmse_1):.1f} "
-                    f"| {r.rmse_3:.1f} ± {r.ci95(r.seed_rmse_3):.1f} "
+                    f"| {pm(r.direction_accuracy, r.ci95(r.seed_accuracy))} "
+                    f"| {pm(r.rmse_1, r.ci95(r.seed_rmse_1))} "
+                    f"| {pm(r.rmse_3, r.ci95(r.seed_rmse_3))} "
                     f"| {w}/{s} | {r.samples} |\n"
                 )
             out.write("\n")
@@ -497,11 +498,11 @@ class PredictionStudyResult:
                     r.table,
                     r.label,
                     f"{r.direction_accuracy:.3f}",
-                    f"{r.ci95(r.seed_accuracy):.3f}",
+                    na(r.ci95(r.seed_accuracy), 3),
                     f"{r.rmse_1:.3f}",
-                    f"{r.ci95(r.seed_rmse_1):.3f}",
+                    na(r.ci95(r.seed_rmse_1), 3),
                     f"{r.rmse_3:.3f}",
-                    f"{r.ci95(r.seed_rmse_3):.3f}",
+                    na(r.ci95(r.seed_rmse_3), 3),
                     r.samples,
                     len(self.seeds),
                 ]
@@ -516,6 +517,23 @@ class PredictionStudyResult:
         cs = out_dir / "prediction_study.csv"
         cs.write_text(self.to_csv(), encoding="utf-8")
         return [md, cs]
+
+
+def na(value: float, digits: int = 1) -> str:
+    """``value`` with ``digits`` decimals, or ``n/a`` where it is undefined (not finite).
+
+    Example:
+        >>> na(float("nan")), na(2.345, 2)
+        ('n/a', '2.35')
+    """
+    return f"{value:.{digits}f}" if math.isfinite(value) else "n/a"
+
+
+def pm(value: float, half_width: float, digits: int = 1) -> str:
+    """``value ± half_width``; the interval reads n/a when it is undefined (one seed)."""
+    if not math.isfinite(half_width):
+        return f"{na(value, digits)} (± n/a)"
+    return f"{na(value, digits)} ± {half_width:.{digits}f}"
 
 
 def _run_seed(
@@ -563,10 +581,15 @@ def run_prediction_study(
     t0 = time.perf_counter()
     record = [figures_dir is not None and i < FIGURE_SEEDS for i in range(len(seed_list))]
     if workers > 1:
-        with ProcessPoolExecutor(max_workers=workers) as ex:
+        ex = ProcessPoolExecutor(max_workers=workers, initializer=ignore_interrupts)
+        try:
             per_seed = list(
                 ex.map(_run_seed, seed_list, [vs] * len(seed_list), [st] * len(seed_list), record)
             )
+        except BaseException:
+            stop_now(ex)  # interrupted: do not wait for the remaining chases
+            raise
+        ex.shutdown()
     else:
         per_seed = [_run_seed(s, vs, st, r) for s, r in zip(seed_list, record, strict=True)]
     rows = []
