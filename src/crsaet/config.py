@@ -178,6 +178,39 @@ class TargetModelConfig(Frozen):
     """The paper's literal R_s < dist <= R_t evasion annulus (off: dist <= R_t)."""
 
 
+class GeoConfig(Frozen):
+    """Where the local frame lies on the Earth (exports to autopilots and maps).
+
+    The local frame's origin (0, 0), the area's south-west corner when the x axis points
+    east, is placed at ``origin``; local metres map to WGS84 through an azimuthal-equidistant
+    projection centred there (:mod:`crsaet.export.geo`). Geo-referencing changes no
+    simulation result, so it is left out of :meth:`Scenario.config_hash`.
+    """
+
+    origin: tuple[
+        Annotated[float, Field(ge=-90.0, le=90.0)], Annotated[float, Field(ge=-180.0, le=180.0)]
+    ]
+    """(latitude, longitude) [deg, WGS84] of the local origin (0, 0)."""
+    x_axis_bearing: Annotated[float, Field(ge=0.0, lt=360.0)] = 90.0
+    """Bearing of the local +x axis [deg], clockwise from true north (90: x east, y north)."""
+    ground_altitude: float = 0.0
+    """Ground elevation at the origin [m above mean sea level] (the planned home position)."""
+    flight_altitude: PositiveFloat = 120.0
+    """Altitude the UAVs fly at [m above home] in exported flight plans and tracks."""
+
+    @model_validator(mode="after")
+    def _check(self) -> Self:
+        lat, lon = self.origin
+        if not all(math.isfinite(v) for v in (lat, lon, self.ground_altitude)):
+            raise ValueError("origin and ground_altitude must be finite numbers")
+        if abs(lat) > 89.0:
+            raise ValueError(
+                f"origin latitude {lat} is within 1 degree of a pole, where the local "
+                "projection is not usable"
+            )
+        return self
+
+
 class Scenario(Frozen):
     """One search mission: area, fleet, targets, zones, priors (SPEC §10)."""
 
@@ -196,6 +229,8 @@ class Scenario(Frozen):
     target_model: TargetModelConfig = TargetModelConfig()
     method: dict[str, Any] | None = None
     """Optional overrides of the method preset (see :class:`MethodConfig`)."""
+    geo: GeoConfig | None = None
+    """Optional geo-reference of the local frame (``[geo]``), used by exports only."""
 
     @model_validator(mode="after")
     def _check_geometry(self) -> Self:
@@ -265,8 +300,12 @@ class Scenario(Frozen):
         return self.model_copy(update={"targets": hidden})
 
     def config_hash(self) -> str:
-        """A stable hash of the scenario's content (name and description excluded)."""
-        data = self.model_dump(mode="json", exclude={"name", "description"})
+        """A stable hash of the scenario's content.
+
+        Name, description and the geo-reference are excluded: none of them changes what a
+        mission does, so stored results stay current when a scenario is placed on a map.
+        """
+        data = self.model_dump(mode="json", exclude={"name", "description", "geo"})
         blob = json.dumps(data, sort_keys=True).encode()
         return hashlib.sha256(blob).hexdigest()[:16]
 

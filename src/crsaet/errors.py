@@ -26,3 +26,7 @@ class StoreError(CrsAetError):
 
 class InvariantError(CrsAetError):
     """A checked model invariant was violated (a bug, never a user error)."""
+
+
+class ExportError(CrsAetError):
+    """A run folder, geo-reference or output that an export or an animation cannot use."""

@@ -1,0 +1,1 @@
+"""Geo-referencing and writers of flight plans and maps (pyproj, simplekml, geojson)."""
