@@ -64,8 +64,14 @@ def run(
     max_steps: Annotated[int | None, typer.Option(help="Override max_steps")] = None,
     overrides: SetOpt = None,
     plot: Annotated[bool, typer.Option(help="Write trajectories.png")] = True,
+    record_maps: Annotated[
+        int,
+        typer.Option(
+            min=0, help="Store every UAV's probability map every N steps (for `crsaet animate`)"
+        ),
+    ] = 0,
 ) -> None:
-    """Simulate one mission and write result.json, trajectory.npz and trajectories.png."""
+    """Simulate one mission; write result.json, scenario.toml, trajectory.npz, trajectories.png."""
     from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
     from crsaet.scenarios import resolve
@@ -74,7 +80,11 @@ def run(
 
     sc = resolve(scenario)
     m = get_method(method, parse_overrides(overrides))
+    from crsaet.config import dump_scenario
+
     mission = Mission(sc, m, seed, record=True, max_steps=max_steps)
+    assert mission.recorder is not None
+    mission.recorder.map_every = record_maps
     out.mkdir(parents=True, exist_ok=True)
     with Progress(
         TextColumn("[bold]{task.description}"),
@@ -98,7 +108,7 @@ def run(
 
         result = mission.run(on_step)
     (out / "result.json").write_text(json.dumps(result.to_dict(), indent=2) + "\n")
-    assert mission.recorder is not None
+    (out / "scenario.toml").write_text(dump_scenario(sc), encoding="utf-8")
     mission.recorder.save(out / "trajectory.npz")
     if plot:
         from crsaet.sim.recorder import load_trajectory
@@ -130,7 +140,8 @@ def run(
     table.add_row("assignment conflicts", str(result.assignment_conflicts))
     console.print(table)
     console.print(
-        f"wrote {out}/result.json, trajectory.npz" + (", trajectories.png" if plot else "")
+        f"wrote {out}/result.json, scenario.toml, trajectory.npz"
+        + (", trajectories.png" if plot else "")
     )
 
 
@@ -184,7 +195,13 @@ def _register_optional() -> None:
     """Commands contributed by subpackages."""
     from importlib import import_module
 
-    for mod in ("crsaet.prediction.cli", "crsaet.experiments.cli", "crsaet.bench"):
+    for mod in (
+        "crsaet.prediction.cli",
+        "crsaet.experiments.cli",
+        "crsaet.bench",
+        "crsaet.export.cli",
+        "crsaet.viz.cli",
+    ):
         try:
             module = import_module(mod)
         except ModuleNotFoundError as exc:
