@@ -209,7 +209,11 @@ def _curves(store: ResultStore, study: Study, key: str) -> dict[str, np.ndarray]
 def write_figures(
     study: Study, store: ResultStore, out: Path, *, trajectories: bool = True
 ) -> list[Path]:
-    """Detection/coverage curves, trajectory panels (seed 0) and probability maps."""
+    """Detection/coverage curves, trajectory panels (seed 0), probability maps and an animation.
+
+    The trajectory panels re-run seed 0 of every method (missions are not stored); the focus
+    method's run also records its maps each step and is animated (``{study}_mission.gif``).
+    """
     import matplotlib
 
     matplotlib.use("Agg")
@@ -249,16 +253,20 @@ def _trajectory_panels(study: Study, out: Path, seed: int = 0) -> list[Path]:
     rows = math.ceil(n / cols)
     fig, axes = plt.subplots(rows, cols, figsize=(4.2 * cols, 4.2 * rows), dpi=100, squeeze=False)
     maps = None
+    focus_result = None
     for ax, (label, method) in zip(axes.flat, study.methods, strict=False):
         mission = Mission(study.scenario, method, seed, record=True)
-        res = mission.run()
         assert mission.recorder is not None
+        if label == study.focus:
+            mission.recorder.map_every = 1  # for the animation
+        res = mission.run()
         traj = mission.recorder.arrays()
         plot_trajectories(
             study.scenario, traj, ax=ax, title=f"{label}: {res.steps_to_all or 'not all'} steps"
         )
         if label == study.focus:
             maps = traj
+            focus_result = res.to_dict()
     for ax in list(axes.flat)[n:]:
         ax.axis("off")
     fig.tight_layout()
@@ -285,7 +293,20 @@ def _trajectory_panels(study: Study, out: Path, seed: int = 0) -> list[Path]:
             fig.savefig(p)
             plt.close(fig)
             written.append(p)
+    if maps is not None and focus_result is not None:
+        written.append(_animation(study, maps, focus_result, out))
     return written
+
+
+def _animation(study: Study, traj: dict[str, Any], result: dict[str, Any], out: Path) -> Path:
+    """The focus method's seed-0 mission (the one drawn in the trajectory panel) as a GIF."""
+    from crsaet.sim.rundir import RunData
+    from crsaet.viz.animation import animate_run
+
+    run = RunData(out, study.scenario, traj, result)
+    p = out / f"{study.name}_mission.gif"
+    animate_run(run, p, fps=5.0, every=1, dpi=60)
+    return p
 
 
 def propagation_map(study: Study, store: ResultStore, out: Path) -> Path | None:
