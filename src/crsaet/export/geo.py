@@ -19,7 +19,7 @@ Example:
     >>> from crsaet.config import GeoConfig
     >>> frame = GeoFrame(GeoConfig(origin=(47.0, 8.0)))
     >>> lon, lat = frame.to_lonlat([[0.0, 1000.0]])[0]
-    >>> round(lat, 5), round(lon, 5)
+    >>> round(float(lat), 5), round(float(lon), 5)
     (47.009, 8.0)
 """
 

@@ -298,9 +298,10 @@ def animate_run(
 def _write_gif(path: Path, frames: list[NDArray[np.uint8]], fps: float) -> None:
     from PIL import Image
 
+    # one adaptive palette per frame (fast octree: it keeps the colour bar's gradient)
     images = [
         Image.fromarray(f).quantize(
-            colors=128, method=Image.Quantize.MEDIANCUT, dither=Image.Dither.NONE
+            colors=255, method=Image.Quantize.FASTOCTREE, dither=Image.Dither.NONE
         )
         for f in frames
     ]
