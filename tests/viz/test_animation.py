@@ -160,3 +160,14 @@ def test_animate_cli(crsaet_cmd: list[str], mission_run: Path, tmp_path: Path) -
     )
     assert bad.returncode == 2 and bad.stderr.startswith("error:")
     assert "Traceback" not in bad.stderr
+
+
+def test_mp4_without_imageio_ffmpeg_is_a_clear_error(
+    run: RunData, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    import sys
+
+    monkeypatch.setitem(sys.modules, "imageio_ffmpeg", None)
+    with pytest.raises(ExportError, match=r"imageio-ffmpeg.*\.gif"):
+        animate_run(run, tmp_path / "m.mp4")
+    assert not (tmp_path / "m.mp4").exists()
