@@ -78,3 +78,13 @@ def test_unreadable_folders(tmp_path: Path) -> None:
     np.savez(tmp_path / "trajectory.npz", other=np.zeros(3))
     with pytest.raises(ExportError, match="uav_poses"):
         load_run(tmp_path)
+
+
+def test_run_record_maps_cli_stores_every_step(mission_run: Path) -> None:
+    run = load_run(mission_run)  # written by `crsaet run --record-maps 1`
+    assert run.traj["map_steps"].tolist() == list(range(1, run.steps + 1))
+    assert run.traj["maps"].shape == (run.steps, run.n_uavs, run.scenario.grid.n_cells)
+    assert run.traj["maps"].dtype == np.uint8
+    # a map after the reports and the first sweeps holds both confirmations and clear ground
+    last = run.traj["maps"][-1]
+    assert last.max() >= round(255 * 0.9) and last.min() < round(255 * 0.1)

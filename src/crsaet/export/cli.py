@@ -59,20 +59,25 @@ def register(app: typer.Typer) -> None:
         out: Annotated[Path, typer.Option(help="Output folder")],
         origin: Annotated[
             str | None,
-            typer.Option(help="LAT,LON [deg] of the local origin, when the scenario has no [geo]"),
+            typer.Option(
+                help="LAT,LON (degrees) of the local origin, when the scenario has no geo table"
+            ),
         ] = None,
         altitude: Annotated[
-            float | None, typer.Option(help="Flight altitude [m above home] (default: [geo])")
+            float | None,
+            typer.Option(help="Flight altitude, m above home (default: the geo table's, 120)"),
         ] = None,
         bearing: Annotated[
             float | None,
-            typer.Option(help="Bearing of the local x axis [deg from north] (default: [geo], 90)"),
+            typer.Option(
+                help="Bearing of the x axis, degrees from north (default: the geo table's, 90)"
+            ),
         ] = None,
         tolerance: Annotated[
             float,
-            typer.Option(min=0.001, help="Plans: largest cross-track error [m] of the thinning"),
+            typer.Option(min=0.001, help="Plans: largest cross-track error (m) of the thinning"),
         ] = 20.0,
-        rtl: Annotated[bool, typer.Option(help="Waypoints: end with return-to-launch")] = True,
+        rtl: Annotated[bool, typer.Option(help="Plans: end with return-to-launch")] = True,
         firmware: Annotated[str, typer.Option(help="QGC plan firmware: ardupilot | px4")] = (
             "ardupilot"
         ),

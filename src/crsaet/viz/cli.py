@@ -22,7 +22,14 @@ def register(app: typer.Typer) -> None:
             int | None,
             typer.Option(help="Background: this UAV's map (1-based); default the fleet's max"),
         ] = None,
-        dpi: Annotated[int, typer.Option(min=20, max=400, help="Frame resolution [dpi]")] = 80,
+        dpi: Annotated[
+            int,
+            typer.Option(
+                min=20,
+                max=400,
+                help="Frame resolution (dots per inch; the frame is 6.4 inches square)",
+            ),
+        ] = 80,
     ) -> None:
         """Animate a run: tracks, headings, footprints, targets true and believed, maps."""
         from crsaet.sim.rundir import load_run
