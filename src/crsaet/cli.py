@@ -74,14 +74,13 @@ def run(
     """Simulate one mission; write result.json, scenario.toml, trajectory.npz, trajectories.png."""
     from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
+    from crsaet.config import dump_scenario
     from crsaet.scenarios import resolve
     from crsaet.sim.engine import Mission, StepInfo
     from crsaet.sim.methods import get_method
 
     sc = resolve(scenario)
     m = get_method(method, parse_overrides(overrides))
-    from crsaet.config import dump_scenario
-
     mission = Mission(sc, m, seed, record=True, max_steps=max_steps)
     assert mission.recorder is not None
     mission.recorder.map_every = record_maps
