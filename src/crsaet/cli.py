@@ -120,10 +120,17 @@ def run(
     ] = None,
     overrides: SetOpt = None,
     plot: Annotated[bool, typer.Option(help="Write trajectories.png")] = True,
+    record_maps: Annotated[
+        int,
+        typer.Option(
+            min=0, help="Store every UAV's probability map every N steps (for `crsaet animate`)"
+        ),
+    ] = 0,
 ) -> None:
-    """Simulate one mission and write result.json, trajectory.npz and trajectories.png."""
+    """Simulate one mission; write result.json, scenario.toml, trajectory.npz, trajectories.png."""
     from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
+    from crsaet.config import dump_scenario
     from crsaet.outputs import prepare_out_dir, write_json
     from crsaet.scenarios import resolve
     from crsaet.sim.engine import Mission, StepInfo
@@ -132,6 +139,8 @@ def run(
     m = method_from_options(method, overrides)
     prepare_out_dir(out)
     mission = Mission(sc, m, seed, record=True, max_steps=max_steps)
+    assert mission.recorder is not None
+    mission.recorder.map_every = record_maps
     with Progress(
         TextColumn("[bold]{task.description}"),
         BarColumn(),
@@ -161,7 +170,7 @@ def run(
                 signal_seen(),
             ) from None
     write_json(out / "result.json", result.to_dict())
-    assert mission.recorder is not None
+    (out / "scenario.toml").write_text(dump_scenario(sc), encoding="utf-8")
     mission.recorder.save(out / "trajectory.npz")
     if plot:
         from crsaet.sim.recorder import load_trajectory
@@ -195,7 +204,8 @@ def run(
     table.add_row("assignment conflicts", str(result.assignment_conflicts))
     console.print(table)
     console.print(
-        escape(f"wrote {out}/result.json, trajectory.npz") + (", trajectories.png" if plot else ""),
+        escape(f"wrote {out}/result.json, scenario.toml, trajectory.npz")
+        + (", trajectories.png" if plot else ""),
         highlight=False,
     )
 
@@ -254,7 +264,13 @@ def _register_optional() -> None:
     """Commands contributed by subpackages."""
     from importlib import import_module
 
-    for mod in ("crsaet.prediction.cli", "crsaet.experiments.cli", "crsaet.bench"):
+    for mod in (
+        "crsaet.prediction.cli",
+        "crsaet.experiments.cli",
+        "crsaet.bench",
+        "crsaet.export.cli",
+        "crsaet.viz.cli",
+    ):
         try:
             module = import_module(mod)
         except ModuleNotFoundError as exc:

@@ -51,3 +51,7 @@ def note_signal(signum: int) -> None:
 def signal_seen() -> int:
     """The signal that interrupted the command: the one noted, else SIGINT (2)."""
     return _signal_seen or 2
+
+
+class ExportError(CrsAetError):
+    """A run folder, geo-reference or output that an export or an animation cannot use."""
