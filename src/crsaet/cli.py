@@ -184,7 +184,12 @@ def _register_optional() -> None:
     """Commands contributed by subpackages."""
     from importlib import import_module
 
-    for mod in ("crsaet.prediction.cli", "crsaet.experiments.cli", "crsaet.bench"):
+    for mod in (
+        "crsaet.prediction.cli",
+        "crsaet.experiments.cli",
+        "crsaet.experiments.suite_cli",
+        "crsaet.bench",
+    ):
         try:
             module = import_module(mod)
         except ModuleNotFoundError as exc:
