@@ -21,7 +21,8 @@ def register(app: typer.Typer) -> None:
             str,
             typer.Argument(
                 help="paper | prediction | scenario1 | scenario2 | scenario3 | gamma | "
-                "propagation | connectivity | multi-entry | diffusion-accuracy"
+                "propagation | connectivity | multi-entry | diffusion-accuracy | suite "
+                "(the benchmark suite) | suite:FAMILY"
             ),
         ],
         runs: Annotated[int, typer.Option(help="Seeds 0..runs-1")] = 30,

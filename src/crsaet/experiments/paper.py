@@ -174,21 +174,37 @@ def extra_studies() -> dict[str, Study]:
 
 
 def all_studies() -> dict[str, Study]:
-    return {**main_studies(), **extra_studies()}
+    """Every study: the paper's, the extra ones and the benchmark suite's scenarios."""
+    from crsaet.experiments.suite import suite_studies
+
+    return {**main_studies(), **extra_studies(), **suite_studies()}
 
 
 GROUPS = {"paper": ["prediction", "scenario1", "scenario2", "scenario3"]}
-"""Named groups of studies."""
+"""Named groups of studies (and ``suite``, ``suite:FAMILY``: the benchmark suite)."""
 
 
 def resolve_studies(name: str) -> list[Study]:
-    """A study by name, or a group (``paper``)."""
-    studies = all_studies()
+    """A study by name, or a group (``paper``, ``suite``, ``suite:FAMILY``)."""
+    from crsaet.experiments.suite import suite_studies
+    from crsaet.scenarios.generate import FAMILIES
+
+    if name == "suite":
+        return list(suite_studies().values())
+    if name.startswith("suite:"):
+        fam = name.removeprefix("suite:")
+        if fam not in FAMILIES:
+            raise CrsAetError(f"unknown suite family {fam!r}; choose one of: {', '.join(FAMILIES)}")
+        return list(suite_studies([fam]).values())
+    studies = {**main_studies(), **extra_studies()}
     if name in GROUPS:
         return [studies[n] for n in GROUPS[name]]
     if name in studies:
         return [studies[name]]
+    suite = suite_studies()
+    if name in suite:
+        return [suite[name]]
     raise CrsAetError(
         f"unknown study {name!r}; choose one of: {', '.join([*GROUPS, *studies])}, "
-        "diffusion-accuracy"
+        "suite, suite:FAMILY, diffusion-accuracy"
     )

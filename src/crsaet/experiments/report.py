@@ -181,7 +181,28 @@ def markdown_table(study: Study, rows: Sequence[Row]) -> str:
             f"{_fmt(r.median_steps)} | {r.censored_mean:.1f} [{r.ci95_low:.1f}, "
             f"{r.ci95_high:.1f}] | {diff} | {cov} | {r.ms_per_step:.1f} | {paper} |"
         )
-    return f"### {study.title or study.name}\n\n" + head + "\n".join(lines) + "\n"
+    return (
+        f"### {study.title or study.name}\n\n{bound_line(study)}\n\n"
+        + head
+        + "\n".join(lines)
+        + "\n"
+    )
+
+
+def bound_line(study: Study) -> str:
+    """The study's computed bounds, shown under its title (``crsaet bound``)."""
+    from crsaet.experiments.suite import scenario_bound
+
+    b = scenario_bound(study.scenario)
+
+    def f(x: int | None) -> str:
+        return "-" if x is None else str(x)
+
+    return (
+        f"Perfect-information reference: **{f(b.bound_steps)} steps** "
+        f"({b.routing_solver} routing; not a lower bound); lower bound for any method: "
+        f"{f(b.lower_bound_steps)} steps (`crsaet bound {study.scenario.name}`)."
+    )
 
 
 def csv_text(rows: Sequence[Row]) -> str:
@@ -334,8 +355,14 @@ def write_report(
     studies: Sequence[Study], store: ResultStore, out: Path, *, figures: bool = True
 ) -> Path:
     """Write ``report.md``, one CSV per study and the figures into ``out``."""
+    from crsaet.experiments.suite import PREFIX, leaderboard_markdown
+
     out.mkdir(parents=True, exist_ok=True)
     parts = ["# crs-aet results\n"]
+    suite = [s for s in studies if s.name.startswith(PREFIX)]
+    studies = [s for s in studies if not s.name.startswith(PREFIX)]
+    if suite:  # one leaderboard instead of one table per generated scenario
+        parts.append(leaderboard_markdown(suite, store))
     for study in studies:
         rows = summarise(study, store)
         if not rows:

@@ -1,0 +1,205 @@
+"""The benchmark suite: generated scenarios across every family, fixed and versioned.
+
+Suite ``v1`` is every family of :data:`crsaet.scenarios.generate.FAMILIES` (the parametric
+``scale`` layout excluded) x generator seeds 0-4 = 40 scenarios, each run with the methods
+of :data:`SUITE_METHODS` on run seeds 0-9 (``crsaet experiment suite --runs 10``; tune on
+``--first-seed 1000``). Each scenario is one study named ``suite-v1/<scenario>``, so the
+results store, resuming and the per-run keys work as for the paper's studies; the report
+aggregates them into one leaderboard per family and overall (:func:`leaderboard`).
+
+Changing the families, the generator or the method list is a new suite version: the
+version is part of every study name, so results of different suites never mix.
+"""
+
+from __future__ import annotations
+
+from collections import defaultdict
+from collections.abc import Sequence
+from dataclasses import dataclass
+from functools import lru_cache
+
+import numpy as np
+
+from crsaet.config import Scenario
+from crsaet.experiments.bound import BoundResult, compute_bound
+from crsaet.experiments.paper import Study, _presets
+from crsaet.experiments.report import censored_steps, current_runs, mean_ci
+from crsaet.experiments.store import ResultStore
+from crsaet.scenarios.generate import FAMILIES, generate
+
+SUITE_VERSION = "v1"
+GENERATOR_SEEDS = tuple(range(5))
+"""Generator seeds of every family (unrelated to the run seeds)."""
+RUN_SEEDS = 10
+"""Run seeds 0..9 of the reported suite."""
+DEFAULT_METHOD = "crs-aet+"
+"""The default method (``crsaet run``); every paired difference is against it."""
+SUITE_METHODS = (
+    DEFAULT_METHOD,
+    "no-allocation+",
+    "dhba+",
+    "gp-baseline+",
+    "greedy",
+    "sweep",
+    "oracle",
+)
+PREFIX = f"suite-{SUITE_VERSION}/"
+
+
+def suite_studies(families: Sequence[str] | None = None) -> dict[str, Study]:
+    """The suite's studies (one per generated scenario), by name, in family order."""
+    names = list(FAMILIES) if families is None else list(families)
+    methods = _presets(SUITE_METHODS)
+    out = {}
+    for fam in names:
+        for g in GENERATOR_SEEDS:
+            sc = generate(fam, g)
+            name = PREFIX + sc.name
+            out[name] = Study(
+                name,
+                sc,
+                methods,
+                baseline=DEFAULT_METHOD,
+                focus=DEFAULT_METHOD,
+                title=f"Suite {SUITE_VERSION}: {sc.name}",
+            )
+    return out
+
+
+def family_of(study: Study) -> str:
+    """The family a suite study was drawn from (its scenario name minus the seed)."""
+    return study.scenario.name.rsplit("-", 1)[0]
+
+
+@lru_cache(maxsize=256)
+def _bound_cached(blob: str) -> BoundResult:
+    return compute_bound(Scenario.model_validate_json(blob))
+
+
+def scenario_bound(scenario: Scenario) -> BoundResult:
+    """:func:`compute_bound`, cached per scenario content."""
+    return _bound_cached(scenario.model_dump_json())
+
+
+@dataclass
+class BoardRow:
+    """One method in one group (a family or ``overall``) of the leaderboard."""
+
+    group: str
+    method: str
+    runs: int
+    success: float
+    censored_mean: float
+    ci95_low: float
+    ci95_high: float
+    steps_over_bound: float
+    """Mean over runs of censored steps / the scenario's routing reference."""
+    diff_vs_default: float | None
+    diff_ci95_low: float | None
+    diff_ci95_high: float | None
+    pairs: int
+
+
+def leaderboard(studies: Sequence[Study], store: ResultStore) -> list[BoardRow]:
+    """Per family and overall: success, censored mean, steps / bound, paired difference.
+
+    The paired difference of a method is the mean over (scenario, run seed) pairs that
+    both it and :data:`DEFAULT_METHOD` have finished, of its censored steps minus the
+    default's, with the 95 % t-interval.
+    """
+    # (group, method) -> list of (scenario, seed, censored, found, ratio)
+    runs: dict[tuple[str, str], dict[tuple[str, int], tuple[float, bool, float]]] = defaultdict(
+        dict
+    )
+    methods: list[str] = []
+    for study in studies:
+        stored = current_runs(study, store)
+        if not stored:
+            continue
+        ref = scenario_bound(study.scenario).bound_steps
+        for label, _ in study.methods:
+            if label not in stored:
+                continue
+            if label not in methods:
+                methods.append(label)
+            for seed, res in stored[label].items():
+                c = float(censored_steps(res))
+                ratio = c / ref if ref else float("nan")
+                item = (c, bool(res["found_all"]), ratio)
+                for group in (family_of(study), "overall"):
+                    runs[(group, label)][(study.name, seed)] = item
+    groups = [*dict.fromkeys(family_of(s) for s in studies), "overall"]
+    rows = []
+    for group in groups:
+        base = runs.get((group, DEFAULT_METHOD), {})
+        for label in methods:
+            data = runs.get((group, label))
+            if not data:
+                continue
+            cens = [v[0] for v in data.values()]
+            m, _, lo, hi = mean_ci(cens)
+            paired = [v[0] - base[k][0] for k, v in data.items() if k in base]
+            d = mean_ci(paired) if paired and label != DEFAULT_METHOD else None
+            rows.append(
+                BoardRow(
+                    group=group,
+                    method=label,
+                    runs=len(data),
+                    success=float(np.mean([v[1] for v in data.values()])),
+                    censored_mean=m,
+                    ci95_low=lo,
+                    ci95_high=hi,
+                    steps_over_bound=float(np.nanmean([v[2] for v in data.values()])),
+                    diff_vs_default=None if d is None else d[0],
+                    diff_ci95_low=None if d is None else d[2],
+                    diff_ci95_high=None if d is None else d[3],
+                    pairs=len(paired),
+                )
+            )
+    return rows
+
+
+def _f(v: float | None, nd: int = 1) -> str:
+    return "-" if v is None or not np.isfinite(v) else f"{v:.{nd}f}"
+
+
+def leaderboard_markdown(studies: Sequence[Study], store: ResultStore) -> str:
+    """The leaderboard as Markdown: one table per family, then the overall table."""
+    rows = leaderboard(studies, store)
+    if not rows:
+        return ""
+    bounds: dict[str, list[int]] = defaultdict(list)
+    for s in studies:
+        ref = scenario_bound(s.scenario).bound_steps
+        if ref is not None:
+            bounds[family_of(s)].append(ref)
+            bounds["overall"].append(ref)
+    parts = [
+        f"## Benchmark suite {SUITE_VERSION}\n\n"
+        f"Censored steps (a run that misses a target counts as max_steps); steps / bound is "
+        f"the mean over runs of censored steps / the scenario's perfect-information "
+        f"reference (`crsaet bound`); the paired difference is to {DEFAULT_METHOD} over the "
+        "same (scenario, seed) pairs, with its 95 % t-interval.\n"
+    ]
+    for group in dict.fromkeys(r.group for r in rows):
+        b = bounds.get(group, [])
+        head = (
+            f"### {group} (mean reference bound {np.mean(b):.1f} steps over {len(b)} "
+            "scenarios)\n\n"
+            "| method | runs | success | censored mean [95% CI] | steps / bound | "
+            f"vs {DEFAULT_METHOD} [95% CI] |\n|---|---|---|---|---|---|\n"
+        )
+        lines = []
+        for r in (r for r in rows if r.group == group):
+            diff = (
+                "default"
+                if r.method == DEFAULT_METHOD
+                else f"{_f(r.diff_vs_default)} [{_f(r.diff_ci95_low)}, {_f(r.diff_ci95_high)}]"
+                f" ({r.pairs} pairs)"
+            )
+            lines.append(
+                f"| {r.method} | {r.runs} | {100 * r.success:.0f}% | {r.censored_mean:.1f} "
+                f"[{_f(r.ci95_low)}, {_f(r.ci95_high)}] | {r.steps_over_bound:.2f} | {diff} |"
+            )
+        parts.append(head + "\n".join(lines) + "\n")
+    return "\n".join(parts)

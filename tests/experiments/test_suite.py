@@ -1,0 +1,99 @@
+"""The benchmark suite: fixed and versioned, and a leaderboard whose numbers are right."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from crsaet.errors import CrsAetError
+from crsaet.experiments.paper import Study, _presets, resolve_studies
+from crsaet.experiments.report import markdown_table, summarise, write_report
+from crsaet.experiments.runner import RunSpec
+from crsaet.experiments.store import ResultStore
+from crsaet.experiments.suite import (
+    DEFAULT_METHOD,
+    SUITE_METHODS,
+    SUITE_VERSION,
+    family_of,
+    leaderboard,
+    scenario_bound,
+    suite_studies,
+)
+from crsaet.scenarios.generate import FAMILIES
+
+
+def test_the_suite_is_fixed_and_versioned() -> None:
+    a, b = suite_studies(), suite_studies()
+    assert len(a) == 40 == len(FAMILIES) * 5
+    assert all(n.startswith(f"suite-{SUITE_VERSION}/") for n in a)
+    assert [s.scenario.config_hash() for s in a.values()] == [
+        s.scenario.config_hash() for s in b.values()
+    ]
+    assert {family_of(s) for s in a.values()} == set(FAMILIES)
+    assert all([m for m, _ in s.methods] == list(SUITE_METHODS) for s in a.values())
+    assert len(resolve_studies("suite")) == 40
+    assert [family_of(s) for s in resolve_studies("suite:cluttered")] == ["cluttered"] * 5
+    with pytest.raises(CrsAetError, match="suite family"):
+        resolve_studies("suite:nope")
+
+
+def _result(steps: int, found: bool) -> dict[str, object]:
+    return {"found_all": found, "steps_to_all": steps if found else None, "steps": steps}
+
+
+def test_leaderboard_pairs_runs_by_scenario_and_seed(tmp_path: Path) -> None:
+    full = list(suite_studies(["cluttered"]).values())[:2]
+    methods = _presets([DEFAULT_METHOD, "sweep"])
+    studies = [Study(s.name, s.scenario, methods, s.baseline, s.focus) for s in full]
+    table = {
+        (0, DEFAULT_METHOD): [(0, 40, True), (1, 50, True)],
+        (0, "sweep"): [(0, 50, True), (1, 70, True)],
+        (1, DEFAULT_METHOD): [(0, 30, True)],
+        (1, "sweep"): [(0, 300, False), (1, 99, True)],  # seed 1 has no default run
+    }
+    with ResultStore(tmp_path / "r.sqlite") as store:
+        for (k, label), runs in table.items():
+            st = studies[k]
+            method = dict(st.methods)[label]
+            for seed, steps, found in runs:
+                store.put_ok(
+                    RunSpec(st.name, st.scenario, label, method, seed).key, _result(steps, found)
+                )
+        rows = {(r.group, r.method): r for r in leaderboard(studies, store)}
+    overall = rows[("overall", "sweep")]
+    assert overall.runs == 4 and overall.success == pytest.approx(0.75)
+    assert overall.censored_mean == pytest.approx((50 + 70 + 300 + 99) / 4)
+    assert overall.pairs == 3 and overall.diff_vs_default == pytest.approx((10 + 20 + 270) / 3)
+    assert overall.diff_ci95_low is not None and overall.diff_ci95_low < 100.0
+    refs = [scenario_bound(s.scenario).bound_steps for s in studies]
+    assert all(r is not None and r > 0 for r in refs)
+    ratio = np.mean([50 / refs[0], 70 / refs[0], 300 / refs[1], 99 / refs[1]])  # type: ignore[operator]
+    assert overall.steps_over_bound == pytest.approx(ratio)
+    default = rows[("cluttered", DEFAULT_METHOD)]
+    assert default.diff_vs_default is None and default.runs == 3 and default.success == 1.0
+    with ResultStore(tmp_path / "r.sqlite") as store:
+        text = (write_report(studies, store, tmp_path / "rep", figures=False)).read_text()
+    assert f"Benchmark suite {SUITE_VERSION}" in text and "### overall" in text
+    assert "### cluttered" in text and studies[0].scenario.name not in text
+
+
+def test_every_study_table_shows_the_computed_bound(tmp_path: Path) -> None:
+    study = resolve_studies("scenario1")[0]
+    label, method = study.methods[0]
+    with ResultStore(tmp_path / "r.sqlite") as store:
+        store.put_ok(
+            RunSpec(study.name, study.scenario, label, method, 0).key,
+            {
+                **_result(60, True),
+                "coverage_final": 0.5,
+                "step_time_ms": {"median": 1.0},
+                "assignment_conflicts": 0,
+                "min_separation_m": 50.0,
+                "nfz_entries": 0,
+            },
+        )
+        text = markdown_table(study, summarise(study, store))
+    assert "Perfect-information reference: **39 steps**" in text
+    assert "lower bound for any method: 33 steps" in text
