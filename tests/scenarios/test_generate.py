@@ -90,6 +90,17 @@ def test_launch_point_and_corner_starts_are_clustered() -> None:
         assert max(xs) - min(xs) < 1500.0 and max(ys) - min(ys) < 1500.0
 
 
+def test_sides_entries_use_the_family_number_of_borders() -> None:
+    for name, allowed in (
+        ("sides-short-radio", {4}),
+        ("cluttered", {2, 3}),
+        ("wide-area", {2, 3, 4}),
+    ):
+        for seed in SEEDS:
+            headings = {round(u.heading, 3) for u in generate(name, seed).uavs}
+            assert len(headings) in allowed
+
+
 def test_scale_layout_has_the_shape_of_the_scale_benchmarks() -> None:
     s = scale_scenario(20, 300)
     assert s.area.size == (18000.0, 18000.0) and s.area.cells == (300, 300)

@@ -91,6 +91,7 @@ class Family:
         area: side length range of the square area [m].
         n_uavs, n_targets: fleet and target count ranges.
         entry: the entry layout.
+        sides: how many borders a ``sides`` entry uses (range, 2 to 4).
         zones: no-fly zone count range.
         zone_radius: R_w range [m].
         late: fraction of targets that appear after step 0 (range).
@@ -111,6 +112,7 @@ class Family:
     n_uavs: tuple[int, int]
     n_targets: tuple[int, int]
     entry: Entry
+    sides: tuple[int, int] = (2, 4)
     zones: tuple[int, int] = (0, 0)
     zone_radius: tuple[float, float] = (250.0, 450.0)
     late: tuple[float, float] = (0.0, 0.0)
@@ -129,6 +131,8 @@ class Family:
             lo, hi = getattr(self, field)
             if lo > hi:
                 raise ValueError(f"family {self.name}: {field} range {lo}..{hi} is empty")
+        if not 2 <= self.sides[0] <= self.sides[1] <= 4:
+            raise ValueError(f"family {self.name}: sides must lie in 2..4")
         if self.failures[1] >= self.n_uavs[0]:
             raise ValueError(f"family {self.name}: failures must leave a UAV flying")
         if max(self.late_steps[1], self.failure_steps[1]) >= self.max_steps:
@@ -167,6 +171,7 @@ FAMILIES: dict[str, Family] = {
             n_uavs=(12, 12),
             n_targets=(6, 8),
             entry=Entry.SIDES,
+            sides=(4, 4),
             zones=(0, 2),
             late=(0.3, 0.5),
             failures=(2, 2),
@@ -198,11 +203,12 @@ FAMILIES: dict[str, Family] = {
         Family(
             "cluttered",
             "5-8 UAVs from two or three sides of a 5-7 km square with 4-6 no-fly zones; 4-8 "
-            "targets at 3-15 m/s",
+            "targets, static to 15 m/s",
             area=(5000.0, 7000.0),
             n_uavs=(5, 8),
             n_targets=(4, 8),
             entry=Entry.SIDES,
+            sides=(2, 3),
             zones=(4, 6),
             zone_radius=(200.0, 400.0),
             fast=(0.2, 0.4),
@@ -222,7 +228,7 @@ FAMILIES: dict[str, Family] = {
         ),
         Family(
             "wide-area",
-            "20-30 UAVs from several sides of a 12-15 km square; 14-20 targets at 3-15 m/s, "
+            "20-30 UAVs from two to four sides of a 12-15 km square; 14-20 targets at 3-15 m/s, "
             "some late; 1-3 failures; 0-3 zones",
             area=(12000.0, 15000.0),
             n_uavs=(20, 30),
@@ -284,12 +290,13 @@ def _along_side(side: int, n: int, size: float) -> list[tuple[float, float, floa
 
 
 def _entry_poses(
-    rng: np.random.Generator, entry: Entry, n: int, size: float, spacing: float
+    rng: np.random.Generator, fam: Family, n: int, size: float, spacing: float
 ) -> list[tuple[float, float, float]]:
+    entry = fam.entry
     if entry is Entry.EDGE:
         return _along_side(int(rng.integers(4)), n, size)
     if entry is Entry.SIDES:
-        k = int(rng.integers(2, 5)) if n >= 4 else 2
+        k = min(_count(rng, *fam.sides), n)
         sides = sorted(rng.choice(4, size=k, replace=False).tolist())
         counts = [n // k + (1 if i < n % k else 0) for i in range(k)]
         return [
@@ -421,7 +428,7 @@ def generate(family: str, seed: int) -> Scenario:
     n_targets = _count(rng, *fam.n_targets)
     sc_defaults = Scenario.model_fields["uav"].default
     spacing = max(250.0, MIN_SPACING_FACTOR * sc_defaults.safe_distance + 50.0)
-    starts = _entry_poses(rng, fam.entry, n_uavs, size, spacing)
+    starts = _entry_poses(rng, fam, n_uavs, size, spacing)
     zones = _place_zones(rng, fam, size, starts, _count(rng, *fam.zones))
     targets = _place_targets(rng, fam, size, starts, zones, n_targets, sc_defaults.sensor_radius)
     n_fail = _count(rng, *fam.failures)
