@@ -81,6 +81,11 @@ def test_a_late_target_counts_from_its_appearance() -> None:
     s = scenario([EAST], [{"position": [1500.0, 3000.0], "speed": 0.0, "appears_at": 40}])
     b = compute_bound(s)
     assert b.bound_steps == 41 and b.lower_bound_steps == 41
+    # known only when it appears, 3500 m ahead of the waiting UAV: 40 + ceil(2700 / 125)
+    far = scenario([EAST], [{"position": [4000.0, 3000.0], "speed": 0.0, "appears_at": 40}])
+    b = compute_bound(far)
+    assert b.bound_steps == 41 and b.causal_bound_steps == 40 + 22
+    assert compute_bound(resolve("scenario1")).causal_bound_steps == 39  # nothing is late
 
 
 def test_a_uav_that_fails_first_cannot_serve_the_target() -> None:

@@ -71,6 +71,10 @@ def test_leaderboard_pairs_runs_by_scenario_and_seed(tmp_path: Path) -> None:
     assert all(r is not None and r > 0 for r in refs)
     ratio = np.mean([50 / refs[0], 70 / refs[0], 300 / refs[1], 99 / refs[1]])  # type: ignore[operator]
     assert overall.steps_over_bound == pytest.approx(ratio)
+    causal = [scenario_bound(s.scenario).causal_bound_steps for s in studies]
+    assert all(c is not None and c >= r for c, r in zip(causal, refs, strict=True))  # type: ignore[operator]
+    ratio_c = np.mean([50 / causal[0], 70 / causal[0], 300 / causal[1], 99 / causal[1]])  # type: ignore[operator]
+    assert overall.steps_over_causal == pytest.approx(ratio_c)
     default = rows[("cluttered", DEFAULT_METHOD)]
     assert default.diff_vs_default is None and default.runs == 3 and default.success == 1.0
     with ResultStore(tmp_path / "r.sqlite") as store:

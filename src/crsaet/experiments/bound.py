@@ -118,12 +118,22 @@ class LegModel:
         headings: arrival headings sampled per aim point (plus the bearing from the UAV
             to the aim point and the one towards the target).
         window: steps evaluated per vectorised batch of the intercept search.
+        causal: a UAV learns of a target only when it appears (as from its intel report):
+            a leg to a late target leaves no earlier than its appearance step, the UAV
+            waiting where it is until then. False: late targets are known from the start.
     """
 
     def __init__(
-        self, scenario: Scenario, *, aim_points: int = 13, headings: int = 8, window: int = 8
+        self,
+        scenario: Scenario,
+        *,
+        aim_points: int = 13,
+        headings: int = 8,
+        window: int = 8,
+        causal: bool = False,
     ) -> None:
         self.scenario = scenario
+        self.causal = causal
         self.d = scenario.step_distance
         self.radius = scenario.uav.min_turn_radius
         self.sensor = scenario.uav.sensor_radius
@@ -173,6 +183,8 @@ class LegModel:
 
     def _solve(self, pose: Pose, n0: int, j: int) -> Leg | None:
         p = np.array(pose[:2])
+        if self.causal:
+            n0 = max(n0, int(self.appears[j]))
         first = max(n0 + 1, int(self.appears[j]) + 1)
         ns = np.arange(first, self.horizon + 1)
         q = self.target_at(j, ns)
@@ -498,6 +510,8 @@ class BoundResult:
     sequences: list[list[int]]
     lower_bound_target_steps: list[int | None]
     nodes: int
+    causal_bound_steps: int | None = None
+    """The routing reference when a target becomes known only at its appearance step."""
     is_lower_bound: bool = False
     bound_kind: str = "perfect-information routing reference"
     assumptions: dict[str, str] = field(default_factory=dict)
@@ -529,6 +543,9 @@ ASSUMPTIONS = {
     "assignment": "min-max over UAV target sequences, one target per leg (a footprint "
     "that covers two targets at once is not exploited)",
     "communication": "ignored (readings of UAVs out of radio range are counted together)",
+    "late targets": "known from the start in bound_steps (a UAV may be waiting where one "
+    "appears); in causal_bound_steps a leg to a target leaves no earlier than its "
+    "appearance step, the UAV waiting where it is until then",
 }
 
 
@@ -538,6 +555,10 @@ def compute_bound(
     """Routing reference, its relaxation and the lower bound of one scenario."""
     legs = model or LegModel(scenario)
     routing = solve_routing(legs, exact_targets=exact_targets)
+    if any(t.appears_at > 0 for t in scenario.targets):
+        causal = solve_routing(LegModel(scenario, causal=True), exact_targets=exact_targets)
+    else:
+        causal = routing
     lb, lb_targets = lower_bound(scenario)
     return BoundResult(
         scenario=scenario.name,
@@ -551,5 +572,6 @@ def compute_bound(
         sequences=routing.sequences,
         lower_bound_target_steps=[_steps(x) for x in lb_targets],
         nodes=routing.nodes,
+        causal_bound_steps=_steps(causal.steps),
         assumptions=dict(ASSUMPTIONS),
     )

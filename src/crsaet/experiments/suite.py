@@ -94,6 +94,8 @@ class BoardRow:
     ci95_high: float
     steps_over_bound: float
     """Mean over runs of censored steps / the scenario's routing reference."""
+    steps_over_causal: float
+    """The same, divided by the causal reference (late targets known when they appear)."""
     diff_vs_default: float | None
     diff_ci95_low: float | None
     diff_ci95_high: float | None
@@ -108,15 +110,16 @@ def leaderboard(studies: Sequence[Study], store: ResultStore) -> list[BoardRow]:
     default's, with the 95 % t-interval.
     """
     # (group, method) -> list of (scenario, seed, censored, found, ratio)
-    runs: dict[tuple[str, str], dict[tuple[str, int], tuple[float, bool, float]]] = defaultdict(
-        dict
+    runs: dict[tuple[str, str], dict[tuple[str, int], tuple[float, bool, float, float]]] = (
+        defaultdict(dict)
     )
     methods: list[str] = []
     for study in studies:
         stored = current_runs(study, store)
         if not stored:
             continue
-        ref = scenario_bound(study.scenario).bound_steps
+        bound = scenario_bound(study.scenario)
+        ref, causal = bound.bound_steps, bound.causal_bound_steps
         for label, _ in study.methods:
             if label not in stored:
                 continue
@@ -125,7 +128,8 @@ def leaderboard(studies: Sequence[Study], store: ResultStore) -> list[BoardRow]:
             for seed, res in stored[label].items():
                 c = float(censored_steps(res))
                 ratio = c / ref if ref else float("nan")
-                item = (c, bool(res["found_all"]), ratio)
+                ratio_c = c / causal if causal else float("nan")
+                item = (c, bool(res["found_all"]), ratio, ratio_c)
                 for group in (family_of(study), "overall"):
                     runs[(group, label)][(study.name, seed)] = item
     groups = [*dict.fromkeys(family_of(s) for s in studies), "overall"]
@@ -150,6 +154,7 @@ def leaderboard(studies: Sequence[Study], store: ResultStore) -> list[BoardRow]:
                     ci95_low=lo,
                     ci95_high=hi,
                     steps_over_bound=float(np.nanmean([v[2] for v in data.values()])),
+                    steps_over_causal=float(np.nanmean([v[3] for v in data.values()])),
                     diff_vs_default=None if d is None else d[0],
                     diff_ci95_low=None if d is None else d[2],
                     diff_ci95_high=None if d is None else d[3],
@@ -178,7 +183,9 @@ def leaderboard_markdown(studies: Sequence[Study], store: ResultStore) -> str:
         f"## Benchmark suite {SUITE_VERSION}\n\n"
         f"Censored steps (a run that misses a target counts as max_steps); steps / bound is "
         f"the mean over runs of censored steps / the scenario's perfect-information "
-        f"reference (`crsaet bound`); the paired difference is to {DEFAULT_METHOD} over the "
+        f"reference (`crsaet bound`), steps / causal the same against the causal reference "
+        f"(a late target known only when it appears); the paired difference is to "
+        f"{DEFAULT_METHOD} over the "
         "same (scenario, seed) pairs, with its 95 % t-interval.\n"
     ]
     for group in dict.fromkeys(r.group for r in rows):
@@ -187,7 +194,7 @@ def leaderboard_markdown(studies: Sequence[Study], store: ResultStore) -> str:
             f"### {group} (mean reference bound {np.mean(b):.1f} steps over {len(b)} "
             "scenarios)\n\n"
             "| method | runs | success | censored mean [95% CI] | steps / bound | "
-            f"vs {DEFAULT_METHOD} [95% CI] |\n|---|---|---|---|---|---|\n"
+            f"steps / causal | vs {DEFAULT_METHOD} [95% CI] |\n|---|---|---|---|---|---|---|\n"
         )
         lines = []
         for r in (r for r in rows if r.group == group):
@@ -199,7 +206,8 @@ def leaderboard_markdown(studies: Sequence[Study], store: ResultStore) -> str:
             )
             lines.append(
                 f"| {r.method} | {r.runs} | {100 * r.success:.0f}% | {r.censored_mean:.1f} "
-                f"[{_f(r.ci95_low)}, {_f(r.ci95_high)}] | {r.steps_over_bound:.2f} | {diff} |"
+                f"[{_f(r.ci95_low)}, {_f(r.ci95_high)}] | {r.steps_over_bound:.2f} | "
+                f"{r.steps_over_causal:.2f} | {diff} |"
             )
         parts.append(head + "\n".join(lines) + "\n")
     return "\n".join(parts)

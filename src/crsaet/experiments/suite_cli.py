@@ -90,6 +90,11 @@ def register(app: typer.Typer) -> None:
         )
         table.add_row("routing relaxation", fmt(res.relaxation_steps), "lower bound of the routing")
         table.add_row(
+            "causal routing reference",
+            fmt(res.causal_bound_steps),
+            "as the reference, a late target known only when it appears",
+        )
+        table.add_row(
             "lower bound", fmt(res.lower_bound_steps), "no method confirms every target sooner"
         )
         console.print(table)
