@@ -191,6 +191,7 @@ def test_cli_json_is_strict_and_names_its_claim() -> None:
     )
     assert r.returncode == 0, r.stderr
     out = json.loads(r.stdout, parse_constant=lambda c: pytest.fail(f"not strict JSON: {c}"))
+    assert r.stdout.startswith('{"bound_steps": 40,')
     assert out["bound_steps"] == 40 and out["is_lower_bound"] is False
     assert out["lower_bound_steps"] <= out["relaxation_steps"] <= out["bound_steps"]
     assert "no-fly zones" in out["assumptions"]

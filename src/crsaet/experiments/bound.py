@@ -15,7 +15,8 @@ routing): exactly by branch and bound for few targets, by a greedy construction 
 search otherwise, and the relaxation "every target by its best single UAV, flown directly"
 bounds the routing optimum from below. It is a reference, **not** a lower bound: a UAV can
 see several targets in one footprint, a target's random walk or evasion can bring it
-closer, and the Dubins-to-disc length is the minimum over sampled aim points.
+closer, and the Dubins-to-disc length is the minimum over sampled aim points. Its causal
+variant (``causal_bound_steps``) knows a late target only from its appearance step.
 
 **The lower bound** (``lower_bound_steps``): a time no method can beat in this simulator.
 After ``n`` steps a UAV is within ``n d`` of its start (Dubins paths are never shorter
@@ -517,7 +518,9 @@ class BoundResult:
     assumptions: dict[str, str] = field(default_factory=dict)
 
     def to_dict(self) -> dict[str, Any]:
-        return asdict(self)
+        """Plain data, ``bound_steps`` first."""
+        data = asdict(self)
+        return {"bound_steps": data.pop("bound_steps"), **data}
 
 
 def _steps(x: float) -> int | None:
