@@ -267,6 +267,7 @@ def _register_optional() -> None:
     for mod in (
         "crsaet.prediction.cli",
         "crsaet.experiments.cli",
+        "crsaet.experiments.suite_cli",
         "crsaet.bench",
         "crsaet.export.cli",
         "crsaet.viz.cli",

@@ -203,7 +203,29 @@ def markdown_table(study: Study, rows: Sequence[Row]) -> str:
             f"\nn/a: a 95% interval needs at least {MIN_RUNS_FOR_INTERVAL} runs "
             "(run the study with more seeds).\n"
         )
-    return f"### {study.title or study.name}\n\n" + head + "\n".join(lines) + "\n" + note
+    return (
+        f"### {study.title or study.name}\n\n{bound_line(study)}\n\n"
+        + head
+        + "\n".join(lines)
+        + "\n"
+        + note
+    )
+
+
+def bound_line(study: Study) -> str:
+    """The study's computed bounds, shown under its title (``crsaet bound``)."""
+    from crsaet.experiments.suite import scenario_bound
+
+    b = scenario_bound(study.scenario)
+
+    def f(x: int | None) -> str:
+        return "-" if x is None else str(x)
+
+    return (
+        f"Perfect-information reference: **{f(b.bound_steps)} steps** "
+        f"({b.routing_solver} routing; not a lower bound); lower bound for any method: "
+        f"{f(b.lower_bound_steps)} steps (`crsaet bound {study.scenario.name}`)."
+    )
 
 
 def csv_text(rows: Sequence[Row]) -> str:
@@ -384,9 +406,22 @@ def write_report(
     """Write ``report.md``, one CSV per study and the figures into ``out``.
 
     ``progress``: a rich console to show what is being drawn (figures take seconds each).
+    Studies of the benchmark suite get one leaderboard instead of one table per scenario.
     """
+    from crsaet.experiments.suite import PREFIX, leaderboard_markdown
+
     out.mkdir(parents=True, exist_ok=True)
     parts = ["# crs-aet results\n"]
+    suite = [s for s in studies if s.name.startswith(PREFIX)]
+    studies = [s for s in studies if not s.name.startswith(PREFIX)]
+    if suite:
+        if progress is not None:
+            progress.print(
+                f"report: suite leaderboard ({len(suite)} scenarios)",
+                markup=False,
+                highlight=False,
+            )
+        parts.append(leaderboard_markdown(suite, store))
     for i, study in enumerate(studies, 1):
         if progress is not None:
             progress.print(
