@@ -47,13 +47,21 @@ class _Poisoned:
 
 
 class _WalledMission(Mission):
-    def _decide(self, know: Knowledge) -> tuple[NDArray[np.float64], Assignment, Plan]:
+    def _walled(self, phase: Any, *args: Any) -> Any:
         truth: Any = self.world.targets
         self.world.targets = _Poisoned()  # type: ignore[assignment]
         try:
-            return super()._decide(know)
+            return phase(*args)
         finally:
             self.world.targets = truth
+
+    def _predict(self, know: Knowledge) -> tuple[object, NDArray[np.float64]]:
+        return self._walled(super()._predict, know)
+
+    def _decide(
+        self, know: Knowledge, tracks: object, prior: NDArray[np.float64]
+    ) -> tuple[Assignment, Plan]:
+        return self._walled(super()._decide, know, tracks, prior)
 
 
 def check_truth_wall(

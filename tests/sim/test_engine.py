@@ -155,3 +155,32 @@ def test_sweep_keeps_covering_after_a_failure() -> None:
     res = Mission(resolve("scenario2"), get_method("sweep"), 0, record=False, max_steps=90).run()
     assert res.coverage_at["30"] < 0.8
     assert res.coverage_final > 0.99
+
+
+def test_step_wise_api_drives_the_same_mission_as_run() -> None:
+    sc, m = resolve("scenario2"), fast("crs-aet+")
+    ref = Mission(sc, m, 3, record=False, max_steps=45).run()  # type: ignore[arg-type]
+    mission = Mission(sc, m, 3, record=False, max_steps=45)  # type: ignore[arg-type]
+    mission.begin()
+    flown = 0
+    while (know := mission.start_step()) is not None:
+        assert know.step == flown
+        decision = mission.decide()
+        out = mission.advance(decision.plan.commands, decision)
+        flown += 1
+        assert out.step == flown - 1 and mission.step == flown
+    assert mission.finished
+    assert mission.result().deterministic_dict() == ref.deterministic_dict()
+
+
+def test_step_wise_api_refuses_out_of_order_calls() -> None:
+    from crsaet.errors import InvariantError
+
+    mission = Mission(resolve("prediction"), get_method("sweep"), 0, record=False, max_steps=3)
+    with pytest.raises(InvariantError):
+        mission.decide()
+    mission.begin()
+    with pytest.raises(InvariantError):
+        mission.begin()
+    with pytest.raises(InvariantError):
+        mission.advance(np.zeros(resolve("prediction").n_uavs))

@@ -31,13 +31,19 @@ from crsaet.belief.comms import Exchange, neighbour_graph
 from crsaet.belief.maps import BeliefMaps
 from crsaet.belief.reports import Report, apply_report, make_report, report_bump
 from crsaet.config import AllocatorKind, MethodConfig, PriorKind, Scenario
+from crsaet.errors import InvariantError
 from crsaet.planning.base import Plan, PlanningContext
 from crsaet.sim.knowledge import Knowledge
 from crsaet.sim.methods import Stages, build_stages
-from crsaet.sim.metrics import MissionResult, min_pairwise_distance, time_summary
+from crsaet.sim.metrics import (
+    MetricsAccumulator,
+    MissionResult,
+    min_pairwise_distance,
+    time_summary,
+)
 from crsaet.sim.recorder import Recorder
 from crsaet.world.events import events_at, last_appearance
-from crsaet.world.sensor import observe
+from crsaet.world.sensor import Observation, observe
 from crsaet.world.world import World
 
 STREAMS = ("targets", "sensing", "intel", "comms", "planner")
@@ -47,6 +53,36 @@ def rng_streams(seed: int) -> dict[str, np.random.Generator]:
     """Independent generators for one run, derived with ``SeedSequence.spawn``."""
     children = np.random.SeedSequence(seed).spawn(len(STREAMS))
     return {name: np.random.default_rng(s) for name, s in zip(STREAMS, children, strict=True)}
+
+
+@dataclass(frozen=True)
+class Decision:
+    """A method's decision at one step: what it knew, its assignment and its plan.
+
+    ``decision_ms`` is the wall time of tracks, prediction, allocation and planning [ms].
+    """
+
+    knowledge: Knowledge
+    assignment: Assignment
+    plan: Plan
+    decision_ms: float
+
+
+@dataclass(frozen=True)
+class StepOutcome:
+    """What :meth:`Mission.advance` did at step ``step`` (0-based)."""
+
+    step: int
+    paths: NDArray[np.float64]
+    """``(n_uav, PATH_SAMPLES + 1, 3)`` sampled executed paths."""
+    nfz_entries: int
+    """UAVs whose path entered a zone's radius R_w at this step."""
+    observations: list[Observation]
+    """The sensor readings of this step (one per active UAV)."""
+    newly_detected: NDArray[np.bool_]
+    """``(n_targets,)`` targets confirmed at this step."""
+    all_found: bool
+    """Every target has appeared and been found."""
 
 
 @dataclass
@@ -95,6 +131,15 @@ class Mission:
         self.recorder = Recorder(snapshot_steps) if record else None
         self.covered = np.zeros(grid.n_cells, dtype=bool)
         self.detection_steps: list[int | None] = [None] * scenario.n_targets
+        self.step = 0
+        """Steps flown so far; the open (or next) step is ``step``."""
+        self.finished = False
+        """True once every target is found, ``max_steps`` is reached or no UAV is left."""
+        self.metrics: MetricsAccumulator | None = None
+        self._open: tuple[Knowledge, object, NDArray[np.float64]] | None = None
+        self._predict_ms = 0.0
+        self._all_appeared_at = last_appearance(scenario)
+        self._failure_steps = {u.fails_at for u in scenario.uavs if u.fails_at is not None}
 
     # ------------------------------------------------------------------ helpers
     def knowledge(self, step: int) -> Knowledge:
@@ -142,135 +187,231 @@ class Mission:
             )
         return self.stages.allocator.allocate(knowledge, tracks_est)  # type: ignore[arg-type]
 
-    def _decide(self, know: Knowledge) -> tuple[NDArray[np.float64], Assignment, Plan]:
-        """The decision phase: tracks, prediction, allocation, planning (timed)."""
+    def _predict(self, know: Knowledge) -> tuple[object, NDArray[np.float64]]:
+        """The belief phase of the decision: track update and prediction (the prior)."""
         st = self.stages
         tracks = st.tracker.update(self.beliefs.prob, know)
         prior = st.predictor.predict(self.beliefs.prob, know, tracks)
+        return tracks, prior
+
+    def _decide(
+        self, know: Knowledge, tracks: object, prior: NDArray[np.float64]
+    ) -> tuple[Assignment, Plan]:
+        """The choice phase of the decision: allocation and planning."""
         assignment = self._allocate(know, tracks)
-        plan = st.planner.plan(
+        plan = self.stages.planner.plan(
             PlanningContext(know, prior, self.beliefs.unc, assignment), self.rng["planner"]
         )
-        return prior, assignment, plan
+        return assignment, plan
 
-    # ------------------------------------------------------------------ loop
-    def run(self, on_step: Callable[[StepInfo], None] | None = None) -> MissionResult:
-        """Simulate until every target is found or ``max_steps``; return the metrics."""
-        sc, w = self.scenario, self.world
-        fleet = sc.uav
-        times: list[float] = []
-        coverage_curve: list[float] = []
-        detected_curve: list[int] = []
-        coverage_at: dict[str, float] = {}
-        nfz_entries = unsafe = conflicts = 0
-        min_sep = float("inf")
-        path_length = np.zeros(sc.n_uavs)
-        all_appeared_at = last_appearance(sc)
-        failure_steps = {u.fails_at for u in sc.uavs if u.fails_at is not None}
+    # ------------------------------------------------------------------ step-wise API
+    def begin(self) -> None:
+        """Start the mission: record the initial state. Call once, before the first step."""
+        if self.metrics is not None:
+            raise InvariantError("Mission.begin() called twice; build a new Mission instead")
+        w = self.world
+        self.metrics = MetricsAccumulator.start(self.scenario.n_uavs)
         if self.recorder is not None:
             self.recorder.start(w.uav_poses, w.uav_active, w.targets.position, w.targets.active)
-        steps = 0
-        for k in range(self.max_steps):
-            ev = events_at(sc, k)
-            w.apply_events(ev)
-            if k in failure_steps:
-                coverage_at[str(k)] = float(self.covered.mean())
-            if sc.prior.kind is PriorKind.REPORTS:
-                self._issue_reports(k, ev.appearances)
-            if not w.uav_active.any():
-                break  # nothing left to search with
-            know = self.knowledge(k)
 
-            t0 = time.perf_counter()
-            prior, assignment, plan = self._decide(know)
-            times.append((time.perf_counter() - t0) * 1e3)
-            self.beliefs.prob[w.uav_active] = prior[w.uav_active]
-            conflicts += count_conflicts(assignment, know, self.method.allocation.n_max)
-            if plan.unsafe is not None:
-                unsafe += int(np.sum(plan.unsafe & w.uav_active))
+    def start_step(self) -> Knowledge | None:
+        """Open step ``self.step``: events due, reports, track update and prediction.
 
-            active_before = w.uav_active.copy()
-            paths, entries = w.move_uavs(plan.commands)
-            nfz_entries += entries
-            path_length[active_before] += sc.step_distance
-            if active_before.sum() >= 2:
-                min_sep = min(min_sep, min_pairwise_distance(paths[active_before][:, :, :2]))
-            w.move_targets(self.rng["targets"])
+        The prediction replaces the active UAVs' probability maps by their priors. Returns
+        what the fleet knows for the decision, or None when the mission is over (every
+        target found, ``max_steps`` reached, or no UAV left).
+        """
+        if self.metrics is None:
+            self.begin()
+        if self.finished:
+            return None
+        if self.step >= self.max_steps:
+            self.finished = True
+            return None
+        sc, w, k = self.scenario, self.world, self.step
+        ev = events_at(sc, k)
+        w.apply_events(ev)
+        if k in self._failure_steps:
+            self._acc.coverage_at[str(k)] = float(self.covered.mean())
+        if sc.prior.kind is PriorKind.REPORTS:
+            self._issue_reports(k, ev.appearances)
+        if not w.uav_active.any():
+            self.finished = True  # nothing left to search with
+            return None
+        know = self.knowledge(k)
+        t0 = time.perf_counter()
+        tracks, prior = self._predict(know)
+        self._predict_ms = (time.perf_counter() - t0) * 1e3
+        self.beliefs.prob[w.uav_active] = prior[w.uav_active]
+        self._open = (know, tracks, prior)
+        return know
 
-            ids = np.flatnonzero(w.uav_active)
-            obs = observe(
-                sc.grid,
-                w.uav_poses[ids, :2],
-                ids,
-                w.target_cells(),
-                fleet.sensor_radius,
-                fleet.detection_prob,
-                fleet.false_alarm_prob,
+    def decide(self) -> Decision:
+        """Allocation and planning by the method's own stages, for the open step."""
+        if self._open is None:
+            raise InvariantError("Mission.decide() needs an open step (call start_step())")
+        know, tracks, prior = self._open
+        t0 = time.perf_counter()
+        assignment, plan = self._decide(know, tracks, prior)
+        ms = self._predict_ms + (time.perf_counter() - t0) * 1e3
+        return Decision(know, assignment, plan, ms)
+
+    def advance(
+        self,
+        commands: NDArray[np.float64],
+        decision: Decision | None = None,
+        *,
+        unsafe: NDArray[np.bool_] | None = None,
+    ) -> StepOutcome:
+        """Close the open step: the UAVs fly ``commands``, then targets, sensing, fusion.
+
+        Args:
+            commands: ``(n_uav,)`` heading changes [rad] (clamped by the step model).
+            decision: the method's decision for this step, when it chose the commands
+                (its assignment conflicts, unsafe flags and time enter the metrics).
+            unsafe: ``(n_uav,)`` UAVs for which no safe command existed, when the
+                commands did not come from ``decision``.
+        """
+        if self._open is None:
+            raise InvariantError("Mission.advance() needs an open step (call start_step())")
+        know = self._open[0]
+        self._open = None
+        sc, w, k, acc = self.scenario, self.world, self.step, self._acc
+        fleet = sc.uav
+        if decision is not None:
+            acc.times.append(decision.decision_ms)
+            acc.conflicts += count_conflicts(
+                decision.assignment, know, self.method.allocation.n_max
+            )
+            if unsafe is None:
+                unsafe = decision.plan.unsafe
+            assigned = decision.assignment.target
+        else:
+            acc.times.append(self._predict_ms)
+            assigned = np.full(sc.n_uavs, -1, dtype=np.int64)
+        if unsafe is not None:
+            acc.unsafe += int(np.sum(unsafe & w.uav_active))
+
+        active_before = w.uav_active.copy()
+        paths, entries = w.move_uavs(commands)
+        acc.nfz_entries += entries
+        acc.path_length[active_before] += sc.step_distance
+        if active_before.sum() >= 2:
+            acc.min_sep = min(acc.min_sep, min_pairwise_distance(paths[active_before][:, :, :2]))
+        w.move_targets(self.rng["targets"])
+
+        ids = np.flatnonzero(w.uav_active)
+        obs = observe(
+            sc.grid,
+            w.uav_poses[ids, :2],
+            ids,
+            w.target_cells(),
+            fleet.sensor_radius,
+            fleet.detection_prob,
+            fleet.false_alarm_prob,
+            k,
+            self.rng["sensing"],
+        )
+        for o in obs:
+            self.covered[o.cells] = True
+        nbrs = neighbour_graph(w.uav_poses[:, :2], w.uav_active, fleet.comm_radius)
+        received = self.exchange.deliver(obs, nbrs, w.uav_active, k, self.rng["comms"])
+        self.beliefs.fuse(
+            received,
+            w.uav_active,
+            fleet.detection_prob,
+            fleet.false_alarm_prob,
+            fleet.uncertainty_decay,
+        )
+
+        newly = self._detection_check()
+        for j in np.flatnonzero(newly):
+            self.detection_steps[j] = k + 1
+        w.mark_detected(newly)
+        self.step = k + 1
+        acc.coverage_curve.append(float(self.covered.mean()))
+        acc.detected_curve.append(int(w.detected.sum()))
+        if self.recorder is not None:
+            self.recorder.step(
                 k,
-                self.rng["sensing"],
-            )
-            for o in obs:
-                self.covered[o.cells] = True
-            nbrs = neighbour_graph(w.uav_poses[:, :2], w.uav_active, fleet.comm_radius)
-            received = self.exchange.deliver(obs, nbrs, w.uav_active, k, self.rng["comms"])
-            self.beliefs.fuse(
-                received,
+                w.uav_poses,
                 w.uav_active,
-                fleet.detection_prob,
-                fleet.false_alarm_prob,
-                fleet.uncertainty_decay,
+                paths,
+                w.targets.position,
+                w.targets.active,
+                assigned,
+                w.detected,
+                self.beliefs.prob,
             )
+        all_found = k >= self._all_appeared_at and bool(w.detected.all())
+        if all_found or self.step >= self.max_steps:
+            self.finished = True
+        return StepOutcome(
+            step=k,
+            paths=paths,
+            nfz_entries=entries,
+            observations=obs,
+            newly_detected=newly,
+            all_found=all_found,
+        )
 
-            newly = self._detection_check()
-            for j in np.flatnonzero(newly):
-                self.detection_steps[j] = k + 1
-            w.mark_detected(newly)
-            steps = k + 1
-            coverage_curve.append(float(self.covered.mean()))
-            detected_curve.append(int(w.detected.sum()))
-            if self.recorder is not None:
-                self.recorder.step(
-                    k,
-                    w.uav_poses,
-                    w.uav_active,
-                    paths,
-                    w.targets.position,
-                    w.targets.active,
-                    assignment.target,
-                    w.detected,
-                    self.beliefs.prob,
-                )
-            if on_step is not None:
-                on_step(StepInfo(k, times[-1], detected_curve[-1], coverage_curve[-1]))
-            if k >= all_appeared_at and w.detected.all():
-                break
+    @property
+    def _acc(self) -> MetricsAccumulator:
+        if self.metrics is None:
+            raise InvariantError("the mission has not begun (call Mission.begin())")
+        return self.metrics
 
+    def result(self) -> MissionResult:
+        """The metrics of the mission so far (complete once ``finished``)."""
+        sc, w, acc = self.scenario, self.world, self._acc
         found_all = bool(w.detected.all())
         return MissionResult(
             scenario=sc.name,
             method=self.method.name,
             seed=self.seed,
-            steps=steps,
+            steps=self.step,
             steps_to_all=max(s for s in self.detection_steps if s is not None)
             if found_all
             else None,
             found_all=found_all,
             detection_steps=list(self.detection_steps),
-            coverage_final=coverage_curve[-1] if coverage_curve else 0.0,
-            coverage_curve=coverage_curve,
-            detected_curve=detected_curve,
-            step_time_ms=time_summary(times),
-            min_separation_m=None if not np.isfinite(min_sep) else float(min_sep),
-            nfz_entries=nfz_entries,
-            unsafe_steps=unsafe,
-            path_length_m=[float(x) for x in path_length],
-            assignment_conflicts=conflicts,
+            coverage_final=acc.coverage_curve[-1] if acc.coverage_curve else 0.0,
+            coverage_curve=list(acc.coverage_curve),
+            detected_curve=list(acc.detected_curve),
+            step_time_ms=time_summary(acc.times),
+            min_separation_m=None if not np.isfinite(acc.min_sep) else float(acc.min_sep),
+            nfz_entries=acc.nfz_entries,
+            unsafe_steps=acc.unsafe,
+            path_length_m=[float(x) for x in acc.path_length],
+            assignment_conflicts=acc.conflicts,
             reference=self.method.reference,
             version=crsaet.__version__,
             config_hash=sc.config_hash(),
             method_config=self.method.model_dump(mode="json"),
-            coverage_at=coverage_at,
+            coverage_at=dict(acc.coverage_at),
         )
+
+    # ------------------------------------------------------------------ loop
+    def run(self, on_step: Callable[[StepInfo], None] | None = None) -> MissionResult:
+        """Simulate until every target is found or ``max_steps``; return the metrics.
+
+        The loop of the step-wise API: ``start_step``, ``decide``, ``advance``.
+        """
+        self.begin()
+        while self.start_step() is not None:
+            decision = self.decide()
+            self.advance(decision.plan.commands, decision)
+            if on_step is not None:
+                acc = self._acc
+                on_step(
+                    StepInfo(
+                        self.step - 1,
+                        acc.times[-1],
+                        acc.detected_curve[-1],
+                        acc.coverage_curve[-1],
+                    )
+                )
+        return self.result()
 
     def _detection_check(self) -> NDArray[np.bool_]:
         """Targets newly detected: some active UAV's map holds p >= delta_p in their cell."""

@@ -89,3 +89,33 @@ class MissionResult:
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> MissionResult:
         return cls(**data)
+
+
+@dataclass
+class MetricsAccumulator:
+    """The running sums and curves of one mission, filled step by step by the engine.
+
+    Attributes:
+        times: decision time of each step [ms].
+        coverage_curve: coverage fraction at the end of each step.
+        detected_curve: targets detected by the end of each step.
+        coverage_at: coverage at each UAV-failure step (key: step).
+        nfz_entries, unsafe, conflicts: counts summed over steps.
+        min_sep: smallest distance between two active UAVs so far [m] (+inf before any).
+        path_length: ``(n_uav,)`` distance flown by each UAV while active [m].
+    """
+
+    path_length: NDArray[np.float64]
+    times: list[float] = field(default_factory=list)
+    coverage_curve: list[float] = field(default_factory=list)
+    detected_curve: list[int] = field(default_factory=list)
+    coverage_at: dict[str, float] = field(default_factory=dict)
+    nfz_entries: int = 0
+    unsafe: int = 0
+    conflicts: int = 0
+    min_sep: float = float("inf")
+
+    @classmethod
+    def start(cls, n_uavs: int) -> MetricsAccumulator:
+        """Empty sums for a fleet of ``n_uavs``."""
+        return cls(path_length=np.zeros(n_uavs))
