@@ -95,16 +95,32 @@ class BeliefMaps:
         """
         l1 = log_likelihood_ratio(detection_prob, false_alarm_prob, True)
         l0 = log_likelihood_ratio(detection_prob, false_alarm_prob, False)
+        keep = 1.0 - eta
+        if not (self.prob.flags.c_contiguous and self.unc.flags.c_contiguous):
+            self.prob = np.ascontiguousarray(self.prob)  # flat views below write through
+            self.unc = np.ascontiguousarray(self.unc)
         n_cells = self.prob.shape[1]
-        for i in np.flatnonzero(active).tolist():
-            obs = received[i]
-            seen = np.zeros(n_cells, dtype=bool)
-            if obs:
-                cells = np.concatenate([o.cells for o in obs])
-                llr = np.concatenate([np.where(o.readings, l1, l0) for o in obs])
-                delta = np.bincount(cells, weights=llr, minlength=n_cells)
-                seen[cells] = True
-                idx = np.flatnonzero(seen)
-                p = np.clip(self.prob[i, idx], P_MIN, P_MAX)
-                self.prob[i, idx] = np.clip(sigmoid(logit(p) + delta[idx]), P_MIN, P_MAX)
-            self.unc[i] *= np.where(seen, eta, 1.0 - eta)
+        rows = np.flatnonzero(active)
+        keys, llrs = [], []
+        for i in rows.tolist():
+            for o in received[i]:
+                keys.append(o.cells + i * n_cells)
+                llrs.append(np.where(o.readings, l1, l0))
+        # Touch only the observed (UAV, cell) pairs, all UAVs at once: their sorted set, and
+        # the log-likelihood ratios summed per pair in the order received (exactly as a
+        # full-map bincount per UAV would sum them).
+        if keys:
+            idx, inverse = np.unique(np.concatenate(keys), return_inverse=True)
+            delta = np.bincount(inverse, weights=np.concatenate(llrs), minlength=idx.size)
+            prob = self.prob.reshape(-1)
+            p = np.clip(prob[idx], P_MIN, P_MAX)
+            prob[idx] = np.clip(sigmoid(logit(p) + delta), P_MIN, P_MAX)
+            unc = self.unc.reshape(-1)
+            seen = unc[idx] * eta
+        if rows.size == self.unc.shape[0]:
+            self.unc *= keep
+        else:
+            for i in rows.tolist():
+                self.unc[i] *= keep
+        if keys:
+            unc[idx] = seen

@@ -26,9 +26,11 @@ F64 = NDArray[np.float64]
 
 def default_step_model(scenario: Scenario) -> StepMotion:
     """The world's step model for a scenario (SPEC §2)."""
-    from crsaet.world.uav import StepModel
+    from crsaet.world.uav import shared_step_model
 
-    return StepModel(scenario.step_distance, scenario.uav.min_turn_radius, scenario.uav.max_turn)
+    return shared_step_model(
+        scenario.step_distance, scenario.uav.min_turn_radius, scenario.uav.max_turn
+    )
 
 
 @dataclass(frozen=True)

@@ -30,9 +30,10 @@ from crsaet.allocation.oracle import truth_tracks
 from crsaet.belief.comms import Exchange, neighbour_graph
 from crsaet.belief.maps import BeliefMaps
 from crsaet.belief.reports import Report, apply_report, make_report, report_bump
-from crsaet.config import AllocatorKind, MethodConfig, PriorKind, Scenario
+from crsaet.config import AllocatorKind, MethodConfig, PredictorKind, PriorKind, Scenario
 from crsaet.errors import InvariantError
 from crsaet.planning.base import Plan, PlanningContext
+from crsaet.prediction.tracks import Tracks
 from crsaet.sim.knowledge import Knowledge
 from crsaet.sim.methods import Stages, build_stages
 from crsaet.sim.metrics import (
@@ -140,6 +141,11 @@ class Mission:
         self._predict_ms = 0.0
         self._all_appeared_at = last_appearance(scenario)
         self._failure_steps = {u.fails_at for u in scenario.uavs if u.fails_at is not None}
+        # Tracks feed prediction and allocation only; without either, nothing reads them.
+        self._uses_tracks = not (
+            self.method.prediction.kind is PredictorKind.NONE
+            and self.method.allocation.kind is AllocatorKind.NONE
+        )
 
     # ------------------------------------------------------------------ helpers
     def knowledge(self, step: int) -> Knowledge:
@@ -190,8 +196,11 @@ class Mission:
     def _predict(self, know: Knowledge) -> tuple[object, NDArray[np.float64]]:
         """The belief phase of the decision: track update and prediction (the prior)."""
         st = self.stages
-        tracks = st.tracker.update(self.beliefs.prob, know)
-        prior = st.predictor.predict(self.beliefs.prob, know, tracks)
+        if self._uses_tracks:
+            tracks: object = st.tracker.update(self.beliefs.prob, know)
+        else:
+            tracks = Tracks.empty(self.scenario.n_uavs, self.scenario.n_targets)
+        prior = st.predictor.predict(self.beliefs.prob, know, tracks)  # type: ignore[arg-type]
         return tracks, prior
 
     def _decide(
@@ -242,7 +251,8 @@ class Mission:
         t0 = time.perf_counter()
         tracks, prior = self._predict(know)
         self._predict_ms = (time.perf_counter() - t0) * 1e3
-        self.beliefs.prob[w.uav_active] = prior[w.uav_active]
+        if self.method.prediction.kind is not PredictorKind.NONE:  # else prior == prob
+            self.beliefs.prob[w.uav_active] = prior[w.uav_active]
         self._open = (know, tracks, prior)
         return know
 
@@ -421,7 +431,7 @@ class Mission:
         if not candidates.any() or not w.uav_active.any():
             return newly
         cells = sc.grid.cell_at(w.targets.position)
-        prob = self.beliefs.prob[w.uav_active][:, cells]
+        prob = self.beliefs.prob[np.ix_(np.flatnonzero(w.uav_active), cells)]
         newly = candidates & np.any(prob >= sc.uav.confirm_threshold, axis=0)
         return newly
 

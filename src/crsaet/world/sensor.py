@@ -51,8 +51,15 @@ def observe(
         rng: the sensing stream.
     """
     out = []
+    targets = np.unique(np.asarray(target_cells, dtype=np.int64))
     for uid, cells in zip(uav_ids, grid.footprint_indices(uav_xy, sensor_radius), strict=True):
-        occupied = np.isin(cells, target_cells)
+        # membership by binary search in the few occupied cells (as np.isin, cheaper)
+        pos = np.searchsorted(targets, cells)
+        occupied = (
+            targets[np.minimum(pos, targets.size - 1)] == cells
+            if targets.size
+            else (np.zeros(cells.size, dtype=bool))
+        )
         rate = np.where(occupied, detection_prob, false_alarm_prob)
         out.append(Observation(int(uid), step, cells, rng.random(cells.size) < rate))
     return out

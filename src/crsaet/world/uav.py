@@ -35,6 +35,7 @@ Example:
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
@@ -48,7 +49,7 @@ from crsaet.geometry.dubins import DubinsPaths, sample_segments, shortest_paths
 if TYPE_CHECKING:
     from crsaet.config import Scenario
 
-__all__ = ["StepModel", "TableError", "local_goal", "transform"]
+__all__ = ["StepModel", "TableError", "local_goal", "shared_step_model", "transform"]
 
 _BISECTIONS = 64
 _REVERSAL_MARGIN = 1e-6
@@ -523,3 +524,16 @@ class StepModel:
         table = self._with_slopes(local)
         self._path_tables[n] = table
         return table
+
+
+@functools.lru_cache(maxsize=16)
+def shared_step_model(
+    step_distance: float, min_turn_radius: float, max_turn: float, resolution: int = 4097
+) -> StepModel:
+    """One :class:`StepModel` per parameter set, built once per process.
+
+    The table is immutable once built (its lazily filled path tables are deterministic), so
+    every mission, planner and environment of the same fleet can share it; building it
+    costs tens of milliseconds.
+    """
+    return StepModel(step_distance, min_turn_radius, max_turn, resolution)

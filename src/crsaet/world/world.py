@@ -13,7 +13,7 @@ from numpy.typing import NDArray
 from crsaet.config import Scenario
 from crsaet.world.events import StepEvents
 from crsaet.world.targets import TargetState, step_targets
-from crsaet.world.uav import StepModel
+from crsaet.world.uav import shared_step_model
 from crsaet.world.zones import clearance, zone_arrays
 
 PATH_SAMPLES = 8
@@ -25,7 +25,7 @@ class World:
 
     def __init__(self, scenario: Scenario) -> None:
         self.scenario = scenario
-        self.step_model = StepModel(
+        self.step_model = shared_step_model(
             scenario.step_distance, scenario.uav.min_turn_radius, scenario.uav.max_turn
         )
         self.uav_poses = np.array(
