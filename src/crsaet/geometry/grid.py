@@ -111,24 +111,35 @@ class Grid:
         """Flat indices of the cells whose centre lies within ``radius`` of each point.
 
         Only the bounding box of each disc is examined, so the cost is independent of M.
+        Within a disc the indices are in row-major order (rows are y). All points are
+        processed in one pass over boxes of a common size.
         """
         p = np.atleast_2d(np.asarray(xy, dtype=np.float64))
-        out: list[NDArray[np.int64]] = []
+        k = p.shape[0]
+        if k == 0:
+            return []
         r2 = radius * radius
-        for x, y in p:
-            x0 = max(int(np.floor((x - radius) / self.dx - 0.5)), 0)
-            x1 = min(int(np.ceil((x + radius) / self.dx - 0.5)), self.nx - 1)
-            y0 = max(int(np.floor((y - radius) / self.dy - 0.5)), 0)
-            y1 = min(int(np.ceil((y + radius) / self.dy - 0.5)), self.ny - 1)
-            if x1 < x0 or y1 < y0:
-                out.append(np.empty(0, dtype=np.int64))
-                continue
-            cx = (np.arange(x0, x1 + 1) + 0.5) * self.dx
-            cy = (np.arange(y0, y1 + 1) + 0.5) * self.dy
-            inside = (cx[None, :] - x) ** 2 + (cy[:, None] - y) ** 2 <= r2
-            iy, ix = np.nonzero(inside)
-            out.append(self.index(ix + x0, iy + y0))
-        return out
+        x, y = p[:, 0], p[:, 1]
+        x0 = np.maximum(np.floor((x - radius) / self.dx - 0.5).astype(np.int64), 0)
+        x1 = np.minimum(np.ceil((x + radius) / self.dx - 0.5).astype(np.int64), self.nx - 1)
+        y0 = np.maximum(np.floor((y - radius) / self.dy - 0.5).astype(np.int64), 0)
+        y1 = np.minimum(np.ceil((y + radius) / self.dy - 0.5).astype(np.int64), self.ny - 1)
+        bx = max(int((x1 - x0).max()) + 1, 0)
+        by = max(int((y1 - y0).max()) + 1, 0)
+        if bx == 0 or by == 0:
+            return [np.empty(0, dtype=np.int64) for _ in range(k)]
+        ix = x0[:, None] + np.arange(bx)  # (k, bx)
+        iy = y0[:, None] + np.arange(by)  # (k, by)
+        cx = (ix + 0.5) * self.dx
+        cy = (iy + 0.5) * self.dy
+        inside = (cx[:, None, :] - x[:, None, None]) ** 2 + (
+            cy[:, :, None] - y[:, None, None]
+        ) ** 2 <= r2
+        inside &= (ix <= x1[:, None])[:, None, :] & (iy <= y1[:, None])[:, :, None]
+        u, jy, jx = np.nonzero(inside)
+        flat = self.index(ix[u, jx], iy[u, jy])
+        counts = np.bincount(u, minlength=k)
+        return np.split(flat, np.cumsum(counts)[:-1])
 
     def contains(self, xy: ArrayLike) -> NDArray[np.bool_]:
         """True where point(s) lie inside the area (borders included)."""

@@ -1,0 +1,265 @@
+"""The simulator behind both environments: one :class:`~crsaet.sim.engine.Mission`, stepped.
+
+:class:`SearchCore` owns a mission of the real engine (the same world, sensing, Bayes
+fusion, communication and belief pipeline as ``crsaet run``, with the same random streams).
+A step: the agents' turn commands pass the safety guard, the mission advances (UAVs fly,
+targets move and evade, sensing, exchange, fusion, detection), the next step opens (events,
+intelligence reports, the belief pipeline's tracks and prediction), and the observations are
+built from what the UAVs know.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from crsaet.config import (
+    AllocationConfig,
+    AllocatorKind,
+    MethodConfig,
+    PlannerConfig,
+    PlannerKind,
+    PredictionConfig,
+    PredictorKind,
+    Scenario,
+)
+from crsaet.env.config import ActionKind, EnvConfig
+from crsaet.env.observations import WindowSampler, neighbour_features, own_features
+from crsaet.env.safety import SafetyLayer
+from crsaet.scenarios import resolve
+from crsaet.sim.engine import Decision, Mission, StepOutcome
+from crsaet.sim.knowledge import Knowledge
+from crsaet.sim.methods import get_method
+from crsaet.sim.metrics import MissionResult
+from crsaet.world.zones import clearance
+
+F64 = NDArray[np.float64]
+
+SENSING_ONLY = MethodConfig(
+    name="env",
+    description="Environment belief pipeline: sensing and fusion only, no prediction",
+    prediction=PredictionConfig(kind=PredictorKind.NONE),
+    allocation=AllocationConfig(kind=AllocatorKind.NONE),
+    planner=PlannerConfig(kind=PlannerKind.SWEEP),
+)
+"""The default belief pipeline: no prediction (the planner it names is never called)."""
+
+
+def load_scenario_arg(scenario: str | Path | Scenario) -> Scenario:
+    """A built-in name, a path to a TOML file, or a :class:`Scenario`."""
+    return scenario if isinstance(scenario, Scenario) else resolve(scenario)
+
+
+@dataclass
+class StepRecord:
+    """What the last step did, per UAV (``(n_uav,)`` arrays) and for the fleet."""
+
+    confirmed: int = 0
+    information: F64 = field(default_factory=lambda: np.zeros(0))
+    guard: NDArray[np.bool_] = field(default_factory=lambda: np.zeros(0, dtype=bool))
+    unsafe: NDArray[np.bool_] = field(default_factory=lambda: np.zeros(0, dtype=bool))
+    zone_entry: NDArray[np.bool_] = field(default_factory=lambda: np.zeros(0, dtype=bool))
+    separation: NDArray[np.bool_] = field(default_factory=lambda: np.zeros(0, dtype=bool))
+    requested: F64 = field(default_factory=lambda: np.zeros(0))
+    applied: F64 = field(default_factory=lambda: np.zeros(0))
+
+
+class SearchCore:
+    """One episode's state and step function, shared by the PettingZoo and Gymnasium envs.
+
+    Args:
+        scenario: a built-in name, a path or a :class:`Scenario`.
+        config: the env options.
+    """
+
+    def __init__(self, scenario: str | Path | Scenario, config: EnvConfig) -> None:
+        self.scenario = load_scenario_arg(scenario)
+        self.config = config
+        if config.method is None:
+            if config.method_overrides:
+                raise ValueError("method_overrides needs a method")
+            self.method = SENSING_ONLY
+        else:
+            self.method = get_method(config.method, config.method_overrides)
+        self.max_steps = int(config.max_steps or self.scenario.max_steps)
+        sc = self.scenario
+        self.n_uavs = sc.n_uavs
+        self.n_targets = sc.n_targets
+        self.grid = sc.grid
+        self.sampler = WindowSampler(self.grid, config.window, config.rotate)
+        self.safety = SafetyLayer(sc, enabled=config.safety)
+        self.max_turn = self.safety.max_turn
+        self.turns = np.linspace(-self.max_turn, self.max_turn, config.n_turns)
+        r = sc.uav.sensor_radius
+        self.footprint_cells = max(np.pi * r * r / (self.grid.dx * self.grid.dy), 1.0)
+        self.mission: Mission | None = None
+        self.know: Knowledge | None = None
+        self.last = StepRecord()
+        self.found_all = False
+        self.pending: Decision | None = None
+        """A method's decision for the open step (set by MethodPolicy), used for metrics."""
+
+    # ------------------------------------------------------------------ episode
+    def reset(self, seed: int, *, record: bool = False) -> Knowledge:
+        """Start an episode with ``seed`` (the seed of ``crsaet run``)."""
+        self.mission = Mission(
+            self.scenario, self.method, seed, record=record, max_steps=self.max_steps
+        )
+        self.mission.begin()
+        know = self.mission.start_step()
+        if know is None:  # a scenario without any active UAV at step 0
+            raise ValueError("the scenario has no active UAV at step 0")
+        self.know = know
+        self.last = StepRecord()
+        self.pending = None
+        self.found_all = False
+        return know
+
+    @property
+    def live(self) -> Mission:
+        if self.mission is None:
+            raise RuntimeError("reset() the environment before stepping it")
+        return self.mission
+
+    def commands(self, actions: NDArray[np.generic]) -> F64:
+        """Turn commands [rad] ``(n_uav,)`` from per-UAV actions (index or radians)."""
+        a = np.asarray(actions)
+        if self.config.action is ActionKind.DISCRETE:
+            return np.asarray(self.turns[a.astype(np.int64)], dtype=np.float64)
+        return np.clip(a.astype(np.float64), -self.max_turn, self.max_turn)
+
+    def step(self, commands: F64) -> StepOutcome:
+        """Fly ``commands`` (guarded), advance the mission and open the next step."""
+        m = self.live
+        know = self.know
+        assert know is not None
+        active = know.active
+        requested = np.where(active, commands, 0.0)
+        applied, unsafe = self.safety.apply(know.poses, active, requested)
+        decision = self.pending
+        self.pending = None
+        if decision is not None and not np.array_equal(
+            decision.plan.commands[active], applied[active]
+        ):
+            decision = None  # the commands are not the method's: do not book its metrics
+        out = m.advance(applied, decision, unsafe=unsafe)
+        self.last = self._record(out, requested, applied, unsafe, active)
+        self.found_all = out.all_found
+        self.know = m.start_step()
+        return out
+
+    def _record(
+        self,
+        out: StepOutcome,
+        requested: F64,
+        applied: F64,
+        unsafe: NDArray[np.bool_],
+        active: NDArray[np.bool_],
+    ) -> StepRecord:
+        m = self.live
+        sc = self.scenario
+        n = self.n_uavs
+        eta = sc.uav.uncertainty_decay
+        info = np.zeros(n)
+        for o in out.observations:
+            # after fusion, an observed cell holds eta * chi_before
+            info[o.uav] = float(m.beliefs.unc[o.uav, o.cells].sum()) / eta / self.footprint_cells
+        zone_entry = np.zeros(n, dtype=bool)
+        if m.world.zone_centers.shape[0]:
+            ids = np.flatnonzero(active)
+            if ids.size:
+                clear = clearance(
+                    out.paths[ids][:, :, :2], m.world.zone_centers, m.world.zone_radius
+                )
+                zone_entry[ids] = clear < 0.0
+        sep = np.zeros(n, dtype=bool)
+        ids = np.flatnonzero(active)
+        if ids.size >= 2:
+            xy = out.paths[ids][:, :, :2]
+            d = np.linalg.norm(xy[:, None] - xy[None, :], axis=-1).min(axis=-1)
+            np.fill_diagonal(d, np.inf)
+            sep[ids] = d.min(axis=1) < sc.uav.safe_distance
+        guard = active & (applied != requested)
+        return StepRecord(
+            confirmed=int(out.newly_detected.sum()),
+            information=info,
+            guard=guard,
+            unsafe=unsafe & active,
+            zone_entry=zone_entry,
+            separation=sep,
+            requested=requested,
+            applied=applied,
+        )
+
+    # ------------------------------------------------------------------ status
+    @property
+    def terminated(self) -> bool:
+        """Every target found (after all appearances), or no UAV left."""
+        return self.found_all or not self.live.world.uav_active.any()
+
+    @property
+    def truncated(self) -> bool:
+        """``max_steps`` flown without the episode terminating."""
+        return self.live.step >= self.max_steps and not self.terminated
+
+    @property
+    def active(self) -> NDArray[np.bool_]:
+        return self.live.world.uav_active.copy()
+
+    def rewards(self) -> F64:
+        """``(n_uav,)`` reward of each UAV for the last step (zero for inactive ones)."""
+        w = self.config.reward
+        r = self.last
+        if r.information.size == 0:
+            return np.zeros(self.n_uavs)
+        out = (
+            w.confirm * r.confirmed
+            + w.information * r.information
+            - w.guard * r.guard
+            - w.zone_entry * r.zone_entry
+            - w.separation * r.separation
+            - w.step_cost
+        )
+        return np.asarray(out, dtype=np.float64)
+
+    def uav_info(self, i: int) -> dict[str, Any]:
+        """The reward terms and the guard's intervention for UAV ``i`` at the last step."""
+        r = self.last
+        if r.information.size == 0:
+            return {"step": self.live.step}
+        return {
+            "step": self.live.step,
+            "confirmed": r.confirmed,
+            "information": float(r.information[i]),
+            "guard_intervened": bool(r.guard[i]),
+            "guard_unsafe": bool(r.unsafe[i]),
+            "requested_turn": float(r.requested[i]),
+            "applied_turn": float(r.applied[i]),
+            "zone_entry": bool(r.zone_entry[i]),
+            "separation_violation": bool(r.separation[i]),
+        }
+
+    def result(self) -> MissionResult:
+        """The mission's metrics so far (as ``crsaet run`` reports them)."""
+        return self.live.result()
+
+    # ------------------------------------------------------------------ observations
+    def observations(self) -> dict[str, NDArray[np.generic]]:
+        """Per-UAV arrays (leading UAV axis) of every observation key."""
+        m = self.live
+        know = self.know if self.know is not None else m.knowledge(m.step)
+        sc = self.scenario
+        ids = np.arange(self.n_uavs)
+        nb, mask = neighbour_features(know, sc.uav.comm_radius, self.config.max_neighbours)
+        return {
+            "own": own_features(know, sc.area.size),
+            "belief": self.sampler.sample(m.beliefs.prob, m.beliefs.unc, ids, know.poses),
+            "neighbours": nb,
+            "neighbours_mask": mask,
+            "found": np.asarray(know.found, dtype=np.int8),
+            "step": np.array([min(m.step, self.max_steps)], dtype=np.int64),
+        }

@@ -1,0 +1,134 @@
+"""What one UAV observes in the search environments: beliefs, never the ground truth.
+
+Per UAV i (see docs/env.md for the spaces):
+
+- ``own``: ``(5,)`` its pose and status: x / L_x, y / L_y, cos psi, sin psi, active.
+- ``belief``: ``(2, W, W)`` a window of its own maps around it: existence probability p^i
+  (channel 0) and uncertainty chi^i (channel 1), W cells a side, centred on its cell; north
+  up (row 0 is the southern row, as the grid's rows are y), or heading up when ``rotate``
+  (row index along the heading, column index to the right of it). Cells outside the area
+  read 0 in both channels (nothing to find, nothing to learn there).
+- ``neighbours``: ``(K, 4)`` the UAVs it communicates with (within R_comm), nearest first:
+  their position relative to it in its own frame divided by R_comm (forward, left) and
+  their relative heading (cos, sin); ``neighbours_mask`` ``(K,)`` marks the used slots.
+- ``found``: ``(n_targets,)`` the targets the fleet has confirmed (announced to all).
+- ``step``: ``(1,)`` the decision step k.
+
+Everything here is built from :class:`~crsaet.sim.knowledge.Knowledge` (the UAVs' own poses,
+the communication graph, the confirmed targets) and the UAVs' maps; the targets' true state
+is never read.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import NDArray
+
+from crsaet.geometry.grid import Grid
+from crsaet.sim.knowledge import Knowledge
+
+F32 = NDArray[np.float32]
+
+
+def own_features(know: Knowledge, size: tuple[float, float]) -> F32:
+    """``(n, 5)`` pose and status of every UAV (positions clipped to [-1, 2] areas)."""
+    p = know.poses
+    out = np.empty((p.shape[0], 5), dtype=np.float32)
+    out[:, 0] = np.clip(p[:, 0] / size[0], -1.0, 2.0)
+    out[:, 1] = np.clip(p[:, 1] / size[1], -1.0, 2.0)
+    out[:, 2] = np.cos(p[:, 2])
+    out[:, 3] = np.sin(p[:, 2])
+    out[:, 4] = know.active
+    return out
+
+
+class WindowSampler:
+    """Gathers W x W windows of per-UAV maps around poses (vectorised over UAVs).
+
+    Args:
+        grid: the search grid.
+        window: W [cells], odd.
+        rotate: heading up (sample in the UAV's frame, nearest cell) instead of north up.
+    """
+
+    def __init__(self, grid: Grid, window: int, rotate: bool) -> None:
+        self.grid = grid
+        self.window = int(window)
+        self.rotate = bool(rotate)
+        h = self.window // 2
+        offs = np.arange(-h, h + 1)
+        # north up: integer cell offsets; heading up: metric offsets in the UAV frame
+        self._di = offs[None, :]  # columns (x)
+        self._dj = offs[:, None]  # rows (y)
+        fwd, left = np.meshgrid(offs * grid.dx, offs * grid.dy, indexing="ij")
+        self._fwd = fwd[None]  # (1, W, W): rows along the heading
+        self._left = -left[None]  # columns to the right of the heading
+
+    def indices(self, poses: NDArray[np.float64]) -> tuple[NDArray[np.int64], NDArray[np.bool_]]:
+        """Flat cell indices ``(n, W, W)`` of each window and the inside-the-area mask."""
+        g = self.grid
+        x, y, psi = poses[:, 0], poses[:, 1], poses[:, 2]
+        if self.rotate:
+            c, s = np.cos(psi)[:, None, None], np.sin(psi)[:, None, None]
+            wx = x[:, None, None] + c * self._fwd - s * self._left
+            wy = y[:, None, None] + s * self._fwd + c * self._left
+            ix = np.floor(wx / g.dx).astype(np.int64)
+            iy = np.floor(wy / g.dy).astype(np.int64)
+        else:
+            cx = np.floor(x / g.dx).astype(np.int64)
+            cy = np.floor(y / g.dy).astype(np.int64)
+            shape = (x.size, self.window, self.window)
+            ix = np.broadcast_to(cx[:, None, None] + self._di[None], shape)
+            iy = np.broadcast_to(cy[:, None, None] + self._dj[None], shape)
+        inside = (ix >= 0) & (ix < g.nx) & (iy >= 0) & (iy < g.ny)
+        flat = np.where(inside, np.clip(iy, 0, g.ny - 1) * g.nx + np.clip(ix, 0, g.nx - 1), 0)
+        return flat.astype(np.int64), inside
+
+    def sample(
+        self,
+        prob: NDArray[np.float64],
+        unc: NDArray[np.float64],
+        uavs: NDArray[np.int64],
+        poses: NDArray[np.float64],
+    ) -> F32:
+        """``(k, 2, W, W)`` windows of the maps of ``uavs`` around their ``poses``."""
+        flat, inside = self.indices(poses)
+        rows = uavs[:, None, None]
+        out = np.empty((uavs.size, 2, self.window, self.window), dtype=np.float32)
+        out[:, 0] = np.where(inside, prob[rows, flat], 0.0)
+        out[:, 1] = np.where(inside, unc[rows, flat], 0.0)
+        return out
+
+
+def neighbour_features(
+    know: Knowledge, comm_radius: float, slots: int
+) -> tuple[F32, NDArray[np.int8]]:
+    """Relative poses ``(n, K, 4)`` of each UAV's neighbours (nearest first) and the mask.
+
+    Returns:
+        Features (forward / R_comm, left / R_comm, cos dpsi, sin dpsi) in each UAV's frame
+        and a ``(n, K)`` int8 mask (1 for a used slot); zeros in unused slots.
+    """
+    p = know.poses
+    n = p.shape[0]
+    feats = np.zeros((n, slots, 4), dtype=np.float32)
+    mask = np.zeros((n, slots), dtype=np.int8)
+    if slots == 0 or n < 2:
+        return feats, mask
+    d = p[None, :, :2] - p[:, None, :2]  # (i, j, 2): j relative to i, world frame
+    dist = np.hypot(d[..., 0], d[..., 1])
+    dist = np.where(know.neighbours, dist, np.inf)
+    order = np.argsort(dist, axis=1, kind="stable")[:, :slots]
+    take = np.take_along_axis(dist, order, axis=1)
+    used = np.isfinite(take)
+    c, s = np.cos(p[:, 2])[:, None], np.sin(p[:, 2])[:, None]
+    dx = np.take_along_axis(d[..., 0], order, axis=1)
+    dy = np.take_along_axis(d[..., 1], order, axis=1)
+    dpsi = p[order, 2] - p[:, None, 2]
+    k = order.shape[1]
+    feats[:, :k, 0] = np.where(used, (c * dx + s * dy) / comm_radius, 0.0)
+    feats[:, :k, 1] = np.where(used, (-s * dx + c * dy) / comm_radius, 0.0)
+    feats[:, :k, 2] = np.where(used, np.cos(dpsi), 0.0)
+    feats[:, :k, 3] = np.where(used, np.sin(dpsi), 0.0)
+    mask[:, :k] = used
+    return feats, mask

@@ -1,0 +1,109 @@
+"""The Gymnasium environment ``crsaet/Search-v0``: one centralised action for the fleet.
+
+The observation stacks every UAV's observation (UAV axis first; ``own[:, 4]`` says which
+UAVs are still active); the action holds one turn command per UAV (ignored for failed
+UAVs); the reward is the sum of the UAVs' rewards.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from numpy.typing import NDArray
+
+from crsaet.config import Scenario
+from crsaet.env.config import EnvConfig
+from crsaet.env.core import SearchCore
+from crsaet.env.render import Renderer
+from crsaet.env.spaces import fleet_action_space, fleet_observation_space
+
+
+class SearchEnv(gym.Env[dict[str, Any], Any]):
+    """Cooperative search for evasive targets with a centrally controlled fleet.
+
+    Args:
+        scenario: a built-in name, a path to a scenario file, or a :class:`Scenario`.
+        render_mode: None, ``"rgb_array"`` or ``"human"``.
+        **options: :class:`~crsaet.env.config.EnvConfig` fields.
+    """
+
+    # gymnasium declares metadata an instance attribute, so no ClassVar here
+    metadata = {"render_modes": ["rgb_array", "human"], "render_fps": 5}  # noqa: RUF012
+
+    def __init__(
+        self,
+        scenario: str | Path | Scenario = "scenario1",
+        render_mode: str | None = None,
+        **options: Any,
+    ) -> None:
+        self.config = EnvConfig.build(options)
+        self.core = SearchCore(scenario, self.config)
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(f"render_mode must be one of {self.metadata['render_modes']}")
+        self.render_mode = render_mode
+        c = self.core
+        self.observation_space = fleet_observation_space(
+            c.n_uavs, self.config.window, self.config.max_neighbours, c.n_targets, c.max_steps
+        )
+        self.action_space = fleet_action_space(
+            self.config.action, c.max_turn, self.config.n_turns, c.n_uavs
+        )
+        self._renderer: Renderer | None = None
+
+    def reset(
+        self, *, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[dict[str, Any], dict[str, Any]]:
+        """Start an episode; ``seed`` is the mission seed of ``crsaet run --seed``."""
+        super().reset(seed=seed)
+        episode_seed = int(seed) if seed is not None else int(self.np_random.integers(2**31 - 1))
+        self.core.reset(episode_seed, record=bool(options and options.get("record")))
+        if self._renderer is not None:
+            self._renderer.reset()
+        if self.render_mode == "human":
+            self.render()
+        return self.core.observations(), self._info()
+
+    def _info(self) -> dict[str, Any]:
+        c = self.core
+        per = [c.uav_info(i) for i in range(c.n_uavs)]
+        info: dict[str, Any] = {"step": c.live.step, "active": c.active}
+        if len(per[0]) > 1:
+            info["confirmed"] = per[0]["confirmed"]
+            info["guard_intervened"] = np.array([p["guard_intervened"] for p in per])
+            info["guard_unsafe"] = np.array([p["guard_unsafe"] for p in per])
+            info["zone_entry"] = np.array([p["zone_entry"] for p in per])
+            info["separation_violation"] = np.array([p["separation_violation"] for p in per])
+            info["information"] = np.array([p["information"] for p in per])
+        return info
+
+    def step(self, action: Any) -> tuple[dict[str, Any], float, bool, bool, dict[str, Any]]:
+        c = self.core
+        act = np.asarray(action).reshape(-1)
+        active = c.active
+        turns = np.where(active, c.commands(act), 0.0)
+        c.step(turns)
+        reward = float(c.rewards()[active].sum())
+        if self.render_mode == "human":
+            self.render()
+        return c.observations(), reward, c.terminated, c.truncated, self._info()
+
+    def render(self) -> NDArray[np.uint8] | None:
+        """An RGB frame (``rgb_array``), or a matplotlib window (``human``)."""
+        if self.render_mode is None:
+            return None
+        if self._renderer is None:
+            self._renderer = Renderer(self.core, human=self.render_mode == "human")
+        return self._renderer.draw()
+
+    def close(self) -> None:
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
+
+    @property
+    def mission_result(self) -> Any:
+        """The episode's metrics, as ``crsaet run`` writes them to ``result.json``."""
+        return self.core.result()

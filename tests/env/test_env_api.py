@@ -1,0 +1,178 @@
+"""The environments pass PettingZoo's and Gymnasium's own checkers, and keep their promises:
+observations inside their spaces and free of ground truth, failures remove agents,
+termination when every target is found, the guard in the loop."""
+
+from __future__ import annotations
+
+import gymnasium
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env
+from pettingzoo.test import parallel_api_test, parallel_seed_test
+
+import crsaet.env
+from crsaet.env import ENV_ID, parallel_env
+from crsaet.errors import MethodError
+
+
+@pytest.mark.parametrize("action", ["continuous", "discrete"])
+def test_parallel_env_passes_the_pettingzoo_api_test(action: str) -> None:
+    parallel_api_test(parallel_env("scenario2", action=action, max_steps=40), num_cycles=40)
+
+
+def test_parallel_env_passes_the_pettingzoo_seed_test() -> None:
+    parallel_seed_test(lambda: parallel_env("scenario1", max_steps=30), num_cycles=30)
+
+
+@pytest.mark.parametrize("options", [{}, {"action": "discrete", "rotate": True}])
+def test_gymnasium_env_passes_check_env(options: dict[str, object]) -> None:
+    env = gymnasium.make(ENV_ID, scenario="scenario1", max_steps=20, **options)
+    check_env(env.unwrapped, skip_render_check=True)
+
+
+def test_gymnasium_env_is_registered_on_import() -> None:
+    assert crsaet.env.ENV_ID in gymnasium.registry
+    env = gymnasium.make(ENV_ID, scenario="scenario3", max_steps=5)
+    obs, _ = env.reset(seed=0)
+    assert obs["belief"].shape == (7, 2, 21, 21)
+    assert env.action_space.shape == (7,)
+
+
+def test_unknown_option_is_an_error_naming_the_allowed_keys() -> None:
+    with pytest.raises(MethodError, match=r"allowed keys here: .*window"):
+        parallel_env("scenario1", windw=11)
+
+
+def test_failed_uav_leaves_the_episode() -> None:
+    env = parallel_env("scenario2", max_steps=40)  # UAV 4 fails at step 30
+    env.reset(seed=0)
+    left_at = None
+    for k in range(35):
+        actions = {a: np.zeros(1) for a in env.agents}
+        _, _, term, _, _ = env.step(actions)
+        if term.get("uav_4"):
+            left_at = k
+    assert left_at == 29  # the step after which step 30's failure applies
+    assert "uav_4" not in env.agents and len(env.agents) == 6
+
+
+def test_observations_lie_in_their_spaces_and_windows_are_centred() -> None:
+    env = parallel_env("scenario1", window=5, max_steps=10)
+    obs, _ = env.reset(seed=1)
+    for a, o in obs.items():
+        assert env.observation_space(a).contains(o)
+    core = env.core
+    m = core.live
+    i = 0
+    x, y, _ = m.world.uav_poses[i]
+    cell = core.grid.cell_at(np.array([x, y]))
+    assert obs["uav_1"]["belief"][0, 2, 2] == np.float32(m.beliefs.prob[i, cell])
+    assert obs["uav_1"]["belief"][1, 2, 2] == np.float32(m.beliefs.unc[i, cell])
+    # UAV 1 starts at the south-west corner: the window's lower-left reaches outside
+    assert obs["uav_1"]["belief"][0, 0, 0] == 0.0
+
+
+def test_rotated_window_puts_the_heading_up() -> None:
+    env = parallel_env("scenario1", window=7, rotate=True, max_steps=3)
+    env.reset(seed=0)
+    core, m = env.core, env.core.live
+    poses = m.world.uav_poses.copy()
+    flat, inside = core.sampler.indices(poses)
+    # UAV 1 heads north (pi/2): the window's forward axis (rows) must run north
+    ahead = core.grid.cell_at(poses[0, :2] + np.array([0.0, 3 * core.grid.dy]))
+    assert inside[0, 6, 3] and flat[0, 6, 3] == ahead
+
+
+def test_observations_do_not_read_the_ground_truth() -> None:
+    env = parallel_env("scenario3", max_steps=12)
+    env.reset(seed=0)
+    truth = env.core.live.world.targets
+
+    class Poisoned:
+        def __getattr__(self, name: str) -> object:
+            raise AssertionError(f"observation read the targets' truth ({name})")
+
+    for _ in range(10):
+        env.step({a: np.zeros(1) for a in env.agents})
+        env.core.live.world.targets = Poisoned()  # type: ignore[assignment]
+        try:
+            env._observe(env.agents)
+        finally:
+            env.core.live.world.targets = truth
+
+
+def test_episode_terminates_when_every_target_is_found() -> None:
+    from crsaet.env.policies import MethodPolicy
+
+    env = parallel_env("scenario1", method="sweep")
+    policy = MethodPolicy("sweep")
+    obs, _ = env.reset(seed=0)
+    policy.reset(env)
+    total = 0
+    while env.agents:
+        obs, _rew, term, trunc, _info = env.step(policy.act(obs, env))
+        total += 1
+    res = env.mission_result
+    assert res.found_all and total == res.steps_to_all
+    assert all(term.values()) and not any(trunc.values())
+    assert all(o["found"].all() for o in obs.values())
+
+
+def test_truncation_at_max_steps() -> None:
+    env = gymnasium.make(ENV_ID, scenario="scenario3", max_steps=7)
+    env.reset(seed=0)
+    flags = []
+    for _ in range(7):
+        _, _, term, trunc, _ = env.step(np.zeros(7))
+        flags.append((term, trunc))
+    assert flags[-1] == (False, True) and all(f == (False, False) for f in flags[:-1])
+
+
+def test_guard_replaces_a_command_that_would_enter_a_zone() -> None:
+    from crsaet.config import Scenario
+
+    data = {
+        "name": "zone-ahead",
+        "uavs": [{"position": [1000.0, 1000.0], "heading": 0.0}],
+        "targets": [{"position": [5000.0, 5000.0], "speed": 0.0, "heading": 0.0}],
+        "no_fly_zones": [{"center": [1600.0, 1000.0], "radius": 300.0, "margin": 150.0}],
+    }
+    sc = Scenario.model_validate(data)
+    guarded = parallel_env(sc, max_steps=8)
+    free = parallel_env(sc, max_steps=8, safety=False)
+    guarded.reset(seed=0)
+    free.reset(seed=0)
+    interventions = entries_guarded = entries_free = 0
+    for _ in range(8):
+        _, rg, _, _, ig = guarded.step({"uav_1": np.zeros(1)})
+        _, _rf, _, _, if_ = free.step({"uav_1": np.zeros(1)})
+        interventions += ig["uav_1"]["guard_intervened"]
+        entries_guarded += ig["uav_1"]["zone_entry"]
+        entries_free += if_["uav_1"]["zone_entry"]
+        if ig["uav_1"]["guard_intervened"]:
+            assert ig["uav_1"]["applied_turn"] != ig["uav_1"]["requested_turn"]
+            assert rg["uav_1"] <= ig["uav_1"]["information"] - 1.0 + 1e-9
+    assert interventions >= 1 and entries_guarded == 0 and entries_free >= 1
+    assert guarded.mission_result.nfz_entries == 0
+
+
+def test_reward_terms_follow_their_weights() -> None:
+    env = parallel_env("scenario1", max_steps=5, reward={"information": 2.0, "step_cost": 0.5})
+    env.reset(seed=0)
+    _, rew, _, _, info = env.step({a: np.zeros(1) for a in env.agents})
+    for a, r in rew.items():
+        i = info[a]
+        assert 0.0 < i["information"] <= 1.5  # fresh ground, in footprints
+        expected = 2.0 * i["information"] - 0.5 + 10.0 * i["confirmed"]
+        expected -= 1.0 * i["separation_violation"] + 1.0 * i["guard_intervened"]
+        assert r == pytest.approx(expected)
+
+
+def test_render_rgb_array() -> None:
+    env = parallel_env("scenario1", render_mode="rgb_array", max_steps=3)
+    env.reset(seed=0)
+    env.step({a: np.zeros(1) for a in env.agents})
+    frame = env.render()
+    assert frame is not None and frame.ndim == 3 and frame.shape[2] == 3
+    assert frame.dtype == np.uint8 and frame.std() > 0
+    env.close()
