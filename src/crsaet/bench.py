@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import platform
 import time
-from typing import Annotated
+from typing import Annotated, Any
 
 import numpy as np
 import typer
@@ -39,6 +39,103 @@ def bench_step(scenario: str, method: str, steps: int, seed: int = 0) -> dict[st
     }
 
 
+def env_scenario(n_uavs: int, cells: int, n_targets: int = 5, cell_size: float = 60.0) -> Any:
+    """A square scenario of ``cells x cells`` cells for the throughput benchmark.
+
+    The UAVs start evenly spaced along the southern border heading north (as in the paper's
+    layouts); the targets sit at fixed, evenly spread positions, moving at 8 m/s. No zones.
+    """
+    from crsaet.config import Scenario
+
+    side = cells * cell_size
+    xs = np.linspace(0.05 * side, 0.95 * side, n_uavs) if n_uavs > 1 else [0.5 * side]
+    golden = 0.6180339887498949
+    targets = [
+        {
+            "position": [
+                side * (0.15 + 0.7 * ((j * golden) % 1.0)),
+                side * (0.3 + 0.6 * j / max(n_targets, 1)),
+            ],
+            "speed": 8.0,
+            "heading": float(j),
+        }
+        for j in range(n_targets)
+    ]
+    return Scenario.model_validate(
+        {
+            "name": f"bench-{n_uavs}uav-{cells}x{cells}",
+            "area": {"size": [side, side], "cells": [cells, cells]},
+            "uavs": [{"position": [float(x), 100.0], "heading": np.pi / 2} for x in xs],
+            "targets": targets,
+        }
+    )
+
+
+def bench_env(scenario: Any, steps: int, seed: int = 0, kind: str = "parallel") -> dict[str, float]:
+    """Env steps per second with uniformly random turn commands.
+
+    The step includes the world step, sensing, fusion, communication and the observations
+    (no planner: the actions come from the agent); resets between episodes are included in
+    the totals and also reported on their own.
+
+    Args:
+        scenario: a name, path or :class:`~crsaet.config.Scenario`.
+        steps: env steps to time.
+        kind: ``"parallel"`` (PettingZoo, one agent per UAV) or ``"gym"`` (centralised).
+    """
+    from crsaet.env import parallel_env
+    from crsaet.env.search import SearchEnv
+
+    rng = np.random.default_rng(seed)
+    env: Any = parallel_env(scenario) if kind == "parallel" else SearchEnv(scenario)
+    mt = env.core.max_turn
+    n = env.core.n_uavs
+    done, episodes, reset_s = 0, 0, 0.0
+    t_wall, t_cpu = time.perf_counter(), time.process_time()
+    while done < steps:
+        t = time.perf_counter()
+        env.reset(seed=seed + episodes)
+        reset_s += time.perf_counter() - t
+        episodes += 1
+        if kind == "parallel":
+            while env.agents and done < steps:
+                env.step({a: rng.uniform(-mt, mt, 1) for a in env.agents})
+                done += 1
+        else:
+            end = False
+            while not end and done < steps:
+                _, _, term, trunc, _ = env.step(rng.uniform(-mt, mt, n))
+                end = term or trunc
+                done += 1
+    wall = time.perf_counter() - t_wall
+    cpu = time.process_time() - t_cpu
+    return {
+        "steps": float(done),
+        "episodes": float(episodes),
+        "steps_per_s": done / wall,
+        "steps_per_cpu_s": done / cpu,
+        "steps_per_s_without_resets": done / max(wall - reset_s, 1e-12),
+        "reset_ms": reset_s / episodes * 1e3,
+    }
+
+
+ENV_SIZES = {
+    "7x1e4": ("scenario1", 3000),
+    "50x1e6": ((50, 1000), 30),
+    "4x40x40": ((4, 40), 3000),
+}
+"""The benchmark's sizes: (scenario or (UAVs, cells per side), steps timed)."""
+
+
+def load_average() -> str:
+    try:
+        import os
+
+        return "load {:.2f} {:.2f} {:.2f} on {} cores".format(*os.getloadavg(), os.cpu_count())
+    except OSError:  # pragma: no cover - platforms without getloadavg
+        return "load unknown"
+
+
 def register(app: typer.Typer) -> None:
     bench = typer.Typer(help="Speed benchmarks.", no_args_is_help=True)
     app.add_typer(bench, name="bench")
@@ -67,5 +164,56 @@ def register(app: typer.Typer) -> None:
                 f"{r['p95_ms']:.2f}",
                 f"{r['mean_ms']:.2f}",
                 f"{r['wall_s_per_step']:.3f}",
+            )
+        console.print(table)
+
+    @bench.command("env")
+    def env(
+        size: Annotated[
+            list[str] | None, typer.Option(help=f"Sizes: {', '.join(ENV_SIZES)} (default all)")
+        ] = None,
+        steps: Annotated[int | None, typer.Option(help="Steps per size (default per size)")] = None,
+        kind: Annotated[str, typer.Option(help="parallel (PettingZoo) or gym")] = "parallel",
+        seed: Annotated[int, typer.Option(help="Seed")] = 0,
+    ) -> None:
+        """Env steps per second with random actions (world, sensing, fusion, comms,
+        observations; no planner)."""
+        table = Table(
+            title=f"{kind} env steps/s, random actions "
+            f"({platform.processor() or platform.machine()}, "
+            f"python {platform.python_version()}, {load_average()})"
+        )
+        for col in (
+            "size",
+            "UAVs",
+            "cells",
+            "steps",
+            "steps/s",
+            "steps/cpu-s",
+            "w/o resets",
+            "reset ms",
+        ):
+            table.add_column(col, justify="right")
+        for name in size or list(ENV_SIZES):
+            if name not in ENV_SIZES:
+                raise typer.BadParameter(
+                    f"unknown size {name!r}; choose from {', '.join(ENV_SIZES)}"
+                )
+            spec, default_steps = ENV_SIZES[name]
+            sc: Any = spec if isinstance(spec, str) else env_scenario(*spec)
+            if isinstance(sc, str):
+                from crsaet.scenarios import resolve
+
+                sc = resolve(sc)
+            r = bench_env(sc, steps or default_steps, seed, kind)
+            table.add_row(
+                name,
+                str(sc.n_uavs),
+                f"{sc.grid.n_cells:.0e}",
+                f"{r['steps']:.0f}",
+                f"{r['steps_per_s']:.0f}",
+                f"{r['steps_per_cpu_s']:.0f}",
+                f"{r['steps_per_s_without_resets']:.0f}",
+                f"{r['reset_ms']:.1f}",
             )
         console.print(table)
