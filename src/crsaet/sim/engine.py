@@ -200,6 +200,11 @@ class Mission:
             tracks: object = st.tracker.update(self.beliefs.prob, know)
         else:
             tracks = Tracks.empty(self.scenario.n_uavs, self.scenario.n_targets)
+        if self.method.prediction.kind is PredictorKind.NONE:
+            # the identity (with or without peak hold): a read-only view, no copy
+            prior = self.beliefs.prob.view()
+            prior.flags.writeable = False
+            return tracks, prior
         prior = st.predictor.predict(self.beliefs.prob, know, tracks)  # type: ignore[arg-type]
         return tracks, prior
 
