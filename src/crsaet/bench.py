@@ -122,7 +122,7 @@ def bench_env(scenario: Any, steps: int, seed: int = 0, kind: str = "parallel") 
 ENV_SIZES = {
     "7x1e4": ("scenario1", 3000),
     "50x1e6": ((50, 1000), 30),
-    "4x40x40": ((4, 40), 3000),
+    "4x40x40": ((4, 40, 1), 3000),
 }
 """The benchmark's sizes: (scenario or (UAVs, cells per side), steps timed)."""
 
