@@ -119,19 +119,20 @@ def bench_env(scenario: Any, steps: int, seed: int = 0, kind: str = "parallel") 
     }
 
 
-ENV_SIZES = {
+ENV_SIZES: dict[str, tuple[str | tuple[int, int, int], int]] = {
     "7x1e4": ("scenario1", 3000),
-    "50x1e6": ((50, 1000), 30),
+    "50x1e6": ((50, 1000, 5), 30),
     "4x40x40": ((4, 40, 1), 3000),
 }
-"""The benchmark's sizes: (scenario or (UAVs, cells per side), steps timed)."""
+"""The benchmark's sizes: (built-in scenario, or (UAVs, cells per side, targets)), steps."""
 
 
 def load_average() -> str:
     try:
         import os
 
-        return "load {:.2f} {:.2f} {:.2f} on {} cores".format(*os.getloadavg(), os.cpu_count())
+        one, five, fifteen = os.getloadavg()
+        return f"load {one:.2f} {five:.2f} {fifteen:.2f} on {os.cpu_count()} cores"
     except OSError:  # pragma: no cover - platforms without getloadavg
         return "load unknown"
 
@@ -200,11 +201,12 @@ def register(app: typer.Typer) -> None:
                     f"unknown size {name!r}; choose from {', '.join(ENV_SIZES)}"
                 )
             spec, default_steps = ENV_SIZES[name]
-            sc: Any = spec if isinstance(spec, str) else env_scenario(*spec)
-            if isinstance(sc, str):
+            if isinstance(spec, str):
                 from crsaet.scenarios import resolve
 
-                sc = resolve(sc)
+                sc = resolve(spec)
+            else:
+                sc = env_scenario(*spec)
             r = bench_env(sc, steps or default_steps, seed, kind)
             table.add_row(
                 name,

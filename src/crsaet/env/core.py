@@ -165,9 +165,14 @@ class SearchCore:
         n = self.n_uavs
         eta = sc.uav.uncertainty_decay
         info = np.zeros(n)
-        for o in out.observations:
+        obs = [o for o in out.observations if o.cells.size]
+        if obs:
             # after fusion, an observed cell holds eta * chi_before
-            info[o.uav] = float(m.beliefs.unc[o.uav, o.cells].sum()) / eta / self.footprint_cells
+            m_cells = m.beliefs.unc.shape[1]
+            keys = np.concatenate([o.cells + o.uav * m_cells for o in obs])
+            starts = np.cumsum([0] + [o.cells.size for o in obs[:-1]])
+            sums = np.add.reduceat(m.beliefs.unc.reshape(-1).take(keys), starts)
+            info[[o.uav for o in obs]] = sums / eta / self.footprint_cells
         zone_entry = np.zeros(n, dtype=bool)
         if m.world.zone_centers.shape[0]:
             ids = np.flatnonzero(active)
@@ -228,20 +233,38 @@ class SearchCore:
 
     def uav_info(self, i: int) -> dict[str, Any]:
         """The reward terms and the guard's intervention for UAV ``i`` at the last step."""
+        return self.uav_infos()[i]
+
+    def uav_infos(self) -> list[dict[str, Any]]:
+        """:meth:`uav_info` of every UAV (one conversion of the arrays for the fleet)."""
         r = self.last
+        step = self.live.step
         if r.information.size == 0:
-            return {"step": self.live.step}
-        return {
-            "step": self.live.step,
-            "confirmed": r.confirmed,
-            "information": float(r.information[i]),
-            "guard_intervened": bool(r.guard[i]),
-            "guard_unsafe": bool(r.unsafe[i]),
-            "requested_turn": float(r.requested[i]),
-            "applied_turn": float(r.applied[i]),
-            "zone_entry": bool(r.zone_entry[i]),
-            "separation_violation": bool(r.separation[i]),
-        }
+            return [{"step": step} for _ in range(self.n_uavs)]
+        cols = zip(
+            r.information.tolist(),
+            r.guard.tolist(),
+            r.unsafe.tolist(),
+            r.requested.tolist(),
+            r.applied.tolist(),
+            r.zone_entry.tolist(),
+            r.separation.tolist(),
+            strict=True,
+        )
+        return [
+            {
+                "step": step,
+                "confirmed": r.confirmed,
+                "information": inf,
+                "guard_intervened": g,
+                "guard_unsafe": u,
+                "requested_turn": req,
+                "applied_turn": app,
+                "zone_entry": z,
+                "separation_violation": sep,
+            }
+            for inf, g, u, req, app, z, sep in cols
+        ]
 
     def result(self) -> MissionResult:
         """The mission's metrics so far (as ``crsaet run`` reports them)."""

@@ -74,15 +74,19 @@ class WindowSampler:
             wy = y[:, None, None] + s * self._fwd + c * self._left
             ix = np.floor(wx / g.dx).astype(np.int64)
             iy = np.floor(wy / g.dy).astype(np.int64)
-        else:
-            cx = np.floor(x / g.dx).astype(np.int64)
-            cy = np.floor(y / g.dy).astype(np.int64)
-            shape = (x.size, self.window, self.window)
-            ix = np.broadcast_to(cx[:, None, None] + self._di[None], shape)
-            iy = np.broadcast_to(cy[:, None, None] + self._dj[None], shape)
-        inside = (ix >= 0) & (ix < g.nx) & (iy >= 0) & (iy < g.ny)
-        flat = np.where(inside, np.clip(iy, 0, g.ny - 1) * g.nx + np.clip(ix, 0, g.nx - 1), 0)
-        return flat.astype(np.int64), inside
+            inside = (ix >= 0) & (ix < g.nx) & (iy >= 0) & (iy < g.ny)
+            flat = np.clip(iy, 0, g.ny - 1) * g.nx + np.clip(ix, 0, g.nx - 1)
+            return flat, inside
+        # north up: separable rows and columns
+        cols = np.floor(x / g.dx).astype(np.int64)[:, None] + self._di  # (n, W)
+        rows = np.floor(y / g.dy).astype(np.int64)[:, None] + self._dj[:, 0]  # (n, W)
+        col_ok = (cols >= 0) & (cols < g.nx)
+        row_ok = (rows >= 0) & (rows < g.ny)
+        np.clip(cols, 0, g.nx - 1, out=cols)
+        np.clip(rows, 0, g.ny - 1, out=rows)
+        flat = rows[:, :, None] * g.nx + cols[:, None, :]
+        inside = row_ok[:, :, None] & col_ok[:, None, :]
+        return flat, inside
 
     def sample(
         self,
@@ -93,10 +97,11 @@ class WindowSampler:
     ) -> F32:
         """``(k, 2, W, W)`` windows of the maps of ``uavs`` around their ``poses``."""
         flat, inside = self.indices(poses)
-        rows = uavs[:, None, None]
+        keys = flat + (uavs * prob.shape[1])[:, None, None]
         out = np.empty((uavs.size, 2, self.window, self.window), dtype=np.float32)
-        out[:, 0] = np.where(inside, prob[rows, flat], 0.0)
-        out[:, 1] = np.where(inside, unc[rows, flat], 0.0)
+        out[:, 0] = prob.reshape(-1).take(keys)
+        out[:, 1] = unc.reshape(-1).take(keys)
+        out *= inside[:, None]
         return out
 
 

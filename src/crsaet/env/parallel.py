@@ -92,7 +92,8 @@ class ParallelSearchEnv(ParallelEnv):
         self.core.reset(episode_seed, record=bool(options and options.get("record")))
         self.agents = [a for a in self.possible_agents if self.core.active[self._index[a]]]
         obs = self._observe(self.agents)
-        infos = {a: self.core.uav_info(self._index[a]) for a in self.agents}
+        per_uav = self.core.uav_infos()
+        infos = {a: per_uav[self._index[a]] for a in self.agents}
         if self._renderer is not None:
             self._renderer.reset()
         if self.render_mode == "human":
@@ -135,7 +136,8 @@ class ParallelSearchEnv(ParallelEnv):
         rewards = {a: float(rewards_all[self._index[a]]) for a in acting}
         terminations = {a: bool(done or not active[self._index[a]]) for a in acting}
         truncations = {a: bool(trunc) for a in acting}
-        infos = {a: core.uav_info(self._index[a]) for a in acting}
+        per_uav = core.uav_infos()
+        infos = {a: per_uav[self._index[a]] for a in acting}
         self.agents = [a for a in acting if not (terminations[a] or truncations[a])]
         if self.render_mode == "human":
             self.render()

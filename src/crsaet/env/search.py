@@ -68,7 +68,7 @@ class SearchEnv(gym.Env[dict[str, Any], Any]):
 
     def _info(self) -> dict[str, Any]:
         c = self.core
-        per = [c.uav_info(i) for i in range(c.n_uavs)]
+        per = c.uav_infos()
         info: dict[str, Any] = {"step": c.live.step, "active": c.active}
         if len(per[0]) > 1:
             info["confirmed"] = per[0]["confirmed"]
