@@ -3,11 +3,13 @@
 
     python examples/train_ppo.py [timesteps] [out.csv]
 
-The scenario: 2 UAVs, 2 slow targets, 2400 m x 2400 m (40 x 40 cells), 120 steps. The
+The scenario: 2 UAVs, 2 slow targets off the UAVs' straight tracks, 2400 m x 2400 m
+(40 x 40 cells), 120 steps. The
 centralised env (crsaet/Search-v0) is flattened for the MLP policy. Every ``eval_every``
 timesteps the policy is evaluated on seeds 1000-1009 and one CSV row written (timesteps,
 mean return, fraction of episodes that found every target, mean steps to all with the
-step limit for failures); the sweep and crs-aet+ on the same seeds give the reference line.
+step limit for failures); the sweep, crs-aet+ and straight flight on the same seeds give
+the reference lines.
 """
 
 from __future__ import annotations
@@ -34,9 +36,11 @@ SCENARIO = Scenario.model_validate(
             {"position": [600.0, 100.0], "heading": 1.5707963267948966},
             {"position": [1800.0, 100.0], "heading": 1.5707963267948966},
         ],
+        # off the UAVs' straight tracks (x = 600 +- 400 and 1800 +- 400): flying straight
+        # never finds them
         "targets": [
-            {"position": [700.0, 1700.0], "speed": 3.0, "heading": 0.0},
-            {"position": [1900.0, 1300.0], "speed": 3.0, "heading": 3.0},
+            {"position": [1200.0, 1800.0], "speed": 3.0, "heading": 0.0},
+            {"position": [2300.0, 900.0], "speed": 3.0, "heading": 1.5707963267948966},
         ],
     }
 )
@@ -95,5 +99,8 @@ if __name__ == "__main__":
             ret, ok, st = evaluate(MethodPolicy(name), method=name)
             writer.writerow([name, 0, f"{ret:.2f}", ok, st])
             print(f"{name}: return {ret:.1f}, found all {ok:.0%}, steps {st}")
+        ret, ok, st = evaluate(lambda o: np.zeros(2))
+        writer.writerow(["straight", 0, f"{ret:.2f}", ok, st])
+        print(f"straight: return {ret:.1f}, found all {ok:.0%}, steps {st}")
         model = PPO("MlpPolicy", make_env(), n_steps=512, batch_size=128, seed=0, verbose=0)
         model.learn(timesteps, callback=Evaluate(max(timesteps // 10, 512), writer))

@@ -41,3 +41,22 @@ def test_footprint_matches_brute_force(x: float, y: float, r: float) -> None:
 def test_paper_footprint_size() -> None:
     n = int(G.footprint_mask(np.array([[3010.0, 3010.0]]), 800.0).sum())
     assert abs(n - np.pi * 800**2 / 3600) < 15  # ~558 cells
+
+
+def test_footprints_of_many_points_are_the_discs_in_row_major_order() -> None:
+    """The one-pass footprint equals a brute-force disc over the whole grid, per point."""
+    import numpy as np
+
+    from crsaet.geometry.grid import Grid
+
+    g = Grid(size=(1000.0, 3000.0), cells=(37, 53))
+    rng = np.random.default_rng(3)
+    cx = (np.arange(g.nx) + 0.5) * g.dx
+    cy = (np.arange(g.ny) + 0.5) * g.dy
+    for radius in (20.0, 300.0, 2500.0):
+        pts = rng.uniform(-800.0, 3800.0, (25, 2))
+        got = g.footprint_indices(pts, radius)
+        for p, cells in zip(pts, got, strict=True):
+            d2 = (cx[None, :] - p[0]) ** 2 + (cy[:, None] - p[1]) ** 2
+            assert np.array_equal(cells, np.flatnonzero(d2 <= radius * radius))
+    assert g.footprint_indices(np.empty((0, 2)), 100.0) == []
