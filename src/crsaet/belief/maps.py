@@ -113,8 +113,8 @@ class BeliefMaps:
             idx, inverse = np.unique(np.concatenate(keys), return_inverse=True)
             delta = np.bincount(inverse, weights=np.concatenate(llrs), minlength=idx.size)
             prob = self.prob.reshape(-1)
-            p = np.clip(prob[idx], P_MIN, P_MAX)
-            prob[idx] = np.clip(sigmoid(logit(p) + delta), P_MIN, P_MAX)
+            p = np.minimum(np.maximum(prob[idx], P_MIN), P_MAX)  # np.clip, cheaper
+            prob[idx] = np.minimum(np.maximum(sigmoid(logit(p) + delta), P_MIN), P_MAX)
             unc = self.unc.reshape(-1)
             seen = unc[idx] * eta
         if rows.size == self.unc.shape[0]:

@@ -35,7 +35,6 @@ from crsaet.sim.engine import Decision, Mission, StepOutcome
 from crsaet.sim.knowledge import Knowledge
 from crsaet.sim.methods import get_method
 from crsaet.sim.metrics import MissionResult
-from crsaet.world.zones import clearance
 
 F64 = NDArray[np.float64]
 
@@ -130,7 +129,7 @@ class SearchCore:
         a = np.asarray(actions)
         if self.config.action is ActionKind.DISCRETE:
             return np.asarray(self.turns[a.astype(np.int64)], dtype=np.float64)
-        return np.clip(a.astype(np.float64), -self.max_turn, self.max_turn)
+        return np.minimum(np.maximum(a.astype(np.float64), -self.max_turn), self.max_turn)
 
     def step(self, commands: F64) -> StepOutcome:
         """Fly ``commands`` (guarded), advance the mission and open the next step."""
@@ -173,14 +172,7 @@ class SearchCore:
             starts = np.cumsum([0] + [o.cells.size for o in obs[:-1]])
             sums = np.add.reduceat(m.beliefs.unc.reshape(-1).take(keys), starts)
             info[[o.uav for o in obs]] = sums / eta / self.footprint_cells
-        zone_entry = np.zeros(n, dtype=bool)
-        if m.world.zone_centers.shape[0]:
-            ids = np.flatnonzero(active)
-            if ids.size:
-                clear = clearance(
-                    out.paths[ids][:, :, :2], m.world.zone_centers, m.world.zone_radius
-                )
-                zone_entry[ids] = clear < 0.0
+        zone_entry = out.entered & active
         sep = np.zeros(n, dtype=bool)
         ids = np.flatnonzero(active)
         if ids.size >= 2:

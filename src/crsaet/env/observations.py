@@ -34,8 +34,8 @@ def own_features(know: Knowledge, size: tuple[float, float]) -> F32:
     """``(n, 5)`` pose and status of every UAV (positions clipped to [-1, 2] areas)."""
     p = know.poses
     out = np.empty((p.shape[0], 5), dtype=np.float32)
-    out[:, 0] = np.clip(p[:, 0] / size[0], -1.0, 2.0)
-    out[:, 1] = np.clip(p[:, 1] / size[1], -1.0, 2.0)
+    out[:, 0] = np.minimum(np.maximum(p[:, 0] / size[0], -1.0), 2.0)
+    out[:, 1] = np.minimum(np.maximum(p[:, 1] / size[1], -1.0), 2.0)
     out[:, 2] = np.cos(p[:, 2])
     out[:, 3] = np.sin(p[:, 2])
     out[:, 4] = know.active
@@ -75,15 +75,17 @@ class WindowSampler:
             ix = np.floor(wx / g.dx).astype(np.int64)
             iy = np.floor(wy / g.dy).astype(np.int64)
             inside = (ix >= 0) & (ix < g.nx) & (iy >= 0) & (iy < g.ny)
-            flat = np.clip(iy, 0, g.ny - 1) * g.nx + np.clip(ix, 0, g.nx - 1)
+            flat = np.minimum(np.maximum(iy, 0), g.ny - 1) * g.nx + np.minimum(
+                np.maximum(ix, 0), g.nx - 1
+            )
             return flat, inside
         # north up: separable rows and columns
         cols = np.floor(x / g.dx).astype(np.int64)[:, None] + self._di  # (n, W)
         rows = np.floor(y / g.dy).astype(np.int64)[:, None] + self._dj[:, 0]  # (n, W)
         col_ok = (cols >= 0) & (cols < g.nx)
         row_ok = (rows >= 0) & (rows < g.ny)
-        np.clip(cols, 0, g.nx - 1, out=cols)
-        np.clip(rows, 0, g.ny - 1, out=rows)
+        cols = np.minimum(np.maximum(cols, 0), g.nx - 1)
+        rows = np.minimum(np.maximum(rows, 0), g.ny - 1)
         flat = rows[:, :, None] * g.nx + cols[:, None, :]
         inside = row_ok[:, :, None] & col_ok[:, None, :]
         return flat, inside

@@ -45,7 +45,7 @@ class SafetyLayer:
         self, poses: F64, active: NDArray[np.bool_], commands: F64
     ) -> tuple[F64, NDArray[np.bool_]]:
         """Guarded commands ``(n,)`` and unsafe flags ``(n,)`` for the active UAVs."""
-        out = np.clip(commands, -self.max_turn, self.max_turn)
+        out = np.minimum(np.maximum(commands, -self.max_turn), self.max_turn)
         unsafe = np.zeros(out.size, dtype=bool)
         act = np.flatnonzero(active)
         if not self.enabled or act.size == 0 or not self.guard.active:

@@ -87,8 +87,9 @@ class Grid:
     def cell_at(self, xy: ArrayLike) -> NDArray[np.int64]:
         """Flat index of the cell containing point(s) ``xy`` [m] (clamped to the grid)."""
         p = np.asarray(xy, dtype=np.float64)
-        n_x = np.clip(np.floor(p[..., 0] / self.dx).astype(np.int64), 0, self.nx - 1)
-        n_y = np.clip(np.floor(p[..., 1] / self.dy).astype(np.int64), 0, self.ny - 1)
+        # minimum/maximum, not np.clip: same values, far cheaper on integer arrays
+        n_x = np.minimum(np.maximum(np.floor(p[..., 0] / self.dx).astype(np.int64), 0), self.nx - 1)
+        n_y = np.minimum(np.maximum(np.floor(p[..., 1] / self.dy).astype(np.int64), 0), self.ny - 1)
         return self.index(n_x, n_y)
 
     def footprint_mask(self, xy: ArrayLike, radius: float) -> NDArray[np.bool_]:

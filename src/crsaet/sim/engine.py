@@ -77,7 +77,9 @@ class StepOutcome:
     paths: NDArray[np.float64]
     """``(n_uav, PATH_SAMPLES + 1, 3)`` sampled executed paths."""
     nfz_entries: int
-    """UAVs whose path entered a zone's radius R_w at this step."""
+    """Number of UAVs whose path entered a zone's radius R_w at this step."""
+    entered: NDArray[np.bool_]
+    """``(n_uav,)`` which UAVs' paths entered a zone's radius R_w at this step."""
     observations: list[Observation]
     """The sensor readings of this step (one per active UAV)."""
     newly_detected: NDArray[np.bool_]
@@ -365,6 +367,7 @@ class Mission:
             step=k,
             paths=paths,
             nfz_entries=entries,
+            entered=w.entered.copy(),
             observations=obs,
             newly_detected=newly,
             all_found=all_found,

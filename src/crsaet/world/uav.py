@@ -494,7 +494,7 @@ class StepModel:
             m1 = self._piece_last[0]
             offset = self._piece_offset[0]
         # Chebyshev node index: a = start + width (1 - cos(pi u / m1)) / 2
-        u = np.arccos(np.clip(1.0 - 2.0 * rel, -1.0, 1.0)) * (m1 / math.pi)
+        u = np.arccos(np.minimum(np.maximum(1.0 - 2.0 * rel, -1.0), 1.0)) * (m1 / math.pi)
         i = np.minimum(u.astype(np.intp), m1 - 1)
         return offset + i, u - i, sign
 

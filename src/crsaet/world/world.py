@@ -41,6 +41,8 @@ class World:
         )
         self.detected = np.zeros(scenario.n_targets, dtype=bool)
         self.zone_centers, self.zone_radius, _ = zone_arrays(scenario.no_fly_zones)
+        self.entered = np.zeros(scenario.n_uavs, dtype=bool)
+        """UAVs whose last executed path entered a zone's radius R_w."""
 
     def apply_events(self, events: StepEvents) -> None:
         """Fail UAVs and activate targets due at this step."""
@@ -63,11 +65,11 @@ class World:
                 self.uav_poses[active], commands[active], PATH_SAMPLES
             )
         self.uav_poses = paths[:, -1, :].copy()
-        entries = 0
+        self.entered = np.zeros(active.size, dtype=bool)
         if self.zone_centers.shape[0] and active.any():
             clear = clearance(paths[active][:, :, :2], self.zone_centers, self.zone_radius)
-            entries = int(np.sum(clear < 0.0))
-        return paths, entries
+            self.entered[active] = clear < 0.0
+        return paths, int(self.entered.sum())
 
     def move_targets(self, rng: np.random.Generator) -> None:
         """Advance the targets (routine or evasion from the UAVs' new positions)."""

@@ -38,7 +38,7 @@ def segment_distance(
     ao = centers - a[..., None, :]
     denom = np.sum(ab * ab, axis=-1)
     t = np.where(denom > 0.0, np.sum(ao * ab, axis=-1) / np.where(denom > 0, denom, 1.0), 0.0)
-    t = np.clip(t, 0.0, 1.0)
+    t = np.minimum(np.maximum(t, 0.0), 1.0)  # np.clip, cheaper
     foot = a[..., None, :] + t[..., None] * ab
     return np.asarray(np.linalg.norm(centers - foot, axis=-1))
 
