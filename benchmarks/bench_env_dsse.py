@@ -4,7 +4,7 @@ DSSE (the PettingZoo drone-swarm-search environment) is installed only for this 
 a throwaway virtual environment under the system's temporary directory (created on the
 first run, reused after). It is never a dependency of crs-aet. Both envs take uniformly
 random actions; episodes reset when they end (DSSE: every agent done; ours: every target
-found or max_steps). Run::
+found or max_steps). Both get 300 untimed warm-up steps first. Run::
 
     python benchmarks/bench_env_dsse.py [steps]
 
@@ -35,6 +35,16 @@ env = DroneSwarmSearch(grid_size=40, render_mode="ansi", render_grid=False,
     render_gradient=False, vector=(1, 1), timestep_limit=300, person_amount=1,
     dispersion_inc=0.05, person_initial_position=(20, 20), drone_amount=4,
     drone_speed=10, probability_of_detection=0.9, pre_render_time=0)
+def run(n, first_seed):
+    done = episodes = 0
+    while done < n:
+        env.reset(seed=first_seed + episodes)
+        episodes += 1
+        while env.agents and done < n:
+            env.step({a: env.action_space(a).sample() for a in env.agents})
+            done += 1
+    return done, episodes
+run(300, 10_000)  # warm-up, untimed (DSSE compiles kernels with numba on first use)
 done = episodes = 0
 t0, c0 = time.perf_counter(), time.process_time()
 while done < steps:
@@ -69,6 +79,7 @@ def main(argv: list[str]) -> None:
     if out.returncode != 0:
         raise SystemExit(f"DSSE run failed:\n{out.stderr}")
     dsse = json.loads(out.stdout.strip().splitlines()[-1])
+    bench_env(env_scenario(4, 40, n_targets=1), 300, seed=10_000)  # warm-up, untimed
     ours = bench_env(env_scenario(4, 40, n_targets=1), steps)
     ratio = ours["steps_per_s"] / dsse["steps_per_s"]
     ratio_cpu = ours["steps_per_cpu_s"] / dsse["steps_per_cpu_s"]
