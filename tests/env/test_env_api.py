@@ -176,3 +176,12 @@ def test_render_rgb_array() -> None:
     assert frame is not None and frame.ndim == 3 and frame.shape[2] == 3
     assert frame.dtype == np.uint8 and frame.std() > 0
     env.close()
+
+
+def test_stepping_a_finished_episode_asks_for_a_reset() -> None:
+    env = gymnasium.make(ENV_ID, scenario="scenario1", max_steps=2).unwrapped
+    env.reset(seed=0)
+    for _ in range(2):
+        env.step(np.zeros(7))
+    with pytest.raises(RuntimeError, match="reset"):
+        env.step(np.zeros(7))

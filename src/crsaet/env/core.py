@@ -135,7 +135,8 @@ class SearchCore:
         """Fly ``commands`` (guarded), advance the mission and open the next step."""
         m = self.live
         know = self.know
-        assert know is not None
+        if know is None:
+            raise RuntimeError("the episode is over: reset() the environment to start another")
         active = know.active
         requested = np.where(active, commands, 0.0)
         applied, unsafe = self.safety.apply(know.poses, active, requested)
