@@ -13,7 +13,7 @@ from numpy.typing import NDArray
 from crsaet.config import Scenario
 from crsaet.world.events import StepEvents
 from crsaet.world.targets import TargetState, step_targets
-from crsaet.world.uav import StepModel
+from crsaet.world.uav import shared_step_model
 from crsaet.world.zones import clearance, zone_arrays
 
 PATH_SAMPLES = 8
@@ -25,7 +25,7 @@ class World:
 
     def __init__(self, scenario: Scenario) -> None:
         self.scenario = scenario
-        self.step_model = StepModel(
+        self.step_model = shared_step_model(
             scenario.step_distance, scenario.uav.min_turn_radius, scenario.uav.max_turn
         )
         self.uav_poses = np.array(
@@ -41,6 +41,8 @@ class World:
         )
         self.detected = np.zeros(scenario.n_targets, dtype=bool)
         self.zone_centers, self.zone_radius, _ = zone_arrays(scenario.no_fly_zones)
+        self.entered = np.zeros(scenario.n_uavs, dtype=bool)
+        """UAVs whose last executed path entered a zone's radius R_w."""
 
     def apply_events(self, events: StepEvents) -> None:
         """Fail UAVs and activate targets due at this step."""
@@ -63,11 +65,11 @@ class World:
                 self.uav_poses[active], commands[active], PATH_SAMPLES
             )
         self.uav_poses = paths[:, -1, :].copy()
-        entries = 0
+        self.entered = np.zeros(active.size, dtype=bool)
         if self.zone_centers.shape[0] and active.any():
             clear = clearance(paths[active][:, :, :2], self.zone_centers, self.zone_radius)
-            entries = int(np.sum(clear < 0.0))
-        return paths, entries
+            self.entered[active] = clear < 0.0
+        return paths, int(self.entered.sum())
 
     def move_targets(self, rng: np.random.Generator) -> None:
         """Advance the targets (routine or evasion from the UAVs' new positions)."""
