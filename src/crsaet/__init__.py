@@ -7,4 +7,4 @@ and plans with CRS-AET (DG-Prediction, IMRAA, DC-RTO) and its baselines.
 
 from __future__ import annotations
 
-__version__ = "0.1.0"
+__version__ = "0.2.0"

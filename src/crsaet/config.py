@@ -420,11 +420,12 @@ class PlannerConfig(Frozen):
     safety_candidates: Annotated[int, Field(ge=3)] = 61
     """First commands examined when the optimised one fails the no-fly-zone check."""
     safety_samples: Annotated[int, Field(ge=2)] = 16
-    hard_separation: bool = False
-    """Beyond the paper: a first command whose step comes within D_safe of a neighbour's
-    predicted step (its last plan, shifted) is replaced by the best one that keeps D_safe,
-    when one exists that also passes the no-fly-zone rule (zones take priority)."""
-    """Path samples per step in the no-fly-zone check."""
+    """Path samples per step in the no-fly-zone and separation checks."""
+    separation_guard: bool = True
+    """Beyond the paper: the separation guarantee (docs/planning.md). Every UAV's committed
+    plan (this step, then a loiter circle) stays D_safe from its neighbours' committed
+    plans; lower UAV ids have right of way; zones take priority. False leaves the paper's
+    soft C2 alone."""
 
 
 class MethodConfig(Frozen):

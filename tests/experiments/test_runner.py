@@ -157,7 +157,7 @@ def test_method_identity_ignores_defaults_but_not_changes() -> None:
         "t",
         resolve("scenario1"),
         "crs-aet",
-        get_method("crs-aet", {"planner": {"hard_separation": False}}),
+        get_method("crs-aet", {"planner": {"separation_guard": True}}),
         0,
     ).key
     other = RunSpec(

@@ -232,29 +232,3 @@ def test_turn_towards_closes_the_bearing(model: StepModel) -> None:
             for s in states[i]
         ]
         assert err[0] > err[1] > err[2]
-
-
-def test_separation_clearance_measures_the_closest_neighbour_sample() -> None:
-    from crsaet.planning.safety import separation_clearance
-
-    paths = np.array([[[0.0, 0.0], [10.0, 0.0], [20.0, 0.0]]])
-    others = np.full((1, 2, 3, 2), np.nan)
-    others[0, 1] = [[0.0, 300.0], [10.0, 150.0], [20.0, 60.0]]
-    assert separation_clearance(paths, others, 100.0)[0] == pytest.approx(-40.0)
-    assert separation_clearance(paths, np.full((1, 2, 3, 2), np.nan), 100.0)[0] == np.inf
-
-
-def test_hard_separation_keeps_uavs_further_apart_in_missions() -> None:
-    # scenario 1, seed 1005: with the paper's soft C2 two UAVs pass 6 m apart
-    from crsaet.scenarios import resolve
-    from crsaet.sim.engine import Mission
-    from crsaet.sim.methods import get_method
-
-    sc = resolve("scenario1").model_copy(update={"max_steps": 60})
-    soft = Mission(sc, get_method("crs-aet+"), 1005, record=False).run()
-    hard_method = get_method("crs-aet+", {"planner": {"hard_separation": True}})
-    hard = Mission(sc, hard_method, 1005, record=False).run()
-    assert soft.min_separation_m is not None and hard.min_separation_m is not None
-    assert hard.min_separation_m > soft.min_separation_m
-    assert hard.min_separation_m >= 0.9 * sc.uav.safe_distance
-    assert hard.nfz_entries == 0

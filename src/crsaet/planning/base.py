@@ -47,6 +47,10 @@ class Plan:
         evaluations: objective evaluations spent this step.
         unsafe: ``(n_uav,)`` bool: no candidate kept the UAV out of every no-fly zone's
             radius; the safest turn was taken.
+        separation_unsafe: ``(n_uav,)`` bool: the separation guarantee found no plan proven
+            clear of the neighbours' plans (its assumptions were broken).
+        gave_way: ``(n_uav,)`` bool: the separation guarantee replaced the planner's
+            preferred command.
     """
 
     commands: NDArray[np.float64]
@@ -54,6 +58,8 @@ class Plan:
     value: NDArray[np.float64]
     evaluations: int = 0
     unsafe: NDArray[np.bool_] | None = None
+    separation_unsafe: NDArray[np.bool_] | None = None
+    gave_way: NDArray[np.bool_] | None = None
 
 
 class Planner(Protocol):

@@ -17,6 +17,12 @@ horizon) is evaluated and the best one that passes is taken; if none passes, the
 whose step is safe; if no step is safe, the one with the largest clearance, and the UAV is
 reported in ``Plan.unsafe``. From a pose that passed, the loiter command itself always
 passes again, so once a UAV is in a safe state it never needs the last resort.
+
+Separation guarantee (beyond the paper, on by default; ``planner.separation_guard``): the
+same check, in id order, also keeps each UAV's committed plan (the executed step, then a
+loiter circle) D_safe from the committed plans its neighbours broadcast
+(:class:`~crsaet.planning.safety.SeparationGuard`); the fallback is to continue one's own
+loiter circle.
 """
 
 from __future__ import annotations
@@ -36,11 +42,13 @@ from crsaet.planning.objective import (
 )
 from crsaet.planning.pso import maximise
 from crsaet.planning.safety import (
+    GuardedChoice,
     GuardedPlanner,
     ZoneGuard,
     choose_safe,
     default_step_model,
-    separation_clearance,
+    guard_fleet,
+    plan_delivery,
 )
 from crsaet.sim.knowledge import Knowledge
 from crsaet.world.zones import zone_arrays
@@ -70,6 +78,8 @@ class DcRto(GuardedPlanner):
     def reset(self) -> None:
         """Forget the previous plans (start of a new mission)."""
         self.last[:] = 0.0
+        if self.separation is not None:
+            self.separation.reset()
 
     # ------------------------------------------------------------------ helpers
     def shifted_plans(self) -> F64:
@@ -109,27 +119,10 @@ class DcRto(GuardedPlanner):
         out[:, 2] = turn_towards(self.motion, self._candidates, poses, goals, p)
         return out
 
-    def neighbour_paths(self, know: Knowledge, act: NDArray[np.intp]) -> F64:
-        """Predicted step positions ``(u, n, S + 1, 2)`` of each planning UAV's neighbours.
-
-        Neighbours fly their shifted last plan; their positions over the step are linearly
-        interpolated between the predicted start and end (NaN for non-neighbours).
-        """
-        pred = self.predictions(know.poses)  # (P + 1, n, 2)
-        t = np.linspace(0.0, 1.0, self.config.safety_samples + 1)[:, None]
-        steps = pred[0][:, None, :] + t * (pred[1] - pred[0])[:, None, :]  # (n, S + 1, 2)
-        mask = know.neighbours[act]  # (u, n)
-        return np.where(mask[:, :, None, None], steps[None], np.nan)
-
     def secure(
-        self,
-        objective: PlanningObjective,
-        poses: F64,
-        best: F64,
-        value: F64,
-        others: F64 | None = None,
+        self, objective: PlanningObjective, poses: F64, best: F64, value: F64
     ) -> tuple[F64, F64, NDArray[np.bool_], int]:
-        """Apply the hard no-fly-zone rule to optimised horizons (see module docstring).
+        """Apply the hard no-fly-zone rule alone to optimised horizons (the guarantee off).
 
         Args:
             objective: the step's objective (for re-ranking candidates).
@@ -140,17 +133,11 @@ class DcRto(GuardedPlanner):
             extra objective evaluations.
         """
         unsafe = np.zeros(poses.shape[0], dtype=bool)
-        samples = self.config.safety_samples
-        dsafe = self.scenario.uav.safe_distance
         near = np.flatnonzero(self.guard.near(poses))
-        flagged = np.zeros(poses.shape[0], dtype=bool)
-        if near.size:
-            clear, viab = self.guard.assess(poses[near], best[near, 0])
-            flagged[near] = (clear < 0.0) | (viab < 0.0)
-        if others is not None:
-            path = np.asarray(self.model.paths(poses, best[:, 0], samples))[:, :, :2]
-            flagged |= separation_clearance(path, others, dsafe) < 0.0
-        bad = np.flatnonzero(flagged)
+        if near.size == 0:
+            return best, value, unsafe, 0
+        clear, viab = self.guard.assess(poses[near], best[near, 0])
+        bad = near[(clear < 0.0) | (viab < 0.0)]
         if bad.size == 0:
             return best, value, unsafe, 0
         cand = self._candidates
@@ -160,20 +147,43 @@ class DcRto(GuardedPlanner):
         vals = objective(x, rows=bad)
         rep = np.repeat(poses[bad], m, axis=0)
         clear, viab = self.guard.assess(rep, np.tile(cand, bad.size))
-        clear, viab = clear.reshape(bad.size, m), viab.reshape(bad.size, m)
-        pick, flag = choose_safe(vals, clear, viab)
-        if others is not None:
-            path = np.asarray(self.model.paths(rep, np.tile(cand, bad.size), samples))[:, :, :2]
-            sep = separation_clearance(path, np.repeat(others[bad], m, axis=0), dsafe)
-            good = (clear >= 0.0) & (viab >= 0.0) & (sep.reshape(bad.size, m) >= 0.0)
-            by_value = np.argmax(np.where(good, vals, -np.inf), axis=1)
-            pick = np.where(good.any(axis=1), by_value, pick)
+        pick, flag = choose_safe(vals, clear.reshape(bad.size, m), viab.reshape(bad.size, m))
         best = best.copy()
         value = value.copy()
         best[bad] = x[np.arange(bad.size), pick]
         value[bad] = vals[np.arange(bad.size), pick]
         unsafe[bad] = flag
         return best, value, unsafe, int(vals.size)
+
+    def separate(
+        self,
+        objective: PlanningObjective,
+        know: Knowledge,
+        act: NDArray[np.intp],
+        best: F64,
+        value: F64,
+        rng: np.random.Generator,
+    ) -> tuple[F64, F64, GuardedChoice]:
+        """Apply both rules, the separation guarantee included, in id order.
+
+        A UAV whose optimised first command fails keeps the rest of its horizon and takes
+        the best of the candidate first commands that pass (values re-ranked with the
+        objective), else its fallback (see :class:`~crsaet.planning.safety.SeparationGuard`).
+        """
+        assert self.separation is not None
+        delivered = plan_delivery(self.scenario, know.n_uavs, rng)
+        rnd = self.separation.begin(know.poses, know.active, know.neighbours, delivered, self.guard)
+        cand = self._candidates
+
+        def values_of(r: int, cmds: F64) -> F64:
+            x = np.repeat(best[r : r + 1, None, :], cmds.size, axis=1)
+            x[:, :, 0] = cmds
+            return np.asarray(objective(x, rows=np.array([r]))[0])
+
+        choice = guard_fleet(rnd, self.guard, act, best[:, 0], value, cand, values_of)
+        best = best.copy()
+        best[:, 0] = choice.commands
+        return best, choice.values, choice
 
     # ------------------------------------------------------------------ protocol
     def plan(self, ctx: PlanningContext, rng: np.random.Generator) -> Plan:
@@ -205,17 +215,22 @@ class DcRto(GuardedPlanner):
             velocity_clamp=cfg.velocity_clamp,
             seeds=self.seeds(know.poses[act], shifted[act], ctx.assignment.goal[act]),
         )
-        others = self.neighbour_paths(know, act) if cfg.hard_separation else None
-        best, val, flags, extra = self.secure(
-            objective, know.poses[act], res.best, res.value, others
-        )
+        sep_unsafe = np.zeros(n, dtype=bool)
+        gave_way = np.zeros(n, dtype=bool)
+        if self.separation is None:
+            best, val, flags, extra = self.secure(objective, know.poses[act], res.best, res.value)
+        else:
+            best, val, choice = self.separate(objective, know, act, res.best, res.value, rng)
+            flags, extra = choice.zone_unsafe, choice.evaluations
+            sep_unsafe[act] = choice.separation_unsafe
+            gave_way[act] = choice.gave_way
         horizon[act] = best
         commands[act] = best[:, 0]
         value[act] = val
         unsafe[act] = flags
         self.last[:] = 0.0
         self.last[act] = best
-        return Plan(commands, horizon, value, res.evaluations + extra, unsafe)
+        return Plan(commands, horizon, value, res.evaluations + extra, unsafe, sep_unsafe, gave_way)
 
 
 def build_objective(

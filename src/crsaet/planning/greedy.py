@@ -8,7 +8,8 @@ one maximising the one-step version of Eq. 18: the same objective functions as D
 no-fly-zone and border costs, plus progress towards an assigned goal. Neighbours are
 predicted to fly straight. The no-fly-zone hard check of :class:`~crsaet.planning.safety.ZoneGuard`
 and the border cost's terminal loiter condition (which lets a one-step planner stay inside
-the area) are the same as DC-RTO's.
+the area) are the same as DC-RTO's, and so is the separation guarantee
+(:class:`~crsaet.planning.safety.SeparationGuard`), applied to the 15 candidates.
 """
 
 from __future__ import annotations
@@ -19,7 +20,7 @@ from crsaet.config import PlannerConfig, Scenario
 from crsaet.planning.base import Plan, PlanningContext
 from crsaet.planning.dmpc import build_objective
 from crsaet.planning.objective import StepMotion
-from crsaet.planning.safety import GuardedPlanner, choose_safe
+from crsaet.planning.safety import GuardedPlanner, choose_safe, guard_fleet, plan_delivery
 
 
 class Greedy(GuardedPlanner):
@@ -40,7 +41,7 @@ class Greedy(GuardedPlanner):
         self.candidates = np.linspace(-self.max_turn, self.max_turn, config.greedy_candidates)
 
     def plan(self, ctx: PlanningContext, rng: np.random.Generator) -> Plan:
-        """This step's commands (``rng`` is unused: the planner is deterministic)."""
+        """This step's commands (``rng`` draws only lost plan messages, with message loss)."""
         know = ctx.knowledge
         n = know.n_uavs
         commands = np.zeros(n)
@@ -58,6 +59,36 @@ class Greedy(GuardedPlanner):
         cand = np.broadcast_to(self.candidates, (u, m))
         vals = objective(np.ascontiguousarray(cand)[:, :, None])
         pick = np.argmax(vals, axis=1)
+        if self.separation is not None:
+            delivered = plan_delivery(self.scenario, n, rng)
+            rnd = self.separation.begin(
+                know.poses, know.active, know.neighbours, delivered, self.guard
+            )
+            choice = guard_fleet(
+                rnd,
+                self.guard,
+                act,
+                self.candidates[pick],
+                vals[np.arange(u), pick],
+                self.candidates,
+                lambda r, _c: vals[r],
+            )
+            commands[act] = choice.commands
+            value[act] = choice.values
+            unsafe[act] = choice.zone_unsafe
+            sep_unsafe = np.zeros(n, dtype=bool)
+            gave_way = np.zeros(n, dtype=bool)
+            sep_unsafe[act] = choice.separation_unsafe
+            gave_way[act] = choice.gave_way
+            return Plan(
+                commands,
+                commands[:, None].copy(),
+                value,
+                int(vals.size),
+                unsafe,
+                sep_unsafe,
+                gave_way,
+            )
         flags = np.zeros(u, dtype=bool)
         near = np.flatnonzero(self.guard.near(know.poses[act]))
         if near.size:

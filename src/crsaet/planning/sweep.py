@@ -14,8 +14,10 @@ Steering is pure pursuit of a carrot point ``lookahead`` ahead on the current le
 command is the heading error clamped to ``[-dpsi_max, dpsi_max]``, so every executed step is
 a Dubins-feasible step of :class:`~crsaet.world.uav.StepModel`. Lane ends sit one turning
 diameter inside the border. After a (re)deal each UAV first flies to its block's entry
-point, so a lane is always swept from one end to the other. No-fly zones are respected
-through :mod:`crsaet.planning.safety`.
+point, so a lane is always swept from one end to the other. No-fly zones and the separation
+guarantee are kept through :mod:`crsaet.planning.safety`: every UAV broadcasts its committed
+plan (this step, then a loiter circle) like the map-based planners do, and lower ids have
+right of way, so a UAV whose pursuit command would come too close circles instead.
 """
 
 from __future__ import annotations
@@ -29,7 +31,13 @@ from scipy.optimize import linear_sum_assignment
 from crsaet.config import PlannerConfig, Scenario
 from crsaet.geometry.angles import wrap
 from crsaet.planning.base import Plan, PlanningContext
-from crsaet.planning.safety import Kinematics, guard_commands
+from crsaet.planning.safety import (
+    Kinematics,
+    SeparationGuard,
+    guard_commands,
+    guard_fleet,
+    plan_delivery,
+)
 
 LOOKAHEAD_STEPS = 2.0
 """Carrot distance, in steps of d."""
@@ -61,6 +69,11 @@ class Sweep:
         self.guard = kin.guard
         self.max_turn = kin.max_turn
         self.candidates = np.linspace(-self.max_turn, self.max_turn, config.safety_candidates)
+        self.separation = (
+            SeparationGuard(scenario, kin.model, kin.loiter, config.safety_samples)
+            if config.separation_guard
+            else None
+        )
         d = scenario.step_distance
         turn_radius = d / scenario.uav.max_turn
         ly = scenario.area.size[1]
@@ -159,14 +172,37 @@ class Sweep:
         desired = np.clip(desired, -self.max_turn, self.max_turn)
         commands = np.zeros(n)
         unsafe = np.zeros(n, dtype=bool)
+        sep_unsafe = np.zeros(n, dtype=bool)
+        gave_way = np.zeros(n, dtype=bool)
         act = np.flatnonzero(know.active)
-        commands[act], unsafe[act] = guard_commands(
-            self.guard, know.poses[act], desired[act], self.candidates
-        )
+        if self.separation is None:
+            commands[act], unsafe[act] = guard_commands(
+                self.guard, know.poses[act], desired[act], self.candidates
+            )
+        else:
+            delivered = plan_delivery(self.scenario, n, rng)
+            rnd = self.separation.begin(
+                know.poses, know.active, know.neighbours, delivered, self.guard
+            )
+            choice = guard_fleet(
+                rnd,
+                self.guard,
+                act,
+                desired[act],
+                np.zeros(act.size),
+                self.candidates,
+                lambda r, c: -np.abs(c - desired[act[r]]),
+            )
+            commands[act] = choice.commands
+            unsafe[act] = choice.zone_unsafe
+            sep_unsafe[act] = choice.separation_unsafe
+            gave_way[act] = choice.gave_way
         return Plan(
             commands=commands,
             horizon=commands[:, None],
             value=np.full(n, np.nan),
             evaluations=0,
             unsafe=unsafe,
+            separation_unsafe=sep_unsafe,
+            gave_way=gave_way,
         )

@@ -34,7 +34,7 @@ from crsaet.config import AllocatorKind, MethodConfig, PriorKind, Scenario
 from crsaet.planning.base import Plan, PlanningContext
 from crsaet.sim.knowledge import Knowledge
 from crsaet.sim.methods import Stages, build_stages
-from crsaet.sim.metrics import MissionResult, min_pairwise_distance, time_summary
+from crsaet.sim.metrics import MissionResult, separation_stats, time_summary
 from crsaet.sim.recorder import Recorder
 from crsaet.world.events import events_at, last_appearance
 from crsaet.world.sensor import observe
@@ -163,6 +163,7 @@ class Mission:
         detected_curve: list[int] = []
         coverage_at: dict[str, float] = {}
         nfz_entries = unsafe = conflicts = 0
+        violations = sep_unsafe = gave_way = 0
         min_sep = float("inf")
         path_length = np.zeros(sc.n_uavs)
         all_appeared_at = last_appearance(sc)
@@ -188,13 +189,19 @@ class Mission:
             conflicts += count_conflicts(assignment, know, self.method.allocation.n_max)
             if plan.unsafe is not None:
                 unsafe += int(np.sum(plan.unsafe & w.uav_active))
+            if plan.separation_unsafe is not None:
+                sep_unsafe += int(np.sum(plan.separation_unsafe & w.uav_active))
+            if plan.gave_way is not None:
+                gave_way += int(np.sum(plan.gave_way & w.uav_active))
 
             active_before = w.uav_active.copy()
             paths, entries = w.move_uavs(plan.commands)
             nfz_entries += entries
             path_length[active_before] += sc.step_distance
             if active_before.sum() >= 2:
-                min_sep = min(min_sep, min_pairwise_distance(paths[active_before][:, :, :2]))
+                d_min, below = separation_stats(paths[active_before][:, :, :2], fleet.safe_distance)
+                min_sep = min(min_sep, d_min)
+                violations += below
             w.move_targets(self.rng["targets"])
 
             ids = np.flatnonzero(w.uav_active)
@@ -270,6 +277,9 @@ class Mission:
             config_hash=sc.config_hash(),
             method_config=self.method.model_dump(mode="json"),
             coverage_at=coverage_at,
+            separation_violations=violations,
+            separation_unsafe_steps=sep_unsafe,
+            separation_interventions=gave_way,
         )
 
     def _detection_check(self) -> NDArray[np.bool_]:

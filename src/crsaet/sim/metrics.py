@@ -9,7 +9,13 @@ Definitions:
 - ``detected_curve[k]``: number of targets detected by the end of step k.
 - ``step_time_ms``: wall time of the decision (prediction + allocation + planning) per step.
 - ``min_separation_m``: the smallest distance between two active UAVs over the mission,
-  over the sampled executed paths (not only the step ends).
+  over the executed paths sampled every 7.8 m of flight (16 pieces per step, not only the
+  step ends).
+- ``separation_violations``: instants below D_safe: (pair of active UAVs, path sample)
+  pairs closer than D_safe, over the samples 1..16 of every step (each instant once).
+- ``separation_unsafe_steps``: (UAV, step) pairs where the separation guarantee found no
+  plan proven clear (its assumptions were broken); ``separation_interventions``: (UAV,
+  step) pairs where it replaced the planner's preferred command.
 - ``nfz_entries``: (UAV, step) pairs whose executed path entered a zone's radius R_w.
 - ``unsafe_steps``: (UAV, step) pairs where the planner found no safe candidate.
 - ``path_length_m``: distance flown by each UAV while active.
@@ -35,6 +41,31 @@ def time_summary(times_ms: list[float]) -> dict[str, float]:
         "median": float(np.median(t)),
         "p95": float(np.percentile(t, 95)),
     }
+
+
+def separation_stats(points: NDArray[np.float64], distance: float) -> tuple[float, int]:
+    """Smallest pairwise distance [m] and instants closer than ``distance``.
+
+    Args:
+        points: ``(n, S + 1, 2)`` positions of n UAVs at matching sample times (one step,
+            sample 0 the step's start).
+        distance: D_safe [m].
+
+    Returns:
+        The minimum over pairs and samples, and the number of (pair, sample) below
+        ``distance`` over samples 1..S (sample 0 is the previous step's last).
+
+    Example:
+        >>> p = np.array([[[0.0, 0.0], [0.0, 0.0]], [[300.0, 0.0], [50.0, 0.0]]])
+        >>> separation_stats(p, 100.0)
+        (50.0, 1)
+    """
+    n = points.shape[0]
+    if n < 2:
+        return float("inf"), 0
+    iu, ju = np.triu_indices(n, 1)
+    d = np.linalg.norm(points[iu] - points[ju], axis=-1)
+    return float(d.min()), int(np.sum(d[:, 1:] < distance))
 
 
 def min_pairwise_distance(points: NDArray[np.float64]) -> float:
@@ -73,6 +104,9 @@ class MissionResult:
     method_config: dict[str, Any] = field(default_factory=dict)
     coverage_at: dict[str, float] = field(default_factory=dict)
     """Coverage at each UAV-failure step (key: step), as Table 6 reports."""
+    separation_violations: int = 0
+    separation_unsafe_steps: int = 0
+    separation_interventions: int = 0
 
     TIMING_FIELDS = ("step_time_ms",)
 

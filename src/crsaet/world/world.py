@@ -16,8 +16,9 @@ from crsaet.world.targets import TargetState, step_targets
 from crsaet.world.uav import StepModel
 from crsaet.world.zones import clearance, zone_arrays
 
-PATH_SAMPLES = 8
-"""Samples per step of each executed path (for the zone check, separation and plots)."""
+PATH_SAMPLES = 16
+"""Pieces per step of each executed path (for the zone check, separation and plots):
+125 m / 16 = 7.8 m of flight between samples, within the 10 m the separation metric needs."""
 
 
 class World:

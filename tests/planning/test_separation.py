@@ -1,0 +1,320 @@
+"""The separation guarantee (planning/safety.py: SeparationGuard, guard_fleet).
+
+Random fleets are thrown at each other in small closed-loop missions (head-on, crossing,
+overtaking, converging on one target, near zones and borders, with message loss) under
+every planner that flies UAVs; the executed paths, sampled every 7.8 m of flight, must keep
+D_safe (and so D_safe / 2, the issue's bound) whenever the fleet starts on separated loiter
+circles, which is the guarantee's precondition.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, assume, given, settings
+from hypothesis import strategies as st
+
+from crsaet.config import Scenario, scenario_from_dict
+from crsaet.planning.safety import (
+    Kinematics,
+    SeparationGuard,
+    initial_directions,
+    segment_origin_distance,
+)
+from crsaet.sim.engine import Mission
+from crsaet.sim.methods import get_method
+from crsaet.world import world as world_module
+
+SIZE = 3000.0
+D_SAFE = 100.0
+
+
+def scenario(
+    uavs: list[tuple[float, float, float]],
+    target: tuple[float, float],
+    zones: list[tuple[float, float, float]] | None = None,
+    loss: float = 0.0,
+    steps: int = 20,
+    **extra: Any,
+) -> Scenario:
+    data: dict[str, Any] = {
+        "name": "separation-test",
+        "max_steps": steps,
+        "area": {"size": [SIZE, SIZE], "cells": [50, 50]},
+        "uavs": [{"position": [x, y], "heading": h} for x, y, h in uavs],
+        "targets": [{"position": list(target), "speed": 0.0}],
+        "no_fly_zones": [
+            {"center": [x, y], "radius": r, "margin": 150.0} for x, y, r in zones or []
+        ],
+        "comms": {"loss_rate": loss},
+        # weak sensor: the target is not confirmed within the test, the UAVs keep converging
+        "uav": {"detection_prob": 0.51, "false_alarm_prob": 0.49},
+        **extra,
+    }
+    return scenario_from_dict(data)
+
+
+def guard_of(sc: Scenario) -> SeparationGuard:
+    kin = Kinematics.build(sc, 16)
+    return SeparationGuard(sc, kin.model, kin.loiter, 16)
+
+
+def starts_separated(sc: Scenario) -> bool:
+    """The precondition: the first committed circles are D_safe apart (and zone-viable)."""
+    kin = Kinematics.build(sc, 16)
+    g = SeparationGuard(sc, kin.model, kin.loiter, 16)
+    poses = np.array([[u.position[0], u.position[1], u.heading] for u in sc.uavs])
+    zc = kin.guard.circle_clearance(poses)
+    d = initial_directions(kin.loiter, poses, np.ones(len(poses), bool), g.circle, g.distance, zc)
+    cx, cy = kin.loiter.world_centers(poses[:, 0], poses[:, 1], poses[:, 2])
+    c = np.stack([cx, cy], axis=-1)[d, np.arange(len(poses))]
+    gap = np.linalg.norm(c[:, None] - c[None], axis=-1) + np.eye(len(poses)) * 1e9
+    viable = zc[d, np.arange(len(poses))] >= 0.0
+    return bool(gap.min() - 2.0 * g.circle - g.distance >= 0.0 and viable.all())
+
+
+# Adversarial planners: every UAV is sent to the one target and nothing else pulls it away
+# (no coverage reward, no soft repulsion C2), so only the guarantee keeps them apart.
+ATTRACT: dict[str, Any] = {
+    "allocation": {"kind": "imraa", "n_max": 5},
+    "planner": {"w1": 0.0, "w2": 0.0, "w4": 0.0, "w_assign": 1000.0},
+}
+SMALL_SWARM = {"particles": 8, "iterations": 10}
+METHODS = {
+    "dcrto": get_method("dcrto", {**ATTRACT, "planner": {**ATTRACT["planner"], **SMALL_SWARM}}),
+    "greedy": get_method("greedy", ATTRACT),
+    "sweep": get_method("sweep"),
+}
+
+
+def fly(sc: Scenario, method: str, seed: int = 0, guard: bool = True) -> Any:
+    m = METHODS[method]
+    if not guard:
+        m = m.with_overrides({"planner": {"separation_guard": False}})
+    return Mission(sc, m, seed, record=False).run()
+
+
+def assert_guaranteed(res: Any) -> None:
+    assert res.min_separation_m is None or res.min_separation_m >= D_SAFE / 2
+    # Stronger, from the precondition: no instant below D_safe, never outside the proof.
+    assert res.separation_violations == 0
+    assert res.separation_unsafe_steps == 0
+    assert res.min_separation_m is None or res.min_separation_m >= D_SAFE
+    assert res.nfz_entries == 0 and res.unsafe_steps == 0
+
+
+def _pose(x: float, y: float, h: float) -> tuple[float, float, float]:
+    return (x, y, math.remainder(h, 2 * math.pi))
+
+
+# --------------------------------------------------------------------------- geometry
+def test_segment_origin_distance_is_the_closest_point_of_the_segment() -> None:
+    a = np.array([[-10.0, 5.0], [3.0, 4.0], [1.0, 1.0]])
+    b = np.array([[10.0, 5.0], [6.0, 8.0], [1.0, 1.0]])
+    assert segment_origin_distance(a, b) == pytest.approx([5.0, 5.0, math.sqrt(2.0)])
+
+
+def test_metric_samples_the_paths_at_most_every_10_m() -> None:
+    sc = scenario([(500.0, 500.0, 0.0)], (1500.0, 1500.0))
+    assert sc.step_distance / world_module.PATH_SAMPLES <= 10.0
+
+
+def test_ranges_follow_from_the_kinematics_and_cover_the_default_comm_radius() -> None:
+    sc = scenario([(500.0, 500.0, 0.0)], (1500.0, 1500.0))
+    g = guard_of(sc)
+    # step 125 m + loiter centre 155 m + loiter radius 162 m (+1 m margin)
+    assert g.reach == pytest.approx(125.0 + 155.2 + 162.1 + 1.0, abs=0.2)
+    assert g.conflict_range == pytest.approx(2 * g.reach + D_SAFE + 1.0)
+    assert g.notify_range == pytest.approx(g.conflict_range + 250.0)
+    assert g.assumption_holds  # R_comm = 2000 m
+    small = scenario([(500.0, 500.0, 0.0)], (1500.0, 1500.0), uav={"comm_radius": 900.0})
+    assert not guard_of(small).assumption_holds
+
+
+def test_head_on_plans_conflict_and_the_fallback_circles_do_not() -> None:
+    # two UAVs 300 m apart flying at each other on one line
+    sc = scenario([(1000.0, 1500.0, 0.0), (1300.0, 1500.0, math.pi)], (1150.0, 1500.0))
+    g = guard_of(sc)
+    poses = np.array([[1000.0, 1500.0, 0.0], [1300.0, 1500.0, math.pi]])
+    nb = ~np.eye(2, dtype=bool)
+    rnd = g.begin(poses, np.ones(2, bool), nb)
+    straight = rnd.clearance(0, np.array([0.0]))
+    assert straight[:, 0].max() < 0.0  # a straight step: both circles overlap the other's
+    fallback = rnd.clearance(0, np.array([rnd.fallback_command(0)]))
+    assert fallback[g.direction[0], 0] >= 0.0
+
+
+def test_a_plan_that_is_not_delivered_is_not_flown() -> None:
+    sc = scenario([(1000.0, 1500.0, 0.0), (1000.0, 2200.0, 0.0)], (1300.0, 1500.0))
+    kin = Kinematics.build(sc, 16)
+    g = guard_of(sc)
+    poses = np.array([[1000.0, 1500.0, 0.0], [1000.0, 2200.0, 0.0]])
+    nb = ~np.eye(2, dtype=bool)
+    lost = np.array([[True, False], [True, True]])  # UAV 0's message to UAV 1 is lost
+    rnd = g.begin(poses, np.ones(2, bool), nb, lost)
+    assert not rnd.can_commit(0) and rnd.can_commit(1)
+    cands = np.linspace(-kin.max_turn, kin.max_turn, 61)
+    dec = rnd.decide(0, kin.guard, cands, -np.abs(cands))  # prefers straight
+    assert dec is not None
+    assert cands[dec.index] == pytest.approx(rnd.fallback_command(0))
+
+
+# --------------------------------------------------------------------------- missions
+@st.composite
+def encounter(draw: st.DrawFn) -> tuple[list[tuple[float, float, float]], tuple[float, float]]:
+    """A random encounter around the area's centre."""
+    kind = draw(st.sampled_from(["head-on", "crossing", "overtaking", "converging"]))
+    c = SIZE / 2
+    if kind == "head-on":
+        half = draw(st.floats(250.0, 700.0))
+        off = draw(st.floats(-150.0, 150.0))
+        a = draw(st.floats(-math.pi, math.pi))
+        ca, sa = math.cos(a), math.sin(a)
+        uavs = [
+            _pose(c - half * ca - off * sa, c - half * sa + off * ca, a),
+            _pose(c + half * ca, c + half * sa, a + math.pi),
+        ]
+    elif kind == "crossing":
+        r = draw(st.floats(400.0, 900.0))
+        a = draw(st.floats(-math.pi, math.pi))
+        b = a + draw(st.floats(0.6, 2.6))
+        uavs = [
+            _pose(c - r * math.cos(a), c - r * math.sin(a), a),
+            _pose(c - r * math.cos(b), c - r * math.sin(b), b),
+        ]
+    elif kind == "overtaking":
+        a = draw(st.floats(-math.pi, math.pi))
+        gap = draw(st.floats(450.0, 800.0))
+        lat = draw(st.floats(-300.0, 300.0))
+        skew = draw(st.floats(-0.4, 0.4))
+        ca, sa = math.cos(a), math.sin(a)
+        uavs = [
+            _pose(c, c, a),
+            _pose(c - gap * ca - lat * sa, c - gap * sa + lat * ca, a + skew),
+        ]
+    else:
+        n = draw(st.integers(3, 5))
+        r = draw(st.floats(600.0, 1200.0))
+        a0 = draw(st.floats(-math.pi, math.pi))
+        uavs = []
+        for k in range(n):
+            a = a0 + 2 * math.pi * k / n + draw(st.floats(-0.2, 0.2))
+            uavs.append(_pose(c + r * math.cos(a), c + r * math.sin(a), a + math.pi))
+    return uavs, (c, c)
+
+
+SETTINGS = settings(
+    max_examples=12,
+    deadline=None,
+    suppress_health_check=[HealthCheck.filter_too_much, HealthCheck.too_slow],
+)
+
+
+@pytest.mark.parametrize("method", ["dcrto", "greedy", "sweep"])
+@SETTINGS
+@given(enc=encounter(), seed=st.integers(0, 3))
+def test_random_encounters_keep_the_separation(method: str, enc: Any, seed: int) -> None:
+    uavs, target = enc
+    sc = scenario(uavs, target)
+    assume(starts_separated(sc))
+    assert_guaranteed(fly(sc, method, seed))
+
+
+@pytest.mark.parametrize("method", ["dcrto", "greedy"])
+@SETTINGS
+@given(enc=encounter(), loss=st.sampled_from([0.2, 0.5]), seed=st.integers(0, 3))
+def test_encounters_with_message_loss_keep_the_separation(
+    method: str, enc: Any, loss: float, seed: int
+) -> None:
+    uavs, target = enc
+    sc = scenario(uavs, target, loss=loss)
+    assume(starts_separated(sc))
+    assert_guaranteed(fly(sc, method, seed))
+
+
+@pytest.mark.parametrize("method", ["dcrto", "greedy"])
+@SETTINGS
+@given(
+    enc=encounter(),
+    zone_r=st.floats(150.0, 400.0),
+    shift=st.tuples(st.floats(-300.0, 300.0), st.floats(-300.0, 300.0)),
+    seed=st.integers(0, 3),
+)
+def test_encounters_at_a_zone_keep_both_rules(
+    method: str, enc: Any, zone_r: float, shift: tuple[float, float], seed: int
+) -> None:
+    uavs, target = enc
+    zone = (SIZE / 2 + shift[0], SIZE / 2 + shift[1], zone_r)
+    clear = all(math.dist(u[:2], zone[:2]) > zone_r + 200.0 for u in uavs)
+    assume(clear)
+    sc = scenario(uavs, target, zones=[zone])
+    assume(starts_separated(sc))
+    assert_guaranteed(fly(sc, method, seed))
+
+
+@pytest.mark.parametrize("method", ["dcrto", "greedy", "sweep"])
+@SETTINGS
+@given(
+    corner=st.sampled_from([(0, 0), (1, 0), (0, 1), (1, 1)]),
+    n=st.integers(2, 4),
+    spread=st.floats(450.0, 700.0),
+    seed=st.integers(0, 3),
+)
+def test_fleets_near_the_border_keep_the_separation(
+    method: str, corner: tuple[int, int], n: int, spread: float, seed: int
+) -> None:
+    # UAVs in a row along one border near a corner, heading out of the area
+    x0 = 300.0 if corner[0] == 0 else SIZE - 300.0
+    y0 = 250.0 if corner[1] == 0 else SIZE - 250.0
+    heading = -math.pi / 2 if corner[1] == 0 else math.pi / 2
+    step = spread if corner[0] == 0 else -spread
+    uavs = [(x0 + k * step, y0, heading) for k in range(n)]
+    sc = scenario(uavs, (x0, y0 + (400.0 if corner[1] == 0 else -400.0)))
+    assume(starts_separated(sc))
+    assert_guaranteed(fly(sc, method, seed))
+
+
+def test_a_failed_uav_drops_out_and_the_others_keep_the_separation() -> None:
+    c = SIZE / 2
+    uavs = [
+        (c - 700.0, c, 0.0),
+        (c + 700.0, c, math.pi),
+        (c, c - 700.0, math.pi / 2),
+    ]
+    data = scenario(uavs, (c, c)).model_dump(mode="json", exclude_none=True)
+    data["uavs"][0]["fails_at"] = 6
+    sc = scenario_from_dict(data)
+    res = fly(sc, "greedy")
+    assert_guaranteed(res)
+
+
+@pytest.mark.parametrize("method", ["dcrto", "greedy"])
+def test_a_converging_fleet_collides_without_the_guarantee_and_not_with_it(method: str) -> None:
+    c = SIZE / 2
+    uavs = [(c - 500.0, c, 0.0), (c + 500.0, c + 20.0, math.pi), (c, c - 700.0, math.pi / 2)]
+    sc = scenario(uavs, (c, c))
+    assert starts_separated(sc)
+    off = fly(sc, method, guard=False)
+    assert off.min_separation_m is not None and off.min_separation_m < D_SAFE / 2
+    assert off.separation_violations > 0
+    on = fly(sc, method)
+    assert_guaranteed(on)
+    assert on.separation_interventions > 0
+
+
+def test_the_guarantee_changes_a_mission_where_soft_c2_passes_a_few_metres() -> None:
+    # scenario 1, seed 1005: with the paper's soft C2 alone two UAVs pass 6 m apart
+    from crsaet.scenarios import resolve
+
+    sc = resolve("scenario1").model_copy(update={"max_steps": 60})
+    soft = Mission(
+        sc, get_method("crs-aet+", {"planner": {"separation_guard": False}}), 1005, record=False
+    ).run()
+    hard = Mission(sc, get_method("crs-aet+"), 1005, record=False).run()
+    assert soft.min_separation_m is not None and soft.min_separation_m < D_SAFE / 2
+    assert soft.separation_violations > 0 and soft.separation_interventions == 0
+    assert_guaranteed(hard)
+    assert hard.separation_interventions > 0
