@@ -173,11 +173,65 @@ def extra_studies() -> dict[str, Study]:
     }
 
 
+SEPARATION_SCENARIOS = ("prediction", "scenario1", "scenario2", "scenario3", "multi-entry")
+SEPARATION_PLUS = {
+    "prediction": ("crs-aet+", "sweep", "greedy"),
+    "scenario1": ("imraa+", "sweep", "greedy"),
+    "scenario2": ("imraa+", "sweep", "greedy"),
+    "scenario3": ("imraa+", "sweep", "greedy"),
+    "multi-entry": ("imraa+", "sweep", "greedy"),
+}
+SEPARATION_PAPER = {
+    "prediction": ("crs-aet",),
+    "scenario1": ("imraa",),
+    "scenario2": ("imraa",),
+    "scenario3": ("imraa",),
+    "multi-entry": ("imraa",),
+}
+"""Methods compared with the separation guarantee on and off, per scenario."""
+
+
+def separation_study(scenario: str, method: str) -> Study:
+    """One method with the separation guarantee (focus) against itself without (baseline),
+    so the report's paired difference is the guarantee's cost in steps."""
+    off = f"{method} unguarded"
+    return Study(
+        f"separation-{scenario}-{method}",
+        resolve(scenario),
+        (
+            (off, get_method(method, {"planner": {"separation_guard": False}})),
+            (method, get_method(method)),
+        ),
+        baseline=off,
+        focus=method,
+        title=f"Separation guarantee: {method} on {scenario}",
+    )
+
+
+def separation_studies() -> dict[str, Study]:
+    """The guarantee on against off, for the + presets, the references and the paper's."""
+    out = {}
+    for table in (SEPARATION_PLUS, SEPARATION_PAPER):
+        for sc in SEPARATION_SCENARIOS:
+            for m in table[sc]:
+                st = separation_study(sc, m)
+                out[st.name] = st
+    return out
+
+
 def all_studies() -> dict[str, Study]:
-    return {**main_studies(), **extra_studies()}
+    return {**main_studies(), **extra_studies(), **separation_studies()}
 
 
-GROUPS = {"paper": ["prediction", "scenario1", "scenario2", "scenario3"]}
+GROUPS = {
+    "paper": ["prediction", "scenario1", "scenario2", "scenario3"],
+    "separation": [
+        f"separation-{sc}-{m}" for sc in SEPARATION_SCENARIOS for m in SEPARATION_PLUS[sc]
+    ],
+    "separation-paper": [
+        f"separation-{sc}-{m}" for sc in SEPARATION_SCENARIOS for m in SEPARATION_PAPER[sc]
+    ],
+}
 """Named groups of studies."""
 
 

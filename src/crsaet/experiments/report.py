@@ -10,7 +10,10 @@ Per (study, method), over the stored seeds:
 - ``diff_vs_baseline`` with its 95 % CI: mean of the per-seed (paired) differences of
   censored steps to the baseline;
 - ``coverage_pct``, ``coverage_at_failure_pct`` (scenario 2), ``ms_per_step`` (mean of the
-  per-run median decision times), ``conflicts`` (mean assignment conflicts per run).
+  per-run median decision times), ``conflicts`` (mean assignment conflicts per run);
+- separation, the worst run and not a mean: ``min_separation_m`` (smallest over every
+  run), ``separation_violations`` (most instants below D_safe in one run),
+  ``runs_below_half`` (runs below D_safe / 2), ``separation_unsafe_steps`` (summed).
 """
 
 from __future__ import annotations
@@ -54,6 +57,13 @@ class Row:
     ms_per_step: float
     conflicts: float
     min_separation_m: float | None
+    """The worst run: the smallest separation [m] over every run's continuous paths."""
+    separation_violations: int
+    """The worst run: the most instants below D_safe in one run."""
+    runs_below_half: int
+    """Runs whose separation went below D_safe / 2."""
+    separation_unsafe_steps: int
+    """Summed over runs: steps where the guarantee's assumptions were broken."""
     nfz_entries: int
     paper_steps: float | None = None
     paper_coverage: float | None = None
@@ -101,6 +111,7 @@ def summarise(study: Study, store: ResultStore) -> list[Row]:
     base = by_method.get(study.baseline, {})
     base_cens = {s: censored_steps(r) for s, r in base.items()}
     base_mean = float(np.mean(list(base_cens.values()))) if base_cens else None
+    half_safe = study.scenario.uav.safe_distance / 2
     rows = []
     for label, _ in study.methods:
         runs = by_method.get(label)
@@ -138,6 +149,9 @@ def summarise(study: Study, store: ResultStore) -> list[Row]:
                 ms_per_step=float(np.mean([r["step_time_ms"]["median"] for r in res])),
                 conflicts=float(np.mean([r["assignment_conflicts"] for r in res])),
                 min_separation_m=float(np.min(seps)) if seps else None,
+                separation_violations=max(int(r.get("separation_violations", 0)) for r in res),
+                runs_below_half=sum(1 for x in seps if x < half_safe),
+                separation_unsafe_steps=sum(int(r.get("separation_unsafe_steps", 0)) for r in res),
                 nfz_entries=int(sum(r["nfz_entries"] for r in res)),
                 paper_steps=paper.steps if paper else None,
                 paper_coverage=paper.coverage if paper else None,
@@ -155,8 +169,9 @@ def markdown_table(study: Study, rows: Sequence[Row]) -> str:
     """The study's table in Markdown, our numbers beside the paper's."""
     head = (
         "| method | runs | success | mean steps (found) | median | censored mean "
-        "[95% CI] | vs baseline [95% CI] | coverage % | ms/step | paper steps / cov % "
-        "/ s |\n|---|---|---|---|---|---|---|---|---|---|\n"
+        "[95% CI] | vs baseline [95% CI] | coverage % | ms/step | worst separation m / "
+        "instants < D_safe / runs < D_safe/2 | paper steps / cov % / s |\n"
+        "|---|---|---|---|---|---|---|---|---|---|---|\n"
     )
     lines = []
     for r in rows:
@@ -179,7 +194,9 @@ def markdown_table(study: Study, rows: Sequence[Row]) -> str:
         lines.append(
             f"| {r.method} | {r.runs} | {100 * r.success:.0f}% | {_fmt(r.mean_steps)} | "
             f"{_fmt(r.median_steps)} | {r.censored_mean:.1f} [{r.ci95_low:.1f}, "
-            f"{r.ci95_high:.1f}] | {diff} | {cov} | {r.ms_per_step:.1f} | {paper} |"
+            f"{r.ci95_high:.1f}] | {diff} | {cov} | {r.ms_per_step:.1f} | "
+            f"{_fmt(r.min_separation_m)} / {r.separation_violations} / {r.runs_below_half} | "
+            f"{paper} |"
         )
     return f"### {study.title or study.name}\n\n" + head + "\n".join(lines) + "\n"
 
