@@ -39,7 +39,7 @@ from crsaet.sim.methods import Stages, build_stages
 from crsaet.sim.metrics import (
     MetricsAccumulator,
     MissionResult,
-    min_pairwise_distance,
+    separation_stats,
     time_summary,
 )
 from crsaet.sim.recorder import Recorder
@@ -308,13 +308,21 @@ class Mission:
             assigned = np.full(sc.n_uavs, -1, dtype=np.int64)
         if unsafe is not None:
             acc.unsafe += int(np.sum(unsafe & w.uav_active))
+        if decision is not None:
+            plan = decision.plan
+            if plan.separation_unsafe is not None:
+                acc.separation_unsafe += int(np.sum(plan.separation_unsafe & w.uav_active))
+            if plan.gave_way is not None:
+                acc.gave_way += int(np.sum(plan.gave_way & w.uav_active))
 
         active_before = w.uav_active.copy()
         paths, entries = w.move_uavs(commands)
         acc.nfz_entries += entries
         acc.path_length[active_before] += sc.step_distance
         if active_before.sum() >= 2:
-            acc.min_sep = min(acc.min_sep, min_pairwise_distance(paths[active_before][:, :, :2]))
+            d_min, below = separation_stats(paths[active_before][:, :, :2], fleet.safe_distance)
+            acc.min_sep = min(acc.min_sep, d_min)
+            acc.separation_violations += below
         w.move_targets(self.rng["targets"])
 
         ids = np.flatnonzero(w.uav_active)
@@ -407,6 +415,9 @@ class Mission:
             config_hash=sc.config_hash(),
             method_config=self.method.model_dump(mode="json"),
             coverage_at=dict(acc.coverage_at),
+            separation_violations=acc.separation_violations,
+            separation_unsafe_steps=acc.separation_unsafe,
+            separation_interventions=acc.gave_way,
         )
 
     # ------------------------------------------------------------------ loop
