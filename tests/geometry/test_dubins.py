@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 from numpy.typing import NDArray
 
@@ -78,11 +78,22 @@ def test_same_pose_has_zero_length() -> None:
     np.testing.assert_array_equal(shortest_length(q, q, 80.0), 0.0)
 
 
-def test_goal_just_behind_needs_a_full_loop() -> None:
-    # OMPL's tolerances call this a straight of 8e-6 m (backwards); the true answer loops.
-    r, eps = 80.0, 1e-7 * 80.0
-    q0 = np.array([23.6, 900.9, 1.2])
-    q1 = q0 - [eps * math.cos(1.2), eps * math.sin(1.2), 0.0]
+@pytest.mark.parametrize(
+    ("q0", "r", "eps"),
+    [
+        # OMPL's tolerances call this a straight of 8e-6 m (backwards)
+        ((23.6, 900.9, 1.2), 80.0, 1e-7 * 80.0),
+        # 1 - dist^2 / 8 rounded to 1 and RLR claimed a single loop, 2 pi R
+        ((0.0, 0.0, 0.0), 39.0, 8.109930898521927e-07),
+        ((0.0, 0.0, 0.0), 1.0, 1e-12),
+    ],
+)
+def test_goal_just_behind_needs_a_full_loop(
+    q0: tuple[float, float, float], r: float, eps: float
+) -> None:
+    # LSL: a half turn, eps back along the diameter, a half turn (a 60-digit evaluation of
+    # every word agrees)
+    q1 = np.array(q0) - [eps * math.cos(q0[2]), eps * math.sin(q0[2]), 0.0]
     path = shortest_path(q0, q1, r)
     assert path.length == pytest.approx(2 * np.pi * r + eps, rel=1e-12)
     np.testing.assert_allclose(path.goal[:2], q1[:2], atol=1e-9)
@@ -232,6 +243,12 @@ radius_st = st.floats(1.0, 500.0, allow_nan=False)
 
 @settings(max_examples=300, deadline=None)
 @given(q0=pose, q1=pose, radius=radius_st)
+# turned 1e-10 rad on the spot: a loop of 2 pi R, once snapped to a path of 1e-9 m
+@example(q0=(0.0, 0.0, 0.0), q1=(0.0, 0.0, 1e-10), radius=21.0)
+# circles 1e-10 R apart, once merged into one: a path of 1.2e-9 m, 1.2e-9 m off the goal
+@example(q0=(-1e-12, 0.0, 1e-10), q1=(0.0, 0.0, 0.0), radius=6.0)
+# goal 8e-7 m behind: RLR once claimed a loop of 2 pi R that ends 8e-7 m short
+@example(q0=(0.0, 0.0, 0.0), q1=(-8.109930898521927e-07, 0.0, 0.0), radius=39.0)
 def test_path_starts_and_ends_on_the_poses(
     q0: tuple[float, float, float], q1: tuple[float, float, float], radius: float
 ) -> None:
@@ -280,6 +297,21 @@ def test_polyline_length_converges_to_path_length(
 
 @settings(max_examples=200, deadline=None)
 @given(q0=pose, q1=pose, radius=radius_st, shift=st.tuples(coord, coord), rot=heading)
+# goal 8e-7 m behind: 2 pi R + 8e-7 (LSL); arccos(1 - dist^2 / 8) once made RLR 2 pi R
+@example(
+    q0=(0.0, 0.0, 0.0),
+    q1=(-8.109930898521927e-07, 0.0, 0.0),
+    radius=39.0,
+    shift=(2.0, 0.0),
+    rot=1.25,
+)
+# a U-turn 1.5e-12 m short of 2R: an infeasible LSR was once accepted, 4e-6 R too short
+@example(
+    q0=(0.0, 0.0, 0.0), q1=(0.0, -2.9999999999985, math.pi), radius=1.5, shift=(0.0, 11.0), rot=0.0
+)
+# turned -1e-8 rad on the spot; mirrored, the direction between the nearly concentric
+# circles is known to ~eps / 1e-8 and LSL (2 pi R + 2e-8 R) beats the true LRL (2 pi R)
+@example(q0=(0.0, 0.0, 1.25), q1=(0.0, 0.0, 1.24999999), radius=1.0, shift=(0.0, 0.0), rot=0.0)
 def test_length_is_invariant_under_rigid_motion_and_mirroring(
     q0: tuple[float, float, float],
     q1: tuple[float, float, float],
@@ -298,17 +330,32 @@ def test_length_is_invariant_under_rigid_motion_and_mirroring(
     def mirror(q: NDArray[np.float64]) -> NDArray[np.float64]:
         return np.array([q[0], -q[1], -q[2]])
 
-    base = shortest_path(a, b, radius).length
-    moved = shortest_path(move(a), move(b), radius).length
-    mirrored = shortest_path(mirror(a), mirror(b), radius)
-    # lengths are discontinuous where a path just fails to close (a whole loop more), so
-    # compare to rounding unless the pair sits on such an edge
-    scale = 1e-9 * (1.0 + np.abs(np.concatenate([a[:2], b[:2], shift])).max())
-    assert (
-        moved == pytest.approx(base, rel=1e-9, abs=scale)
-        or abs(abs(moved - base) - 2 * np.pi * radius) < 1e-6 * radius
-    )
-    assert (
-        mirrored.length == pytest.approx(base, rel=1e-9, abs=scale)
-        or abs(abs(mirrored.length - base) - 2 * np.pi * radius) < 1e-6 * radius
-    )
+    # Error model. The motion rounds the poses, and the solver its angles, by about
+    # delta = eps (R + |coordinates|) [m]. Away from degeneracy the length moves by about
+    # delta (the 1e-9 terms). Where two turning circles are nearly tangent or nearly
+    # concentric the length is a square root of a gap or a direction known only to delta,
+    # and moves by up to ~sqrt(R delta): R sqrt(eps) = 1.5e-8 R for a pose pair near the
+    # origin. And the length is discontinuous (a goal just off a turning circle, just
+    # behind the start): there the two answers may differ by anything, but then the
+    # shorter path, carried over to the other pose pair, still ends on its goal.
+    extent = np.abs(np.concatenate([a[:2], b[:2], shift])).max()
+    scale = 1e-9 * (1.0 + extent)
+    delta = 4 * np.finfo(float).eps * (radius + extent)
+    tol = scale + 2 * math.sqrt(radius * delta)
+
+    def consistent(q: NDArray[np.float64], g: NDArray[np.float64], flip: bool) -> bool:
+        """Whether the path from q to g agrees with the base path (from a to b)."""
+        other = shortest_path(q, g, radius)
+        base = shortest_path(a, b, radius)
+        if other.length == pytest.approx(base.length, rel=1e-9, abs=tol):
+            return True
+        short, start, goal = (other, a, b) if other.length < base.length else (base, q, g)
+        word = short.word.translate(str.maketrans("LR", "RL")) if flip else short.word
+        end = DubinsPath(tuple(start), word, radius, short.segments).goal
+        return bool(
+            np.hypot(*(end[:2] - goal[:2])) < scale * max(1.0, short.length)
+            and angle_diff(end[2], goal[2]) < 1e-9
+        )
+
+    assert consistent(move(a), move(b), flip=False)
+    assert consistent(mirror(a), mirror(b), flip=True)

@@ -61,10 +61,39 @@ TURNS: NDArray[np.float64] = np.array(
 TURNS.setflags(write=False)
 
 _TWO_PI = 2.0 * math.pi
-_ANGLE_SNAP = 1e-10
-"""A normalised arc within this of 2 pi [rad] is a rounding artefact of a zero arc."""
-_POINT_TOL = 1e-10
-"""Normalised distance below which two turning circles are taken as one [-]."""
+_ANGLE_SNAP = 1e-13
+"""A normalised arc within this of 2 pi [rad] is a rounding artefact of a zero arc.
+
+An arc is a sum of at most four angles of size <= 2 pi, each within a few ulp (9e-16) of
+its value, so a true zero comes out at most ~1e-14 below 2 pi; the two closed forms below
+that lose accuracy to cancellation are replaced where their error would approach that
+(``_CANCEL_ANGLE``). Snapping a true arc of ``2 pi - x`` (``x < 1e-13``) moves the end of the
+path by ``R x`` and drops a loop of ``2 pi R``. (At 1e-10, a goal on the start turned by
+1e-10 rad, R = 21 m, got a path of 1.05e-9 m ending 1.05e-9 m off, instead of the loop of
+2 pi R it takes.)
+"""
+_FEASIBLE = 16 * 2.220446049250313e-16
+"""Relative miss of tangency still taken as tangent circles [-] (LSR, RSL, and CCC).
+
+The discriminants err by a few ulp of ``dist^2``; circles a relative ``g`` short of (or
+beyond) tangency taken as tangent shorten the word by about ``R sqrt(g)``, so this is kept
+at rounding level (at 1e-12 an infeasible LSR beat the true optimum by 4e-6 R).
+"""
+_CANCEL_ANGLE = 2e-14
+"""Error [rad] beyond which an angle is recomputed in a cancellation-free form.
+
+It keeps every angle well inside ``_ANGLE_SNAP``. Where the expanded forms are better than
+this they are kept, so answers away from tangent or concentric circles do not change in
+the last bit.
+"""
+_POINT_TOL = 1e-13
+"""Normalised distance below which two turning circles are taken as one [-].
+
+The distance between centres is computed to ~1e-15; below this the direction between them
+is noise, and taking them as one moves the end of the path by at most ``R 1e-13``. (At
+1e-10, a goal 1e-12 m ahead turned by -1e-10 rad, R = 6 m, got a path of 1.2e-9 m ending
+1.2e-9 m off, instead of the loop of 2 pi R it takes.)
+"""
 
 
 def _arc(angle: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -107,27 +136,41 @@ def _candidates(
         out[..., w_csc, 1] = dist
         out[..., w_csc, 2] = _arc(sign * (beta - th))
         # The middle circle touches both: cos of its turn is 1 - dist^2 / 8, dist <= 4.
-        p = _TWO_PI - np.arccos(np.clip(1.0 - 0.125 * dist * dist, -1.0, 1.0))
+        # For nearly concentric circles 1 - dist^2 / 8 cancels: arccos errs by 2.2e-16 /
+        # dist, and for dist < 3e-8 the argument is 1 and a loop of the middle circle
+        # vanishes from t. 2 asin(dist / 4) is the same angle without the cancellation.
+        p = np.asarray(_TWO_PI - np.arccos(np.clip(1.0 - 0.125 * dist * dist, -1.0, 1.0)))
+        small = np.asarray(dist * _CANCEL_ANGLE < 2.2e-16)
+        p[small] = _TWO_PI - 2.0 * np.arcsin(0.25 * np.asarray(dist)[small])
         t = _arc(sign * (th - alpha) + 0.5 * p)
         seg = out[..., w_ccc, :]
         seg[..., 0] = t
         seg[..., 1] = p
         seg[..., 2] = _arc(sign * (beta - alpha) - t + p)
-        seg[dist > 4.0 * (1.0 + 1e-12)] = np.inf
+        seg[dist > 4.0 * (1.0 + _FEASIBLE)] = np.inf
 
     # Opposite-side circles: LSR / RSL (inner tangent, feasible when dist >= 2).
     for w, sign in ((2, 1.0), (3, -1.0)):
         cx = d + sign * (sa + sb)
         cy = -sign * (ca + cb)
         dist2 = cx * cx + cy * cy
-        disc = dist2 - 4.0
+        disc = np.asarray(dist2 - 4.0)
+        # Near tangency dist2 - 4 cancels: p = sqrt(disc) errs by 4.4e-16 / p, and th by
+        # half that. There cy^2 - 4 = (ca + cb - 2)(ca + cb + 2)
+        # = -4 (sin^2 a/2 + sin^2 b/2)(cos^2 a/2 + cos^2 b/2) comes from half angles with
+        # no cancellation (cx^2 is exact to rounding; a small cx is the true geometry).
+        near = np.asarray(disc * _CANCEL_ANGLE**2 < 4.4e-16**2)
+        ha, hb = 0.5 * np.asarray(alpha)[near], 0.5 * np.asarray(beta)[near]
+        sh = np.sin(ha) ** 2 + np.sin(hb) ** 2
+        ch = np.cos(ha) ** 2 + np.cos(hb) ** 2
+        disc[near] = np.asarray(cx)[near] ** 2 - 4.0 * sh * ch
         p = np.sqrt(np.maximum(disc, 0.0))
         th = np.arctan2(cy, cx) - np.arctan2(-sign * 2.0, p)
         seg = out[..., w, :]
         seg[..., 0] = _arc(sign * (th - alpha))
         seg[..., 1] = p
         seg[..., 2] = _arc(sign * (th - beta))
-        seg[disc < -1e-12 * dist2] = np.inf
+        seg[disc < -_FEASIBLE * dist2] = np.inf
     return out
 
 
