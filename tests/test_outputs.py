@@ -84,6 +84,9 @@ def row(runs: int, lo: float, hi: float, method: str) -> Row:
         ms_per_step=5.0,
         conflicts=0.0,
         min_separation_m=None,
+        separation_violations=0,
+        runs_below_half=0,
+        separation_unsafe_steps=0,
         nfz_entries=0,
     )
 

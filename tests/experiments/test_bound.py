@@ -88,6 +88,13 @@ def test_a_late_target_counts_from_its_appearance() -> None:
     assert compute_bound(resolve("scenario1")).causal_bound_steps == 39  # nothing is late
 
 
+def test_a_target_appearing_after_the_horizon_makes_the_bound_undefined() -> None:
+    late = {"position": [1500.0, 3000.0], "speed": 0.0, "appears_at": 40}
+    s = scenario([EAST], [late]).model_copy(update={"max_steps": 4})
+    b = compute_bound(s)
+    assert b.bound_steps is None
+
+
 def test_a_uav_that_fails_first_cannot_serve_the_target() -> None:
     near = {"position": [500.0, 3000.0], "heading": 0.0, "fails_at": 10}
     far = {"position": [500.0, 1000.0], "heading": 0.0}

@@ -188,6 +188,8 @@ class LegModel:
             n0 = max(n0, int(self.appears[j]))
         first = max(n0 + 1, int(self.appears[j]) + 1)
         ns = np.arange(first, self.horizon + 1)
+        if ns.size == 0:  # the target appears after the horizon
+            return None
         q = self.target_at(j, ns)
         gap = np.linalg.norm(q - p, axis=1) - self.sensor
         if gap[0] <= 0.0:

@@ -251,7 +251,7 @@ def resolve_studies(name: str) -> list[Study]:
         if fam not in FAMILIES:
             raise CrsAetError(f"unknown suite family {fam!r}; choose one of: {', '.join(FAMILIES)}")
         return list(suite_studies([fam]).values())
-    studies = {**main_studies(), **extra_studies()}
+    studies = {**main_studies(), **extra_studies(), **separation_studies()}
     if name in GROUPS:
         return [studies[n] for n in GROUPS[name]]
     if name in studies:
