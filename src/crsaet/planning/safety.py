@@ -1,4 +1,4 @@
-"""The hard no-fly-zone guarantee shared by every planner (SPEC §7, beyond the paper).
+"""The hard no-fly-zone and separation guarantees shared by every planner (beyond the paper).
 
 A command passes when the executed step's path never enters a zone radius R_w and, from the
 pose it reaches, the UAV can still hold a full-rate loiter circle clear of every zone (so a
@@ -7,7 +7,12 @@ per UAV, the best candidate under that rule: the best value among the candidates
 else the most viable candidate with a safe step; else the largest clearance, reported as
 unsafe. From a pose that passed, the loiter command itself passes again, so once a UAV is in
 a safe state it never needs the last resort. :func:`guard_commands` applies the rule to a
-planner that only has a preferred command (the sweep).
+planner that only has a preferred command (the sweep, with the guarantee off).
+
+The separation guarantee (:class:`SeparationGuard`, :class:`SeparationRound`,
+:func:`guard_fleet`) applies the zone rule and keeps every UAV's committed plan (the step,
+then a loiter circle) D_safe from its neighbours' committed plans, deciding in id order;
+docs/planning.md states what it guarantees and under which assumptions.
 """
 
 from __future__ import annotations
