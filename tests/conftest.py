@@ -53,3 +53,37 @@ def mission_run(tmp_path_factory: pytest.TempPathFactory) -> Path:
 @pytest.fixture(scope="session")
 def crsaet_cmd() -> list[str]:
     return crsaet_command()
+
+
+def write_sdd_root(root: Path, videos: int = 2, tracks: int = 6, seconds: float = 20.0) -> Path:
+    """A small copy of the SDD layout, written here: ``<scene>/<video>/annotations.txt`` with
+    curved walks (pixels, 30 frames per second, every third frame, some frames lost) and an
+    ``estimated_scales.yaml``."""
+    import math
+
+    scales = []
+    for v in range(videos):
+        scene, video = f"scene{v}", f"video{v}"
+        d = root / scene / video
+        d.mkdir(parents=True, exist_ok=True)
+        lines = []
+        for i in range(tracks):
+            for frame in range(0, int(seconds * 30) + 1, 3):
+                t = frame / 30.0
+                x = 100 + 30 * t + 40 * math.sin(t / (2 + i))
+                y = 200 + 25 * i * math.cos(t / 4) + 10 * t
+                lost = 1 if frame % 90 == 45 else 0
+                lines.append(
+                    f"{i} {x - 10:.0f} {y - 15:.0f} {x + 10:.0f} {y + 15:.0f} {frame} {lost} 0 0 "
+                    f'"Pedestrian"'
+                )
+        (d / "annotations.txt").write_text("\n".join(lines) + "\n")
+        scales.append(f"{scene}:\n   {video}:\n      scale: 0.04\n      certainty: 1.0\n")
+    (root / "estimated_scales.yaml").write_text("\n".join(scales))
+    return root
+
+
+@pytest.fixture
+def sdd_root(tmp_path: Path) -> Path:
+    """A small SDD-format root written by the test (the dataset itself is not used)."""
+    return write_sdd_root(tmp_path / "sdd")

@@ -257,6 +257,40 @@ class CommsConfig(Frozen):
     """Steps before a neighbour's observation is applied."""
 
 
+class ReplayFormat(StrEnum):
+    SDD = "sdd"
+    CSV = "csv"
+
+
+class ReplayConfig(Frozen):
+    """Targets that replay recorded trajectories (docs/prediction.md, "Replayed target motion").
+
+    Each target replays one segment of a recorded track, drawn with ``seed``: the segment's
+    displacements, resampled at one scenario step = ``time_scale * step_seconds`` recorded
+    seconds, are laid from the target's configured position; with ``preserve_speed`` off they
+    are scaled so that the segment's mean speed is the target's ``speed``. Evasion (``evade``)
+    replaces a step's replayed displacement by the Eq. 6 move; the replay then goes on from
+    where the target is. After its segment a target continues with the routine random walk.
+    """
+
+    source: str
+    """An SDD annotations.txt, an SDD root (``<scene>/<video>/annotations.txt``) or a CSV file
+    ``t, id, x, y`` [s, -, m, m]; ``$VARS`` such as ``$CRSAET_SDD_ROOT`` are expanded."""
+    format: ReplayFormat = ReplayFormat.SDD
+    pixel_scale: PositiveFloat | None = None
+    """SDD metres per pixel; None = the video's scale in the root's estimated_scales.yaml."""
+    time_scale: PositiveFloat = 1.0
+    """Recorded seconds per scenario second."""
+    preserve_speed: bool = False
+    """Keep the recorded metres (True) or scale each segment to the target's speed (False)."""
+    seed: int = 0
+    """Shuffles the eligible tracks; target j replays the (index + j)-th of the shuffle."""
+    index: Annotated[int, Field(ge=0)] = 0
+    """First track of the shuffle to replay (so seeds of a study can take distinct tracks)."""
+    min_speed: NonNegFloat = 0.3
+    """Segments whose recorded mean speed is below this [m/s] (people standing) are skipped."""
+
+
 class TargetModelConfig(Frozen):
     """Ground-truth target behaviour (SPEC §3)."""
 
@@ -266,6 +300,8 @@ class TargetModelConfig(Frozen):
     """Targets flee UAVs within their sense radius."""
     annulus: bool = False
     """The paper's literal R_s < dist <= R_t evasion annulus (off: dist <= R_t)."""
+    replay: ReplayConfig | None = None
+    """Replay recorded trajectories instead of the random walk (None: SPEC §3 walk)."""
 
 
 class GeoConfig(Frozen):

@@ -12,6 +12,7 @@ from numpy.typing import NDArray
 
 from crsaet.config import Scenario
 from crsaet.world.events import StepEvents
+from crsaet.world.replay import Segment, scenario_segments, step_replayed
 from crsaet.world.targets import TargetState, step_targets
 from crsaet.world.uav import StepModel
 from crsaet.world.zones import clearance, zone_arrays
@@ -41,6 +42,10 @@ class World:
         )
         self.detected = np.zeros(scenario.n_targets, dtype=bool)
         self.zone_centers, self.zone_radius, _ = zone_arrays(scenario.no_fly_zones)
+        self.replay: list[Segment] | None = (
+            scenario_segments(scenario) if scenario.target_model.replay is not None else None
+        )
+        self.replayed = np.zeros(scenario.n_targets, dtype=np.int64)
 
     def apply_events(self, events: StepEvents) -> None:
         """Fail UAVs and activate targets due at this step."""
@@ -70,8 +75,21 @@ class World:
         return paths, entries
 
     def move_targets(self, rng: np.random.Generator) -> None:
-        """Advance the targets (routine or evasion from the UAVs' new positions)."""
+        """Advance the targets (routine, replayed or evasion, from the UAVs' new positions)."""
         sc = self.scenario
+        if self.replay is not None:
+            self.targets, _ = step_replayed(
+                self.targets,
+                self.uav_poses[self.uav_active, :2],
+                sc.target_model,
+                self.replay,
+                self.replayed,
+                sc.uav.sensor_radius,
+                sc.step_seconds,
+                sc.area.size,
+                rng,
+            )
+            return
         self.targets, _ = step_targets(
             self.targets,
             self.uav_poses[self.uav_active, :2],
