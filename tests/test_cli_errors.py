@@ -166,6 +166,8 @@ CLI_PROBES: list[tuple[list[str], list[str]]] = [
     (["nosuchcmd"], ["nosuchcmd"]),
     (["eval-prediction", "--seeds", "0"], ["--seeds"]),
     (["eval-prediction", "--workers", "0"], ["--workers"]),
+    (["eval-prediction", "--targets", "sdd", "--sdd-root", "nothere"], ["--sdd-root", "nothere"]),
+    (["eval-prediction", "--targets", "recorded"], ["--targets"]),
     (["run", "scenario1", "--seed", "-1"], ["--seed"]),
     (["run", "scenario1", "--max-steps", "-5"], ["--max-steps"]),
     (["run", "scenario1", "--max-steps", "0"], ["--max-steps"]),

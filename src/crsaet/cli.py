@@ -265,7 +265,7 @@ def _register_optional() -> None:
     from importlib import import_module
 
     for mod in (
-        "crsaet.prediction.cli",
+        "crsaet.experiments.prediction_cli",
         "crsaet.experiments.cli",
         "crsaet.experiments.suite_cli",
         "crsaet.bench",

@@ -50,7 +50,7 @@ def register(app: typer.Typer) -> None:
         if out is not None:
             prepare_out_dir(out)
         if study == "diffusion-accuracy":
-            from crsaet.prediction.evaluation import run_prediction_study
+            from crsaet.experiments.prediction_study import run_prediction_study
 
             try:
                 run_prediction_study(

@@ -38,6 +38,11 @@ class RunSpec:
     label: str
     method: MethodConfig
     seed: int
+    task: str = "mission"
+    """What a worker runs: ``"mission"`` (:class:`~crsaet.sim.engine.Mission`) or
+    ``"chase"`` (one run of the prediction study, :mod:`crsaet.experiments.prediction_study`)."""
+    options: dict[str, Any] | None = None
+    """Task options (the chase settings); they must be part of ``study`` to identify a run."""
 
     @property
     def key(self) -> RunKey:
@@ -61,6 +66,8 @@ class RunSpec:
             "method": self.method.model_dump(mode="json"),
             "label": self.label,
             "seed": self.seed,
+            "task": self.task,
+            "options": self.options or {},
         }
 
 
@@ -70,8 +77,15 @@ def method_identity(method: MethodConfig) -> dict[str, Any]:
 
 
 def execute(payload: dict[str, Any]) -> dict[str, Any]:
-    """Run one mission in a worker; never raises (a failure is returned with its traceback)."""
+    """Run one task (a mission or a prediction-study chase) in a worker; never raises.
+
+    A failure is returned with its traceback.
+    """
     try:
+        if payload.get("task", "mission") == "chase":
+            from crsaet.experiments.prediction_study import execute_chase
+
+            return {"status": "ok", "result": execute_chase(payload)}
         from crsaet.sim.engine import Mission
 
         scenario = Scenario.model_validate(payload["scenario"])

@@ -201,6 +201,15 @@ class ResultStore:
         ).fetchone()
         return row is not None and row[0] == "ok"
 
+    def get(self, key: RunKey) -> dict[str, Any] | None:
+        """The stored result of a finished run, or None."""
+        row = self._conn.execute(
+            "SELECT result FROM runs WHERE study=? AND scenario_hash=? AND method=? AND "
+            "method_hash=? AND seed=? AND version=? AND status='ok'",
+            (key.study, key.scenario_hash, key.method, key.method_hash, key.seed, key.version),
+        ).fetchone()
+        return json.loads(row[0]) if row is not None and row[0] else None
+
     def rows(self, study: str | None = None, status: str = "ok") -> Iterator[dict[str, Any]]:
         """Stored runs as dicts (``result`` decoded), in insertion order."""
         q = (

@@ -24,9 +24,9 @@ if TYPE_CHECKING:
     from matplotlib.axes import Axes
     from matplotlib.figure import Figure
 
-    from crsaet.prediction.evaluation import PredictionStudyResult
+    from crsaet.experiments.prediction_study import PredictionStudyResult
 
-FIG15_PANELS = (  # labels of crsaet.prediction.evaluation.FIGURE_VARIANTS
+FIG15_PANELS = (  # labels of crsaet.experiments.prediction_study.FIGURE_VARIANTS
     ("isotropic", "(a) isotropic"),
     ("directional pi/4", "(b) directional, σθ = π/4"),
     ("directional pi/6", "(c) directional, σθ = π/6"),
