@@ -266,6 +266,7 @@ def _register_optional() -> None:
 
     for mod in (
         "crsaet.experiments.prediction_cli",
+        "crsaet.experiments.train_cli",
         "crsaet.experiments.cli",
         "crsaet.experiments.suite_cli",
         "crsaet.bench",

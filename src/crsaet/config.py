@@ -480,6 +480,7 @@ class PredictorKind(StrEnum):
     GAUSSIAN = "gaussian"
     ISOTROPIC = "isotropic"
     DIRECTIONAL = "directional"
+    LEARNED = "learned"
 
 
 class PredictionConfig(Frozen):
@@ -514,6 +515,8 @@ class PredictionConfig(Frozen):
     """P of the track gate R_gate = v T_s P + 2 dx [steps] (the planner horizon)."""
     adaptive_gain: Annotated[float, Field(gt=0.0, le=1.0)] = 0.5
     """Exponential smoothing gain of a track's velocity, used when ``adaptive``."""
+    learned_weights: str | None = None
+    """Weights (.npz) of the ``learned`` predictor; None = the shipped ``learned-v1``."""
     peak_hold: bool = False
     """Never let prediction lower a cell: p_s = max(p, predicted p) (an option beyond the
     paper: diffusion then carries probability along with the targets without eroding the

@@ -132,6 +132,7 @@ def register(app: typer.Typer) -> None:
         from crsaet.experiments.prediction_study import (
             StudySettings,
             default_variants,
+            learned_variants,
             run_prediction_study,
             sdd_settings,
             table9_variants,
@@ -147,7 +148,7 @@ def register(app: typer.Typer) -> None:
             check_out_file(db, "--db")
         if targets is TargetSource.SDD:
             settings = sdd_settings(str(sdd_root(sdd_root_opt)))
-            variants = table9_variants() + table10_variants()
+            variants = table9_variants() + table10_variants() + learned_variants()
             name = "prediction_study_sdd"
         else:
             settings, variants, name = StudySettings(), default_variants(), "prediction_study"

@@ -161,21 +161,36 @@ def table11_variants(gammas: Sequence[float] = (0.02, 0.05, 0.10, 0.15, 0.20)) -
 
 
 def table9_variants() -> list[Variant]:
-    """Grid-only (no propagation between cells) and the 4- and 8-connected graph (Table 9).
+    """Grid-only (no propagation between cells), the 4- and 8-connected graph, and the graph
+    with node features (the learned predictor) (Table 9).
 
-    The graph rows run DG-Prediction (directional, sigma_theta = pi/6), the paper's graph
-    model; its "node features" row (a learned predictor) is not built (docs/prediction.md).
+    The connectivity rows run DG-Prediction (directional, sigma_theta = pi/6), the paper's
+    graph model.
     """
     return [
         Variant("grid-only", PredictionConfig(kind=PredictorKind.NONE), "9"),
         Variant("graph 4-connectivity", PredictionConfig(connectivity=4), "9"),
         Variant("graph 8-connectivity", PredictionConfig(connectivity=8), "9"),
+        Variant(
+            "graph + node features (learned)", PredictionConfig(kind=PredictorKind.LEARNED), "9"
+        ),
     ]
+
+
+def learned_variants() -> list[Variant]:
+    """The learned predictor as a Table 10 row."""
+    return [Variant("learned", PredictionConfig(kind=PredictorKind.LEARNED))]
 
 
 def default_variants() -> list[Variant]:
     """Every row the study prints: Table 9, Table 10, the references and Table 11."""
-    return table9_variants() + table10_variants() + reference_variants() + table11_variants()
+    return (
+        table9_variants()
+        + table10_variants()
+        + learned_variants()
+        + reference_variants()
+        + table11_variants()
+    )
 
 
 # --------------------------------------------------------------------------- the chase
@@ -790,7 +805,14 @@ def study_specs(
 
 
 def _run_label(v: Variant) -> str:
-    return "prediction:" + hashlib.sha256(v.config.model_dump_json().encode()).hexdigest()[:12]
+    """A run's label: a hash of its configuration (and of the learned weights it loads)."""
+    blob = v.config.model_dump_json()
+    if v.config.kind is PredictorKind.LEARNED:
+        from crsaet.prediction.learned import LearnedWeights
+
+        meta = LearnedWeights.load(v.config.learned_weights).meta
+        blob += str(meta.get("training_hash", ""))
+    return "prediction:" + hashlib.sha256(blob.encode()).hexdigest()[:12]
 
 
 def run_prediction_study(
@@ -897,6 +919,7 @@ __all__ = [
     "default_variants",
     "execute_chase",
     "gate_centroid",
+    "learned_variants",
     "mass_on_target",
     "reference_variants",
     "run_prediction_study",

@@ -1,7 +1,8 @@
 """Prediction stage (SPEC §5): maps each UAV's posterior of step k-1 to its prior of step k.
 
 Predictors by name (:class:`crsaet.config.PredictorKind`): ``none``, ``gaussian``
-(GP-Baseline), ``isotropic`` (graph heat diffusion) and ``directional`` (DG-Prediction).
+(GP-Baseline), ``isotropic`` (graph heat diffusion), ``directional`` (DG-Prediction) and
+``learned`` (message passing on the grid graph, :mod:`crsaet.prediction.learned`).
 :class:`Tracker` keeps every UAV's track of every target, used by ``directional`` and by
 allocation.
 
@@ -70,4 +71,8 @@ def _make(config: PredictionConfig, scenario: Scenario) -> Predictor:
         return GaussianPredictor(scenario)
     if kind is PredictorKind.ISOTROPIC:
         return IsotropicPredictor(config, scenario)
+    if kind is PredictorKind.LEARNED:
+        from crsaet.prediction.learned import LearnedPredictor
+
+        return LearnedPredictor(config, scenario)
     return DirectionalPredictor(config, scenario)
