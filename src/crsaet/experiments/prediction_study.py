@@ -806,7 +806,8 @@ def study_specs(
 
 def _run_label(v: Variant) -> str:
     """A run's label: a hash of its configuration (and of the learned weights it loads)."""
-    blob = v.config.model_dump_json()
+    # only non-default values, so an option added later leaves stored runs' identity as is
+    blob = v.config.model_dump_json(exclude_defaults=True)
     if v.config.kind is PredictorKind.LEARNED:
         from crsaet.prediction.learned import LearnedWeights
 
