@@ -467,9 +467,13 @@ class Scenario(Frozen):
         """A stable hash of the scenario's content.
 
         Name, description and the geo-reference are excluded: none of them changes what a
-        mission does, so stored results stay current when a scenario is placed on a map.
+        mission does, so stored results stay current when a scenario is placed on a map. An
+        unset ``target_model.replay`` is left out too (hashes from before the option hold).
         """
         data = self.model_dump(mode="json", exclude={"name", "description", "geo"})
+        if data["target_model"].get("replay") is None:
+            # scenarios without replayed targets keep the hash they had before the option
+            data["target_model"].pop("replay", None)
         blob = json.dumps(data, sort_keys=True).encode()
         return hashlib.sha256(blob).hexdigest()[:16]
 
