@@ -9,9 +9,9 @@ and separation is now measured on finer path samples); with
 ``planner.separation_guard = false`` that engine still reproduced the first file in every
 key but ``min_separation_m``. The Dubins fix for near-degenerate pose pairs then moved
 ``min_separation_m`` by at most 2.3e-9 m (the step model's table is built from Dubins paths)
-and nothing else; the file was regenerated for that too. The engine must reproduce the file exactly: same detection
-steps, same coverage and detected curves (bit for bit), same path lengths, separation and
-counts. A deliberate change of mission results regenerates the file
+and nothing else; the file was regenerated for that too. The engine must reproduce the
+file exactly: same detection steps, same coverage and detected curves (bit for bit), same
+path lengths, separation and counts. A deliberate change of mission results regenerates the file
 (``python tests/sim/test_engine_golden.py``) and says so in its commit.
 """
 
