@@ -164,7 +164,8 @@ def test_reward_terms_follow_their_weights() -> None:
         i = info[a]
         assert 0.0 < i["information"] <= 1.5  # fresh ground, in footprints
         expected = 2.0 * i["information"] - 0.5 + 10.0 * i["confirmed"]
-        expected -= 1.0 * i["separation_violation"] + 1.0 * i["guard_intervened"]
+        expected -= 1.0 * i["separation_violation"] + 1.0 * i["zone_intervened"]
+        expected -= 1.0 * i["separation_intervened"]
         assert r == pytest.approx(expected)
 
 

@@ -8,6 +8,7 @@ import gymnasium
 import numpy as np
 import pytest
 
+from crsaet.config import Scenario, scenario_from_dict
 from crsaet.env import ENV_ID, parallel_env
 from crsaet.env.policies import MethodPolicy, RandomPolicy
 from crsaet.errors import MethodError
@@ -22,9 +23,15 @@ def overrides(method: str) -> dict[str, Any] | None:
     return FAST if get_method(method).planner.kind.value == "dcrto" else None
 
 
-def run_reference(scenario: str, method: str, seed: int, max_steps: int) -> Any:
+def run_reference(scenario: str | Scenario, method: str, seed: int, max_steps: int) -> Any:
     m = get_method(method, overrides(method))
-    return Mission(resolve(scenario), m, seed, record=False, max_steps=max_steps).run()
+    sc = resolve(scenario) if isinstance(scenario, str) else scenario
+    return Mission(sc, m, seed, record=False, max_steps=max_steps).run()
+
+
+def with_message_loss(scenario: str, loss: float) -> Scenario:
+    data = resolve(scenario).model_dump(mode="json")
+    return scenario_from_dict({**data, "comms": {**data["comms"], "loss_rate": loss}})
 
 
 @pytest.mark.parametrize(
@@ -58,6 +65,27 @@ def test_method_policy_in_the_parallel_env_matches_crsaet_run(
     assert res.steps_to_all == ref.steps_to_all
     assert res.detection_steps == ref.detection_steps
     assert res.deterministic_dict() == ref.deterministic_dict()
+
+
+@pytest.mark.parametrize(
+    ("scenario", "method", "seed"),
+    [("scenario1", "crs-aet+", 1), ("scenario3", "greedy", 0), ("scenario2", "sweep", 2)],
+)
+def test_method_policy_matches_crsaet_run_under_message_loss(
+    scenario: str, method: str, seed: int
+) -> None:
+    """Lost plan messages are drawn from the planner's stream once, as in ``crsaet run``."""
+    sc = with_message_loss(scenario, 0.3)
+    ref = run_reference(sc, method, seed, 60)
+    assert ref.separation_interventions > 0  # lost plans made UAVs keep their circles
+    env = parallel_env(sc, method=method, method_overrides=overrides(method), max_steps=60)
+    policy = MethodPolicy(method, overrides(method))
+    obs, _ = env.reset(seed=seed)
+    policy.reset(env)
+    while env.agents:
+        obs, _, _, _, infos = env.step(policy.act(obs, env))
+        assert not any(i["guard_intervened"] for i in infos.values())
+    assert env.mission_result.deterministic_dict() == ref.deterministic_dict()
 
 
 @pytest.mark.parametrize(("method", "seed"), [("sweep", 1), ("crs-aet+", 1)])

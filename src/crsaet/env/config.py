@@ -29,7 +29,8 @@ class RewardConfig(BaseModel):
     Per UAV and step:
     ``r = confirm * (targets confirmed by the fleet this step)
     + information * (fresh uncertainty this UAV's footprint removed, in footprints)
-    - guard * (1 if the safety guard replaced this UAV's command)
+    - guard * (1 if the no-fly-zone guard replaced this UAV's command)
+    - give_way * (1 if the separation guard replaced it: the UAV gave way)
     - zone_entry * (1 if its executed path entered a no-fly zone's radius R_w)
     - separation * (1 if its executed path came within D_safe of another UAV's)
     - step_cost``.
@@ -43,12 +44,16 @@ class RewardConfig(BaseModel):
     """Per footprint of fresh ground (sum of the observed cells' prior uncertainty chi,
     divided by the cells of a full footprint)."""
     guard: float = 1.0
-    """Per step in which the no-fly-zone (or separation) guard replaced the command."""
+    """Per step in which the no-fly-zone guard replaced the command."""
+    give_way: float = 1.0
+    """Per step in which the separation guard replaced a command the zone rule let through
+    (the UAV gave way to a UAV of lower id, or its new plan could not be delivered)."""
     zone_entry: float = 10.0
     """Per step whose executed path entered a zone radius R_w (only without the guard, or
     when no safe command existed)."""
     separation: float = 1.0
-    """Per step whose executed path came within D_safe of another UAV's."""
+    """Per step whose executed path came within D_safe of another UAV's (measured on the
+    executed paths; with the guard, only at the few instants the kinematics force)."""
     step_cost: float = 0.0
     """Subtracted every step (pressure to finish early)."""
 
@@ -76,7 +81,8 @@ class EnvConfig(BaseModel):
     n_turns: Annotated[int, Field(ge=2)] = 9
     """Discrete actions: the number of evenly spaced turn commands."""
     safety: bool = True
-    """Pass every command through the no-fly-zone guard of the planners."""
+    """Pass every command through the planners' no-fly-zone guard and separation guarantee
+    (:mod:`crsaet.env.safety`)."""
     reward: RewardConfig = RewardConfig()
 
     @classmethod

@@ -2,10 +2,10 @@
 
 :class:`SearchCore` owns a mission of the real engine (the same world, sensing, Bayes
 fusion, communication and belief pipeline as ``crsaet run``, with the same random streams).
-A step: the agents' turn commands pass the safety guard, the mission advances (UAVs fly,
-targets move and evade, sensing, exchange, fusion, detection), the next step opens (events,
-intelligence reports, the belief pipeline's tracks and prediction), and the observations are
-built from what the UAVs know.
+A step: the agents' turn commands pass the safety guards (no-fly zones and separation), the
+mission advances (UAVs fly, targets move and evade, sensing, exchange, fusion, detection),
+the next step opens (events, intelligence reports, the belief pipeline's tracks and
+prediction), and the observations are built from what the UAVs know.
 """
 
 from __future__ import annotations
@@ -29,7 +29,8 @@ from crsaet.config import (
 )
 from crsaet.env.config import ActionKind, EnvConfig
 from crsaet.env.observations import WindowSampler, neighbour_features, own_features
-from crsaet.env.safety import SafetyLayer
+from crsaet.env.safety import GuardOutcome, SafetyLayer
+from crsaet.planning.safety import SeparationGuard
 from crsaet.scenarios import resolve
 from crsaet.sim.engine import Decision, Mission, StepOutcome
 from crsaet.sim.knowledge import Knowledge
@@ -59,8 +60,10 @@ class StepRecord:
 
     confirmed: int = 0
     information: F64 = field(default_factory=lambda: np.zeros(0))
-    guard: NDArray[np.bool_] = field(default_factory=lambda: np.zeros(0, dtype=bool))
-    unsafe: NDArray[np.bool_] = field(default_factory=lambda: np.zeros(0, dtype=bool))
+    zone_guard: NDArray[np.bool_] = field(default_factory=lambda: np.zeros(0, dtype=bool))
+    separation_guard: NDArray[np.bool_] = field(default_factory=lambda: np.zeros(0, dtype=bool))
+    zone_unsafe: NDArray[np.bool_] = field(default_factory=lambda: np.zeros(0, dtype=bool))
+    separation_unsafe: NDArray[np.bool_] = field(default_factory=lambda: np.zeros(0, dtype=bool))
     zone_entry: NDArray[np.bool_] = field(default_factory=lambda: np.zeros(0, dtype=bool))
     separation: NDArray[np.bool_] = field(default_factory=lambda: np.zeros(0, dtype=bool))
     requested: F64 = field(default_factory=lambda: np.zeros(0))
@@ -90,7 +93,9 @@ class SearchCore:
         self.n_targets = sc.n_targets
         self.grid = sc.grid
         self.sampler = WindowSampler(self.grid, config.window, config.rotate)
-        self.safety = SafetyLayer(sc, enabled=config.safety)
+        self.safety = SafetyLayer(
+            sc, enabled=config.safety, config=self.method.with_overrides(sc.method).planner
+        )
         self.max_turn = self.safety.max_turn
         self.turns = np.linspace(-self.max_turn, self.max_turn, config.n_turns)
         r = sc.uav.sensor_radius
@@ -109,9 +114,14 @@ class SearchCore:
             self.scenario, self.method, seed, record=record, max_steps=self.max_steps
         )
         self.mission.begin()
+        planner_guard = getattr(self.mission.stages.planner, "separation", None)
+        self.safety.reset(
+            seed, planner_guard if isinstance(planner_guard, SeparationGuard) else None
+        )
         know = self.mission.start_step()
         if know is None:  # a scenario without any active UAV at step 0
             raise ValueError("the scenario has no active UAV at step 0")
+        self.safety.open_step()
         self.know = know
         self.last = StepRecord()
         self.pending = None
@@ -139,25 +149,31 @@ class SearchCore:
             raise RuntimeError("the episode is over: reset() the environment to start another")
         active = know.active
         requested = np.where(active, commands, 0.0)
-        applied, unsafe = self.safety.apply(know.poses, active, requested)
         decision = self.pending
         self.pending = None
+        guarded = self.safety.apply(know, requested, None if decision is None else decision.plan)
+        applied = guarded.commands
         if decision is not None and not np.array_equal(
             decision.plan.commands[active], applied[active]
         ):
             decision = None  # the commands are not the method's: do not book its metrics
-        out = m.advance(applied, decision, unsafe=unsafe)
-        self.last = self._record(out, requested, applied, unsafe, active)
+        out = m.advance(applied, decision, unsafe=guarded.zone_unsafe)
+        if decision is None and m.metrics is not None:
+            # the engine books a method's separation flags from its plan; the layer's here
+            m.metrics.separation_unsafe += int(np.sum(guarded.separation_unsafe & active))
+            m.metrics.gave_way += int(np.sum(guarded.separation_intervened & active))
+        self.last = self._record(out, requested, guarded, active)
         self.found_all = out.all_found
         self.know = m.start_step()
+        if self.know is not None:
+            self.safety.open_step()
         return out
 
     def _record(
         self,
         out: StepOutcome,
         requested: F64,
-        applied: F64,
-        unsafe: NDArray[np.bool_],
+        guarded: GuardOutcome,
         active: NDArray[np.bool_],
     ) -> StepRecord:
         m = self.live
@@ -181,16 +197,17 @@ class SearchCore:
             d = np.linalg.norm(xy[:, None] - xy[None, :], axis=-1).min(axis=-1)
             np.fill_diagonal(d, np.inf)
             sep[ids] = d.min(axis=1) < sc.uav.safe_distance
-        guard = active & (applied != requested)
         return StepRecord(
             confirmed=int(out.newly_detected.sum()),
             information=info,
-            guard=guard,
-            unsafe=unsafe & active,
+            zone_guard=guarded.zone_intervened & active,
+            separation_guard=guarded.separation_intervened & active,
+            zone_unsafe=guarded.zone_unsafe & active,
+            separation_unsafe=guarded.separation_unsafe & active,
             zone_entry=zone_entry,
             separation=sep,
             requested=requested,
-            applied=applied,
+            applied=guarded.commands,
         )
 
     # ------------------------------------------------------------------ status
@@ -217,7 +234,8 @@ class SearchCore:
         out = (
             w.confirm * r.confirmed
             + w.information * r.information
-            - w.guard * r.guard
+            - w.guard * r.zone_guard
+            - w.give_way * r.separation_guard
             - w.zone_entry * r.zone_entry
             - w.separation * r.separation
             - w.step_cost
@@ -225,19 +243,27 @@ class SearchCore:
         return np.asarray(out, dtype=np.float64)
 
     def uav_info(self, i: int) -> dict[str, Any]:
-        """The reward terms and the guard's intervention for UAV ``i`` at the last step."""
+        """The reward terms and the guards' interventions for UAV ``i`` at the last step."""
         return self.uav_infos()[i]
 
     def uav_infos(self) -> list[dict[str, Any]]:
-        """:meth:`uav_info` of every UAV (one conversion of the arrays for the fleet)."""
+        """:meth:`uav_info` of every UAV (one conversion of the arrays for the fleet).
+
+        Keys (docs/env.md): ``step``, ``confirmed``, ``information``, ``zone_intervened``,
+        ``separation_intervened``, ``guard_intervened`` (either), ``zone_unsafe``,
+        ``separation_unsafe``, ``guard_unsafe`` (either), ``requested_turn``,
+        ``applied_turn``, ``zone_entry``, ``separation_violation``.
+        """
         r = self.last
         step = self.live.step
         if r.information.size == 0:
             return [{"step": step} for _ in range(self.n_uavs)]
         cols = zip(
             r.information.tolist(),
-            r.guard.tolist(),
-            r.unsafe.tolist(),
+            r.zone_guard.tolist(),
+            r.separation_guard.tolist(),
+            r.zone_unsafe.tolist(),
+            r.separation_unsafe.tolist(),
             r.requested.tolist(),
             r.applied.tolist(),
             r.zone_entry.tolist(),
@@ -249,14 +275,18 @@ class SearchCore:
                 "step": step,
                 "confirmed": r.confirmed,
                 "information": inf,
-                "guard_intervened": g,
-                "guard_unsafe": u,
+                "zone_intervened": zg,
+                "separation_intervened": sg,
+                "guard_intervened": zg or sg,
+                "zone_unsafe": zu,
+                "separation_unsafe": su,
+                "guard_unsafe": zu or su,
                 "requested_turn": req,
                 "applied_turn": app,
                 "zone_entry": z,
                 "separation_violation": sep,
             }
-            for inf, g, u, req, app, z, sep in cols
+            for inf, zg, sg, zu, su, req, app, z, sep in cols
         ]
 
     def result(self) -> MissionResult:

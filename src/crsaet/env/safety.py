@@ -1,33 +1,106 @@
-"""Safety in the loop: every command an agent gives passes the planners' guard.
+"""Safety in the loop: every command an agent gives passes the planners' two guards.
 
-The environments call :func:`crsaet.planning.safety.guard_commands`, the function the sweep
-planner uses: a command whose executed step would enter a no-fly zone's radius R_w, or would
-leave the UAV without a loiter circle clear of every zone, is replaced by the admissible
-command closest to it that passes; if none passes, by the safest one (flagged unsafe). The
-map planners apply the same rule to their own choice, so their commands pass unchanged.
-Every replacement is reported in the step's ``info``.
+The environments apply the rules of :mod:`crsaet.planning.safety`, through its functions:
+
+- the **no-fly-zone rule**: a command whose executed step could enter a zone's radius R_w,
+  or would leave the UAV without a loiter circle clear of every zone, is not flown;
+- the **separation guarantee**: every active UAV holds a committed plan (this step, then a
+  full-rate loiter circle) kept D_safe from its neighbours' committed plans; UAVs decide in
+  id order (lower id has right of way) against the plans their neighbours broadcast over
+  the communication graph, a plan is replaced only when every neighbour that may need it
+  received it, and the fallback (continue one's own circle) always passes.
+
+Each step opens a :class:`~crsaet.planning.safety.SeparationRound` with the true poses, the
+active mask and the communication graph of the open step, and
+:func:`~crsaet.planning.safety.guard_fleet` takes each agent's command as the preferred one,
+the value of a candidate being its closeness to that command (``-|candidate - command|``,
+as :func:`~crsaet.planning.safety.guard_commands` ranks them). A command replaced by the
+zone rule, or by the separation guarantee (the UAV gave way), is an intervention; a UAV
+left without a proven plan is flagged unsafe.
+
+One committed state. When the mission's planner holds a separation guard (every preset),
+the layer uses that very :class:`~crsaet.planning.safety.SeparationGuard`: its committed
+circles are the fleet's, whoever chose the commands. A method's decision
+(:class:`~crsaet.env.policies.MethodPolicy`) has already been through both rules, with the
+planner's plan-message losses drawn from the planner's stream; when the agents' commands
+are exactly that decision's, the layer lets them through and the planner's commitments
+stand, so the mission is the one ``crsaet run`` flies. Any other commands are guarded from
+the commitments of the step before (the layer restores them, undoing a decision that was
+not flown), with plan-message losses drawn from the layer's own stream: the child of the
+episode seed after the mission's streams, so the mission's streams are never touched.
 """
 
 from __future__ import annotations
+
+from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
 
 from crsaet.config import PlannerConfig, Scenario
-from crsaet.planning.safety import Kinematics, guard_commands
+from crsaet.planning.base import Plan
+from crsaet.planning.safety import Kinematics, SeparationGuard, guard_fleet, plan_delivery
+from crsaet.sim.engine import STREAMS
+from crsaet.sim.knowledge import Knowledge
 
 F64 = NDArray[np.float64]
+Flags = NDArray[np.bool_]
+
+
+def layer_stream(seed: int) -> np.random.Generator:
+    """The layer's generator for an episode: the next child of the mission's seed sequence.
+
+    ``SeedSequence(seed).spawn`` gives the mission its streams (``crsaet.sim.engine``); the
+    child after them is independent of every one.
+    """
+    return np.random.default_rng(np.random.SeedSequence(seed).spawn(len(STREAMS) + 1)[-1])
+
+
+@dataclass(frozen=True)
+class GuardOutcome:
+    """The commands the UAVs fly and what the guards did (``(n_uav,)`` arrays).
+
+    Attributes:
+        commands: heading changes [rad] to fly.
+        zone_intervened: the zone rule replaced the agent's command.
+        separation_intervened: the separation guarantee replaced a command the zone rule
+            let through (the UAV gave way, or its new plan could not be delivered).
+        zone_unsafe: no command kept the zone rule (the largest clearance was taken).
+        separation_unsafe: no plan proven clear of the neighbours' (the guarantee's
+            assumptions were broken; docs/planning.md).
+        adopted: the commands were the method's own decision, passed unchanged.
+    """
+
+    commands: F64
+    zone_intervened: Flags
+    separation_intervened: Flags
+    zone_unsafe: Flags
+    separation_unsafe: Flags
+    adopted: bool = False
+
+    @property
+    def intervened(self) -> Flags:
+        """Either guard replaced the command."""
+        return np.asarray(self.zone_intervened | self.separation_intervened)
+
+    @property
+    def unsafe(self) -> Flags:
+        """Either guard found no safe command."""
+        return np.asarray(self.zone_unsafe | self.separation_unsafe)
 
 
 class SafetyLayer:
-    """The guard applied to agents' commands.
+    """Both guards applied to the agents' commands.
 
     Args:
         scenario: zones and fleet.
-        enabled: False lets every command through (interventions are then never reported,
-            zone entries are).
-        config: planner parameters naming the guard's path samples and candidate commands
+        enabled: False lets every command through (interventions are then never reported;
+            zone entries and close approaches are still measured).
+        config: planner parameters naming the guards' path samples and candidate commands
             (default: the planners' defaults).
+
+    Call :meth:`reset` at the start of an episode and :meth:`open_step` when a step opens
+    (before any method decides), then :meth:`apply` once per step.
     """
 
     def __init__(
@@ -35,20 +108,86 @@ class SafetyLayer:
     ) -> None:
         cfg = config or PlannerConfig()
         kin = Kinematics.build(scenario, cfg.safety_samples)
+        self.scenario = scenario
         self.guard = kin.guard
         self.max_turn = kin.max_turn
         """The largest command [rad] the step model flies (the action bound)."""
         self.candidates = np.linspace(-self.max_turn, self.max_turn, cfg.safety_candidates)
         self.enabled = bool(enabled)
+        self.own = SeparationGuard(scenario, kin.model, kin.loiter, cfg.safety_samples)
+        """The layer's separation guard, used when the planner holds none."""
+        self.separation = self.own
+        """The separation guard whose committed plans the fleet flies."""
+        self.rng = layer_stream(0)
+        self._before: NDArray[np.intp] | None = None
 
-    def apply(
-        self, poses: F64, active: NDArray[np.bool_], commands: F64
-    ) -> tuple[F64, NDArray[np.bool_]]:
-        """Guarded commands ``(n,)`` and unsafe flags ``(n,)`` for the active UAVs."""
+    def reset(self, seed: int, planner_guard: SeparationGuard | None = None) -> None:
+        """Start an episode of mission seed ``seed``.
+
+        Args:
+            seed: the episode's mission seed (the layer's stream derives from it).
+            planner_guard: the mission planner's separation guard, shared when given.
+        """
+        self.own.reset()
+        self.separation = planner_guard if planner_guard is not None else self.own
+        self.rng = layer_stream(seed)
+        self._before = None
+
+    @property
+    def shared(self) -> bool:
+        """The layer uses the planner's separation guard."""
+        return self.separation is not self.own
+
+    def open_step(self) -> None:
+        """Remember the committed plans as the step opens (before any method decides)."""
+        d = self.separation.direction
+        self._before = None if d is None else d.copy()
+
+    def adopts(self, plan: Plan | None, active: Flags, commands: F64) -> bool:
+        """The commands are ``plan``'s and its planner's commitments stand for the fleet."""
+        if plan is None or not np.array_equal(plan.commands[active], commands[active]):
+            return False
+        return not self.enabled or self.shared
+
+    def apply(self, know: Knowledge, commands: F64, plan: Plan | None = None) -> GuardOutcome:
+        """Guard ``commands`` ``(n,)`` [rad] for the open step ``know``.
+
+        Args:
+            know: the open step's poses, active mask and communication graph.
+            commands: the agents' heading changes (clamped to ``max_turn``).
+            plan: the method's plan for this step, when a method decided.
+        """
+        active = know.active
         out = np.minimum(np.maximum(commands, -self.max_turn), self.max_turn)
-        unsafe = np.zeros(out.size, dtype=bool)
+        n = out.size
+        none = np.zeros(n, dtype=bool)
+        if self.adopts(plan, active, out):
+            assert plan is not None
+            zu = none if plan.unsafe is None else plan.unsafe & active
+            su = none if plan.separation_unsafe is None else plan.separation_unsafe & active
+            return GuardOutcome(out, none, none.copy(), zu, su, adopted=True)
         act = np.flatnonzero(active)
-        if not self.enabled or act.size == 0 or not self.guard.active:
-            return out, unsafe
-        out[act], unsafe[act] = guard_commands(self.guard, poses[act], out[act], self.candidates)
-        return out, unsafe
+        if not self.enabled or act.size == 0:
+            return GuardOutcome(out, none, none.copy(), none.copy(), none.copy())
+        sep = self.separation
+        sep.direction = None if self._before is None else self._before.copy()
+        delivered = plan_delivery(self.scenario, n, self.rng)
+        rnd = sep.begin(know.poses, active, know.neighbours, delivered, self.guard)
+        desired = out[act]
+        choice = guard_fleet(
+            rnd,
+            self.guard,
+            act,
+            desired,
+            np.zeros(act.size),
+            self.candidates,
+            lambda r, c: -np.abs(c - desired[r]),
+        )
+        replaced = choice.candidate >= 0
+        zone_iv, sep_iv, zu, su = (np.zeros(n, dtype=bool) for _ in range(4))
+        out[act] = choice.commands
+        zone_iv[act] = replaced & ~choice.gave_way
+        sep_iv[act] = choice.gave_way
+        zu[act] = choice.zone_unsafe
+        su[act] = choice.separation_unsafe
+        return GuardOutcome(out, zone_iv, sep_iv, zu, su)

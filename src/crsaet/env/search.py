@@ -20,6 +20,21 @@ from crsaet.env.core import SearchCore
 from crsaet.env.render import Renderer
 from crsaet.env.spaces import fleet_action_space, fleet_observation_space
 
+INFO_ARRAYS = (
+    "information",
+    "zone_intervened",
+    "separation_intervened",
+    "guard_intervened",
+    "zone_unsafe",
+    "separation_unsafe",
+    "guard_unsafe",
+    "requested_turn",
+    "applied_turn",
+    "zone_entry",
+    "separation_violation",
+)
+"""The per-UAV ``info`` entries, given as arrays over the fleet."""
+
 
 class SearchEnv(gym.Env[dict[str, Any], Any]):
     """Cooperative search for evasive targets with a centrally controlled fleet.
@@ -72,11 +87,8 @@ class SearchEnv(gym.Env[dict[str, Any], Any]):
         info: dict[str, Any] = {"step": c.live.step, "active": c.active}
         if len(per[0]) > 1:
             info["confirmed"] = per[0]["confirmed"]
-            info["guard_intervened"] = np.array([p["guard_intervened"] for p in per])
-            info["guard_unsafe"] = np.array([p["guard_unsafe"] for p in per])
-            info["zone_entry"] = np.array([p["zone_entry"] for p in per])
-            info["separation_violation"] = np.array([p["separation_violation"] for p in per])
-            info["information"] = np.array([p["information"] for p in per])
+            for key in INFO_ARRAYS:
+                info[key] = np.array([p[key] for p in per])
         return info
 
     def step(self, action: Any) -> tuple[dict[str, Any], float, bool, bool, dict[str, Any]]:
