@@ -17,6 +17,8 @@ from crsaet.config import Scenario, scenario_from_dict
 from crsaet.env import ENV_ID, parallel_env
 from crsaet.env.policies import MethodPolicy, RandomPolicy
 from crsaet.planning.safety import Kinematics, SeparationGuard, initial_directions
+from crsaet.sim.engine import Mission
+from crsaet.sim.methods import get_method
 from crsaet.world import world as world_module
 
 D_SAFE = 100.0
@@ -239,3 +241,22 @@ def test_episodes_replay_after_reset() -> None:
 
     first, second = rollout(), rollout()
     assert first == second and any(g for _, g in first)
+
+
+def test_a_method_without_the_guarantee_is_guarded_like_an_agent() -> None:
+    """With ``planner.separation_guard`` off the planner has no guard to share: the layer
+    guards the method's commands with its own."""
+    off = {"planner": {"separation_guard": False}}
+    sc = crowd()
+    unguarded = Mission(sc, get_method("greedy", off), 0, record=False).run()
+    assert unguarded.min_separation_m < D_SAFE / 2  # greedy alone collides in the crowd
+    env = parallel_env(sc, method="greedy", method_overrides=off)
+    policy = MethodPolicy("greedy", off)
+    obs, _ = env.reset(seed=0)
+    policy.reset(env)
+    assert not env.core.safety.shared
+    while env.agents:
+        obs, *_ = env.step(policy.act(obs, env))
+    res = env.mission_result
+    assert res.min_separation_m >= D_SAFE and res.separation_interventions > 0
+    assert res.separation_unsafe_steps == 0

@@ -10,7 +10,7 @@ prediction), and the observations are built from what the UAVs know.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -153,13 +153,20 @@ class SearchCore:
         self.pending = None
         guarded = self.safety.apply(know, requested, None if decision is None else decision.plan)
         applied = guarded.commands
-        if decision is not None and not np.array_equal(
-            decision.plan.commands[active], applied[active]
-        ):
-            decision = None  # the commands are not the method's: do not book its metrics
+        if decision is not None:
+            if not np.array_equal(decision.plan.commands[active], applied[active]):
+                decision = None  # the commands are not the method's: do not book its metrics
+            elif not guarded.adopted:  # the method's commands, guarded by the layer's round
+                plan = replace(
+                    decision.plan,
+                    unsafe=guarded.zone_unsafe,
+                    separation_unsafe=guarded.separation_unsafe,
+                    gave_way=guarded.separation_intervened,
+                )
+                decision = replace(decision, plan=plan)
         out = m.advance(applied, decision, unsafe=guarded.zone_unsafe)
         if decision is None and m.metrics is not None:
-            # the engine books a method's separation flags from its plan; the layer's here
+            # the engine books a decision's separation flags from its plan; the layer's here
             m.metrics.separation_unsafe += int(np.sum(guarded.separation_unsafe & active))
             m.metrics.gave_way += int(np.sum(guarded.separation_intervened & active))
         self.last = self._record(out, requested, guarded, active)

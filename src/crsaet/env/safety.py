@@ -160,15 +160,18 @@ class SafetyLayer:
         active = know.active
         out = np.minimum(np.maximum(commands, -self.max_turn), self.max_turn)
         n = out.size
-        none = np.zeros(n, dtype=bool)
+
+        def off() -> Flags:
+            return np.zeros(n, dtype=bool)
+
         if self.adopts(plan, active, out):
             assert plan is not None
-            zu = none if plan.unsafe is None else plan.unsafe & active
-            su = none if plan.separation_unsafe is None else plan.separation_unsafe & active
-            return GuardOutcome(out, none, none.copy(), zu, su, adopted=True)
+            zu = off() if plan.unsafe is None else plan.unsafe & active
+            su = off() if plan.separation_unsafe is None else plan.separation_unsafe & active
+            return GuardOutcome(out, off(), off(), zu, su, adopted=True)
         act = np.flatnonzero(active)
         if not self.enabled or act.size == 0:
-            return GuardOutcome(out, none, none.copy(), none.copy(), none.copy())
+            return GuardOutcome(out, off(), off(), off(), off())
         sep = self.separation
         sep.direction = None if self._before is None else self._before.copy()
         delivered = plan_delivery(self.scenario, n, self.rng)
@@ -184,7 +187,7 @@ class SafetyLayer:
             lambda r, c: -np.abs(c - desired[r]),
         )
         replaced = choice.candidate >= 0
-        zone_iv, sep_iv, zu, su = (np.zeros(n, dtype=bool) for _ in range(4))
+        zone_iv, sep_iv, zu, su = off(), off(), off(), off()
         out[act] = choice.commands
         zone_iv[act] = replaced & ~choice.gave_way
         sep_iv[act] = choice.gave_way
