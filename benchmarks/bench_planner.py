@@ -25,13 +25,13 @@ from collections.abc import Callable
 
 import numpy as np
 
-from crsaet.allocation.base import Assignment
+from crsaet.belief.assignment import Assignment
+from crsaet.belief.knowledge import Knowledge
 from crsaet.config import PlannerConfig, PlannerKind
 from crsaet.planning.base import PlanningContext
 from crsaet.planning.dmpc import DcRto
 from crsaet.planning.greedy import Greedy
 from crsaet.scenarios import resolve
-from crsaet.sim.knowledge import Knowledge
 
 
 def _times(fn: Callable[[], object], repeat: int) -> list[float]:

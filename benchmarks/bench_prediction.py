@@ -18,12 +18,12 @@ from collections.abc import Callable
 
 import numpy as np
 
+from crsaet.belief.knowledge import Knowledge
 from crsaet.belief.reports import Report, apply_report, report_bump
 from crsaet.config import PredictionConfig, PredictorKind, Scenario
 from crsaet.prediction import Tracker, make_predictor
 from crsaet.prediction.directional import DirectionalPredictor
 from crsaet.prediction.graph import diffuse
-from crsaet.sim.knowledge import Knowledge
 
 
 def _timeit(fn: Callable[[], object], repeat: int) -> float:

@@ -13,12 +13,12 @@ from typing import Any, NoReturn
 import numpy as np
 from numpy.typing import NDArray
 
-from crsaet.allocation.base import Assignment
+from crsaet.belief.assignment import Assignment
+from crsaet.belief.knowledge import Knowledge
 from crsaet.config import MethodConfig, Scenario
 from crsaet.errors import InvariantError
 from crsaet.planning.base import Plan
 from crsaet.sim.engine import Mission
-from crsaet.sim.knowledge import Knowledge
 
 
 def check_determinism(

@@ -14,10 +14,10 @@ import numpy as np
 import pytest
 from numpy.typing import NDArray
 
-from crsaet.allocation.base import Assignment
+from crsaet.belief.assignment import Assignment
+from crsaet.belief.knowledge import Knowledge
 from crsaet.config import Scenario, scenario_from_dict
 from crsaet.planning.base import PlanningContext
-from crsaet.sim.knowledge import Knowledge
 from crsaet.world.uav import StepModel
 
 D, R_MIN, MAX_TURN = 125.0, 80.0, math.pi / 4

@@ -10,6 +10,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy import ndimage
 
+from crsaet.belief.knowledge import Knowledge
 from crsaet.belief.reports import Report
 from crsaet.config import PredictionConfig, Scenario
 from crsaet.prediction import (
@@ -23,7 +24,6 @@ from crsaet.prediction import (
 )
 from crsaet.prediction.directional import directional_fields, stretch
 from crsaet.prediction.graph import diffuse, neighbour_mean
-from crsaet.sim.knowledge import Knowledge
 
 SCEN = Scenario.model_validate(
     {

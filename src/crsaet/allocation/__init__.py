@@ -18,12 +18,13 @@ Example:
 
 from __future__ import annotations
 
-from crsaet.allocation.base import Allocator, Assignment
+from crsaet.allocation.base import Allocator
 from crsaet.allocation.conflicts import Conflicts, conflict_terms, count_conflicts
 from crsaet.allocation.dhba import Dhba
 from crsaet.allocation.imraa import Imraa
 from crsaet.allocation.none import NoAllocation
 from crsaet.allocation.oracle import Oracle, truth_tracks
+from crsaet.belief.assignment import Assignment
 from crsaet.config import AllocationConfig, AllocatorKind, Scenario
 from crsaet.errors import MethodError
 

@@ -1,7 +1,7 @@
 """Small allocation problems built without the engine, for tests, benchmarks and examples.
 
-The engine builds :class:`~crsaet.sim.knowledge.Knowledge` and
-:class:`~crsaet.prediction.tracks.Tracks` from a running mission; these helpers build them
+The engine builds :class:`~crsaet.belief.knowledge.Knowledge` and
+:class:`~crsaet.belief.tracks.Tracks` from a running mission; these helpers build them
 directly from arrays (or at random, from an injected generator) so an allocator can be
 exercised and timed on its own.
 
@@ -17,9 +17,9 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
+from crsaet.belief.knowledge import Knowledge
+from crsaet.belief.tracks import Tracks
 from crsaet.config import Scenario
-from crsaet.prediction.tracks import Tracks
-from crsaet.sim.knowledge import Knowledge
 
 
 def counts_scenario(n_uavs: int, n_targets: int) -> Scenario:

@@ -19,8 +19,8 @@ mission metric is the per-step count summed or averaged over the steps.
 
 Example:
     >>> import numpy as np
-    >>> from crsaet.allocation.base import Assignment
-    >>> from crsaet.sim.knowledge import Knowledge
+    >>> from crsaet.belief.assignment import Assignment
+    >>> from crsaet.belief.knowledge import Knowledge
     >>> nb = np.array([[0, 1, 0], [1, 0, 0], [0, 0, 0]], bool)
     >>> know = Knowledge(0, np.zeros((3, 3)), np.ones(3, bool), nb, found=np.zeros(2, bool))
     >>> a = Assignment(np.array([0, 0, 0]), np.zeros((3, 2)))
@@ -36,8 +36,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from crsaet.allocation.base import Assignment
-from crsaet.sim.knowledge import Knowledge
+from crsaet.belief.assignment import Assignment
+from crsaet.belief.knowledge import Knowledge
 
 
 @dataclass(frozen=True)

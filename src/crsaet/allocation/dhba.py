@@ -27,12 +27,12 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.optimize import linear_sum_assignment
 
-from crsaet.allocation.base import Assignment
 from crsaet.allocation.imraa import check_inputs, goals_of
 from crsaet.allocation.utility import UtilityModel
+from crsaet.belief.assignment import Assignment
+from crsaet.belief.knowledge import Knowledge
+from crsaet.belief.tracks import Tracks
 from crsaet.config import AllocationConfig, Scenario
-from crsaet.prediction.tracks import Tracks
-from crsaet.sim.knowledge import Knowledge
 
 _FORBIDDEN = -1.0e6
 """Utility of an ineligible (UAV, slot) pair; such a match is dropped after solving."""

@@ -23,8 +23,8 @@ Decisions (see docs/allocation.md):
 Example:
     >>> import numpy as np
     >>> from crsaet.config import AllocationConfig, Scenario
-    >>> from crsaet.prediction.tracks import Tracks
-    >>> from crsaet.sim.knowledge import Knowledge
+    >>> from crsaet.belief.tracks import Tracks
+    >>> from crsaet.belief.knowledge import Knowledge
     >>> sc = Scenario.model_validate({"uavs": [{"position": [0, 0]}, {"position": [0, 0]}],
     ...                               "targets": [{"position": [0, 0]}]})
     >>> poses = np.array([[0.0, 0.0, 0.0], [3000.0, 0.0, 0.0]])
@@ -41,12 +41,12 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
-from crsaet.allocation.base import Assignment
 from crsaet.allocation.utility import UtilityModel
+from crsaet.belief.assignment import Assignment
+from crsaet.belief.knowledge import Knowledge
+from crsaet.belief.tracks import Tracks
 from crsaet.config import AllocationConfig, Scenario
 from crsaet.errors import InvariantError
-from crsaet.prediction.tracks import Tracks
-from crsaet.sim.knowledge import Knowledge
 
 
 def check_inputs(knowledge: Knowledge, tracks: Tracks, n_targets: int | None = None) -> None:

@@ -2,10 +2,10 @@
 
 from __future__ import annotations
 
-from crsaet.allocation.base import Assignment
+from crsaet.belief.assignment import Assignment
+from crsaet.belief.knowledge import Knowledge
+from crsaet.belief.tracks import Tracks
 from crsaet.config import AllocationConfig, Scenario
-from crsaet.prediction.tracks import Tracks
-from crsaet.sim.knowledge import Knowledge
 
 
 class NoAllocation:

@@ -1,7 +1,7 @@
 """Oracle: IMRAA on ground-truth target positions, a reference bound (SPEC §6).
 
 The oracle is the only allocator that works on the truth, and it reads it only through
-the :class:`~crsaet.prediction.tracks.Tracks` it is given: the engine builds those with
+the :class:`~crsaet.belief.tracks.Tracks` it is given: the engine builds those with
 :func:`truth_tracks` (every UAV "estimates" every visible target exactly) and passes them
 to :meth:`Oracle.allocate`, the same protocol as every other allocator. The class holds no
 reference to the world, and its results are marked as a reference (``reference = True``).
@@ -21,11 +21,11 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike
 
-from crsaet.allocation.base import Assignment
 from crsaet.allocation.imraa import Imraa
+from crsaet.belief.assignment import Assignment
+from crsaet.belief.knowledge import Knowledge
+from crsaet.belief.tracks import Tracks
 from crsaet.config import AllocationConfig, Scenario
-from crsaet.prediction.tracks import Tracks
-from crsaet.sim.knowledge import Knowledge
 
 
 def truth_tracks(

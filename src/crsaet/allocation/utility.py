@@ -31,10 +31,10 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from crsaet.belief.knowledge import Knowledge
+from crsaet.belief.tracks import Tracks
 from crsaet.config import AllocationConfig
 from crsaet.geometry.angles import wrap
-from crsaet.prediction.tracks import Tracks
-from crsaet.sim.knowledge import Knowledge
 
 FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]

@@ -17,6 +17,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from crsaet.belief.knowledge import Knowledge
 from crsaet.config import (
     AllocationConfig,
     AllocatorKind,
@@ -32,7 +33,6 @@ from crsaet.env.observations import WindowSampler, neighbour_features, own_featu
 from crsaet.env.safety import SafetyLayer
 from crsaet.scenarios import resolve
 from crsaet.sim.engine import Decision, Mission, StepOutcome
-from crsaet.sim.knowledge import Knowledge
 from crsaet.sim.methods import get_method
 from crsaet.sim.metrics import MissionResult
 

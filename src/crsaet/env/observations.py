@@ -14,7 +14,7 @@ Per UAV i (see docs/env.md for the spaces):
 - ``found``: ``(n_targets,)`` the targets the fleet has confirmed (announced to all).
 - ``step``: ``(1,)`` the decision step k.
 
-Everything here is built from :class:`~crsaet.sim.knowledge.Knowledge` (the UAVs' own poses,
+Everything here is built from :class:`~crsaet.belief.knowledge.Knowledge` (the UAVs' own poses,
 the communication graph, the confirmed targets) and the UAVs' maps; the targets' true state
 is never read.
 """
@@ -24,8 +24,8 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
+from crsaet.belief.knowledge import Knowledge
 from crsaet.geometry.grid import Grid
-from crsaet.sim.knowledge import Knowledge
 
 F32 = NDArray[np.float32]
 

@@ -13,8 +13,8 @@ from typing import Protocol
 import numpy as np
 from numpy.typing import NDArray
 
-from crsaet.allocation.base import Assignment
-from crsaet.sim.knowledge import Knowledge
+from crsaet.belief.assignment import Assignment
+from crsaet.belief.knowledge import Knowledge
 
 
 @dataclass(frozen=True)

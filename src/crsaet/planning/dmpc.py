@@ -30,6 +30,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
+from crsaet.belief.knowledge import Knowledge
 from crsaet.config import PlannerConfig, Scenario
 from crsaet.geometry.angles import wrap
 from crsaet.planning.base import Plan, PlanningContext
@@ -50,7 +51,6 @@ from crsaet.planning.safety import (
     guard_fleet,
     plan_delivery,
 )
-from crsaet.sim.knowledge import Knowledge
 from crsaet.world.zones import zone_arrays
 
 F64 = NDArray[np.float64]

@@ -18,14 +18,14 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
+from crsaet.belief.knowledge import Knowledge
+from crsaet.belief.tracks import Tracker, Tracks
 from crsaet.config import PredictionConfig, PredictorKind, Scenario
 from crsaet.prediction.base import Predictor
 from crsaet.prediction.directional import DirectionalPredictor
 from crsaet.prediction.gaussian import GaussianPredictor
 from crsaet.prediction.isotropic import IsotropicPredictor
 from crsaet.prediction.none import NonePredictor
-from crsaet.prediction.tracks import Tracker, Tracks
-from crsaet.sim.knowledge import Knowledge
 
 __all__ = [
     "DirectionalPredictor",

@@ -13,8 +13,8 @@ from typing import Protocol
 import numpy as np
 from numpy.typing import NDArray
 
-from crsaet.prediction.tracks import Tracks
-from crsaet.sim.knowledge import Knowledge
+from crsaet.belief.knowledge import Knowledge
+from crsaet.belief.tracks import Tracks
 
 
 class Predictor(Protocol):

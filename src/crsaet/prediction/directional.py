@@ -21,14 +21,14 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from crsaet.belief.knowledge import Knowledge
+from crsaet.belief.tracks import Tracks
 from crsaet.config import PredictionConfig, Scenario
 from crsaet.geometry.angles import wrap
 from crsaet.geometry.grid import Grid
 from crsaet.prediction.base import map_active_rows
 from crsaet.prediction.graph import max_degree, neighbour_mean_at
 from crsaet.prediction.isotropic import diffuse_substeps, euler_substeps
-from crsaet.prediction.tracks import Tracks
-from crsaet.sim.knowledge import Knowledge
 
 
 @dataclass(frozen=True)

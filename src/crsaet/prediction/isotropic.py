@@ -7,12 +7,12 @@ import math
 import numpy as np
 from numpy.typing import NDArray
 
+from crsaet.belief.knowledge import Knowledge
+from crsaet.belief.tracks import Tracks
 from crsaet.config import PredictionConfig, Scenario
 from crsaet.geometry.grid import Grid
 from crsaet.prediction.base import map_active_rows
 from crsaet.prediction.graph import diffuse, max_degree
-from crsaet.prediction.tracks import Tracks
-from crsaet.sim.knowledge import Knowledge
 
 
 def euler_substeps(config: PredictionConfig, degree: float) -> int:

@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
-from crsaet.prediction.tracks import Tracks
-from crsaet.sim.knowledge import Knowledge
+from crsaet.belief.knowledge import Knowledge
+from crsaet.belief.tracks import Tracks
 
 
 class NonePredictor:

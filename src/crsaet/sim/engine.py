@@ -8,7 +8,7 @@ sensing -> observation exchange, Bayes and uncertainty updates -> detection chec
 The ground truth (:class:`~crsaet.world.world.World`) and the beliefs
 (:class:`~crsaet.belief.maps.BeliefMaps`) never share state: the only path from truth to
 belief is :func:`~crsaet.world.sensor.observe`. The stages receive a
-:class:`~crsaet.sim.knowledge.Knowledge`, never the world.
+:class:`~crsaet.belief.knowledge.Knowledge`, never the world.
 
 Randomness: one seed per run; ``SeedSequence(seed).spawn`` gives independent streams for
 target motion, sensing, intelligence noise, communication and planning.
@@ -24,17 +24,17 @@ import numpy as np
 from numpy.typing import NDArray
 
 import crsaet
-from crsaet.allocation.base import Assignment
 from crsaet.allocation.conflicts import count_conflicts
 from crsaet.allocation.oracle import truth_tracks
+from crsaet.belief.assignment import Assignment
 from crsaet.belief.comms import Exchange, neighbour_graph
+from crsaet.belief.knowledge import Knowledge
 from crsaet.belief.maps import BeliefMaps
 from crsaet.belief.reports import Report, apply_report, make_report, report_bump
+from crsaet.belief.tracks import Tracks
 from crsaet.config import AllocatorKind, MethodConfig, PredictorKind, PriorKind, Scenario
 from crsaet.errors import InvariantError
 from crsaet.planning.base import Plan, PlanningContext
-from crsaet.prediction.tracks import Tracks
-from crsaet.sim.knowledge import Knowledge
 from crsaet.sim.methods import Stages, build_stages
 from crsaet.sim.metrics import (
     MetricsAccumulator,

@@ -11,6 +11,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from crsaet.allocation.base import Allocator
+from crsaet.belief.tracks import Tracker
 from crsaet.config import (
     AllocationConfig,
     AllocatorKind,
@@ -24,7 +25,6 @@ from crsaet.config import (
 from crsaet.errors import MethodError
 from crsaet.planning.base import Planner
 from crsaet.prediction.base import Predictor
-from crsaet.prediction.tracks import Tracker
 
 
 def _method(

@@ -7,16 +7,16 @@ import math
 import numpy as np
 import pytest
 
+from crsaet.belief.knowledge import Knowledge
 from crsaet.belief.reports import Report
-from crsaet.config import PredictionConfig, Scenario
-from crsaet.prediction.tracks import (
+from crsaet.belief.tracks import (
     Tracker,
     escape_direction,
     gate_peaks,
     gate_radius,
     slide_along_border,
 )
-from crsaet.sim.knowledge import Knowledge
+from crsaet.config import PredictionConfig, Scenario
 
 SCEN = Scenario.model_validate(
     {
