@@ -275,13 +275,11 @@ def write_figures(
     The trajectory panels re-run seed 0 of every method (missions are not stored); the focus
     method's run also records its maps each step and is animated (``{study}_mission.gif``).
     """
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from matplotlib.figure import Figure
 
     written = []
-    fig, axes = plt.subplots(1, 2, figsize=(11, 4), dpi=110)
+    fig = Figure(figsize=(11, 4), dpi=110)
+    axes = fig.subplots(1, 2)
     for ax, key, ylabel in (
         (axes[0], "detected_curve", "targets detected"),
         (axes[1], "coverage_curve", "coverage"),
@@ -296,7 +294,6 @@ def write_figures(
     fig.tight_layout()
     p = out / f"{study.name}_curves.png"
     fig.savefig(p)
-    plt.close(fig)
     written.append(p)
     if trajectories and len(study.methods) <= 12:
         written += _trajectory_panels(study, out)
@@ -304,7 +301,7 @@ def write_figures(
 
 
 def _trajectory_panels(study: Study, out: Path, seed: int = 0) -> list[Path]:
-    import matplotlib.pyplot as plt
+    from matplotlib.figure import Figure
 
     from crsaet.sim.engine import Mission
     from crsaet.viz.trajectories import plot_trajectories
@@ -312,7 +309,8 @@ def _trajectory_panels(study: Study, out: Path, seed: int = 0) -> list[Path]:
     n = len(study.methods)
     cols = min(n, 3)
     rows = math.ceil(n / cols)
-    fig, axes = plt.subplots(rows, cols, figsize=(4.2 * cols, 4.2 * rows), dpi=100, squeeze=False)
+    fig = Figure(figsize=(4.2 * cols, 4.2 * rows), dpi=100)
+    axes = fig.subplots(rows, cols, squeeze=False)
     maps = None
     focus_result = None
     for ax, (label, method) in zip(axes.flat, study.methods, strict=False):
@@ -333,14 +331,12 @@ def _trajectory_panels(study: Study, out: Path, seed: int = 0) -> list[Path]:
     fig.tight_layout()
     p = out / f"{study.name}_trajectories.png"
     fig.savefig(p)
-    plt.close(fig)
     written = [p]
     if maps is not None:
         snaps = sorted(k for k in maps if k.startswith("prob_k"))
         if snaps:
-            fig, axes = plt.subplots(
-                1, len(snaps), figsize=(4.2 * len(snaps), 4), dpi=100, squeeze=False
-            )
+            fig = Figure(figsize=(4.2 * len(snaps), 4), dpi=100)
+            axes = fig.subplots(1, len(snaps), squeeze=False)
             grid = study.scenario.grid
             lx, ly = study.scenario.area.size
             for ax, key in zip(axes[0], snaps, strict=True):
@@ -352,7 +348,6 @@ def _trajectory_panels(study: Study, out: Path, seed: int = 0) -> list[Path]:
             fig.colorbar(im, ax=axes[0].tolist(), shrink=0.8, label="existence probability")
             p = out / f"{study.name}_maps.png"
             fig.savefig(p)
-            plt.close(fig)
             written.append(p)
     if maps is not None and focus_result is not None:
         written.append(_animation(study, maps, focus_result, out))
@@ -372,10 +367,7 @@ def _animation(study: Study, traj: dict[str, Any], result: dict[str, Any], out: 
 
 def propagation_map(study: Study, store: ResultStore, out: Path) -> Path | None:
     """Fig. 16: mean assignment conflicts (and censored steps) over the mu-nu grid."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from matplotlib.figure import Figure
 
     rows = {r.method: r for r in summarise(study, store)}
     if not rows:
@@ -389,7 +381,8 @@ def propagation_map(study: Study, store: ResultStore, out: Path) -> Path | None:
         mu, nu = (float(x.split("=")[1]) for x in m.split(","))
         conf[mus.index(mu), nus.index(nu)] = r.conflicts
         steps[mus.index(mu), nus.index(nu)] = r.censored_mean
-    fig, axes = plt.subplots(1, 2, figsize=(10, 4), dpi=110)
+    fig = Figure(figsize=(10, 4), dpi=110)
+    axes = fig.subplots(1, 2)
     for ax, data, title in (
         (axes[0], conf, "assignment conflicts per run"),
         (axes[1], steps, "censored mean steps"),
@@ -408,7 +401,6 @@ def propagation_map(study: Study, store: ResultStore, out: Path) -> Path | None:
     fig.tight_layout()
     p = out / f"{study.name}_mu_nu.png"
     fig.savefig(p)
-    plt.close(fig)
     return p
 
 

@@ -1,4 +1,8 @@
-"""Trajectory maps like the paper's Figures 6 and 8 (matplotlib, Agg, imported lazily)."""
+"""Trajectory maps like the paper's Figures 6 and 8 (matplotlib, imported lazily).
+
+Figures are built with the object-oriented API (:class:`matplotlib.figure.Figure`), never
+through pyplot, so drawing neither needs nor changes a user's backend.
+"""
 
 from __future__ import annotations
 
@@ -30,15 +34,14 @@ def plot_trajectories(
     Returns:
         The matplotlib figure.
     """
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from matplotlib import colormaps
+    from matplotlib.figure import Figure
     from matplotlib.patches import Circle
 
     own = ax is None
     if own:
-        fig, ax = plt.subplots(figsize=(8.6, 7.0), dpi=110)
+        fig = Figure(figsize=(8.6, 7.0), dpi=110)
+        ax = fig.subplots()
     else:
         fig = ax.figure
     lx, ly = scenario.area.size
@@ -63,7 +66,7 @@ def plot_trajectories(
                 label="no-fly zone" if f == 0 else None,
             )
         )
-    cmap = plt.get_cmap("tab10")
+    cmap = colormaps["tab10"]
     active = traj["uav_active"]
     first_lost = True
     if "uav_paths" in traj and traj["uav_paths"].size:
@@ -158,5 +161,4 @@ def plot_trajectories(
         fig.tight_layout()
         if path is not None:
             fig.savefig(path)
-            plt.close(fig)
     return fig
