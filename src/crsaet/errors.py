@@ -4,7 +4,7 @@ Every error a user can cause (a malformed scenario, an impossible parameter, a m
 file, a foreign results database) is a :class:`CrsAetError`; the command line prints its
 message as one ``error: ...`` line and exits with status 2, without a traceback.
 
-:class:`InvariantError` is the exception: a broken invariant is a bug, so the command line
+:class:`InvariantError` is not one of them: a broken invariant is a bug, so the command line
 shows its traceback and exits with status 1 (docs/user-guide.md, "Errors and exit status").
 """
 
@@ -27,8 +27,12 @@ class StoreError(CrsAetError):
     """A results database that cannot be opened, is corrupt or belongs to something else."""
 
 
-class InvariantError(CrsAetError):
-    """A checked model invariant was violated (a bug, never a user error)."""
+class InvariantError(RuntimeError):
+    """A checked model invariant was violated (a bug, never a user error).
+
+    Deliberately not a :class:`CrsAetError`: code that handles a user's mistake by catching
+    ``CrsAetError`` must never swallow a bug.
+    """
 
 
 class Interrupted(CrsAetError):
