@@ -15,6 +15,7 @@ from numpy.typing import NDArray
 
 from crsaet.belief.assignment import Assignment
 from crsaet.belief.knowledge import Knowledge
+from crsaet.belief.tracks import Tracks
 from crsaet.config import MethodConfig, Scenario
 from crsaet.errors import InvariantError
 from crsaet.planning.base import Plan
@@ -55,11 +56,11 @@ class _WalledMission(Mission):
         finally:
             self.world.targets = truth
 
-    def _predict(self, know: Knowledge) -> tuple[object, NDArray[np.float64]]:
+    def _predict(self, know: Knowledge) -> tuple[Tracks, NDArray[np.float64]]:
         return self._walled(super()._predict, know)
 
     def _decide(
-        self, know: Knowledge, tracks: object, prior: NDArray[np.float64]
+        self, know: Knowledge, tracks: Tracks, prior: NDArray[np.float64]
     ) -> tuple[Assignment, Plan]:
         return self._walled(super()._decide, know, tracks, prior)
 
@@ -69,8 +70,14 @@ def check_truth_wall(
 ) -> None:
     """Run a mission with the targets' true state poisoned during every decision phase.
 
+    The stages are built on the scenario with the targets' true states erased
+    (:meth:`~crsaet.config.Scenario.redacted`) and read a
+    :class:`~crsaet.belief.knowledge.Knowledge` (poses, graph, the noisy intel reports);
+    while they track, predict, allocate and plan, the world's targets raise on any access.
+
     Raises:
-        TruthWallBreach: if prediction, allocation or planning touched the ground truth
-            (the ``oracle`` reference does, by design).
+        TruthWallBreach: if a stage touched the ground truth. A reference method that
+            chose the truth-fed tracker (``allocation.tracks = "truth"``, the ``oracle``)
+            is caught, by design.
     """
     _WalledMission(scenario, method, seed, record=False, max_steps=max_steps).run()

@@ -243,21 +243,36 @@ def validate(scenario: ScenarioArg) -> None:
 
 @app.command()
 def methods() -> None:
-    """List the method presets with their stages."""
-    from crsaet.sim.methods import PRESETS
+    """List the registered methods with their stages, then the registered stages."""
+    from crsaet.allocation import ALLOCATORS
+    from crsaet.planning import PLANNERS
+    from crsaet.prediction import PREDICTORS
+    from crsaet.sim.methods import METHODS
 
-    table = Table(title="method presets")
+    table = Table(title="methods")
     for col in ("name", "prediction", "allocation", "planner", "description"):
         table.add_column(col)
-    for name, m in PRESETS.items():
+    for name in METHODS.names():
+        m = METHODS.get(name)
         table.add_row(
             name,
-            m.prediction.kind.value,
-            m.allocation.kind.value,
-            m.planner.kind.value,
+            m.prediction.kind + (" +peak-hold" if m.prediction.peak_hold else ""),
+            m.allocation.kind + (" on the truth" if m.allocation.tracks == "truth" else ""),
+            m.planner.kind,
             escape(m.description),
         )
     console.print(table)
+    stages = Table(title="stages (entry-point groups crsaet.predictors / .allocators / .planners)")
+    for col in ("stage", "name", "from"):
+        stages.add_column(col)
+    for stage, registry in (
+        ("prediction", PREDICTORS),
+        ("allocation", ALLOCATORS),
+        ("planner", PLANNERS),
+    ):
+        for name in registry.names():
+            stages.add_row(stage, name, escape(registry.origin(name)))
+    console.print(stages)
 
 
 def _register_optional() -> None:

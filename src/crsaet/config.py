@@ -28,6 +28,7 @@ from typing import Annotated, Any, Self
 
 import tomli_w
 from pydantic import (
+    AfterValidator,
     BaseModel,
     ConfigDict,
     Field,
@@ -439,7 +440,21 @@ class Scenario(Frozen):
 
 
 # --------------------------------------------------------------------------- methods
+def _builtin_name(enum: type[StrEnum]) -> AfterValidator:
+    """Stage names are open (a package may register its own); built-in ones become members."""
+
+    def convert(name: str) -> str:
+        try:
+            return enum(name)
+        except ValueError:
+            return name
+
+    return AfterValidator(convert)
+
+
 class PredictorKind(StrEnum):
+    """The built-in predictors (others may be registered: :mod:`crsaet.registry`)."""
+
     NONE = "none"
     GAUSSIAN = "gaussian"
     ISOTROPIC = "isotropic"
@@ -449,7 +464,8 @@ class PredictorKind(StrEnum):
 class PredictionConfig(Frozen):
     """Prediction stage parameters (SPEC §5)."""
 
-    kind: PredictorKind = PredictorKind.DIRECTIONAL
+    kind: Annotated[str, _builtin_name(PredictorKind)] = PredictorKind.DIRECTIONAL
+    """A registered predictor's name (``crsaet methods`` lists them)."""
     gamma: Annotated[float, Field(ge=0.0)] = 0.1
     """Diffusion coefficient gamma."""
     dt: PositiveFloat = 1.0
@@ -495,16 +511,30 @@ class PredictionConfig(Frozen):
 
 
 class AllocatorKind(StrEnum):
+    """The built-in allocators (others may be registered: :mod:`crsaet.registry`)."""
+
     NONE = "none"
     IMRAA = "imraa"
     DHBA = "dhba"
-    ORACLE = "oracle"
+
+
+class TrackSource(StrEnum):
+    """Where the tracks that the allocator works on come from."""
+
+    BELIEF = "belief"
+    """Each UAV's own tracks, kept from its maps and the intel reports (every method)."""
+    TRUTH = "truth"
+    """The targets' true states (a truth-fed tracker): only reference methods, such as the
+    ``oracle`` preset, may choose it, and they must say ``reference = true``."""
 
 
 class AllocationConfig(Frozen):
     """Allocation stage parameters (SPEC §6)."""
 
-    kind: AllocatorKind = AllocatorKind.IMRAA
+    kind: Annotated[str, _builtin_name(AllocatorKind)] = AllocatorKind.IMRAA
+    """A registered allocator's name (``crsaet methods`` lists them)."""
+    tracks: TrackSource = TrackSource.BELIEF
+    """The tracks allocated on: the UAVs' own (``belief``) or the truth (``truth``)."""
     alpha: float = 0.4
     beta: float = 0.3
     rho: float = 0.3
@@ -540,8 +570,26 @@ class AllocationConfig(Frozen):
     """DHBA: keep Eq. 31's load term as slot values rho (1 - k / n_max) of the k-th copy of
     each target; False drops the term."""
 
+    @model_validator(mode="before")
+    @classmethod
+    def _removed_kinds(cls, data: Any) -> Any:
+        if isinstance(data, dict) and data.get("kind") == "oracle":
+            raise Problems(
+                [
+                    (
+                        ("kind",),
+                        "'oracle' is no longer an allocator kind: use the method preset "
+                        '\'oracle\', or kind = "imraa" with tracks = "truth" and the '
+                        "method's reference = true",
+                    )
+                ]
+            )
+        return data
+
 
 class PlannerKind(StrEnum):
+    """The built-in planners (others may be registered: :mod:`crsaet.registry`)."""
+
     DCRTO = "dcrto"
     GREEDY = "greedy"
     SWEEP = "sweep"
@@ -550,7 +598,8 @@ class PlannerKind(StrEnum):
 class PlannerConfig(Frozen):
     """Planning stage parameters (SPEC §7)."""
 
-    kind: PlannerKind = PlannerKind.DCRTO
+    kind: Annotated[str, _builtin_name(PlannerKind)] = PlannerKind.DCRTO
+    """A registered planner's name (``crsaet methods`` lists them)."""
     horizon: Annotated[int, Field(ge=1, le=10)] = 3
     """P = N [steps]."""
     w1: float = 100.0
@@ -605,6 +654,20 @@ class MethodConfig(Frozen):
     prediction: PredictionConfig = PredictionConfig()
     allocation: AllocationConfig = AllocationConfig()
     planner: PlannerConfig = PlannerConfig()
+
+    @model_validator(mode="after")
+    def _truth_is_a_reference(self) -> Self:
+        if self.allocation.tracks is TrackSource.TRUTH and not self.reference:
+            raise Problems(
+                [
+                    (
+                        ("allocation", "tracks"),
+                        "'truth' reads the targets' true states: only a reference method "
+                        "may do so (set reference = true)",
+                    )
+                ]
+            )
+        return self
 
     def with_overrides(
         self, overrides: dict[str, Any] | None, source: str = "method"

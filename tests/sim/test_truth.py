@@ -1,16 +1,24 @@
-"""Oracle reference and the empty allocator (SPEC §6)."""
+"""The truth-fed tracker of the oracle reference, and the empty allocator (SPEC §6)."""
 
 from __future__ import annotations
 
 import numpy as np
+import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from crsaet.allocation import Imraa, NoAllocation, Oracle, make_allocator, truth_tracks
+from crsaet.allocation import Imraa, NoAllocation, make_allocator
 from crsaet.allocation.cases import counts_scenario as scenario
 from crsaet.allocation.cases import make_knowledge as knowledge
 from crsaet.allocation.cases import random_case
-from crsaet.config import AllocationConfig, AllocatorKind, Scenario
+from crsaet.belief.tracks import Tracks
+from crsaet.config import AllocationConfig, AllocatorKind, MethodConfig, TrackSource
+from crsaet.errors import MethodError
+from crsaet.scenarios import resolve
+from crsaet.sim.engine import Mission
+from crsaet.sim.methods import build_stages, get_method
+from crsaet.sim.truth import BeliefTracks, TruthTracker, truth_tracks
+from crsaet.world.world import World
 
 seeds = st.integers(min_value=0, max_value=2**32 - 1)
 
@@ -33,38 +41,59 @@ def test_truth_tracks_give_every_uav_the_visible_truth() -> None:
 
 @settings(max_examples=100, deadline=None)
 @given(seed=seeds, n=st.integers(1, 8), t=st.integers(1, 6))
-def test_oracle_reads_the_truth_only_through_the_passed_tracks(seed: int, n: int, t: int) -> None:
+def test_imraa_on_truth_tracks_pursues_visible_true_positions(seed: int, n: int, t: int) -> None:
     rng = np.random.default_rng(seed)
     know, _ = random_case(rng, n, t, p_inactive=0.2)
     truth = rng.uniform(0, 6000, (t, 2))
     visible = rng.random(t) < 0.7
     tr = truth_tracks(truth, np.zeros(t), np.full(t, 8.0), visible, n)
-    cfg = AllocationConfig(kind="oracle")
-    a = Oracle(cfg, scenario(n, t)).allocate(know, tr)
-    # two scenarios whose declared target positions differ give the same answer: the
-    # oracle never looks at the scenario's targets, only at the tracks it is passed
-    other = Scenario.model_validate(
-        {
-            "uavs": [{"position": [50.0, 50.0]}] * n,
-            "targets": [
-                {"position": [float(x), float(y)]} for x, y in rng.uniform(0, 6000, (t, 2))
-            ],
-        }
-    )
-    b = Oracle(cfg, other).allocate(know, tr)
-    np.testing.assert_array_equal(a.target, b.target)
-    # ... it is exactly IMRAA on those tracks
-    np.testing.assert_array_equal(a.target, Imraa(cfg, scenario(n, t)).allocate(know, tr).target)
+    a = Imraa(AllocationConfig(), scenario(n, t)).allocate(know, tr)
     ok = a.target >= 0
     np.testing.assert_array_equal(a.goal[ok], truth[a.target[ok]])
     assert visible[a.target[ok]].all()
     assert (a.target[~know.active] == -1).all()
 
 
-def test_oracle_is_marked_as_a_reference() -> None:
-    sc = scenario(2, 2)
-    assert Oracle(AllocationConfig(), sc).reference is True
-    assert Imraa(AllocationConfig(), sc).reference is False
+def test_the_truth_fed_tracker_reads_the_world_at_each_call() -> None:
+    sc = resolve("scenario1")
+    world = World(sc)
+    know = knowledge(np.zeros((sc.n_uavs, 3)), n_targets=sc.n_targets)
+    feed = TruthTracker(world)
+    world.targets.active[:] = True
+    believed = Tracks.empty(sc.n_uavs, sc.n_targets)
+    assert BeliefTracks().tracks(believed, know) is believed
+    first = feed.tracks(believed, know)
+    np.testing.assert_array_equal(first.position[0], world.targets.position)
+    world.targets.position[0] += 100.0
+    world.detected[1] = True
+    second = feed.tracks(first, know)
+    np.testing.assert_array_equal(second.position[2, 0], world.targets.position[0])
+    assert not second.valid[:, 1].any() and second.valid[:, 0].all()
+
+
+def test_only_the_method_that_chooses_truth_gets_the_truth_fed_tracker() -> None:
+    sc = resolve("scenario1")
+    world = World(sc)
+    oracle = build_stages(get_method("oracle"), sc, world)
+    assert isinstance(oracle.allocation_tracks, TruthTracker)
+    assert oracle.allocator.name == "imraa"
+    for name in ("crs-aet+", "dhba", "sweep"):
+        assert isinstance(build_stages(get_method(name), sc, world).allocation_tracks, BeliefTracks)
+
+
+def test_the_oracle_is_a_reference_that_allocates_on_the_truth() -> None:
+    m = get_method("oracle")
+    assert m.reference and m.allocation.tracks is TrackSource.TRUTH
+    assert m.allocation.kind is AllocatorKind.IMRAA
+    res = Mission(resolve("scenario1"), m, 0, record=False, max_steps=3).run()
+    assert res.reference
+
+
+def test_truth_without_reference_and_the_old_oracle_kind_are_errors() -> None:
+    with pytest.raises(ValueError, match="only a reference method"):
+        MethodConfig.model_validate({"allocation": {"tracks": "truth"}})
+    with pytest.raises(MethodError, match="no longer an allocator kind"):
+        get_method("crs-aet", {"allocation": {"kind": "oracle"}})
 
 
 def test_no_allocation_assigns_nobody() -> None:
@@ -81,7 +110,6 @@ def test_factory_builds_each_kind() -> None:
         AllocatorKind.NONE: "none",
         AllocatorKind.IMRAA: "imraa",
         AllocatorKind.DHBA: "dhba",
-        AllocatorKind.ORACLE: "oracle",
     }
     know = knowledge(np.zeros((3, 3)), n_targets=2)
     for k in AllocatorKind:

@@ -86,7 +86,6 @@ class Dhba:
     """
 
     name = "dhba"
-    reference = False
 
     def __init__(self, config: AllocationConfig, scenario: Scenario) -> None:
         self.config = config

@@ -136,7 +136,6 @@ class Imraa:
     """
 
     name = "imraa"
-    reference = False
 
     def __init__(self, config: AllocationConfig, scenario: Scenario) -> None:
         self.config = config

@@ -19,7 +19,6 @@ class NoAllocation:
     """
 
     name = "none"
-    reference = False
 
     def __init__(
         self, config: AllocationConfig | None = None, scenario: Scenario | None = None

@@ -3,7 +3,8 @@
 A track is what UAV i believes of target j: a position estimate (the peak of its own map
 near the last estimate), an escape heading and a speed. Tracks start from the intelligence
 report and are the targets that allocation works on (SPEC §6): allocation never sees the
-ground truth (except the ``oracle`` reference). :class:`Tracker` keeps them up to date.
+ground truth (the ``oracle`` reference allocates on a truth-fed tracker instead,
+:mod:`crsaet.sim.truth`). :class:`Tracker` keeps them up to date.
 """
 
 from __future__ import annotations

@@ -2,10 +2,11 @@
 
 :class:`MethodPolicy` lets a method of ``crsaet run`` drive an environment. It decides with
 the method's own allocation and planning stages on the env's mission (its maps, tracks,
-communication graph and planner random stream; never the ground truth, the ``oracle``
-excepted), so an episode it drives gives the same detection steps as ``crsaet run`` with the
-same scenario, method and seed. The env must be built with ``method=`` the same method: the
-method's tracks and prediction are part of the env's belief update.
+communication graph and planner random stream; never the ground truth, except through
+the truth-fed tracker the ``oracle`` chooses), so an episode it drives gives the same
+detection steps as ``crsaet run`` with the same scenario, method and seed. The env must be
+built with ``method=`` the same method: the method's tracks and prediction are part of the
+env's belief update.
 """
 
 from __future__ import annotations

@@ -7,6 +7,7 @@ between steps (their last plans, a sweep's lane progress).
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Protocol
 
@@ -15,6 +16,8 @@ from numpy.typing import NDArray
 
 from crsaet.belief.assignment import Assignment
 from crsaet.belief.knowledge import Knowledge
+from crsaet.config import PlannerConfig, Scenario
+from crsaet.registry import Registry
 
 
 @dataclass(frozen=True)
@@ -70,3 +73,10 @@ class Planner(Protocol):
     def plan(self, ctx: PlanningContext, rng: np.random.Generator) -> Plan:
         """Return this step's commands (first element of each UAV's horizon)."""
         ...
+
+
+PlannerFactory = Callable[[PlannerConfig, Scenario], Planner]
+"""Builds a planner from the method's planner parameters and the (redacted) scenario."""
+
+PLANNERS: Registry[PlannerFactory] = Registry("crsaet.planners", "planner")
+"""Planners by name (``planner.kind``); entry-point group ``crsaet.planners``."""

@@ -1,7 +1,8 @@
 """Prediction stage (SPEC §5): maps each UAV's posterior of step k-1 to its prior of step k.
 
-Predictors by name (:class:`crsaet.config.PredictorKind`): ``none``, ``gaussian``
-(GP-Baseline), ``isotropic`` (graph heat diffusion) and ``directional`` (DG-Prediction).
+Predictors registered by name in :data:`~crsaet.prediction.base.PREDICTORS`: ``none``,
+``gaussian`` (GP-Baseline), ``isotropic`` (graph heat diffusion) and ``directional``
+(DG-Prediction); ``peak_hold`` wraps any of them.
 :class:`Tracker` keeps every UAV's track of every target, used by ``directional`` and by
 allocation.
 
@@ -21,19 +22,21 @@ from numpy.typing import NDArray
 from crsaet.belief.knowledge import Knowledge
 from crsaet.belief.tracks import Tracker, Tracks
 from crsaet.config import PredictionConfig, PredictorKind, Scenario
-from crsaet.prediction.base import Predictor
+from crsaet.prediction.base import PREDICTORS, Predictor, PredictorFactory
 from crsaet.prediction.directional import DirectionalPredictor
 from crsaet.prediction.gaussian import GaussianPredictor
 from crsaet.prediction.isotropic import IsotropicPredictor
 from crsaet.prediction.none import NonePredictor
 
 __all__ = [
+    "PREDICTORS",
     "DirectionalPredictor",
     "GaussianPredictor",
     "IsotropicPredictor",
     "NonePredictor",
     "PeakHold",
     "Predictor",
+    "PredictorFactory",
     "Tracker",
     "Tracks",
     "make_predictor",
@@ -56,18 +59,13 @@ class PeakHold:
         return out
 
 
+PREDICTORS.register(PredictorKind.NONE, lambda config, scenario: NonePredictor())
+PREDICTORS.register(PredictorKind.GAUSSIAN, lambda config, scenario: GaussianPredictor(scenario))
+PREDICTORS.register(PredictorKind.ISOTROPIC, IsotropicPredictor)
+PREDICTORS.register(PredictorKind.DIRECTIONAL, DirectionalPredictor)
+
+
 def make_predictor(config: PredictionConfig, scenario: Scenario) -> Predictor:
-    """The predictor named by ``config.kind``, built for ``scenario``."""
-    inner = _make(config, scenario)
+    """The predictor registered under ``config.kind``, built for ``scenario``."""
+    inner = PREDICTORS.get(config.kind)(config, scenario)
     return PeakHold(inner) if config.peak_hold else inner
-
-
-def _make(config: PredictionConfig, scenario: Scenario) -> Predictor:
-    kind = PredictorKind(config.kind)
-    if kind is PredictorKind.NONE:
-        return NonePredictor()
-    if kind is PredictorKind.GAUSSIAN:
-        return GaussianPredictor(scenario)
-    if kind is PredictorKind.ISOTROPIC:
-        return IsotropicPredictor(config, scenario)
-    return DirectionalPredictor(config, scenario)

@@ -15,6 +15,8 @@ from numpy.typing import NDArray
 
 from crsaet.belief.knowledge import Knowledge
 from crsaet.belief.tracks import Tracks
+from crsaet.config import PredictionConfig, Scenario
+from crsaet.registry import Registry
 
 
 class Predictor(Protocol):
@@ -27,6 +29,13 @@ class Predictor(Protocol):
     ) -> NDArray[np.float64]:
         """Return the predicted prior maps; rows of inactive UAVs may be left unchanged."""
         ...
+
+
+PredictorFactory = Callable[[PredictionConfig, Scenario], Predictor]
+"""Builds a predictor from the method's prediction parameters and the (redacted) scenario."""
+
+PREDICTORS: Registry[PredictorFactory] = Registry("crsaet.predictors", "predictor")
+"""Predictors by name (``prediction.kind``); entry-point group ``crsaet.predictors``."""
 
 
 def map_active_rows(

@@ -25,14 +25,20 @@ from numpy.typing import NDArray
 
 import crsaet
 from crsaet.allocation.conflicts import count_conflicts
-from crsaet.allocation.oracle import truth_tracks
 from crsaet.belief.assignment import Assignment
 from crsaet.belief.comms import Exchange, neighbour_graph
 from crsaet.belief.knowledge import Knowledge
 from crsaet.belief.maps import BeliefMaps
 from crsaet.belief.reports import Report, apply_report, make_report, report_bump
 from crsaet.belief.tracks import Tracks
-from crsaet.config import AllocatorKind, MethodConfig, PredictorKind, PriorKind, Scenario
+from crsaet.config import (
+    AllocatorKind,
+    MethodConfig,
+    PredictorKind,
+    PriorKind,
+    Scenario,
+    TrackSource,
+)
 from crsaet.errors import InvariantError
 from crsaet.planning.base import Plan, PlanningContext
 from crsaet.sim.methods import Stages, build_stages
@@ -128,7 +134,7 @@ class Mission:
         grid = scenario.grid
         background = scenario.prior.background
         self.beliefs = BeliefMaps.uniform(scenario.n_uavs, grid.n_cells, background)
-        self.stages: Stages = build_stages(self.method, scenario)
+        self.stages: Stages = build_stages(self.method, scenario, self.world)
         self.exchange = Exchange(scenario.n_uavs, scenario.comms)
         self.reports: list[Report] = []
         self.recorder = Recorder(snapshot_steps) if record else None
@@ -139,14 +145,15 @@ class Mission:
         self.finished = False
         """True once every target is found, ``max_steps`` is reached or no UAV is left."""
         self.metrics: MetricsAccumulator | None = None
-        self._open: tuple[Knowledge, object, NDArray[np.float64]] | None = None
+        self._open: tuple[Knowledge, Tracks, NDArray[np.float64]] | None = None
         self._predict_ms = 0.0
         self._all_appeared_at = last_appearance(scenario)
         self._failure_steps = {u.fails_at for u in scenario.uavs if u.fails_at is not None}
-        # Tracks feed prediction and allocation only; without either, nothing reads them.
-        self._uses_tracks = not (
-            self.method.prediction.kind is PredictorKind.NONE
-            and self.method.allocation.kind is AllocatorKind.NONE
+        # The UAVs' tracks feed prediction and allocation only; without either, or when
+        # allocation works on the truth, nothing reads them.
+        self._uses_tracks = self.method.prediction.kind is not PredictorKind.NONE or (
+            self.method.allocation.kind is not AllocatorKind.NONE
+            and self.method.allocation.tracks is TrackSource.BELIEF
         )
 
     # ------------------------------------------------------------------ helpers
@@ -183,23 +190,11 @@ class Mission:
             act = w.uav_active
             self.beliefs.prob[act] = apply_report(self.beliefs.prob[act], bump)
 
-    def _allocate(self, knowledge: Knowledge, tracks_est: object) -> Assignment:
-        if self.method.allocation.kind is AllocatorKind.ORACLE:
-            t = self.world.targets
-            tracks_est = truth_tracks(
-                t.position,
-                t.heading,
-                t.speed,
-                t.active & ~self.world.detected,
-                self.scenario.n_uavs,
-            )
-        return self.stages.allocator.allocate(knowledge, tracks_est)  # type: ignore[arg-type]
-
-    def _predict(self, know: Knowledge) -> tuple[object, NDArray[np.float64]]:
+    def _predict(self, know: Knowledge) -> tuple[Tracks, NDArray[np.float64]]:
         """The belief phase of the decision: track update and prediction (the prior)."""
         st = self.stages
         if self._uses_tracks:
-            tracks: object = st.tracker.update(self.beliefs.prob, know)
+            tracks = st.tracker.update(self.beliefs.prob, know)
         else:
             tracks = Tracks.empty(self.scenario.n_uavs, self.scenario.n_targets)
         if self.method.prediction.kind is PredictorKind.NONE:
@@ -207,14 +202,15 @@ class Mission:
             prior = self.beliefs.prob.view()
             prior.flags.writeable = False
             return tracks, prior
-        prior = st.predictor.predict(self.beliefs.prob, know, tracks)  # type: ignore[arg-type]
+        prior = st.predictor.predict(self.beliefs.prob, know, tracks)
         return tracks, prior
 
     def _decide(
-        self, know: Knowledge, tracks: object, prior: NDArray[np.float64]
+        self, know: Knowledge, tracks: Tracks, prior: NDArray[np.float64]
     ) -> tuple[Assignment, Plan]:
         """The choice phase of the decision: allocation and planning."""
-        assignment = self._allocate(know, tracks)
+        st = self.stages
+        assignment = st.allocator.allocate(know, st.allocation_tracks.tracks(tracks, know))
         plan = self.stages.planner.plan(
             PlanningContext(know, prior, self.beliefs.unc, assignment), self.rng["planner"]
         )

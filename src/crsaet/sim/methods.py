@@ -3,6 +3,10 @@
 A method is a :class:`~crsaet.config.MethodConfig`: prediction + allocation + planning.
 Ablations are configuration, not code: every preset is a choice of stage kinds and
 parameters, overridable from the command line or a scenario's ``[method]`` table.
+
+Presets are registered by name in :data:`METHODS`; a package adds its own through the
+entry-point group ``crsaet.methods`` (the entry point's object is a
+:class:`~crsaet.config.MethodConfig`).
 """
 
 from __future__ import annotations
@@ -10,6 +14,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any
 
+from crsaet.allocation import ALLOCATORS, make_allocator
 from crsaet.allocation.base import Allocator
 from crsaet.belief.tracks import Tracker
 from crsaet.config import (
@@ -21,10 +26,16 @@ from crsaet.config import (
     PredictionConfig,
     PredictorKind,
     Scenario,
+    TrackSource,
 )
 from crsaet.errors import MethodError
+from crsaet.planning import PLANNERS, make_planner
 from crsaet.planning.base import Planner
+from crsaet.prediction import PREDICTORS, make_predictor
 from crsaet.prediction.base import Predictor
+from crsaet.registry import Registry
+from crsaet.sim.truth import BeliefTracks, TruthTracker
+from crsaet.world.world import World
 
 
 def _method(
@@ -33,14 +44,14 @@ def _method(
     prediction: PredictorKind,
     allocation: AllocatorKind,
     planner: PlannerKind = PlannerKind.DCRTO,
-    reference: bool = False,
+    tracks: TrackSource = TrackSource.BELIEF,
 ) -> MethodConfig:
     return MethodConfig(
         name=name,
         description=description,
-        reference=reference,
+        reference=tracks is TrackSource.TRUTH,
         prediction=PredictionConfig(kind=prediction),
-        allocation=AllocationConfig(kind=allocation),
+        allocation=AllocationConfig(kind=allocation, tracks=tracks),
         planner=PlannerConfig(kind=planner),
     )
 
@@ -48,7 +59,7 @@ def _method(
 P, A, K = PredictorKind, AllocatorKind, PlannerKind
 PRESETS: dict[str, MethodConfig] = {
     m.name: m
-    for m in [
+    for m in [  # the built-in presets, registered in METHODS below
         _method(
             "crs-aet",
             "CRS-AET: DG-Prediction + IMRAA + DC-RTO (the paper's method)",
@@ -88,8 +99,8 @@ PRESETS: dict[str, MethodConfig] = {
             "Reference bound: CRS-AET with IMRAA on ground-truth target "
             "positions (reads the truth)",
             P.DIRECTIONAL,
-            A.ORACLE,
-            reference=True,
+            A.IMRAA,
+            tracks=TrackSource.TRUTH,
         ),
     ]
 }
@@ -127,20 +138,53 @@ for _name in PAPER_WITH_PREDICTION:
     )
 
 
+METHODS: Registry[MethodConfig] = Registry("crsaet.methods", "method")
+"""Method presets by name; entry-point group ``crsaet.methods``."""
+for _name, _preset in PRESETS.items():
+    METHODS.register(_name, _preset)
+
+
 def preset_names() -> list[str]:
-    return list(PRESETS)
+    """Every registered method, the built-in presets first."""
+    return METHODS.names()
 
 
 def get_method(name: str, overrides: dict[str, Any] | None = None) -> MethodConfig:
-    """A preset by name, with optional nested overrides."""
-    try:
-        base = PRESETS[name]
-    except KeyError:
+    """A registered method by name, with optional nested overrides.
+
+    Raises:
+        MethodError: the name is not registered, an override is invalid, or a stage the
+            method names is not registered.
+    """
+    if name not in METHODS:
         raise MethodError(
-            f"unknown method {name!r}; choose one of: {', '.join(PRESETS)} "
+            f"unknown method {name!r}; choose one of: {', '.join(METHODS.names())} "
             "(list them with `crsaet methods`)"
-        ) from None
-    return base.with_overrides(overrides)
+        )
+    base = METHODS.get(name)
+    if base.name != name:
+        base = base.model_copy(update={"name": name})
+    method = base.with_overrides(overrides)
+    check_stages(method)
+    return method
+
+
+def check_stages(method: MethodConfig) -> None:
+    """Every stage the method names is registered.
+
+    Raises:
+        MethodError: naming the key (``planner.kind``) and the registered names.
+    """
+    for key, registry, name in (
+        ("prediction.kind", PREDICTORS, method.prediction.kind),
+        ("allocation.kind", ALLOCATORS, method.allocation.kind),
+        ("planner.kind", PLANNERS, method.planner.kind),
+    ):
+        if name not in registry:
+            raise MethodError(
+                f"{key}: unknown {registry.what} {name!r}; registered: "
+                f"{', '.join(registry.names())}"
+            )
 
 
 @dataclass
@@ -148,20 +192,27 @@ class Stages:
     """The stage objects of one mission."""
 
     tracker: Tracker
+    """The UAVs' own tracks, kept from their maps and the intel reports."""
+    allocation_tracks: BeliefTracks | TruthTracker
+    """What the allocator works on: the UAVs' tracks, or the truth for a reference."""
     predictor: Predictor
     allocator: Allocator
     planner: Planner
 
 
-def build_stages(method: MethodConfig, scenario: Scenario) -> Stages:
-    """Instantiate the stages a method names, for one scenario (truth redacted)."""
-    from crsaet.allocation import make_allocator
-    from crsaet.planning import make_planner
-    from crsaet.prediction import make_predictor
+def build_stages(method: MethodConfig, scenario: Scenario, world: World) -> Stages:
+    """Instantiate the stages a method names, for one scenario (truth redacted).
 
+    ``world`` reaches only the truth-fed tracker, and only when the method chooses
+    ``allocation.tracks = "truth"``.
+    """
+    check_stages(method)
     known = scenario.redacted()  # the stages never see the targets' true states
     return Stages(
         tracker=Tracker(known.grid, method.prediction, known),
+        allocation_tracks=TruthTracker(world)
+        if method.allocation.tracks is TrackSource.TRUTH
+        else BeliefTracks(),
         predictor=make_predictor(method.prediction, known),
         allocator=make_allocator(method.allocation, known),
         planner=make_planner(method.planner, known),

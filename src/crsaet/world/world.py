@@ -1,8 +1,9 @@
 """The ground truth of one mission: UAVs, targets, zones.
 
 The world is the only holder of the targets' true state. The engine reads it for sensing,
-for the detection check and for metrics; the planning stages never see it (the ``oracle``
-reference excepted, which is marked as such in every output).
+for the detection check and for metrics; the stages never see it. The one exception is the
+truth-fed tracker that a reference method (the ``oracle``) chooses (:mod:`crsaet.sim.truth`),
+marked as a reference in every output.
 """
 
 from __future__ import annotations
