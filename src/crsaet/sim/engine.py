@@ -1,9 +1,10 @@
 """The mission loop (SPEC §8, Algorithm 3).
 
 Per step k:
-events due (failures, appearances and their reports) -> prediction -> allocation ->
-planning -> UAVs move -> targets move (routine or evasion, from the UAVs' new positions) ->
-sensing -> observation exchange, Bayes and uncertainty updates -> detection check.
+events due (failures, appearances and their reports) -> tracks and prediction ->
+allocation -> planning -> :meth:`World.step <crsaet.world.world.World.step>` (UAVs move,
+targets move from the UAVs' new positions, sensing) -> observation exchange -> Bayes and
+uncertainty fusion -> detection check -> metrics.
 
 The ground truth (:class:`~crsaet.world.world.World`) and the beliefs
 (:class:`~crsaet.belief.maps.BeliefMaps`) never share state: the only path from truth to
@@ -50,7 +51,7 @@ from crsaet.sim.metrics import (
 )
 from crsaet.sim.recorder import Recorder
 from crsaet.world.events import events_at, last_appearance
-from crsaet.world.sensor import Observation, observe
+from crsaet.world.sensor import Observation
 from crsaet.world.world import World
 
 STREAMS = ("targets", "sensing", "intel", "comms", "planner")
@@ -185,7 +186,6 @@ class Mission:
                 self.rng["intel"],
             )
             self.reports.append(rep)
-            self.stages.tracker.start(rep)
             bump = report_bump(rep, sc.grid, sc.prior.spread, sc.prior.amplitude)
             act = w.uav_active
             self.beliefs.prob[act] = apply_report(self.beliefs.prob[act], bump)
@@ -311,28 +311,14 @@ class Mission:
             if plan.gave_way is not None:
                 acc.gave_way += int(np.sum(plan.gave_way & w.uav_active))
 
-        active_before = w.uav_active.copy()
-        paths, entries = w.move_uavs(commands)
+        ws = w.step(commands, k, self.rng["targets"], self.rng["sensing"])
+        paths, entries, obs = ws.paths, ws.nfz_entries, ws.observations
         acc.nfz_entries += entries
-        acc.path_length[active_before] += sc.step_distance
-        if active_before.sum() >= 2:
-            d_min, below = separation_stats(paths[active_before][:, :, :2], fleet.safe_distance)
+        acc.path_length[ws.flew] += sc.step_distance
+        if ws.flew.sum() >= 2:
+            d_min, below = separation_stats(paths[ws.flew][:, :, :2], fleet.safe_distance)
             acc.min_sep = min(acc.min_sep, d_min)
             acc.separation_violations += below
-        w.move_targets(self.rng["targets"])
-
-        ids = np.flatnonzero(w.uav_active)
-        obs = observe(
-            sc.grid,
-            w.uav_poses[ids, :2],
-            ids,
-            w.target_cells(),
-            fleet.sensor_radius,
-            fleet.detection_prob,
-            fleet.false_alarm_prob,
-            k,
-            self.rng["sensing"],
-        )
         for o in obs:
             self.covered[o.cells] = True
         nbrs = neighbour_graph(w.uav_poses[:, :2], w.uav_active, fleet.comm_radius)

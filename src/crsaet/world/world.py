@@ -8,11 +8,14 @@ marked as a reference in every output.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 from numpy.typing import NDArray
 
 from crsaet.config import Scenario
 from crsaet.world.events import StepEvents
+from crsaet.world.sensor import Observation, observe
 from crsaet.world.targets import TargetState, step_targets
 from crsaet.world.uav import shared_step_model
 from crsaet.world.zones import clearance, zone_arrays
@@ -20,6 +23,20 @@ from crsaet.world.zones import clearance, zone_arrays
 PATH_SAMPLES = 16
 """Pieces per step of each executed path (for the zone check, separation and plots):
 125 m / 16 = 7.8 m of flight between samples, within the 10 m the separation metric needs."""
+
+
+@dataclass(frozen=True)
+class WorldStep:
+    """What one step of the ground truth produced (:meth:`World.step`)."""
+
+    paths: NDArray[np.float64]
+    """``(n_uav, PATH_SAMPLES + 1, 3)`` sampled executed paths (inactive UAVs hold)."""
+    flew: NDArray[np.bool_]
+    """``(n_uav,)`` the UAVs that were active, and flew, this step."""
+    nfz_entries: int
+    """Number of UAVs whose path entered a zone's radius R_w."""
+    observations: list[Observation]
+    """The sensor readings at the new poses, one per active UAV."""
 
 
 class World:
@@ -52,6 +69,39 @@ class World:
             self.uav_active[i] = False
         for j in events.appearances:
             self.targets.active[j] = True
+
+    def step(
+        self,
+        commands: NDArray[np.float64],
+        step: int,
+        target_rng: np.random.Generator,
+        sensing_rng: np.random.Generator,
+    ) -> WorldStep:
+        """One step of the ground truth: the UAVs fly, the targets move, the sensors read.
+
+        Args:
+            commands: ``(n_uav,)`` heading changes [rad] (clamped by the step model).
+            step: the step k (stamped on the observations).
+            target_rng: the targets' random stream (routine walk, evasion).
+            sensing_rng: the sensors' random stream (misses, false alarms).
+        """
+        flew = self.uav_active.copy()
+        paths, entries = self.move_uavs(commands)
+        self.move_targets(target_rng)
+        fleet = self.scenario.uav
+        ids = np.flatnonzero(self.uav_active)
+        obs = observe(
+            self.scenario.grid,
+            self.uav_poses[ids, :2],
+            ids,
+            self.target_cells(),
+            fleet.sensor_radius,
+            fleet.detection_prob,
+            fleet.false_alarm_prob,
+            step,
+            sensing_rng,
+        )
+        return WorldStep(paths, flew, entries, obs)
 
     def move_uavs(self, commands: NDArray[np.float64]) -> tuple[NDArray[np.float64], int]:
         """Fly every active UAV one step with its heading-change command.
