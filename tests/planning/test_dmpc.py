@@ -13,7 +13,7 @@ from crsaet.config import PlannerConfig, Scenario
 from crsaet.geometry.angles import wrap
 from crsaet.planning.base import PlanningContext
 from crsaet.planning.dmpc import DcRto, turn_towards
-from crsaet.planning.objective import Loiter, PlanningMotion
+from crsaet.planning.motion import Loiter, PlanningMotion
 from crsaet.planning.safety import ZoneGuard, choose_safe
 from crsaet.world.uav import StepModel
 from crsaet.world.zones import clearance

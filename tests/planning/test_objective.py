@@ -14,18 +14,19 @@ from hypothesis import strategies as st
 from crsaet.config import PlannerConfig, Scenario
 from crsaet.geometry.grid import Grid
 from crsaet.planning.base import PlanningContext
-from crsaet.planning.dmpc import DcRto
-from crsaet.planning.objective import (
+from crsaet.planning.coverage import (
     CoverageWindow,
-    Loiter,
-    PlanningMotion,
+    footprint_union_reference,
+    information_gain,
+    target_gain,
+)
+from crsaet.planning.dmpc import DcRto
+from crsaet.planning.motion import Loiter, PlanningMotion
+from crsaet.planning.objective import (
     assignment_progress,
     border_cost,
     collision_cost,
-    footprint_union_reference,
-    information_gain,
     information_weights,
-    target_gain,
     target_weights,
     turn_cost,
     zone_cost,

@@ -18,12 +18,8 @@ from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
 from crsaet.config import Scenario, scenario_from_dict
-from crsaet.planning.safety import (
-    Kinematics,
-    SeparationGuard,
-    initial_directions,
-    segment_origin_distance,
-)
+from crsaet.planning.safety import Kinematics
+from crsaet.planning.separation import SeparationGuard, initial_directions, segment_origin_distance
 from crsaet.sim.engine import Mission
 from crsaet.sim.methods import get_method
 from crsaet.world import world as world_module

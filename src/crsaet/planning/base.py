@@ -17,6 +17,9 @@ from numpy.typing import NDArray
 from crsaet.belief.assignment import Assignment
 from crsaet.belief.knowledge import Knowledge
 from crsaet.config import PlannerConfig, Scenario
+from crsaet.planning.motion import StepMotion
+from crsaet.planning.safety import Kinematics
+from crsaet.planning.separation import SeparationGuard
 from crsaet.registry import Registry
 
 
@@ -80,3 +83,30 @@ PlannerFactory = Callable[[PlannerConfig, Scenario], Planner]
 
 PLANNERS: Registry[PlannerFactory] = Registry("crsaet.planners", "planner")
 """Planners by name (``planner.kind``); entry-point group ``crsaet.planners``."""
+
+
+class GuardedPlanner:
+    """Base of the map-based planners: configuration, scenario and the fleet's kinematics.
+
+    Sets ``config``, ``scenario``, ``model``, ``motion``, ``loiter``, ``guard``,
+    ``separation`` (the separation guarantee, None when ``planner.separation_guard`` is off)
+    and ``max_turn`` (the largest command the step model flies, which may be below dpsi_max:
+    the planners search only commands the UAV can actually fly).
+    """
+
+    def __init__(
+        self, config: PlannerConfig, scenario: Scenario, step_model: StepMotion | None = None
+    ) -> None:
+        self.config = config
+        self.scenario = scenario
+        kin = Kinematics.build(scenario, config.safety_samples, step_model)
+        self.model = kin.model
+        self.motion = kin.motion
+        self.loiter = kin.loiter
+        self.guard = kin.guard
+        self.max_turn = kin.max_turn
+        self.separation = (
+            SeparationGuard(scenario, kin.model, kin.loiter, config.safety_samples)
+            if config.separation_guard
+            else None
+        )

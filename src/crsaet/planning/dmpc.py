@@ -33,24 +33,12 @@ from numpy.typing import NDArray
 from crsaet.belief.knowledge import Knowledge
 from crsaet.config import PlannerConfig, Scenario
 from crsaet.geometry.angles import wrap
-from crsaet.planning.base import Plan, PlanningContext
-from crsaet.planning.objective import (
-    Loiter,
-    PlanningMotion,
-    PlanningObjective,
-    StepMotion,
-    Weights,
-)
+from crsaet.planning.base import GuardedPlanner, Plan, PlanningContext
+from crsaet.planning.motion import Loiter, PlanningMotion, StepMotion
+from crsaet.planning.objective import PlanningObjective, Weights
 from crsaet.planning.pso import maximise
-from crsaet.planning.safety import (
-    GuardedChoice,
-    GuardedPlanner,
-    ZoneGuard,
-    choose_safe,
-    default_step_model,
-    guard_fleet,
-    plan_delivery,
-)
+from crsaet.planning.safety import ZoneGuard, choose_safe, default_step_model
+from crsaet.planning.separation import GuardedChoice, guard_fleet, plan_delivery
 from crsaet.world.zones import zone_arrays
 
 F64 = NDArray[np.float64]

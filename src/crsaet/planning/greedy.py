@@ -17,10 +17,11 @@ from __future__ import annotations
 import numpy as np
 
 from crsaet.config import PlannerConfig, Scenario
-from crsaet.planning.base import Plan, PlanningContext
+from crsaet.planning.base import GuardedPlanner, Plan, PlanningContext
 from crsaet.planning.dmpc import build_objective
-from crsaet.planning.objective import StepMotion
-from crsaet.planning.safety import GuardedPlanner, choose_safe, guard_fleet, plan_delivery
+from crsaet.planning.motion import StepMotion
+from crsaet.planning.safety import choose_safe
+from crsaet.planning.separation import guard_fleet, plan_delivery
 
 
 class Greedy(GuardedPlanner):

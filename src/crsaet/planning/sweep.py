@@ -31,13 +31,8 @@ from scipy.optimize import linear_sum_assignment
 from crsaet.config import PlannerConfig, Scenario
 from crsaet.geometry.angles import wrap
 from crsaet.planning.base import Plan, PlanningContext
-from crsaet.planning.safety import (
-    Kinematics,
-    SeparationGuard,
-    guard_commands,
-    guard_fleet,
-    plan_delivery,
-)
+from crsaet.planning.safety import Kinematics, guard_commands
+from crsaet.planning.separation import SeparationGuard, guard_fleet, plan_delivery
 
 LOOKAHEAD_STEPS = 2.0
 """Carrot distance, in steps of d."""

@@ -1,0 +1,179 @@
+"""Planning motion (SPEC §2): the world's step model, composed over a whole horizon.
+
+:class:`PlanningMotion` looks up all P step outcomes of a swarm of candidate horizons at
+once in the step model's own table (the :class:`StepMotion` protocol, which
+:class:`crsaet.world.uav.StepModel` implements) and composes them with cumulative sums;
+:class:`Loiter` gives the terminal loiter circles of the border cost and the separation
+guarantee.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Protocol
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from crsaet.geometry.angles import wrap
+
+F64 = NDArray[np.float64]
+
+
+class StepMotion(Protocol):
+    """The part of :class:`crsaet.world.uav.StepModel` the planners use."""
+
+    step_distance: float
+    min_turn_radius: float
+    max_turn: float
+
+    @property
+    def nodes(self) -> F64: ...
+
+    def advance(self, poses: ArrayLike, dpsi: ArrayLike) -> F64: ...
+
+    def rollout(self, poses: ArrayLike, dpsi_seq: ArrayLike) -> F64: ...
+
+    def paths(self, poses: ArrayLike, dpsi: ArrayLike, n: int = 16) -> F64: ...
+
+
+# --------------------------------------------------------------------------- motion
+class PlanningMotion:
+    """Whole-horizon rollouts for swarms of candidates, from a step model's own table.
+
+    The step outcome ``(dx, dy, dheading)`` in the UAV frame depends on the command only
+    (SPEC §2). This class samples the step model at its table nodes once (through its public
+    :meth:`~crsaet.world.uav.StepModel.advance`) and interpolates linearly in the command, so
+    all P steps of a swarm need one table look-up, then cumulative sums compose them. It
+    agrees with :meth:`StepModel.rollout` to well under a millimetre (tested).
+
+    Args:
+        model: the step model the world moves the UAVs with.
+    """
+
+    def __init__(self, model: StepMotion) -> None:
+        self.model = model
+        self.step_distance = float(model.step_distance)
+        self.max_turn = float(model.max_turn)
+        # A uniform table over [-max_turn, max_turn] (index arithmetic, no search); linear
+        # interpolation on 8192 intervals stays within ~2e-5 m of the step model.
+        n = self.NODES
+        nodes = np.linspace(-self.max_turn, self.max_turn, n)
+        local = np.asarray(model.advance(np.zeros((n, 3)), nodes), dtype=np.float64)
+        slope = np.zeros_like(local)
+        slope[:-1] = np.diff(local, axis=0)  # per interval (the fraction is in [0, 1))
+        self._scale = (n - 1) / (2.0 * self.max_turn)
+        # Rows: value and slope of dx, dy, dheading; one gather per look-up.
+        self._table = np.ascontiguousarray(np.vstack([local.T, slope.T]))  # (6, n)
+
+    NODES = 8193
+    """Table nodes over the admissible commands."""
+
+    def local(self, dpsi: F64) -> tuple[F64, F64, F64]:
+        """Step outcomes ``(dx [m], dy [m], dheading [rad])`` of commands (clamped)."""
+        s = np.multiply(dpsi, self._scale)
+        s += self.max_turn * self._scale
+        np.maximum(s, 0.0, out=s)  # ufuncs: np.clip's Python wrapper costs more here
+        np.minimum(s, self.NODES - 1, out=s)
+        i = s.astype(np.intp)
+        np.minimum(i, self.NODES - 2, out=i)
+        s -= i
+        t = self._table.take(i, axis=1)  # (6, ...)
+        out = t[3:] * s
+        out += t[:3]
+        return out[0], out[1], out[2]
+
+    def rollout_steps(self, poses: F64, dpsi: F64) -> tuple[F64, F64, F64]:
+        """Horizon states in step-major layout.
+
+        Args:
+            poses: ``(N, 3)`` start poses.
+            dpsi: ``(P, N)`` commands, step-major.
+
+        Returns:
+            ``x, y, psi`` each ``(P + 1, N)``; row 0 is the start, ``psi`` is not wrapped.
+        """
+        dx, dy, dh = self.local(dpsi)
+        p, n = dpsi.shape
+        psi = np.empty((p + 1, n))
+        x = np.empty((p + 1, n))
+        y = np.empty((p + 1, n))
+        psi[0] = poses[:, 2]
+        x[0] = poses[:, 0]
+        y[0] = poses[:, 1]
+        for q in range(p):  # P is small: row-wise sums beat cumsum's overhead
+            np.add(psi[q], dh[q], out=psi[q + 1])
+        c = np.cos(psi[:-1])
+        s = np.sin(psi[:-1])
+        ux = c * dx
+        ux -= s * dy
+        uy = s * dx
+        uy += c * dy
+        for q in range(p):
+            np.add(x[q], ux[q], out=x[q + 1])
+            np.add(y[q], uy[q], out=y[q + 1])
+        return x, y, psi
+
+    def rollout(self, poses: ArrayLike, dpsi_seq: ArrayLike) -> F64:
+        """Poses after each step, like :meth:`StepModel.rollout`.
+
+        Args:
+            poses: ``(n, 3)`` start poses.
+            dpsi_seq: ``(n, K, P)`` commands (K candidates per pose).
+
+        Returns:
+            ``(n, K, P, 3)`` poses, heading wrapped to (-pi, pi].
+        """
+        q = np.asarray(poses, dtype=np.float64)
+        seq = np.asarray(dpsi_seq, dtype=np.float64)
+        n, k, p = seq.shape
+        flat = np.ascontiguousarray(seq.reshape(n * k, p).T)
+        x, y, psi = self.rollout_steps(np.repeat(q, k, axis=0), flat)
+        out = np.stack([x[1:], y[1:], wrap(psi[1:])], axis=-1)  # (P, N, 3)
+        return np.ascontiguousarray(out.transpose(1, 0, 2)).reshape(n, k, p, 3)
+
+
+@dataclass(frozen=True)
+class Loiter:
+    """The full-rate turning circles a UAV can hold forever (the terminal safe set).
+
+    Repeating the command ``+dpsi_max`` (or ``-dpsi_max``) repeats one rigid motion in the
+    UAV's frame, so the UAV circles a fixed centre. If that circle is clear of a hazard, the
+    UAV can stay clear forever from there. The centres are given in the UAV frame (x
+    forward, y left).
+
+    Attributes:
+        commands: ``(2,)`` the two loiter commands ``(+dpsi_max, -dpsi_max)`` [rad].
+        centers: ``(2, 2)`` loiter centres in the UAV frame [m].
+        radius: largest distance [m] from a centre to the path flown around it.
+    """
+
+    commands: F64
+    centers: F64
+    radius: float
+
+    @classmethod
+    def from_model(cls, model: StepMotion, samples: int = 64) -> Loiter:
+        cmds = np.array([model.max_turn, -model.max_turn])
+        centers = np.zeros((2, 2))
+        radius = 0.0
+        for k, cmd in enumerate(cmds):
+            out = np.asarray(model.advance(np.zeros(3), cmd), dtype=np.float64)
+            th = float(out[2])
+            rot = np.array([[math.cos(th), -math.sin(th)], [math.sin(th), math.cos(th)]])
+            if abs(th) < 1e-9:  # no rotation: no circle (cannot happen for dpsi_max > 0)
+                centers[k] = (np.inf, np.inf)
+                radius = np.inf
+                continue
+            centers[k] = np.linalg.solve(np.eye(2) - rot, out[:2])
+            path = np.asarray(model.paths(np.zeros((1, 3)), np.array([cmd]), samples))[0]
+            radius = max(radius, float(np.max(np.hypot(*(path[:, :2] - centers[k]).T))))
+        return cls(commands=cmds, centers=centers, radius=radius)
+
+    def world_centers(self, x: F64, y: F64, psi: F64) -> tuple[F64, F64]:
+        """Loiter centres ``(2, ...)`` x and y [m] of poses ``(...)``."""
+        c, s = np.cos(psi), np.sin(psi)
+        lx = self.centers[:, 0].reshape((2,) + (1,) * np.ndim(x))
+        ly = self.centers[:, 1].reshape((2,) + (1,) * np.ndim(x))
+        return x + c * lx - s * ly, y + s * lx + c * ly

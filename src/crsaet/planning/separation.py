@@ -1,0 +1,391 @@
+"""The separation guarantee shared by every planner (beyond the paper, docs/planning.md).
+
+Every UAV's committed plan (this step, then a loiter circle) stays D_safe from its
+neighbours' committed plans; lower UAV ids have right of way; the no-fly-zone rule of
+:mod:`crsaet.planning.safety` comes first. :class:`SeparationGuard` checks plans,
+:class:`SeparationRound` runs one step's round over the fleet and :func:`guard_fleet`
+applies it to a planner's candidates.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from crsaet.config import Scenario
+from crsaet.planning.motion import Loiter, StepMotion
+from crsaet.planning.safety import ZoneGuard, choose_safe
+
+F64 = NDArray[np.float64]
+
+
+SEPARATION_MARGIN = 1.0
+"""Slack [m] added to every separation bound (table interpolation, rounding)."""
+
+
+@dataclass(frozen=True)
+class Decision:
+    """One UAV's guarded choice.
+
+    Attributes:
+        index: the chosen entry of the candidate commands.
+        direction: the loiter circle committed after the step (index into
+            ``Loiter.commands``: 0 left, 1 right).
+        zone_unsafe: no candidate kept the no-fly-zone rule (its last resort was taken).
+        separation_unsafe: the chosen plan is not proven clear of the neighbours' plans
+            (only when the guarantee's assumptions were broken, see docs/planning.md).
+    """
+
+    index: int
+    direction: int
+    zone_unsafe: bool = False
+    separation_unsafe: bool = False
+
+
+class SeparationGuard:
+    """The separation guarantee shared by every planner (beyond the paper).
+
+    Every active UAV holds a **committed plan**: the step it flies now, then the full-rate
+    loiter circle from the pose that step reaches, forever. The guard keeps, for every pair
+    of active UAVs, their committed plans at least ``D_safe`` apart at equal times:
+
+    - the two steps are compared at equal arc lengths (equal times: one speed), on
+      ``samples + 1`` exact samples; between samples the relative position leaves its chord
+      by at most twice the sagitta ``s^2 / (8 R_min)``, which is subtracted;
+    - the two circles (from the end of the step on) are compared as discs: centre distance
+      minus twice the loiter radius, which holds at every time whatever the phases.
+
+    Priority: UAVs decide in id order (lower id has right of way). UAV i checks its
+    candidate plan against the plans that UAVs with a lower id committed this step and
+    against the committed plans of the UAVs with a higher id from the last step (their
+    *fallback*: continue their loiter circle). The fallback of UAV i itself (continue its
+    own circle) always passes: its circle is unchanged, every lower id checked against it,
+    and every higher id's last plan was checked against it when that one committed. So once
+    the fleet holds separated plans it keeps them, with the zone rule of :class:`ZoneGuard`
+    on the same plan (zones first: a candidate must pass the zone rule to be considered).
+
+    Message loss: UAV i replaces its committed plan only when every active neighbour within
+    ``notify_range`` received the new one (``delivered[i, j]``); otherwise it flies its
+    fallback, which everyone holds.
+
+    Args:
+        scenario: fleet parameters (D_safe, R_comm, step distance).
+        model: the world's step model; loiter: the fleet's loiter circles.
+        samples: path pieces per step in the step-against-step check.
+    """
+
+    def __init__(self, scenario: Scenario, model: StepMotion, loiter: Loiter, samples: int) -> None:
+        self.model = model
+        self.loiter = loiter
+        self.samples = int(samples)
+        self.distance = float(scenario.uav.safe_distance) + SEPARATION_MARGIN
+        d = float(scenario.step_distance)
+        piece = d / self.samples
+        self.sagitta = piece * piece / (8.0 * scenario.uav.min_turn_radius)
+        self.circle = float(loiter.radius) + SEPARATION_MARGIN
+        offset = float(np.max(np.hypot(*loiter.centers.T)))
+        self.reach = d + offset + self.circle
+        """Every point of a committed plan lies within this distance [m] of its UAV."""
+        self.conflict_range = 2.0 * self.reach + self.distance
+        """UAVs further apart [m] cannot have conflicting plans."""
+        self.notify_range = self.conflict_range + 2.0 * d
+        """A new plan must reach every UAV this close [m]: those that may conflict next step."""
+        self.comm_radius = float(scenario.uav.comm_radius)
+        self.direction: NDArray[np.intp] | None = None
+
+    @property
+    def assumption_holds(self) -> bool:
+        """R_comm covers the notify range (closing speed x one step included)."""
+        return self.comm_radius >= self.notify_range
+
+    def reset(self) -> None:
+        """Forget the committed plans (start of a new mission)."""
+        self.direction = None
+
+    def begin(
+        self,
+        poses: F64,
+        active: NDArray[np.bool_],
+        neighbours: NDArray[np.bool_],
+        delivered: NDArray[np.bool_] | None = None,
+        zone: ZoneGuard | None = None,
+    ) -> SeparationRound:
+        """Open this step's decisions (every UAV starts on its fallback).
+
+        Args:
+            poses: ``(n, 3)``; active: ``(n,)``; neighbours: ``(n, n)`` the communication
+                graph (a UAV knows only its neighbours' plans).
+            delivered: ``(n, n)`` ``[i, j]``: UAV i's plan message of this step reached j
+                (default: all).
+            zone: the zone rule, for the first committed circles.
+        """
+        n = poses.shape[0]
+        if self.direction is None or self.direction.shape[0] != n:
+            zc = None if zone is None else zone.circle_clearance(poses)
+            self.direction = initial_directions(
+                self.loiter, poses, active, self.circle, self.distance, zc
+            )
+        return SeparationRound(self, poses, active, neighbours, delivered)
+
+    def paths(self, poses: F64, commands: F64) -> tuple[F64, F64]:
+        """Step samples ``(k, S + 1, 2)`` and loiter centres ``(2, k, 2)`` after the step."""
+        path = np.asarray(self.model.paths(poses, commands, self.samples))
+        end = path[:, -1, :]
+        cx, cy = self.loiter.world_centers(end[:, 0], end[:, 1], end[:, 2])
+        return path[:, :, :2], np.stack([cx, cy], axis=-1)
+
+
+def initial_directions(
+    loiter: Loiter,
+    poses: F64,
+    active: NDArray[np.bool_],
+    circle: float,
+    distance: float,
+    zone_clearance: F64 | None = None,
+) -> NDArray[np.intp]:
+    """The first committed circles, in id order.
+
+    Each UAV takes the circle from its start pose with the larger margin: the smaller of its
+    separation margin to the circles already taken (centre distance minus twice ``circle``
+    minus ``distance``) and its zone clearance ``(2, n)`` (ties: left).
+    """
+    n = poses.shape[0]
+    cx, cy = loiter.world_centers(poses[:, 0], poses[:, 1], poses[:, 2])
+    centres = np.stack([cx, cy], axis=-1)  # (2, n, 2)
+    zc = np.full((2, n), np.inf) if zone_clearance is None else zone_clearance
+    out = np.zeros(n, dtype=np.intp)
+    taken: list[F64] = []
+    for i in np.flatnonzero(active).tolist():
+        margin = zc[:, i].copy()
+        if taken:
+            gap = np.linalg.norm(centres[:, i, None, :] - np.array(taken)[None], axis=-1)
+            margin = np.minimum(margin, gap.min(axis=1) - 2.0 * circle - distance)
+        out[i] = int(np.argmax(margin))
+        taken.append(centres[out[i], i])
+    return out
+
+
+def segment_origin_distance(a: F64, b: F64) -> F64:
+    """Distance [m] from the origin to the segments ``a -> b`` (``(..., 2)`` each)."""
+    u = b - a
+    uu = np.einsum("...k,...k->...", u, u)
+    t = -np.einsum("...k,...k->...", a, u) / np.where(uu > 0.0, uu, 1.0)
+    t = np.clip(t, 0.0, 1.0)
+    return np.asarray(np.linalg.norm(a + t[..., None] * u, axis=-1))
+
+
+class SeparationRound:
+    """One step's decisions under :class:`SeparationGuard` (UAVs decide in id order)."""
+
+    def __init__(
+        self,
+        guard: SeparationGuard,
+        poses: F64,
+        active: NDArray[np.bool_],
+        neighbours: NDArray[np.bool_],
+        delivered: NDArray[np.bool_] | None,
+    ) -> None:
+        assert guard.direction is not None
+        self.guard = guard
+        self.poses = poses
+        self.active = active
+        n = poses.shape[0]
+        dist = np.linalg.norm(poses[:, None, :2] - poses[None, :, :2], axis=-1)
+        pair = neighbours & active[:, None] & active[None, :] & ~np.eye(n, dtype=bool)
+        self.near = pair & (dist <= guard.conflict_range)
+        self.notify = pair & (dist <= guard.notify_range)
+        self.delivered = np.ones((n, n), dtype=bool) if delivered is None else delivered
+        # Every UAV starts on its fallback: continue its committed circle.
+        fallback = guard.loiter.commands[guard.direction]
+        self.step, centres = guard.paths(poses, fallback)  # (n, S + 1, 2), (2, n, 2)
+        self.centre = centres[guard.direction, np.arange(n)]  # (n, 2)
+
+    def can_commit(self, i: int) -> bool:
+        """Every UAV that may need UAV i's new plan received it."""
+        return bool(self.delivered[i, self.notify[i]].all())
+
+    def fallback_command(self, i: int) -> float:
+        """UAV i's fallback: the loiter command of its committed circle."""
+        assert self.guard.direction is not None
+        return float(self.guard.loiter.commands[self.guard.direction[i]])
+
+    def clearance(self, i: int, commands: F64) -> F64:
+        """How far [m] beyond D_safe each candidate plan stays from the others' plans.
+
+        Args:
+            i: the deciding UAV.
+            commands: ``(m,)`` candidate first commands [rad].
+
+        Returns:
+            ``(2, m)``: per committed circle (left, right) and candidate, the guaranteed
+            margin over D_safe (+inf with no UAV in conflict range).
+        """
+        return self.margins(i, commands)[0]
+
+    def margins(self, i: int, commands: F64) -> tuple[F64, F64]:
+        """The plan margins of :meth:`clearance` ``(2, m)`` and the step's alone ``(m,)``."""
+        g = self.guard
+        others = np.flatnonzero(self.near[i])
+        m = commands.shape[0]
+        if others.size == 0:
+            return np.full((2, m), np.inf), np.full(m, np.inf)
+        pose = np.repeat(self.poses[i : i + 1], m, axis=0)
+        path, centres = g.paths(pose, commands)  # (m, S + 1, 2), (2, m, 2)
+        rel = path[:, None, :, :] - self.step[others][None]  # (m, J, S + 1, 2)
+        steps = segment_origin_distance(rel[:, :, :-1], rel[:, :, 1:]).min(axis=(1, 2))
+        steps -= 2.0 * g.sagitta + g.distance
+        gap = np.linalg.norm(centres[:, :, None, :] - self.centre[others][None, None], axis=-1)
+        circles = gap.min(axis=-1) - 2.0 * g.circle - g.distance  # (2, m)
+        return np.asarray(np.minimum(steps[None, :], circles)), np.asarray(steps)
+
+    def commit(self, i: int, command: float, direction: int) -> None:
+        """UAV i flies ``command`` and then circles ``direction``; later UAVs see it."""
+        g = self.guard
+        assert g.direction is not None
+        path, centres = g.paths(self.poses[i : i + 1], np.array([command]))
+        self.step[i] = path[0]
+        self.centre[i] = centres[direction, 0]
+        g.direction[i] = direction
+
+    def decide(
+        self, i: int, zone: ZoneGuard, commands: F64, values: F64, final: bool = True
+    ) -> Decision | None:
+        """UAV i's choice among candidate first commands under both rules, zones first.
+
+        Args:
+            i: the deciding UAV (every lower id has decided).
+            zone: the no-fly-zone rule.
+            commands: ``(m,)`` candidates [rad]; with ``final`` they must include both
+                loiter commands (the fallback).
+            values: ``(m,)`` the planner's value of each (higher is better).
+            final: False to try the candidates without a fallback (returns None when none
+                passes); True always decides.
+
+        Returns:
+            The decision (already committed), or None.
+        """
+        pose = self.poses[i : i + 1]
+        m = commands.shape[0]
+        if zone.near(pose)[0]:
+            rep = np.repeat(pose, m, axis=0)
+            clear, end = zone.step_clearance(rep, commands)
+            circ = zone.circle_clearance(end)
+        else:
+            clear, circ = np.full(m, np.inf), np.full((2, m), np.inf)
+        zone_ok = (clear >= 0.0)[None, :] & (circ >= 0.0)
+        sep, step_sep = self.margins(i, commands)
+        ok = zone_ok & (sep >= 0.0)
+        if not self.can_commit(i):
+            keep = np.zeros_like(ok)
+            fb = np.flatnonzero(np.isclose(commands, self.fallback_command(i), atol=1e-12))
+            assert self.guard.direction is not None
+            keep[self.guard.direction[i], fb] = True
+            ok &= keep
+        decision: Decision | None = None
+        if ok.any():
+            c = int(np.argmax(np.where(ok.any(axis=0), values, -np.inf)))
+            score = np.minimum(sep[:, c], circ[:, c])
+            d = int(np.argmax(np.where(ok[:, c], score, -np.inf)))
+            decision = Decision(c, d)
+        elif not final:
+            return None
+        elif zone_ok.any():
+            # Assumptions broken (no proven-separate plan): keep the zone rule; prefer a
+            # step that itself keeps D_safe, then the largest plan margin (recovery).
+            score = np.where(step_sep[None, :] >= 0.0, sep, step_sep[None, :] - 1.0e6)
+            flat = int(np.argmax(np.where(zone_ok, score, -np.inf)))
+            d, c = divmod(flat, m)
+            decision = Decision(c, d, separation_unsafe=bool(sep[d, c] < 0.0))
+        else:
+            pick, unsafe = choose_safe(values[None, :], clear[None, :], circ.max(axis=0)[None, :])
+            c = int(pick[0])
+            d = int(np.argmax(circ[:, c]))
+            decision = Decision(c, d, bool(unsafe[0]), bool(sep[d, c] < 0.0))
+        self.commit(i, float(commands[decision.index]), decision.direction)
+        return decision
+
+
+@dataclass(frozen=True)
+class GuardedChoice:
+    """The fleet's choices under both rules (arrays over the deciding UAVs).
+
+    Attributes:
+        commands: ``(u,)`` first commands to fly [rad].
+        values: ``(u,)`` the planner's value of each.
+        candidate: ``(u,)`` index into the candidates, -1 where the preferred command stood.
+        zone_unsafe: ``(u,)`` the zone rule's last resort was taken.
+        separation_unsafe: ``(u,)`` the plan is not proven separate (assumptions broken).
+        gave_way: ``(u,)`` the preferred command passed the zone rule but was replaced for
+            separation (or because its plan could not be delivered).
+        evaluations: candidate values computed.
+    """
+
+    commands: F64
+    values: F64
+    candidate: NDArray[np.intp]
+    zone_unsafe: NDArray[np.bool_]
+    separation_unsafe: NDArray[np.bool_]
+    gave_way: NDArray[np.bool_]
+    evaluations: int
+
+
+def plan_delivery(scenario: Scenario, n: int, rng: np.random.Generator) -> NDArray[np.bool_] | None:
+    """Which plan messages arrive this step ``(n, n)``; None without message loss.
+
+    Plan messages are lost at the scenario's ``comms.loss_rate``, independently per link.
+    """
+    loss = scenario.comms.loss_rate
+    if loss <= 0.0:
+        return None
+    return np.asarray(rng.random((n, n)) >= loss)
+
+
+def guard_fleet(
+    rnd: SeparationRound,
+    zone: ZoneGuard,
+    uavs: NDArray[np.intp],
+    preferred: F64,
+    preferred_values: F64,
+    candidates: F64,
+    values_of: Callable[[int, F64], F64],
+) -> GuardedChoice:
+    """Apply the zone rule and the separation guarantee to the fleet, in id order.
+
+    Args:
+        rnd: this step's separation round.
+        zone: the zone rule.
+        uavs: ``(u,)`` deciding UAVs in increasing id order.
+        preferred: ``(u,)`` the planners' preferred first commands; preferred_values:
+            ``(u,)`` their values.
+        candidates: ``(m,)`` the commands examined when the preferred one fails; must
+            include both loiter commands.
+        values_of: ``(row, commands) -> values`` the planner's value of candidates for the
+            deciding UAV of row ``row``.
+    """
+    u = uavs.size
+    commands = preferred.astype(np.float64, copy=True)
+    values = preferred_values.astype(np.float64, copy=True)
+    cand = np.full(u, -1, dtype=np.intp)
+    zone_unsafe = np.zeros(u, dtype=bool)
+    sep_unsafe = np.zeros(u, dtype=bool)
+    gave_way = np.zeros(u, dtype=bool)
+    evaluations = 0
+    for r, i in enumerate(uavs.tolist()):
+        first = rnd.decide(i, zone, preferred[r : r + 1], preferred_values[r : r + 1], False)
+        if first is not None:
+            continue
+        vals = np.asarray(values_of(r, candidates), dtype=np.float64)
+        evaluations += vals.size
+        dec = rnd.decide(i, zone, candidates, vals, True)
+        assert dec is not None
+        commands[r] = candidates[dec.index]
+        values[r] = vals[dec.index]
+        cand[r] = dec.index
+        zone_unsafe[r] = dec.zone_unsafe
+        sep_unsafe[r] = dec.separation_unsafe
+        clear, viab = zone.assess(rnd.poses[i : i + 1], preferred[r : r + 1])
+        gave_way[r] = bool(clear[0] >= 0.0 and viab[0] >= 0.0)
+    return GuardedChoice(commands, values, cand, zone_unsafe, sep_unsafe, gave_way, evaluations)
