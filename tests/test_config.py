@@ -132,3 +132,25 @@ def test_method_table_is_checked_when_the_scenario_loads(tmp_path: Path) -> None
     assert "planner.horizn: unknown key" in str(exc.value) and "horizon" in str(exc.value)
     ok = load_scenario(write(tmp_path, MINIMAL + "\n[method.planner]\nhorizon = 2\n"))
     assert ok.method == {"planner": {"horizon": 2}}
+
+
+def test_the_scenario_grid_is_built_once_per_area() -> None:
+    from crsaet.scenarios import resolve
+
+    sc = resolve("scenario1")
+    assert sc.grid is sc.grid and sc.redacted().grid is sc.grid
+    coarse = sc.model_copy(update={"area": sc.area.model_copy(update={"cells": (50, 50)})})
+    assert coarse.grid.shape == (50, 50) and sc.grid.shape == (100, 100)
+    assert sc == resolve("scenario1")  # the cache is not part of the scenario's value
+
+
+def test_choices_are_enums_or_literals() -> None:
+    import pydantic
+
+    from crsaet.config import DiffusionForm, PredictionConfig
+
+    assert PredictionConfig(diffusion_form="flux").diffusion_form is DiffusionForm.FLUX
+    with pytest.raises(pydantic.ValidationError):
+        PredictionConfig(connectivity=6)  # type: ignore[arg-type]
+    with pytest.raises(pydantic.ValidationError):
+        PredictionConfig(diffusion_form="upwind")  # type: ignore[arg-type]

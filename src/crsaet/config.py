@@ -24,7 +24,7 @@ import types
 import typing
 from enum import Enum, StrEnum
 from pathlib import Path
-from typing import Annotated, Any, Self
+from typing import Annotated, Any, Literal, Self
 
 import tomli_w
 from pydantic import (
@@ -32,6 +32,7 @@ from pydantic import (
     BaseModel,
     ConfigDict,
     Field,
+    PrivateAttr,
     ValidationError,
     ValidationInfo,
     field_validator,
@@ -305,6 +306,8 @@ class GeoConfig(Frozen):
 class Scenario(Frozen):
     """One search mission: area, fleet, targets, zones, priors (SPEC §10)."""
 
+    _grid_cache: tuple[AreaConfig, Grid] | None = PrivateAttr(default=None)
+
     name: str = "scenario"
     description: str = ""
     max_steps: Annotated[int, Field(ge=1)] = 300
@@ -396,8 +399,16 @@ class Scenario(Frozen):
     # derived values
     @property
     def grid(self) -> Grid:
-        """The search grid."""
-        return Grid(size=self.area.size, cells=self.area.cells)
+        """The search grid, built once per area (its cell centres with it).
+
+        The cache is keyed on the ``area`` object itself, so a copy with another area
+        (``model_copy(update=...)``) builds its own grid.
+        """
+        cached = self._grid_cache
+        if cached is None or cached[0] is not self.area:
+            cached = (self.area, Grid(size=self.area.size, cells=self.area.cells))
+            self._grid_cache = cached
+        return cached[1]
 
     @property
     def step_distance(self) -> float:
@@ -452,6 +463,15 @@ def _builtin_name(enum: type[StrEnum]) -> AfterValidator:
     return AfterValidator(convert)
 
 
+class DiffusionForm(StrEnum):
+    """How the directional Laplacian is discretised (:mod:`crsaet.prediction.graph`)."""
+
+    ROW_SUM = "row-sum"
+    """SPEC Eq. 29: cells gather from upwind."""
+    FLUX = "flux"
+    """Conservative for every heading field."""
+
+
 class PredictorKind(StrEnum):
     """The built-in predictors (others may be registered: :mod:`crsaet.registry`)."""
 
@@ -480,11 +500,11 @@ class PredictionConfig(Frozen):
     """Stretching boost inside the escape sector."""
     influence_radius: PositiveFloat | None = None
     """R_inf [m]; None = the prior's spread delta_0."""
-    connectivity: Annotated[int, Field()] = 8
+    connectivity: Literal[4, 8] = 8
     """Grid-graph connectivity, 4 or 8."""
     adaptive: bool = False
     """Re-estimate the escape direction from the track's own motion each step."""
-    diffusion_form: Annotated[str, Field(pattern=r"^(row-sum|flux)$")] = "row-sum"
+    diffusion_form: DiffusionForm = DiffusionForm.ROW_SUM
     """Directional Laplacian: "row-sum" (SPEC Eq. 29, cells gather from upwind) or "flux"
     (conservative for every heading field); see docs/prediction.md."""
     substeps: Annotated[int, Field(ge=1)] | None = None
@@ -502,12 +522,6 @@ class PredictionConfig(Frozen):
     """When no cell of the gate holds a fix (one detection's evidence over the background),
     search the disc the target can have reached since the track's last fix for one (False:
     the SPEC §5.1 gate only)."""
-
-    @model_validator(mode="after")
-    def _check(self) -> Self:
-        if self.connectivity not in (4, 8):
-            raise Problems([(("connectivity",), f"must be 4 or 8 (got {self.connectivity})")])
-        return self
 
 
 class AllocatorKind(StrEnum):

@@ -31,6 +31,8 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from crsaet.config import PlannerConfig
+
 F64 = NDArray[np.float64]
 
 Objective = Callable[[F64], F64]
@@ -57,6 +59,10 @@ class PsoResult:
     history: F64
 
 
+_DEFAULTS = PlannerConfig()
+"""The PSO defaults live in :class:`~crsaet.config.PlannerConfig` only."""
+
+
 def maximise(
     objective: Objective,
     *,
@@ -64,12 +70,12 @@ def maximise(
     dim: int,
     bound: float,
     rng: np.random.Generator,
-    particles: int = 20,
-    iterations: int = 50,
-    inertia: float = 0.72,
-    cognitive: float = 1.49,
-    social: float = 1.49,
-    velocity_clamp: float = 0.25,
+    particles: int = _DEFAULTS.particles,
+    iterations: int = _DEFAULTS.iterations,
+    inertia: float = _DEFAULTS.inertia,
+    cognitive: float = _DEFAULTS.cognitive,
+    social: float = _DEFAULTS.social,
+    velocity_clamp: float = _DEFAULTS.velocity_clamp,
     seeds: F64 | None = None,
 ) -> PsoResult:
     """Maximise ``objective`` over the box ``[-bound, bound]^dim``, one swarm per UAV.

@@ -50,6 +50,7 @@ import scipy.sparse as sp
 from numpy.typing import ArrayLike, NDArray
 from scipy import ndimage
 
+from crsaet.config import DiffusionForm
 from crsaet.errors import MethodError
 from crsaet.geometry.angles import wrap
 from crsaet.geometry.grid import Grid
@@ -60,13 +61,6 @@ _OFFSETS_4: tuple[tuple[int, int], ...] = ((1, 0), (0, 1), (-1, 0), (0, -1))
 _OFFSETS_8: tuple[tuple[int, int], ...] = (
     (1, 0), (1, 1), (0, 1), (-1, 1), (-1, 0), (-1, -1), (0, -1), (1, -1),
 )  # fmt: skip
-
-
-class DiffusionForm(StrEnum):
-    """How the directional Laplacian is discretised (see the module docstring)."""
-
-    ROW_SUM = "row-sum"
-    FLUX = "flux"
 
 
 class DiffusionMethod(StrEnum):
