@@ -151,6 +151,6 @@ def test_choices_are_enums_or_literals() -> None:
 
     assert PredictionConfig(diffusion_form="flux").diffusion_form is DiffusionForm.FLUX
     with pytest.raises(pydantic.ValidationError):
-        PredictionConfig(connectivity=6)  # type: ignore[arg-type]
+        PredictionConfig(connectivity=6)
     with pytest.raises(pydantic.ValidationError):
-        PredictionConfig(diffusion_form="upwind")  # type: ignore[arg-type]
+        PredictionConfig(diffusion_form="upwind")

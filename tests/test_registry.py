@@ -12,8 +12,9 @@ import pytest
 from typer.testing import CliRunner
 
 from crsaet.cli import app
+from crsaet.config import PlannerConfig, Scenario
 from crsaet.errors import MethodError
-from crsaet.planning import PLANNERS
+from crsaet.planning import PLANNERS, Plan, PlanningContext
 from crsaet.prediction import PREDICTORS
 from crsaet.registry import Registry
 from crsaet.scenarios import resolve
@@ -89,7 +90,7 @@ def test_unknown_names_and_duplicates_are_method_errors() -> None:
     with pytest.raises(MethodError, match="unknown method 'nope'"):
         get_method("nope")
     with pytest.raises(MethodError, match="registered twice"):
-        PLANNERS.register("sweep", lambda config, scenario: None)  # type: ignore[arg-type,return-value]
+        PLANNERS.register("sweep", PLANNERS.get("sweep"))
 
 
 def test_a_broken_entry_point_names_itself(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
@@ -108,17 +109,15 @@ def test_a_registered_planner_runs_in_a_mission() -> None:
     class Left:
         name = "left"
 
-        def __init__(self, config: object, scenario: object) -> None:
+        def __init__(self, config: PlannerConfig, scenario: Scenario) -> None:
             pass
 
-        def plan(self, ctx, rng):  # type: ignore[no-untyped-def]
-            from crsaet.planning import Plan
-
+        def plan(self, ctx: PlanningContext, rng: np.random.Generator) -> Plan:
             n = ctx.knowledge.n_uavs
             c = np.full(n, 0.05)
             return Plan(c, c[:, None].copy(), np.full(n, np.nan))
 
-    PLANNERS.register("left", Left)  # type: ignore[arg-type]
+    PLANNERS.register("left", Left)
     try:
         m = get_method("sweep", {"planner": {"kind": "left"}})
         mission = Mission(resolve("scenario1"), m, 0, record=False, max_steps=2)

@@ -19,7 +19,7 @@ FAST = {"planner": {"particles": 8, "iterations": 6}}
 
 
 def overrides(method: str) -> dict[str, Any] | None:
-    return FAST if get_method(method).planner.kind.value == "dcrto" else None
+    return FAST if get_method(method).planner.kind == "dcrto" else None
 
 
 def run_reference(scenario: str, method: str, seed: int, max_steps: int) -> Any:

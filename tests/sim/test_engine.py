@@ -19,7 +19,7 @@ FAST = {"planner": {"particles": 8, "iterations": 6}}
 
 def fast(name: str) -> object:
     m = get_method(name)
-    return m.with_overrides(FAST) if m.planner.kind.value == "dcrto" else m
+    return m.with_overrides(FAST) if m.planner.kind == "dcrto" else m
 
 
 @pytest.mark.parametrize("method", ["sweep", "greedy", "crs-aet", "dhba"])

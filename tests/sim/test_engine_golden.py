@@ -52,7 +52,7 @@ KEYS = (
 
 def sample_result(scenario: str, method: str, seed: int) -> dict[str, Any]:
     m = get_method(method)
-    if m.planner.kind.value == "dcrto":
+    if m.planner.kind == "dcrto":
         m = m.with_overrides(FAST)
     res = Mission(resolve(scenario), m, seed, record=False, max_steps=MAX_STEPS).run()
     d = res.deterministic_dict()
