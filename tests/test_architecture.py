@@ -14,3 +14,17 @@ def test_no_library_module_sets_a_matplotlib_backend() -> None:
         str(p.relative_to(SRC)) for p in SRC.rglob("*.py") if "matplotlib.use(" in p.read_text()
     ]
     assert offenders == []
+
+
+# Leaves prediction/ (for experiments/ and viz/) with the prediction study's move onto the
+# simulator (issue 10, "One simulator").
+LEAVING = {"prediction/evaluation.py"}
+
+
+def test_no_source_file_is_longer_than_600_lines() -> None:
+    long = {
+        str(p.relative_to(SRC)): n
+        for p in SRC.rglob("*.py")
+        if (n := len(p.read_text().splitlines())) > 600
+    }
+    assert set(long) <= LEAVING, long

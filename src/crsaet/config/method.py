@@ -1,0 +1,282 @@
+"""Method models (SPEC §9): prediction, allocation and planner parameters, and presets' shape."""
+
+from __future__ import annotations
+
+import math
+from enum import StrEnum
+from typing import Annotated, Any, Literal, Self
+
+from pydantic import (
+    AfterValidator,
+    Field,
+    ValidationError,
+    model_validator,
+)
+
+from crsaet.config.base import (
+    Frozen,
+    NonNegFloat,
+    PositiveFloat,
+    Problems,
+    format_validation_error,
+)
+from crsaet.errors import MethodError
+
+
+# --------------------------------------------------------------------------- methods
+def _builtin_name(enum: type[StrEnum]) -> AfterValidator:
+    """Stage names are open (a package may register its own); built-in ones become members."""
+
+    def convert(name: str) -> str:
+        try:
+            return enum(name)
+        except ValueError:
+            return name
+
+    return AfterValidator(convert)
+
+
+class DiffusionForm(StrEnum):
+    """How the directional Laplacian is discretised (:mod:`crsaet.prediction.graph`)."""
+
+    ROW_SUM = "row-sum"
+    """SPEC Eq. 29: cells gather from upwind."""
+    FLUX = "flux"
+    """Conservative for every heading field."""
+
+
+class PredictorKind(StrEnum):
+    """The built-in predictors (others may be registered: :mod:`crsaet.registry`)."""
+
+    NONE = "none"
+    GAUSSIAN = "gaussian"
+    ISOTROPIC = "isotropic"
+    DIRECTIONAL = "directional"
+
+
+class PredictionConfig(Frozen):
+    """Prediction stage parameters (SPEC §5)."""
+
+    kind: Annotated[str, _builtin_name(PredictorKind)] = PredictorKind.DIRECTIONAL
+    """A registered predictor's name (``crsaet methods`` lists them)."""
+    gamma: Annotated[float, Field(ge=0.0)] = 0.1
+    """Diffusion coefficient gamma."""
+    dt: PositiveFloat = 1.0
+    """Diffusion time step."""
+    sigma_s: PositiveFloat = 100.0
+    """Edge-weight length scale [m]."""
+    sigma_theta: PositiveFloat = math.pi / 6
+    """Directional kernel width [rad]."""
+    lambda_d: NonNegFloat = 0.5
+    """Stretching gain."""
+    w_o: PositiveFloat = 2.0
+    """Stretching boost inside the escape sector."""
+    influence_radius: PositiveFloat | None = None
+    """R_inf [m]; None = the prior's spread delta_0."""
+    connectivity: Literal[4, 8] = 8
+    """Grid-graph connectivity, 4 or 8."""
+    adaptive: bool = False
+    """Re-estimate the escape direction from the track's own motion each step."""
+    diffusion_form: DiffusionForm = DiffusionForm.ROW_SUM
+    """Directional Laplacian: "row-sum" (SPEC Eq. 29, cells gather from upwind) or "flux"
+    (conservative for every heading field); see docs/prediction.md."""
+    substeps: Annotated[int, Field(ge=1)] | None = None
+    """Forward-Euler substeps per prediction (each of dt / substeps); None = the fewest
+    that keep gamma * dt / substeps * max degree < 1 (1 for the defaults)."""
+    gate_steps: Annotated[int, Field(ge=1)] = 3
+    """P of the track gate R_gate = v T_s P + 2 dx [steps] (the planner horizon)."""
+    adaptive_gain: Annotated[float, Field(gt=0.0, le=1.0)] = 0.5
+    """Exponential smoothing gain of a track's velocity, used when ``adaptive``."""
+    peak_hold: bool = False
+    """Never let prediction lower a cell: p_s = max(p, predicted p) (an option beyond the
+    paper: diffusion then carries probability along with the targets without eroding the
+    evidence a confirmation needs; docs/prediction.md)."""
+    reacquire: bool = True
+    """When no cell of the gate holds a fix (one detection's evidence over the background),
+    search the disc the target can have reached since the track's last fix for one (False:
+    the SPEC §5.1 gate only)."""
+
+
+class AllocatorKind(StrEnum):
+    """The built-in allocators (others may be registered: :mod:`crsaet.registry`)."""
+
+    NONE = "none"
+    IMRAA = "imraa"
+    DHBA = "dhba"
+
+
+class TrackSource(StrEnum):
+    """Where the tracks that the allocator works on come from."""
+
+    BELIEF = "belief"
+    """Each UAV's own tracks, kept from its maps and the intel reports (every method)."""
+    TRUTH = "truth"
+    """The targets' true states (a truth-fed tracker): only reference methods, such as the
+    ``oracle`` preset, may choose it, and they must say ``reference = true``."""
+
+
+class AllocationConfig(Frozen):
+    """Allocation stage parameters (SPEC §6)."""
+
+    kind: Annotated[str, _builtin_name(AllocatorKind)] = AllocatorKind.IMRAA
+    """A registered allocator's name (``crsaet methods`` lists them)."""
+    tracks: TrackSource = TrackSource.BELIEF
+    """The tracks allocated on: the UAVs' own (``belief``) or the truth (``truth``)."""
+    alpha: float = 0.4
+    beta: float = 0.3
+    rho: float = 0.3
+    n_max: Annotated[int, Field(ge=1)] = 2
+    d_max: PositiveFloat = 6000.0
+    """[m]."""
+    mu: NonNegFloat = 0.2
+    """Neighbour-utility propagation weight (subtracted, SPEC §6 sign Decision)."""
+    nu: NonNegFloat = 0.1
+    """Target-graph propagation weight."""
+    price: float = 0.8
+    """Local public price p_ij."""
+    max_rounds: Annotated[int, Field(ge=1)] = 100
+    bearing_limit: bool = False
+    """Algorithm 1 line 7 eligibility limit |dpsi_ij| <= dpsi_max (off by default)."""
+    target_graph: bool = False
+    """P_target from a target-proximity graph instead of the identity."""
+    target_graph_radius: PositiveFloat = 1600.0
+    """[m] Two track estimates closer than this are linked in the target-proximity graph
+    (default 2 R_s: one sensor footprint's width, so one pass can cover both)."""
+    bearing_limit_angle: PositiveFloat | None = None
+    """[rad] |dpsi_ij| allowed by the bearing limit; None = the fleet's dpsi_max."""
+    clip_distance: bool = True
+    """Clip d_ij / d_max to [0, 1] in Eq. 31 (beyond d_max the quadratic term would make
+    the farthest target the most attractive)."""
+    min_bid: float | None = None
+    """Bids b_ij below this are withdrawn; None keeps every bid (the price is uniform, so
+    with utilities <= 1 and price 0.8 bids are usually negative and still win)."""
+    fill_first: bool = True
+    """Raise target capacity level by level (every target gets its first UAV before any
+    gets a second, up to n_max); False = capacity n_max from the first round."""
+    dhba_load_term: bool = True
+    """DHBA: keep Eq. 31's load term as slot values rho (1 - k / n_max) of the k-th copy of
+    each target; False drops the term."""
+
+    @model_validator(mode="before")
+    @classmethod
+    def _removed_kinds(cls, data: Any) -> Any:
+        if isinstance(data, dict) and data.get("kind") == "oracle":
+            raise Problems(
+                [
+                    (
+                        ("kind",),
+                        "'oracle' is no longer an allocator kind: use the method preset "
+                        '\'oracle\', or kind = "imraa" with tracks = "truth" and the '
+                        "method's reference = true",
+                    )
+                ]
+            )
+        return data
+
+
+class PlannerKind(StrEnum):
+    """The built-in planners (others may be registered: :mod:`crsaet.registry`)."""
+
+    DCRTO = "dcrto"
+    GREEDY = "greedy"
+    SWEEP = "sweep"
+
+
+class PlannerConfig(Frozen):
+    """Planning stage parameters (SPEC §7)."""
+
+    kind: Annotated[str, _builtin_name(PlannerKind)] = PlannerKind.DCRTO
+    """A registered planner's name (``crsaet methods`` lists them)."""
+    horizon: Annotated[int, Field(ge=1, le=10)] = 3
+    """P = N [steps]."""
+    w1: float = 100.0
+    """Weight of J_T."""
+    w2: float = 80.0
+    """Weight of J_F."""
+    w3: float = 20.0
+    """Weight of C1."""
+    w4: float = 100.0
+    """Weight of C2."""
+    w5: float = 1.0e5
+    """Weight of C3."""
+    w_assign: float = 50.0
+    """w_A, weight of the progress towards the assigned target [per step of d]."""
+    w_border: float = 1.0e3
+    """Weight of the soft border cost [per m outside]."""
+    particles: Annotated[int, Field(ge=2)] = 20
+    iterations: Annotated[int, Field(ge=1)] = 50
+    inertia: float = 0.72
+    cognitive: float = 1.49
+    social: float = 1.49
+    sweep_overlap: Annotated[float, Field(ge=0.0, lt=1.0)] = 0.1
+    """Fraction of a sweep lane's width shared with the next lane."""
+    velocity_clamp: Annotated[float, Field(gt=0.0, le=1.0)] = 0.25
+    """PSO speed limit per iteration, as a fraction of the box width 2 dpsi_max."""
+    repulsion_gain: NonNegFloat = 1.0
+    """k_f of Eq. 13 (C2)."""
+    repulsion_decay: NonNegFloat = 0.1
+    """omega_f of Eq. 13 per D_safe: F = k_f exp(-omega_f D / D_safe) (docs/planning.md)."""
+    repulsion_sector: Annotated[float, Field(gt=0.0, le=math.pi)] = 0.75 * math.pi
+    """phi_max [rad]: half-angle of the sector ahead in which neighbours repel (C2)."""
+    greedy_candidates: Annotated[int, Field(ge=2)] = 15
+    """Heading changes the greedy planner compares, evenly spread over +-dpsi_max."""
+    safety_candidates: Annotated[int, Field(ge=3)] = 61
+    """First commands examined when the optimised one fails the no-fly-zone check."""
+    safety_samples: Annotated[int, Field(ge=2)] = 16
+    """Path samples per step in the no-fly-zone and separation checks."""
+    separation_guard: bool = True
+    """Beyond the paper: the separation guarantee (docs/planning.md). Every UAV's committed
+    plan (this step, then a loiter circle) stays D_safe from its neighbours' committed
+    plans; lower UAV ids have right of way; zones take priority. False leaves the paper's
+    soft C2 alone."""
+
+
+class MethodConfig(Frozen):
+    """A complete method: prediction + allocation + planning stages."""
+
+    name: str = "custom"
+    description: str = ""
+    reference: bool = False
+    """True for reference bounds that read ground truth (oracle); marked in every output."""
+    prediction: PredictionConfig = PredictionConfig()
+    allocation: AllocationConfig = AllocationConfig()
+    planner: PlannerConfig = PlannerConfig()
+
+    @model_validator(mode="after")
+    def _truth_is_a_reference(self) -> Self:
+        if self.allocation.tracks is TrackSource.TRUTH and not self.reference:
+            raise Problems(
+                [
+                    (
+                        ("allocation", "tracks"),
+                        "'truth' reads the targets' true states: only a reference method "
+                        "may do so (set reference = true)",
+                    )
+                ]
+            )
+        return self
+
+    def with_overrides(
+        self, overrides: dict[str, Any] | None, source: str = "method"
+    ) -> MethodConfig:
+        """Return a copy with nested overrides applied (and validated).
+
+        ``source`` names where the overrides came from in an error (``--set``).
+        """
+        if not overrides:
+            return self
+        data = _deep_merge(self.model_dump(), overrides)
+        try:
+            return MethodConfig.model_validate(data)
+        except ValidationError as exc:
+            raise MethodError(format_validation_error(exc, source, MethodConfig)) from None
+
+
+def _deep_merge(base: dict[str, Any], extra: dict[str, Any]) -> dict[str, Any]:
+    out = dict(base)
+    for key, value in extra.items():
+        if isinstance(value, dict) and isinstance(out.get(key), dict):
+            out[key] = _deep_merge(out[key], value)
+        else:
+            out[key] = value
+    return out
