@@ -94,7 +94,7 @@ def test_rings_are_closed_and_counter_clockwise() -> None:
     }
 
 
-def test_geo_table_in_a_scenario_file_and_hash_unchanged(tmp_path) -> None:  # type: ignore[no-untyped-def]
+def test_geo_table_in_a_scenario_file_and_hash_unchanged(tmp_path) -> None:
     base = resolve("scenario1")
     text = (
         'name = "field"\n[[uavs]]\nposition = [100.0, 100.0]\n[[targets]]\n'

@@ -203,6 +203,7 @@ def test_plan_shapes_inactive_uavs_and_warm_start(
     planner = DcRto(FAST, sc, model)
     plan = planner.plan(ctx, np.random.default_rng(0))
     assert plan.commands.shape == (3,) and plan.horizon.shape == (3, 3)
+    assert plan.unsafe is not None
     assert plan.commands[1] == 0.0 and np.isnan(plan.value[1]) and not plan.unsafe[1]
     np.testing.assert_array_equal(plan.commands, plan.horizon[:, 0])
     assert np.all(np.abs(plan.horizon) <= model.max_turn)

@@ -32,6 +32,7 @@ def fly(
         plan = planner.plan(ctx_for(pose[None]), np.random.default_rng(0))
         path = model.paths(pose[None], plan.commands[:1], 16)[0]
         points.append(path[:, :2])
+        assert plan.unsafe is not None
         flagged |= bool(plan.unsafe[0])
         pose = path[-1]
     return np.concatenate(points), flagged

@@ -10,7 +10,7 @@ from crsaet.planning.pso import maximise
 BOUND = np.pi / 4
 
 
-def shifted_quadratic(targets: np.ndarray):  # type: ignore[no-untyped-def]
+def shifted_quadratic(targets: np.ndarray):
     """f_i(x) = -|x - t_i|^2 for swarm i: the maximum is at t_i clamped to the box."""
 
     def f(x: np.ndarray) -> np.ndarray:

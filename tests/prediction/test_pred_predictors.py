@@ -63,7 +63,7 @@ def centroid_x_y(p: np.ndarray, centre: tuple[float, float], radius: float = 900
 
 def all_predictors(**kw: object) -> list[object]:
     return [
-        make_predictor(PredictionConfig(kind=k, **kw), SCEN)  # type: ignore[arg-type]
+        make_predictor(PredictionConfig(kind=k, **kw), SCEN)
         for k in ("none", "gaussian", "isotropic", "directional")
     ]
 

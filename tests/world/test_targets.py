@@ -28,7 +28,7 @@ def state(xy: tuple[float, float], heading: float = 0.0, speed: float = 8.0) -> 
 def step(
     s: TargetState, uavs: list[tuple[float, float]], seed: int = 0, **model: object
 ) -> tuple[TargetState, np.ndarray]:
-    cfg = TargetModelConfig(**model)  # type: ignore[arg-type]
+    cfg = TargetModelConfig(**model)
     return step_targets(
         s, np.array(uavs, float).reshape(-1, 2), cfg, 800.0, 5.0, SIZE, np.random.default_rng(seed)
     )
