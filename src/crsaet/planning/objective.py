@@ -230,7 +230,14 @@ def border_cost(x: F64, y: F64, psi: F64, size: tuple[float, float], loiter: Loi
     return np.asarray(cost)
 
 
-def assignment_progress(x: F64, y: F64, goal_x: F64, goal_y: F64, step_distance: float) -> F64:
+def assignment_progress(
+    x: F64,
+    y: F64,
+    goal_x: F64,
+    goal_y: F64,
+    step_distance: float,
+    start: F64 | None = None,
+) -> F64:
     """J_A (SPEC §6 Decision): progress towards the assigned goal over the horizon.
 
     ``J_A = (|p_0 - g| - |p_P - g|) / d``, in steps of d (at most P); zero where the goal
@@ -240,13 +247,16 @@ def assignment_progress(x: F64, y: F64, goal_x: F64, goal_y: F64, step_distance:
         x, y: ``(P + 1, N)`` horizon positions, row 0 the current position.
         goal_x, goal_y: ``(N,)`` the goal of each candidate's UAV [m] (NaN: none).
         step_distance: d [m].
+        start: ``(N,)`` ``|p_0 - g|`` when the caller already has it (it is fixed per
+            candidate over a step, so the planners compute it once per batch).
     """
     has = ~np.isnan(goal_x)
     gx = np.where(has, goal_x, 0.0)
     gy = np.where(has, goal_y, 0.0)
-    start = np.hypot(x[0] - gx, y[0] - gy)
+    if start is None:
+        start = np.hypot(x[0] - gx, y[0] - gy)
     end = np.hypot(x[-1] - gx, y[-1] - gy)
-    return np.where(has, (start - end) / step_distance, 0.0)
+    return (start - end) * np.where(has, 1.0 / step_distance, 0.0)
 
 
 # --------------------------------------------------------------------------- total
@@ -291,7 +301,6 @@ class _Batch:
     goal_x: F64
     goal_y: F64
     start_distance: F64
-    progress_scale: F64
     near_uav: NDArray[np.intp]
     pairs: NDArray[np.bool_]
     near_zone: NDArray[np.intp]
@@ -412,11 +421,11 @@ class PlanningObjective:
             batch = _Batch(
                 cand=cand,
                 poses=np.ascontiguousarray(self.poses[cand]),
-                goal_x=(gx := np.nan_to_num(self.goals[cand, 0])),
-                goal_y=(gy := np.nan_to_num(self.goals[cand, 1])),
-                start_distance=np.hypot(self.poses[cand, 0] - gx, self.poses[cand, 1] - gy),
-                progress_scale=np.where(
-                    np.isnan(self.goals[cand, 0]), 0.0, 1.0 / self.motion.step_distance
+                goal_x=self.goals[cand, 0],
+                goal_y=self.goals[cand, 1],
+                start_distance=np.hypot(
+                    self.poses[cand, 0] - np.nan_to_num(self.goals[cand, 0]),
+                    self.poses[cand, 1] - np.nan_to_num(self.goals[cand, 1]),
                 ),
                 near_uav=(near := np.flatnonzero(self._near_uav[cand])),
                 pairs=self.pairs[cand[near]],
@@ -480,9 +489,9 @@ class PlanningObjective:
         bord = on(
             batch.near_border, lambda xs, ys, ps: border_cost(xs, ys, ps, self.size, self.loiter)
         )
-        # J_A: the start distance is fixed per candidate, only the end distance varies.
-        ja = batch.start_distance - np.hypot(x[-1] - batch.goal_x, y[-1] - batch.goal_y)
-        ja *= batch.progress_scale
+        ja = assignment_progress(
+            x, y, batch.goal_x, batch.goal_y, self.motion.step_distance, batch.start_distance
+        )
         return c1, c2, c3, bord, ja
 
     def __call__(self, dpsi: F64, rows: NDArray[np.intp] | None = None) -> F64:
