@@ -28,3 +28,9 @@ def test_no_source_file_is_longer_than_600_lines() -> None:
         if (n := len(p.read_text().splitlines())) > 600
     }
     assert set(long) <= LEAVING, long
+
+
+def test_the_engine_has_no_oracle_branch() -> None:
+    engine = (SRC / "sim" / "engine.py").read_text()
+    assert "truth_tracks" not in engine and "ORACLE" not in engine
+    assert not (SRC / "allocation" / "oracle.py").exists()
