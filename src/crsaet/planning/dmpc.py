@@ -34,12 +34,12 @@ from crsaet.belief.knowledge import Knowledge
 from crsaet.config import PlannerConfig, Scenario
 from crsaet.geometry.angles import wrap
 from crsaet.planning.base import GuardedPlanner, Plan, PlanningContext
-from crsaet.planning.motion import Loiter, PlanningMotion, StepMotion
-from crsaet.planning.objective import PlanningObjective, Weights
+from crsaet.planning.motion import PlanningMotion, StepMotion
+from crsaet.planning.objective import PlanningObjective
+from crsaet.planning.problem import build_objective
 from crsaet.planning.pso import maximise
 from crsaet.planning.safety import ZoneGuard, choose_safe, default_step_model
 from crsaet.planning.separation import GuardedChoice, guard_fleet, plan_delivery
-from crsaet.world.zones import zone_arrays
 
 F64 = NDArray[np.float64]
 
@@ -219,58 +219,6 @@ class DcRto(GuardedPlanner):
         self.last[:] = 0.0
         self.last[act] = best
         return Plan(commands, horizon, value, res.evaluations + extra, unsafe, sep_unsafe, gave_way)
-
-
-def build_objective(
-    config: PlannerConfig,
-    scenario: Scenario,
-    motion: PlanningMotion,
-    loiter: Loiter,
-    ctx: PlanningContext,
-    uavs: NDArray[np.intp],
-    horizon: int,
-    others: F64,
-) -> PlanningObjective:
-    """Eq. 18 for the planning UAVs ``uavs`` at this step.
-
-    Args:
-        config: weights and C2 parameters.
-        scenario: grid, fleet and zones.
-        motion: whole-horizon motion model; loiter: the fleet's loiter circles.
-        ctx: this step's planning context (each UAV's own maps and goal).
-        uavs: ``(u,)`` indices of the planning UAVs.
-        horizon: P.
-        others: ``(>= P + 1, n, 2)`` predicted positions of every UAV (row 0: now).
-    """
-    know = ctx.knowledge
-    n = know.n_uavs
-    pairs = know.neighbours[uavs] & know.active[None, :]
-    pairs &= np.arange(n)[None, :] != uavs[:, None]
-    centers, _, cost_radius = zone_arrays(scenario.no_fly_zones)
-    return PlanningObjective(
-        motion=motion,
-        grid=scenario.grid,
-        size=scenario.area.size,
-        weights=Weights(
-            config.w1, config.w2, config.w3, config.w4, config.w5, config.w_border, config.w_assign
-        ),
-        poses=know.poses[uavs],
-        prob=ctx.prob[uavs],
-        unc=ctx.unc[uavs],
-        confirm_threshold=scenario.uav.confirm_threshold,
-        sensor_radius=scenario.uav.sensor_radius,
-        horizon=horizon,
-        goals=ctx.assignment.goal[uavs],
-        others=others[: horizon + 1],
-        pairs=pairs,
-        safe_distance=scenario.uav.safe_distance,
-        repulsion_gain=config.repulsion_gain,
-        repulsion_decay=config.repulsion_decay,
-        repulsion_sector=config.repulsion_sector,
-        zone_centers=centers,
-        zone_cost_radius=cost_radius,
-        loiter=loiter,
-    )
 
 
 def turn_towards(

@@ -18,8 +18,8 @@ import numpy as np
 
 from crsaet.config import PlannerConfig, Scenario
 from crsaet.planning.base import GuardedPlanner, Plan, PlanningContext
-from crsaet.planning.dmpc import build_objective
 from crsaet.planning.motion import StepMotion
+from crsaet.planning.problem import build_objective
 from crsaet.planning.safety import choose_safe
 from crsaet.planning.separation import guard_fleet, plan_delivery
 
