@@ -16,7 +16,8 @@ import pytest
 from crsaet.config import Scenario, scenario_from_dict
 from crsaet.env import ENV_ID, parallel_env
 from crsaet.env.policies import MethodPolicy, RandomPolicy
-from crsaet.planning.safety import Kinematics, SeparationGuard, initial_directions
+from crsaet.planning.safety import Kinematics
+from crsaet.planning.separation import SeparationGuard, initial_directions
 from crsaet.sim.engine import Mission
 from crsaet.sim.methods import get_method
 from crsaet.world import world as world_module
@@ -249,7 +250,8 @@ def test_a_method_without_the_guarantee_is_guarded_like_an_agent() -> None:
     off = {"planner": {"separation_guard": False}}
     sc = crowd()
     unguarded = Mission(sc, get_method("greedy", off), 0, record=False).run()
-    assert unguarded.min_separation_m < D_SAFE / 2  # greedy alone collides in the crowd
+    sep = unguarded.min_separation_m
+    assert sep is not None and sep < D_SAFE / 2  # greedy alone collides in the crowd
     env = parallel_env(sc, method="greedy", method_overrides=off)
     policy = MethodPolicy("greedy", off)
     obs, _ = env.reset(seed=0)

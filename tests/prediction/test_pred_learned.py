@@ -10,7 +10,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from crsaet.belief.knowledge import Knowledge
 from crsaet.belief.maps import BeliefMaps
+from crsaet.belief.tracks import Tracks
 from crsaet.config import PredictionConfig, Scenario
 from crsaet.errors import MethodError
 from crsaet.prediction import make_predictor
@@ -20,8 +22,6 @@ from crsaet.prediction.learned import (
     forward,
     geometry_features,
 )
-from crsaet.prediction.tracks import Tracks
-from crsaet.sim.knowledge import Knowledge
 
 
 def small_scenario(zones: bool = False) -> Scenario:

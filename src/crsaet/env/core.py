@@ -17,6 +17,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from crsaet.belief.knowledge import Knowledge
 from crsaet.config import (
     AllocationConfig,
     AllocatorKind,
@@ -30,10 +31,9 @@ from crsaet.config import (
 from crsaet.env.config import ActionKind, EnvConfig
 from crsaet.env.observations import WindowSampler, neighbour_features, own_features
 from crsaet.env.safety import GuardOutcome, SafetyLayer
-from crsaet.planning.safety import SeparationGuard
+from crsaet.planning.separation import SeparationGuard
 from crsaet.scenarios import resolve
 from crsaet.sim.engine import Decision, Mission, StepOutcome
-from crsaet.sim.knowledge import Knowledge
 from crsaet.sim.methods import get_method
 from crsaet.sim.metrics import MissionResult
 

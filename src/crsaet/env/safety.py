@@ -37,11 +37,12 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from crsaet.belief.knowledge import Knowledge
 from crsaet.config import PlannerConfig, Scenario
 from crsaet.planning.base import Plan
-from crsaet.planning.safety import Kinematics, SeparationGuard, guard_fleet, plan_delivery
+from crsaet.planning.safety import Kinematics
+from crsaet.planning.separation import SeparationGuard, guard_fleet, plan_delivery
 from crsaet.sim.engine import STREAMS
-from crsaet.sim.knowledge import Knowledge
 
 F64 = NDArray[np.float64]
 Flags = NDArray[np.bool_]

@@ -43,6 +43,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from crsaet.belief.comms import Exchange, neighbour_graph
+from crsaet.belief.knowledge import Knowledge
 from crsaet.belief.maps import BeliefMaps
 from crsaet.belief.reports import Report, apply_report, make_report, report_bump
 from crsaet.config import MethodConfig, PredictionConfig, PredictorKind, ReplayConfig, Scenario
@@ -51,7 +52,6 @@ from crsaet.geometry.angles import wrap
 from crsaet.geometry.grid import Grid
 from crsaet.prediction import Tracker, make_predictor
 from crsaet.sim.engine import rng_streams
-from crsaet.sim.knowledge import Knowledge
 from crsaet.world.sensor import Observation, observe
 from crsaet.world.world import World
 

@@ -74,12 +74,12 @@ class TrainingData:
 
 
 def _windows_of_chase(chase: Any, settings: Any, cap: int, rng: np.random.Generator) -> list[Any]:
+    from crsaet.belief.knowledge import Knowledge
     from crsaet.belief.maps import BeliefMaps
     from crsaet.belief.reports import apply_report, report_bump
     from crsaet.config import PredictionConfig
     from crsaet.prediction import Tracker, make_predictor
     from crsaet.prediction.learned import ChiTracker, geometry_features, node_features
-    from crsaet.sim.knowledge import Knowledge
 
     sc = chase.scenario
     grid = sc.grid

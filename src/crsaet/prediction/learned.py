@@ -36,12 +36,12 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import NDArray
 
+from crsaet.belief.knowledge import Knowledge
+from crsaet.belief.tracks import Tracks
 from crsaet.config import PredictionConfig, Scenario
 from crsaet.errors import MethodError
 from crsaet.geometry.grid import Grid
 from crsaet.prediction.base import map_active_rows
-from crsaet.prediction.tracks import Tracks
-from crsaet.sim.knowledge import Knowledge
 
 WEIGHTS_VERSION = "learned-v1"
 """The shipped weights."""

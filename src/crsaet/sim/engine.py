@@ -1,14 +1,15 @@
 """The mission loop (SPEC §8, Algorithm 3).
 
 Per step k:
-events due (failures, appearances and their reports) -> prediction -> allocation ->
-planning -> UAVs move -> targets move (routine or evasion, from the UAVs' new positions) ->
-sensing -> observation exchange, Bayes and uncertainty updates -> detection check.
+events due (failures, appearances and their reports) -> tracks and prediction ->
+allocation -> planning -> :meth:`World.step <crsaet.world.world.World.step>` (UAVs move,
+targets move from the UAVs' new positions, sensing) -> observation exchange -> Bayes and
+uncertainty fusion -> detection check -> metrics.
 
 The ground truth (:class:`~crsaet.world.world.World`) and the beliefs
 (:class:`~crsaet.belief.maps.BeliefMaps`) never share state: the only path from truth to
 belief is :func:`~crsaet.world.sensor.observe`. The stages receive a
-:class:`~crsaet.sim.knowledge.Knowledge`, never the world.
+:class:`~crsaet.belief.knowledge.Knowledge`, never the world.
 
 Randomness: one seed per run; ``SeedSequence(seed).spawn`` gives independent streams for
 target motion, sensing, intelligence noise, communication and planning.
@@ -24,17 +25,23 @@ import numpy as np
 from numpy.typing import NDArray
 
 import crsaet
-from crsaet.allocation.base import Assignment
 from crsaet.allocation.conflicts import count_conflicts
-from crsaet.allocation.oracle import truth_tracks
+from crsaet.belief.assignment import Assignment
 from crsaet.belief.comms import Exchange, neighbour_graph
+from crsaet.belief.knowledge import Knowledge
 from crsaet.belief.maps import BeliefMaps
 from crsaet.belief.reports import Report, apply_report, make_report, report_bump
-from crsaet.config import AllocatorKind, MethodConfig, PredictorKind, PriorKind, Scenario
+from crsaet.belief.tracks import Tracks
+from crsaet.config import (
+    AllocatorKind,
+    MethodConfig,
+    PredictorKind,
+    PriorKind,
+    Scenario,
+    TrackSource,
+)
 from crsaet.errors import InvariantError
 from crsaet.planning.base import Plan, PlanningContext
-from crsaet.prediction.tracks import Tracks
-from crsaet.sim.knowledge import Knowledge
 from crsaet.sim.methods import Stages, build_stages
 from crsaet.sim.metrics import (
     MetricsAccumulator,
@@ -44,7 +51,7 @@ from crsaet.sim.metrics import (
 )
 from crsaet.sim.recorder import Recorder
 from crsaet.world.events import events_at, last_appearance
-from crsaet.world.sensor import Observation, observe
+from crsaet.world.sensor import Observation
 from crsaet.world.world import World
 
 STREAMS = ("targets", "sensing", "intel", "comms", "planner")
@@ -128,7 +135,7 @@ class Mission:
         grid = scenario.grid
         background = scenario.prior.background
         self.beliefs = BeliefMaps.uniform(scenario.n_uavs, grid.n_cells, background)
-        self.stages: Stages = build_stages(self.method, scenario)
+        self.stages: Stages = build_stages(self.method, scenario, self.world)
         self.exchange = Exchange(scenario.n_uavs, scenario.comms)
         self.reports: list[Report] = []
         self.recorder = Recorder(snapshot_steps) if record else None
@@ -139,14 +146,15 @@ class Mission:
         self.finished = False
         """True once every target is found, ``max_steps`` is reached or no UAV is left."""
         self.metrics: MetricsAccumulator | None = None
-        self._open: tuple[Knowledge, object, NDArray[np.float64]] | None = None
+        self._open: tuple[Knowledge, Tracks, NDArray[np.float64]] | None = None
         self._predict_ms = 0.0
         self._all_appeared_at = last_appearance(scenario)
         self._failure_steps = {u.fails_at for u in scenario.uavs if u.fails_at is not None}
-        # Tracks feed prediction and allocation only; without either, nothing reads them.
-        self._uses_tracks = not (
-            self.method.prediction.kind is PredictorKind.NONE
-            and self.method.allocation.kind is AllocatorKind.NONE
+        # The UAVs' tracks feed prediction and allocation only; without either, or when
+        # allocation works on the truth, nothing reads them.
+        self._uses_tracks = self.method.prediction.kind is not PredictorKind.NONE or (
+            self.method.allocation.kind is not AllocatorKind.NONE
+            and self.method.allocation.tracks is TrackSource.BELIEF
         )
 
     # ------------------------------------------------------------------ helpers
@@ -178,28 +186,15 @@ class Mission:
                 self.rng["intel"],
             )
             self.reports.append(rep)
-            self.stages.tracker.start(rep)
             bump = report_bump(rep, sc.grid, sc.prior.spread, sc.prior.amplitude)
             act = w.uav_active
             self.beliefs.prob[act] = apply_report(self.beliefs.prob[act], bump)
 
-    def _allocate(self, knowledge: Knowledge, tracks_est: object) -> Assignment:
-        if self.method.allocation.kind is AllocatorKind.ORACLE:
-            t = self.world.targets
-            tracks_est = truth_tracks(
-                t.position,
-                t.heading,
-                t.speed,
-                t.active & ~self.world.detected,
-                self.scenario.n_uavs,
-            )
-        return self.stages.allocator.allocate(knowledge, tracks_est)  # type: ignore[arg-type]
-
-    def _predict(self, know: Knowledge) -> tuple[object, NDArray[np.float64]]:
+    def _predict(self, know: Knowledge) -> tuple[Tracks, NDArray[np.float64]]:
         """The belief phase of the decision: track update and prediction (the prior)."""
         st = self.stages
         if self._uses_tracks:
-            tracks: object = st.tracker.update(self.beliefs.prob, know)
+            tracks = st.tracker.update(self.beliefs.prob, know)
         else:
             tracks = Tracks.empty(self.scenario.n_uavs, self.scenario.n_targets)
         if self.method.prediction.kind is PredictorKind.NONE:
@@ -207,14 +202,15 @@ class Mission:
             prior = self.beliefs.prob.view()
             prior.flags.writeable = False
             return tracks, prior
-        prior = st.predictor.predict(self.beliefs.prob, know, tracks)  # type: ignore[arg-type]
+        prior = st.predictor.predict(self.beliefs.prob, know, tracks)
         return tracks, prior
 
     def _decide(
-        self, know: Knowledge, tracks: object, prior: NDArray[np.float64]
+        self, know: Knowledge, tracks: Tracks, prior: NDArray[np.float64]
     ) -> tuple[Assignment, Plan]:
         """The choice phase of the decision: allocation and planning."""
-        assignment = self._allocate(know, tracks)
+        st = self.stages
+        assignment = st.allocator.allocate(know, st.allocation_tracks.tracks(tracks, know))
         plan = self.stages.planner.plan(
             PlanningContext(know, prior, self.beliefs.unc, assignment), self.rng["planner"]
         )
@@ -315,28 +311,14 @@ class Mission:
             if plan.gave_way is not None:
                 acc.gave_way += int(np.sum(plan.gave_way & w.uav_active))
 
-        active_before = w.uav_active.copy()
-        paths, entries = w.move_uavs(commands)
+        ws = w.step(commands, k, self.rng["targets"], self.rng["sensing"])
+        paths, entries, obs = ws.paths, ws.nfz_entries, ws.observations
         acc.nfz_entries += entries
-        acc.path_length[active_before] += sc.step_distance
-        if active_before.sum() >= 2:
-            d_min, below = separation_stats(paths[active_before][:, :, :2], fleet.safe_distance)
+        acc.path_length[ws.flew] += sc.step_distance
+        if ws.flew.sum() >= 2:
+            d_min, below = separation_stats(paths[ws.flew][:, :, :2], fleet.safe_distance)
             acc.min_sep = min(acc.min_sep, d_min)
             acc.separation_violations += below
-        w.move_targets(self.rng["targets"])
-
-        ids = np.flatnonzero(w.uav_active)
-        obs = observe(
-            sc.grid,
-            w.uav_poses[ids, :2],
-            ids,
-            w.target_cells(),
-            fleet.sensor_radius,
-            fleet.detection_prob,
-            fleet.false_alarm_prob,
-            k,
-            self.rng["sensing"],
-        )
         for o in obs:
             self.covered[o.cells] = True
         nbrs = neighbour_graph(w.uav_poses[:, :2], w.uav_active, fleet.comm_radius)

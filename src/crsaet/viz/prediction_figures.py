@@ -9,22 +9,30 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, Protocol
 
 import numpy as np
 from numpy.typing import NDArray
 
+from crsaet.belief.knowledge import Knowledge
 from crsaet.belief.reports import Report, apply_report, report_bump
+from crsaet.belief.tracks import Tracks
 from crsaet.config import PredictionConfig, Scenario
 from crsaet.prediction.directional import DirectionalPredictor, stretch
-from crsaet.prediction.tracks import Tracks
-from crsaet.sim.knowledge import Knowledge
 
 if TYPE_CHECKING:
     from matplotlib.axes import Axes
     from matplotlib.figure import Figure
 
-    from crsaet.experiments.prediction_study import PredictionStudyResult
+
+class StudySnapshots(Protocol):
+    """What the figures read of a prediction study's result
+    (:class:`crsaet.experiments.prediction_study.PredictionStudyResult`): viz sits below
+    experiments, so it names the attribute, not the class."""
+
+    snapshots: dict[str, dict[tuple[int, int], dict[str, Any]]]
+    """Per variant label and (seed, step): records of the first seeds for Fig. 15."""
+
 
 FIG15_PANELS = (  # labels of crsaet.experiments.prediction_study.FIGURE_VARIANTS
     ("isotropic", "(a) isotropic"),
@@ -161,7 +169,7 @@ def pick_step(
     return min(steps, key=worst)
 
 
-def figure_patterns(result: PredictionStudyResult, path: Path) -> Path | None:
+def figure_patterns(result: StudySnapshots, path: Path) -> Path | None:
     """Paper Fig. 15: prior maps of the kernel configurations at one step of one chase.
 
     Every panel is UAV 1's prior map at the (seed, step) chosen by :func:`pick_step` among
@@ -220,7 +228,7 @@ def figure_patterns(result: PredictionStudyResult, path: Path) -> Path | None:
     return path
 
 
-def write_figures(result: PredictionStudyResult, figures_dir: Path) -> list[Path]:
+def write_figures(result: StudySnapshots, figures_dir: Path) -> list[Path]:
     """Write ``fig05_dg_effect.png`` and ``fig15_diffusion_patterns.png``."""
     out = [figure_dg_effect(figures_dir / "fig05_dg_effect.png")]
     p15 = figure_patterns(result, figures_dir / "fig15_diffusion_patterns.png")

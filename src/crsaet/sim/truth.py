@@ -1,10 +1,11 @@
-"""Oracle: IMRAA on ground-truth target positions, a reference bound (SPEC §6).
+"""The truth-fed tracker: the one way a reference method reads the targets' true states.
 
-The oracle is the only allocator that works on the truth, and it reads it only through
-the :class:`~crsaet.prediction.tracks.Tracks` it is given: the engine builds those with
-:func:`truth_tracks` (every UAV "estimates" every visible target exactly) and passes them
-to :meth:`Oracle.allocate`, the same protocol as every other allocator. The class holds no
-reference to the world, and its results are marked as a reference (``reference = True``).
+A method that chooses ``allocation.tracks = "truth"`` (the ``oracle`` preset; such a method
+must be marked ``reference = true``) allocates on tracks that :class:`TruthTracker` builds
+from the world at decision time, instead of on the UAVs' own tracks. Everything else of the
+method (its prediction, its planner, its maps) stays on the beliefs. The tracker is chosen
+when the stages are built (:func:`crsaet.sim.methods.build_stages`); the engine does not
+know which one it holds.
 
 Example:
     >>> import numpy as np
@@ -21,11 +22,9 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike
 
-from crsaet.allocation.base import Assignment
-from crsaet.allocation.imraa import Imraa
-from crsaet.config import AllocationConfig, Scenario
-from crsaet.prediction.tracks import Tracks
-from crsaet.sim.knowledge import Knowledge
+from crsaet.belief.knowledge import Knowledge
+from crsaet.belief.tracks import Tracks
+from crsaet.world.world import World
 
 
 def truth_tracks(
@@ -62,22 +61,30 @@ def truth_tracks(
     )
 
 
-class Oracle:
-    """IMRAA on ground-truth tracks (built by :func:`truth_tracks`); a reference bound.
+class BeliefTracks:
+    """The allocation tracks of every ordinary method: the UAVs' own tracks, unchanged."""
+
+    reads_truth = False
+
+    def tracks(self, believed: Tracks, knowledge: Knowledge) -> Tracks:
+        return believed
+
+
+class TruthTracker:
+    """Allocation tracks fed with the truth: every visible, unfound target's true state.
 
     Args:
-        config: the allocation parameters (the same as IMRAA's).
-        scenario: the mission (only the fleet's dpsi_max and the target count are used;
-            target positions in the scenario are never read).
+        world: the mission's ground truth, read at each call (the only reference to the
+            world that any stage object holds).
     """
 
-    name = "oracle"
-    reference = True
+    reads_truth = True
 
-    def __init__(self, config: AllocationConfig, scenario: Scenario) -> None:
-        self._imraa = Imraa(config, scenario)
-        self.config = config
+    def __init__(self, world: World) -> None:
+        self._world = world
 
-    def allocate(self, knowledge: Knowledge, tracks: Tracks) -> Assignment:
-        """IMRAA on ``tracks``, which the engine builds from the truth."""
-        return self._imraa.allocate(knowledge, tracks)
+    def tracks(self, believed: Tracks, knowledge: Knowledge) -> Tracks:
+        t, w = self._world.targets, self._world
+        return truth_tracks(
+            t.position, t.heading, t.speed, t.active & ~w.detected, knowledge.n_uavs
+        )
