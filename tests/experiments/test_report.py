@@ -54,3 +54,18 @@ def test_separation_studies_pair_each_method_with_itself_unguarded() -> None:
     assert all(
         s.methods[1][1].name in ("imraa", "crs-aet") for s in resolve_studies("separation-paper")
     )
+
+
+def test_every_method_of_the_main_studies_has_a_separation_comparison() -> None:
+    covered = {
+        (s.scenario.name, s.focus)
+        for group in ("separation", "separation-paper", "separation-baselines")
+        for s in resolve_studies(group)
+    }
+    main = {
+        (st.scenario.name, label)
+        for name in ("prediction", "scenario1", "scenario2", "scenario3")
+        for st in resolve_studies(name)
+        for label, _ in st.methods
+    }
+    assert main <= covered, sorted(main - covered)

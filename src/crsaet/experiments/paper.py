@@ -188,7 +188,24 @@ SEPARATION_PAPER = {
     "scenario3": ("imraa",),
     "multi-entry": ("imraa",),
 }
-"""Methods compared with the separation guarantee on and off, per scenario."""
+SEPARATION_BASELINES = {
+    "prediction": (
+        "gp-baseline+",
+        "dg-prediction+",
+        "imraa-gaussian+",
+        "gp-baseline",
+        "dg-prediction",
+        "imraa-gaussian",
+        "oracle",
+    ),
+    "scenario1": ("no-allocation+", "dhba+", "no-allocation", "dhba", "oracle"),
+    "scenario2": ("no-allocation+", "dhba+", "no-allocation", "dhba", "oracle"),
+    "scenario3": ("no-allocation+", "dhba+", "no-allocation", "dhba", "oracle"),
+    "multi-entry": (),
+}
+"""Methods compared with the separation guarantee on and off, per scenario: the default
+family and the references (PLUS), the paper's focus presets (PAPER) and the remaining
+methods of the four main studies (BASELINES)."""
 
 
 def separation_study(scenario: str, method: str) -> Study:
@@ -211,7 +228,7 @@ def separation_study(scenario: str, method: str) -> Study:
 def separation_studies() -> dict[str, Study]:
     """The guarantee on against off, for the + presets, the references and the paper's."""
     out = {}
-    for table in (SEPARATION_PLUS, SEPARATION_PAPER):
+    for table in (SEPARATION_PLUS, SEPARATION_PAPER, SEPARATION_BASELINES):
         for sc in SEPARATION_SCENARIOS:
             for m in table[sc]:
                 st = separation_study(sc, m)
@@ -234,6 +251,9 @@ GROUPS = {
     ],
     "separation-paper": [
         f"separation-{sc}-{m}" for sc in SEPARATION_SCENARIOS for m in SEPARATION_PAPER[sc]
+    ],
+    "separation-baselines": [
+        f"separation-{sc}-{m}" for sc in SEPARATION_SCENARIOS for m in SEPARATION_BASELINES[sc]
     ],
 }
 """Named groups of studies (and ``suite``, ``suite:FAMILY``: the benchmark suite)."""
