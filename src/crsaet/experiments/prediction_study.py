@@ -384,8 +384,9 @@ def mass_on_target(
 
     Example:
         >>> g = Grid(size=(180.0, 60.0), cells=(3, 1))
-        >>> mass_on_target(np.array([0.9, 0.5, 0.7]), np.array([30.0, 30.0]), 40.0, g, 0.5)
-        0.6666666666666666
+        >>> share = mass_on_target(np.array([0.9, 0.5, 0.7]), np.array([30.0, 30.0]), 40.0, g, 0.5)
+        >>> round(share, 12)  # 0.4 of the 0.6 excess lies within 40 m of the centre
+        0.666666666667
     """
     excess = np.maximum(p - background, 0.0)
     total = float(excess.sum())
