@@ -100,6 +100,11 @@ SCENARIO_PROBES: list[tuple[str, str, list[str]]] = [
         ["uavs.1.position", "safe_distance"],
     ),
     (
+        "start-circles-unseparated",  # head-on, 150 m apart: no planner can keep D_safe / 2
+        BASE + "[[uavs]]\nposition = [100.0, 250.0]\nheading = -1.5707963267948966\n",
+        ["uavs.1.position", "uavs.0.position", "needs 427.2 m", "move the two starts"],
+    ),
+    (
         "start-in-margin",
         BASE + "[[no_fly_zones]]\ncenter = [400.0, 100.0]\nradius = 200.0\n",
         ["uavs.0.position", "margin"],

@@ -87,7 +87,10 @@ def test_launch_point_and_corner_starts_are_clustered() -> None:
         s = generate(name, 1)
         xs = [u.position[0] for u in s.uavs]
         ys = [u.position[1] for u in s.uavs]
-        assert max(xs) - min(xs) < 1500.0 and max(ys) - min(ys) < 1500.0
+        # within half the area: the launch circle is as small as separated start circles
+        # allow (chords of LAUNCH_SPACING), the corner lattice CORNER_SPACING apart
+        half = 0.5 * s.area.size[0]
+        assert max(xs) - min(xs) < half and max(ys) - min(ys) < half
 
 
 def test_sides_entries_use_the_family_number_of_borders() -> None:

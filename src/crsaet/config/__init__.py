@@ -38,6 +38,8 @@ from crsaet.config.io import (
     memory_limit,
     parse_bytes,
     scenario_from_dict,
+    scenario_start_circles,
+    start_circle_problems,
     start_problems,
 )
 from crsaet.config.method import (
@@ -112,5 +114,7 @@ __all__ = [
     "memory_limit",
     "parse_bytes",
     "scenario_from_dict",
+    "scenario_start_circles",
+    "start_circle_problems",
     "start_problems",
 ]

@@ -8,6 +8,7 @@ import tomllib
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import tomli_w
 from pydantic import (
     ValidationError,
@@ -21,6 +22,14 @@ from crsaet.config.scenario import (
     Scenario,
 )
 from crsaet.errors import ScenarioError
+from crsaet.geometry.loiter import (
+    SEPARATION_MARGIN,
+    Loiter,
+    StartCircles,
+    circle_zone_clearance,
+    start_circles,
+)
+from crsaet.geometry.step import shared_step_model
 
 # --------------------------------------------------------------------------- IO
 MEMORY_LIMIT_ENV = "CRSAET_MEMORY_LIMIT"
@@ -126,6 +135,59 @@ def start_problems(scenario: Scenario) -> list[tuple[tuple[str | int, ...], str]
                         f"({z.radius:g} + {z.margin:g} = {z.cost_radius:g} m)",
                     )
                 )
+    if not problems:
+        problems.extend(start_circle_problems(scenario))
+    return problems
+
+
+def scenario_start_circles(scenario: Scenario) -> StartCircles:
+    """The first committed loiter circles the separation guarantee will choose.
+
+    The same step model, loiter circles, margins, zone clearances and id-order choice as
+    :class:`crsaet.planning.separation.SeparationGuard` (through
+    :func:`crsaet.geometry.loiter.start_circles`), for the UAVs active at step 0.
+    """
+    model = shared_step_model(
+        scenario.step_distance, scenario.uav.min_turn_radius, scenario.uav.max_turn
+    )
+    loiter = Loiter.from_model(model)
+    poses = np.array([[*u.position, u.heading] for u in scenario.uavs], dtype=np.float64)
+    poses = poses.reshape(-1, 3)
+    active = np.array([u.fails_at is None or u.fails_at > 0 for u in scenario.uavs], dtype=bool)
+    zones = scenario.no_fly_zones
+    centers = np.array([z.center for z in zones], dtype=np.float64).reshape(-1, 2)
+    radius = np.array([z.radius for z in zones], dtype=np.float64)
+    circle = float(loiter.radius) + SEPARATION_MARGIN
+    distance = float(scenario.uav.safe_distance) + SEPARATION_MARGIN
+    zc = circle_zone_clearance(loiter, poses, centers, radius)
+    return start_circles(loiter, poses, active, circle, distance, zc)
+
+
+def start_circle_problems(scenario: Scenario) -> list[tuple[tuple[str | int, ...], str]]:
+    """Starts from which the separation guarantee cannot begin separated.
+
+    The guarantee (docs/planning.md) holds from separated start circles: each UAV's first
+    loiter circle at least ``2 x circle + D_safe`` (centre distance) from the others', as
+    the guard chooses them in id order (:func:`scenario_start_circles`). From starts merely
+    D_safe apart no planner can keep D_safe/2, so such a scenario is refused.
+    """
+    if not scenario.uavs:
+        return []
+    sc = scenario_start_circles(scenario)
+    d_safe = scenario.uav.safe_distance
+    radius = (sc.need - d_safe) / 2.0 - 1.5 * SEPARATION_MARGIN
+    problems: list[tuple[tuple[str | int, ...], str]] = []
+    for i in np.flatnonzero(~sc.separated).tolist():
+        problems.append(
+            (
+                ("uavs", i, "position"),
+                f"its first loiter circle is {float(sc.gap[i]):.1f} m (centre distance) from "
+                f"that of uavs.{int(sc.nearest[i])}.position; the separation guarantee needs "
+                f"{sc.need:.1f} m (2 x loiter radius {radius:.1f} m + D_safe {d_safe:g} m "
+                "+ margins, docs/planning.md); move the two starts apart or turn one so their "
+                "circles part",
+            )
+        )
     return problems
 
 

@@ -9,36 +9,17 @@ guarantee.
 
 from __future__ import annotations
 
-import math
-from dataclasses import dataclass
-from typing import Protocol
-
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from crsaet.geometry.angles import wrap
+from crsaet.geometry.loiter import Loiter, StepMotion
 
 F64 = NDArray[np.float64]
 
-
-class StepMotion(Protocol):
-    """The part of :class:`crsaet.world.uav.StepModel` the planners use."""
-
-    step_distance: float
-    min_turn_radius: float
-    max_turn: float
-
-    @property
-    def nodes(self) -> F64: ...
-
-    def advance(self, poses: ArrayLike, dpsi: ArrayLike) -> F64: ...
-
-    def rollout(self, poses: ArrayLike, dpsi_seq: ArrayLike) -> F64: ...
-
-    def paths(self, poses: ArrayLike, dpsi: ArrayLike, n: int = 16) -> F64: ...
+__all__ = ["Loiter", "PlanningMotion", "StepMotion"]
 
 
-# --------------------------------------------------------------------------- motion
 class PlanningMotion:
     """Whole-horizon rollouts for swarms of candidates, from a step model's own table.
 
@@ -132,48 +113,3 @@ class PlanningMotion:
         x, y, psi = self.rollout_steps(np.repeat(q, k, axis=0), flat)
         out = np.stack([x[1:], y[1:], wrap(psi[1:])], axis=-1)  # (P, N, 3)
         return np.ascontiguousarray(out.transpose(1, 0, 2)).reshape(n, k, p, 3)
-
-
-@dataclass(frozen=True)
-class Loiter:
-    """The full-rate turning circles a UAV can hold forever (the terminal safe set).
-
-    Repeating the command ``+dpsi_max`` (or ``-dpsi_max``) repeats one rigid motion in the
-    UAV's frame, so the UAV circles a fixed centre. If that circle is clear of a hazard, the
-    UAV can stay clear forever from there. The centres are given in the UAV frame (x
-    forward, y left).
-
-    Attributes:
-        commands: ``(2,)`` the two loiter commands ``(+dpsi_max, -dpsi_max)`` [rad].
-        centers: ``(2, 2)`` loiter centres in the UAV frame [m].
-        radius: largest distance [m] from a centre to the path flown around it.
-    """
-
-    commands: F64
-    centers: F64
-    radius: float
-
-    @classmethod
-    def from_model(cls, model: StepMotion, samples: int = 64) -> Loiter:
-        cmds = np.array([model.max_turn, -model.max_turn])
-        centers = np.zeros((2, 2))
-        radius = 0.0
-        for k, cmd in enumerate(cmds):
-            out = np.asarray(model.advance(np.zeros(3), cmd), dtype=np.float64)
-            th = float(out[2])
-            rot = np.array([[math.cos(th), -math.sin(th)], [math.sin(th), math.cos(th)]])
-            if abs(th) < 1e-9:  # no rotation: no circle (cannot happen for dpsi_max > 0)
-                centers[k] = (np.inf, np.inf)
-                radius = np.inf
-                continue
-            centers[k] = np.linalg.solve(np.eye(2) - rot, out[:2])
-            path = np.asarray(model.paths(np.zeros((1, 3)), np.array([cmd]), samples))[0]
-            radius = max(radius, float(np.max(np.hypot(*(path[:, :2] - centers[k]).T))))
-        return cls(commands=cmds, centers=centers, radius=radius)
-
-    def world_centers(self, x: F64, y: F64, psi: F64) -> tuple[F64, F64]:
-        """Loiter centres ``(2, ...)`` x and y [m] of poses ``(...)``."""
-        c, s = np.cos(psi), np.sin(psi)
-        lx = self.centers[:, 0].reshape((2,) + (1,) * np.ndim(x))
-        ly = self.centers[:, 1].reshape((2,) + (1,) * np.ndim(x))
-        return x + c * lx - s * ly, y + s * lx + c * ly

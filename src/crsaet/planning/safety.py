@@ -23,6 +23,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from crsaet.config import Scenario
+from crsaet.geometry.loiter import circle_zone_clearance
 from crsaet.planning.motion import Loiter, PlanningMotion, StepMotion
 from crsaet.planning.objective import segment_distances
 from crsaet.world.zones import zone_arrays
@@ -134,11 +135,7 @@ class ZoneGuard:
             ``(2, k)`` for the circles of ``Loiter.commands`` (left, right); non-negative
             means the UAV can circle there forever (+inf without zones).
         """
-        if not self.active:
-            return np.full((2, poses.shape[0]), np.inf)
-        cx, cy = self.loiter.world_centers(poses[:, 0], poses[:, 1], poses[:, 2])  # (2, k)
-        d = np.hypot(cx[..., None] - self.centers[:, 0], cy[..., None] - self.centers[:, 1])
-        return np.asarray((d - self.radius - self.loiter.radius).min(axis=-1))
+        return circle_zone_clearance(self.loiter, poses, self.centers, self.radius)
 
     def viability(self, poses: F64) -> F64:
         """How far [m] the better loiter circle from each pose stays outside every zone.

@@ -16,14 +16,11 @@ import numpy as np
 from numpy.typing import NDArray
 
 from crsaet.config import Scenario
+from crsaet.geometry.loiter import SEPARATION_MARGIN, start_circles
 from crsaet.planning.motion import Loiter, StepMotion
 from crsaet.planning.safety import ZoneGuard, choose_safe
 
 F64 = NDArray[np.float64]
-
-
-SEPARATION_MARGIN = 1.0
-"""Slack [m] added to every separation bound (table interpolation, rounding)."""
 
 
 @dataclass(frozen=True)
@@ -150,22 +147,10 @@ def initial_directions(
 
     Each UAV takes the circle from its start pose with the larger margin: the smaller of its
     separation margin to the circles already taken (centre distance minus twice ``circle``
-    minus ``distance``) and its zone clearance ``(2, n)`` (ties: left).
+    minus ``distance``) and its zone clearance ``(2, n)`` (ties: left): the directions of
+    :func:`crsaet.geometry.loiter.start_circles`, which scenario validation checks.
     """
-    n = poses.shape[0]
-    cx, cy = loiter.world_centers(poses[:, 0], poses[:, 1], poses[:, 2])
-    centres = np.stack([cx, cy], axis=-1)  # (2, n, 2)
-    zc = np.full((2, n), np.inf) if zone_clearance is None else zone_clearance
-    out = np.zeros(n, dtype=np.intp)
-    taken: list[F64] = []
-    for i in np.flatnonzero(active).tolist():
-        margin = zc[:, i].copy()
-        if taken:
-            gap = np.linalg.norm(centres[:, i, None, :] - np.array(taken)[None], axis=-1)
-            margin = np.minimum(margin, gap.min(axis=1) - 2.0 * circle - distance)
-        out[i] = int(np.argmax(margin))
-        taken.append(centres[out[i], i])
-    return out
+    return start_circles(loiter, poses, active, circle, distance, zone_clearance).direction
 
 
 def segment_origin_distance(a: F64, b: F64) -> F64:

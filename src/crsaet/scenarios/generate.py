@@ -40,6 +40,7 @@ from crsaet.config import (
     TargetConfig,
     UavConfig,
     scenario_from_dict,
+    start_circle_problems,
 )
 from crsaet.errors import ScenarioError
 
@@ -65,6 +66,14 @@ TARGET_START_GAP = 300.0
 """[m] A target starts at least R_s + this from every UAV start (not seen at step 1)."""
 MIN_SPACING_FACTOR = 2.0
 """UAV starts are at least this many D_safe apart."""
+CORNER_SPACING = 450.0
+"""[m] Start spacing of the corner lattice, whose UAVs head the same way: above the 427.2 m
+centre distance that separated start circles need at the default fleet parameters
+(docs/planning.md), so the separation guarantee can begin separated."""
+LAUNCH_SPACING = 750.0
+"""[m] Chord between neighbours on the launch circle, headings fanned outward: the last UAV
+closes the ring, and both its circles lie about 150 m towards a neighbour, so the chord
+must exceed 427.2 m plus twice that for separated start circles (docs/planning.md)."""
 _TRIES = 500
 
 
@@ -428,6 +437,10 @@ def generate(family: str, seed: int) -> Scenario:
     n_targets = _count(rng, *fam.n_targets)
     sc_defaults = Scenario.model_fields["uav"].default
     spacing = max(250.0, MIN_SPACING_FACTOR * sc_defaults.safe_distance + 50.0)
+    if fam.entry is Entry.CORNER:
+        spacing = max(spacing, CORNER_SPACING)
+    elif fam.entry is Entry.LAUNCH:
+        spacing = max(spacing, LAUNCH_SPACING)
     starts = _entry_poses(rng, fam, n_uavs, size, spacing)
     zones = _place_zones(rng, fam, size, starts, _count(rng, *fam.zones))
     targets = _place_targets(rng, fam, size, starts, zones, n_targets, sc_defaults.sensor_radius)
@@ -515,8 +528,9 @@ def scale_scenario(
 def check_generated(scenario: Scenario) -> list[str]:
     """Problems that make a scenario unfit for a benchmark (empty list: fit).
 
-    Stricter than the model's validation: UAV starts at least ``2 D_safe`` apart and
-    outside every zone's R_all, targets outside every zone's R_all, every event before
+    Stricter than the model's validation: UAV starts at least ``2 D_safe`` apart, with
+    separated start circles (:func:`crsaet.config.start_circle_problems`) and outside every
+    zone's R_all, targets outside every zone's R_all, every event before
     ``max_steps``, at least one UAV that never fails, every number finite.
     """
     problems = []
@@ -526,6 +540,8 @@ def check_generated(scenario: Scenario) -> list[str]:
         for b in range(a + 1, len(pts)):
             if math.dist(pts[a], pts[b]) < MIN_SPACING_FACTOR * d_safe:
                 problems.append(f"uavs[{a}] and uavs[{b}] start closer than 2 D_safe")
+    for loc, msg in start_circle_problems(scenario):
+        problems.append(f"uavs[{loc[1]}]: {msg}")
     for f, z in enumerate(scenario.no_fly_zones):
         for i, p in enumerate(pts):
             if math.dist(p, z.center) <= z.cost_radius:
