@@ -15,17 +15,16 @@ from typing import Any, ClassVar
 import numpy as np
 from gymnasium import spaces
 from gymnasium.utils import seeding
-from numpy.typing import NDArray
 from pettingzoo import ParallelEnv
 
 from crsaet.config import Scenario
 from crsaet.env.config import EnvConfig
 from crsaet.env.core import SearchCore
-from crsaet.env.render import Renderer
+from crsaet.env.render import RenderedEpisode, Renderer
 from crsaet.env.spaces import uav_action_space, uav_observation_space
 
 
-class ParallelSearchEnv(ParallelEnv):
+class ParallelSearchEnv(RenderedEpisode, ParallelEnv):
     """Cooperative search for evasive targets, one agent per fixed-wing UAV.
 
     Args:
@@ -142,21 +141,3 @@ class ParallelSearchEnv(ParallelEnv):
         if self.render_mode == "human":
             self.render()
         return obs, rewards, terminations, truncations, infos
-
-    def render(self) -> NDArray[np.uint8] | None:
-        """An RGB frame (``rgb_array``), or a matplotlib window (``human``)."""
-        if self.render_mode is None:
-            return None
-        if self._renderer is None:
-            self._renderer = Renderer(self.core, human=self.render_mode == "human")
-        return self._renderer.draw()
-
-    def close(self) -> None:
-        if self._renderer is not None:
-            self._renderer.close()
-            self._renderer = None
-
-    @property
-    def mission_result(self) -> Any:
-        """The episode's metrics, as ``crsaet run`` writes them to ``result.json``."""
-        return self.core.result()

@@ -86,3 +86,31 @@ class Renderer:
             plt.close(self._fig)
         self._fig = None
         self._ax = None
+
+
+class RenderedEpisode:
+    """What both environments share on top of their :class:`SearchCore`: rendering, closing
+    and the episode's metrics (a mixin; the env sets ``core``, ``render_mode`` and
+    ``_renderer = None``)."""
+
+    core: SearchCore
+    render_mode: str | None
+    _renderer: Renderer | None
+
+    def render(self) -> NDArray[np.uint8] | None:
+        """An RGB frame (``rgb_array``), or a matplotlib window (``human``)."""
+        if self.render_mode is None:
+            return None
+        if self._renderer is None:
+            self._renderer = Renderer(self.core, human=self.render_mode == "human")
+        return self._renderer.draw()
+
+    def close(self) -> None:
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
+
+    @property
+    def mission_result(self) -> Any:
+        """The episode's metrics, as ``crsaet run`` writes them to ``result.json``."""
+        return self.core.result()

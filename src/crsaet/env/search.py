@@ -12,12 +12,11 @@ from typing import Any
 
 import gymnasium as gym
 import numpy as np
-from numpy.typing import NDArray
 
 from crsaet.config import Scenario
 from crsaet.env.config import EnvConfig
 from crsaet.env.core import SearchCore
-from crsaet.env.render import Renderer
+from crsaet.env.render import RenderedEpisode, Renderer
 from crsaet.env.spaces import fleet_action_space, fleet_observation_space
 
 INFO_ARRAYS = (
@@ -36,7 +35,7 @@ INFO_ARRAYS = (
 """The per-UAV ``info`` entries, given as arrays over the fleet."""
 
 
-class SearchEnv(gym.Env[dict[str, Any], Any]):
+class SearchEnv(RenderedEpisode, gym.Env[dict[str, Any], Any]):
     """Cooperative search for evasive targets with a centrally controlled fleet.
 
     Args:
@@ -101,21 +100,3 @@ class SearchEnv(gym.Env[dict[str, Any], Any]):
         if self.render_mode == "human":
             self.render()
         return c.observations(), reward, c.terminated, c.truncated, self._info()
-
-    def render(self) -> NDArray[np.uint8] | None:
-        """An RGB frame (``rgb_array``), or a matplotlib window (``human``)."""
-        if self.render_mode is None:
-            return None
-        if self._renderer is None:
-            self._renderer = Renderer(self.core, human=self.render_mode == "human")
-        return self._renderer.draw()
-
-    def close(self) -> None:
-        if self._renderer is not None:
-            self._renderer.close()
-            self._renderer = None
-
-    @property
-    def mission_result(self) -> Any:
-        """The episode's metrics, as ``crsaet run`` writes them to ``result.json``."""
-        return self.core.result()
