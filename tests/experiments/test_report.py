@@ -69,3 +69,24 @@ def test_every_method_of_the_main_studies_has_a_separation_comparison() -> None:
         for label, _ in st.methods
     }
     assert main <= covered, sorted(main - covered)
+
+
+def test_every_sensitivity_variant_is_paired_with_itself_unguarded() -> None:
+    from crsaet.experiments.paper import SEPARATION_SENSITIVITY, extra_studies
+
+    studies = resolve_studies("separation-sensitivity")
+    variants = {
+        (name, label, m)
+        for name in SEPARATION_SENSITIVITY
+        for label, m in extra_studies()[name].methods
+    }
+    assert len(studies) == len(variants) == 5 + 2 + 36
+    paired = set()
+    for s in studies:
+        (off_label, off), (on_label, on) = s.methods
+        assert off_label == f"{on_label} unguarded" and s.baseline == off_label
+        assert on.planner.separation_guard and not off.planner.separation_guard
+        assert on.model_copy(update={"planner": off.planner}) == off
+        study = s.name.removeprefix("separation-").removesuffix(f"-{on_label}")
+        paired.add((study, on_label, on))
+    assert paired == variants

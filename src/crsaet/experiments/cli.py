@@ -24,7 +24,8 @@ def register(app: typer.Typer) -> None:
             typer.Argument(
                 help="paper | prediction | scenario1 | scenario2 | scenario3 | gamma | "
                 "propagation | connectivity | multi-entry | diffusion-accuracy | suite "
-                "(the benchmark suite) | suite:FAMILY"
+                "(the benchmark suite) | suite:FAMILY | separation | separation-paper | "
+                "separation-baselines | separation-sensitivity (guarantee on against off)"
             ),
         ],
         runs: Annotated[int, typer.Option(min=1, help="Seeds 0..runs-1 (1 or more)")] = 30,

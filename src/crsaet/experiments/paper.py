@@ -208,32 +208,57 @@ family and the references (PLUS), the paper's focus presets (PAPER) and the rema
 methods of the four main studies (BASELINES)."""
 
 
-def separation_study(scenario: str, method: str) -> Study:
-    """One method with the separation guarantee (focus) against itself without (baseline),
+SEPARATION_SENSITIVITY = ("gamma", "connectivity", "propagation")
+"""The sensitivity studies whose every variant is also run guarded against unguarded."""
+
+
+def _guarded_pair(
+    name: str, scenario: Scenario, label: str, method: MethodConfig, on: str
+) -> Study:
+    """``method`` with the separation guarantee (focus) against itself without (baseline),
     so the report's paired difference is the guarantee's cost in steps."""
-    off = f"{method} unguarded"
+    off = f"{label} unguarded"
+    unguarded = method.with_overrides({"planner": {"separation_guard": False}})
     return Study(
-        f"separation-{scenario}-{method}",
-        resolve(scenario),
-        (
-            (off, get_method(method, {"planner": {"separation_guard": False}})),
-            (method, get_method(method)),
-        ),
+        name,
+        scenario,
+        ((off, unguarded), (label, method)),
         baseline=off,
-        focus=method,
-        title=f"Separation guarantee: {method} on {scenario}",
+        focus=label,
+        title=f"Separation guarantee: {label} on {on}",
     )
 
 
+def separation_study(scenario: str, method: str) -> Study:
+    """A preset on a scenario with the separation guarantee against itself without."""
+    return _guarded_pair(
+        f"separation-{scenario}-{method}", resolve(scenario), method, get_method(method), scenario
+    )
+
+
+def separation_sensitivity_studies() -> dict[str, Study]:
+    """Every variant of the sensitivity studies (gamma, connectivity, propagation) with the
+    guarantee against itself without, named ``separation-<study>-<variant>``."""
+    extra = extra_studies()
+    out = {}
+    for study in SEPARATION_SENSITIVITY:
+        base = extra[study]
+        for label, method in base.methods:
+            name = f"separation-{study}-{label}"
+            out[name] = _guarded_pair(name, base.scenario, label, method, study)
+    return out
+
+
 def separation_studies() -> dict[str, Study]:
-    """The guarantee on against off, for the + presets, the references and the paper's."""
+    """The guarantee on against off, for the + presets, the references and the paper's,
+    and for every variant of the sensitivity studies."""
     out = {}
     for table in (SEPARATION_PLUS, SEPARATION_PAPER, SEPARATION_BASELINES):
         for sc in SEPARATION_SCENARIOS:
             for m in table[sc]:
                 st = separation_study(sc, m)
                 out[st.name] = st
-    return out
+    return {**out, **separation_sensitivity_studies()}
 
 
 def all_studies() -> dict[str, Study]:
@@ -256,7 +281,7 @@ GROUPS = {
         f"separation-{sc}-{m}" for sc in SEPARATION_SCENARIOS for m in SEPARATION_BASELINES[sc]
     ],
 }
-"""Named groups of studies (and ``suite``, ``suite:FAMILY``: the benchmark suite)."""
+"""Named groups of studies (and ``separation-sensitivity``, ``suite``, ``suite:FAMILY``)."""
 
 
 def resolve_studies(name: str) -> list[Study]:
@@ -271,6 +296,8 @@ def resolve_studies(name: str) -> list[Study]:
         if fam not in FAMILIES:
             raise CrsAetError(f"unknown suite family {fam!r}; choose one of: {', '.join(FAMILIES)}")
         return list(suite_studies([fam]).values())
+    if name == "separation-sensitivity":
+        return list(separation_sensitivity_studies().values())
     studies = {**main_studies(), **extra_studies(), **separation_studies()}
     if name in GROUPS:
         return [studies[n] for n in GROUPS[name]]
@@ -280,6 +307,7 @@ def resolve_studies(name: str) -> list[Study]:
     if name in suite:
         return [suite[name]]
     raise CrsAetError(
-        f"unknown study {name!r}; choose one of: {', '.join([*GROUPS, *studies])}, "
+        f"unknown study {name!r}; choose one of: "
+        f"{', '.join([*GROUPS, 'separation-sensitivity', *studies])}, "
         "suite, suite:FAMILY, diffusion-accuracy"
     )
