@@ -415,8 +415,10 @@ def write_report(
     """Write ``report.md``, one CSV per study and the figures into ``out``.
 
     ``progress``: a rich console to show what is being drawn (figures take seconds each).
-    Studies of the benchmark suite get one leaderboard instead of one table per scenario.
+    Studies of the benchmark suite get one leaderboard instead of one table per scenario;
+    separation studies get one table of every guarded/unguarded pair before their own tables.
     """
+    from crsaet.experiments.separation_report import markdown as separation_markdown
     from crsaet.experiments.suite import PREFIX, leaderboard_markdown
 
     out.mkdir(parents=True, exist_ok=True)
@@ -431,6 +433,9 @@ def write_report(
                 highlight=False,
             )
         parts.append(leaderboard_markdown(suite, store))
+    separation = separation_markdown(studies, store)
+    if separation:
+        parts.append(separation)
     for i, study in enumerate(studies, 1):
         if progress is not None:
             progress.print(
