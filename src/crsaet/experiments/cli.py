@@ -25,7 +25,8 @@ def register(app: typer.Typer) -> None:
                 help="paper | prediction | scenario1 | scenario2 | scenario3 | gamma | "
                 "propagation | connectivity | multi-entry | diffusion-accuracy | suite "
                 "(the benchmark suite) | suite:FAMILY | separation | separation-paper | "
-                "separation-baselines | separation-sensitivity (guarantee on against off)"
+                "separation-baselines | separation-sensitivity (guarantee on against off) | "
+                "learned | suite-learned (crs-aet-learned+ against crs-aet+)"
             ),
         ],
         runs: Annotated[int, typer.Option(min=1, help="Seeds 0..runs-1 (1 or more)")] = 30,

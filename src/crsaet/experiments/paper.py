@@ -261,16 +261,45 @@ def separation_studies() -> dict[str, Study]:
     return {**out, **separation_sensitivity_studies()}
 
 
+LEARNED_SCENARIOS = ("prediction", "scenario1", "scenario2", "scenario3")
+LEARNED_PAIR = ("crs-aet+", "crs-aet-learned+")
+"""The default method against itself with the learned predictor (baseline, focus)."""
+
+
+def learned_studies() -> dict[str, Study]:
+    """``crs-aet-learned+`` against ``crs-aet+`` on the scenarios of the paper's studies,
+    named ``learned-<scenario>``: the paired difference is the learned predictor's effect."""
+    base, focus = LEARNED_PAIR
+    return {
+        f"learned-{sc}": Study(
+            f"learned-{sc}",
+            resolve(sc),
+            _presets(LEARNED_PAIR),
+            baseline=base,
+            focus=focus,
+            title=f"Learned predictor on {sc}: {focus} against {base}",
+        )
+        for sc in LEARNED_SCENARIOS
+    }
+
+
 def all_studies() -> dict[str, Study]:
     """Every study: the paper's, the extra ones, the separation studies and the benchmark
     suite's scenarios."""
     from crsaet.experiments.suite import suite_studies
 
-    return {**main_studies(), **extra_studies(), **separation_studies(), **suite_studies()}
+    return {
+        **main_studies(),
+        **extra_studies(),
+        **learned_studies(),
+        **separation_studies(),
+        **suite_studies(),
+    }
 
 
 GROUPS = {
     "paper": ["prediction", "scenario1", "scenario2", "scenario3"],
+    "learned": [f"learned-{sc}" for sc in LEARNED_SCENARIOS],
     "separation": [
         f"separation-{sc}-{m}" for sc in SEPARATION_SCENARIOS for m in SEPARATION_PLUS[sc]
     ],
@@ -281,16 +310,20 @@ GROUPS = {
         f"separation-{sc}-{m}" for sc in SEPARATION_SCENARIOS for m in SEPARATION_BASELINES[sc]
     ],
 }
-"""Named groups of studies (and ``separation-sensitivity``, ``suite``, ``suite:FAMILY``)."""
+"""Named groups of studies (and ``separation-sensitivity``, ``suite``, ``suite:FAMILY``,
+``suite-learned``)."""
 
 
 def resolve_studies(name: str) -> list[Study]:
-    """A study by name, or a group (``paper``, ``suite``, ``suite:FAMILY``)."""
+    """A study by name, or a group (``paper``, ``learned``, ``suite``, ``suite:FAMILY``,
+    ``suite-learned``)."""
     from crsaet.experiments.suite import suite_studies
     from crsaet.scenarios.generate import FAMILIES
 
     if name == "suite":
         return list(suite_studies().values())
+    if name == "suite-learned":
+        return list(suite_studies(methods=LEARNED_PAIR).values())
     if name.startswith("suite:"):
         fam = name.removeprefix("suite:")
         if fam not in FAMILIES:
@@ -298,7 +331,7 @@ def resolve_studies(name: str) -> list[Study]:
         return list(suite_studies([fam]).values())
     if name == "separation-sensitivity":
         return list(separation_sensitivity_studies().values())
-    studies = {**main_studies(), **extra_studies(), **separation_studies()}
+    studies = {**main_studies(), **extra_studies(), **learned_studies(), **separation_studies()}
     if name in GROUPS:
         return [studies[n] for n in GROUPS[name]]
     if name in studies:
@@ -309,5 +342,5 @@ def resolve_studies(name: str) -> list[Study]:
     raise CrsAetError(
         f"unknown study {name!r}; choose one of: "
         f"{', '.join([*GROUPS, 'separation-sensitivity', *studies])}, "
-        "suite, suite:FAMILY, diffusion-accuracy"
+        "suite, suite:FAMILY, suite-learned, diffusion-accuracy"
     )

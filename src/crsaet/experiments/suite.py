@@ -46,10 +46,17 @@ SUITE_METHODS = (
 PREFIX = f"suite-{SUITE_VERSION}/"
 
 
-def suite_studies(families: Sequence[str] | None = None) -> dict[str, Study]:
-    """The suite's studies (one per generated scenario), by name, in family order."""
+def suite_studies(
+    families: Sequence[str] | None = None, methods: Sequence[str] = SUITE_METHODS
+) -> dict[str, Study]:
+    """The suite's studies (one per generated scenario), by name, in family order.
+
+    ``methods`` other than :data:`SUITE_METHODS` run other presets on the same studies
+    (``suite-learned``: ``crs-aet+`` and ``crs-aet-learned+``); the run keys name the
+    method, so they share a results database with the suite and its ``crs-aet+`` runs.
+    """
     names = list(FAMILIES) if families is None else list(families)
-    methods = _presets(SUITE_METHODS)
+    presets = _presets(methods)
     out = {}
     for fam in names:
         for g in GENERATOR_SEEDS:
@@ -58,7 +65,7 @@ def suite_studies(families: Sequence[str] | None = None) -> dict[str, Study]:
             out[name] = Study(
                 name,
                 sc,
-                methods,
+                presets,
                 baseline=DEFAULT_METHOD,
                 focus=DEFAULT_METHOD,
                 title=f"Suite {SUITE_VERSION}: {sc.name}",

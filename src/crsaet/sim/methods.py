@@ -137,6 +137,17 @@ for _name in PAPER_WITH_PREDICTION:
         }
     )
 
+# The learned predictor (message passing on the grid graph, prediction/learned.py) in the
+# default method: crs-aet+ with only the prediction kind changed, so that a paired
+# comparison with crs-aet+ on the same seeds measures the predictor alone.
+PRESETS["crs-aet-learned+"] = PRESETS["crs-aet+"].with_overrides(
+    {
+        "name": "crs-aet-learned+",
+        "description": "crs-aet+ with the learned predictor (message passing on the grid graph)",
+        "prediction": {"kind": P.LEARNED},
+    }
+)
+
 
 METHODS: Registry[MethodConfig] = Registry("crsaet.methods", "method")
 """Method presets by name; entry-point group ``crsaet.methods``."""
