@@ -16,18 +16,13 @@ def test_no_library_module_sets_a_matplotlib_backend() -> None:
     assert offenders == []
 
 
-# Known to be too long, to be split: the prediction study (chases, scoring, tables) moved
-# onto the simulator whole; its split into chase / scoring / tables modules is open work.
-LEAVING = {"experiments/prediction_study.py"}
-
-
 def test_no_source_file_is_longer_than_600_lines() -> None:
     long = {
         str(p.relative_to(SRC)): n
         for p in SRC.rglob("*.py")
         if (n := len(p.read_text().splitlines())) > 600
     }
-    assert set(long) <= LEAVING, long
+    assert long == {}
 
 
 def test_the_engine_has_no_oracle_branch() -> None:

@@ -13,7 +13,7 @@ from rich.markup import escape
 from rich.table import Table
 
 if TYPE_CHECKING:
-    from crsaet.experiments.prediction_study import PredictionStudyResult
+    from crsaet.experiments.prediction_tables import PredictionStudyResult
 
 console = Console()
 
@@ -25,7 +25,7 @@ class TargetSource(StrEnum):
 
 def render(result: PredictionStudyResult) -> list[Table]:
     """The study's tables as rich tables (Table 9, Table 10 with references, Table 11)."""
-    from crsaet.experiments.prediction_study import pm
+    from crsaet.experiments.prediction_tables import pm
 
     tables = []
     n = len(result.seeds)

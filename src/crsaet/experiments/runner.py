@@ -40,7 +40,7 @@ class RunSpec:
     seed: int
     task: str = "mission"
     """What a worker runs: ``"mission"`` (:class:`~crsaet.sim.engine.Mission`) or
-    ``"chase"`` (one run of the prediction study, :mod:`crsaet.experiments.prediction_study`)."""
+    ``"chase"`` (one run of the prediction study, :mod:`crsaet.experiments.prediction_scoring`)."""
     options: dict[str, Any] | None = None
     """Task options (the chase settings); they must be part of ``study`` to identify a run."""
 
@@ -83,7 +83,7 @@ def execute(payload: dict[str, Any]) -> dict[str, Any]:
     """
     try:
         if payload.get("task", "mission") == "chase":
-            from crsaet.experiments.prediction_study import execute_chase
+            from crsaet.experiments.prediction_scoring import execute_chase
 
             return {"status": "ok", "result": execute_chase(payload)}
         from crsaet.sim.engine import Mission

@@ -153,7 +153,7 @@ def training_data(
 ) -> TrainingData:
     """Simulate the training chases and cut their windows (module doc)."""
     from crsaet.config import ReplayConfig
-    from crsaet.experiments.prediction_study import (
+    from crsaet.experiments.prediction_chase import (
         StudySettings,
         chase_scenario,
         sdd_settings,
