@@ -125,10 +125,18 @@ def register(app: typer.Typer) -> None:
         db: Annotated[
             Path | None, typer.Option(help="Results database (resumable); default: temporary")
         ] = None,
+        evade: Annotated[
+            bool,
+            typer.Option(
+                "--evade",
+                help="--targets sdd: layer evasion (Eq. 4-6) on the replayed tracks "
+                "(simulated targets always evade)",
+            ),
+        ] = False,
     ) -> None:
         """Tables 9, 10 and 11 of the prediction variants on chases simulated with the
         mission's world, sensing and comms: simulated evasive targets or replayed SDD tracks."""
-        from crsaet.errors import Interrupted, signal_seen
+        from crsaet.errors import CrsAetError, Interrupted, signal_seen
         from crsaet.experiments.prediction_study import (
             StudySettings,
             default_variants,
@@ -147,9 +155,14 @@ def register(app: typer.Typer) -> None:
         if db is not None:
             check_out_file(db, "--db")
         if targets is TargetSource.SDD:
-            settings = sdd_settings(str(sdd_root(sdd_root_opt)))
+            settings = sdd_settings(str(sdd_root(sdd_root_opt)), evade=evade)
             variants = table9_variants() + table10_variants() + learned_variants()
-            name = "prediction_study_sdd"
+            name = "prediction_study_sdd_evade" if evade else "prediction_study_sdd"
+        elif evade:
+            raise CrsAetError(
+                "--evade layers evasion on replayed tracks; give --targets sdd (simulated "
+                "targets always evade)"
+            )
         else:
             settings, variants, name = StudySettings(), default_variants(), "prediction_study"
         try:
@@ -186,3 +199,49 @@ def register(app: typer.Typer) -> None:
             console.print(escape(f"tables written to {out}"), highlight=False)
         if figures is not None:
             console.print(escape(f"figures written to {figures}"), highlight=False)
+
+    @app.command("map-evolution")
+    def map_evolution_cmd(
+        out: Annotated[Path, typer.Option(help="PNG to write")] = Path("fig14_map_evolution.png"),
+        scenario: Annotated[
+            str, typer.Option(help="Built-in scenario name or path to a .toml")
+        ] = "prediction",
+        seed: Annotated[int, typer.Option(min=0, help="Run seed (0 or more)")] = 0,
+        steps: Annotated[
+            str, typer.Option(help="Comma-separated steps, one row each (the paper's: 10,30,50)")
+        ] = "10,30,50",
+        targets: Annotated[
+            TargetSource,
+            typer.Option(help="replayed SDD tracks with evasion on top, or simulated evaders"),
+        ] = TargetSource.SDD,
+        sdd_root_opt: Annotated[
+            Path | None,
+            typer.Option("--sdd-root", help="SDD root folder (default: $CRSAET_SDD_ROOT)"),
+        ] = None,
+    ) -> None:
+        """Fig. 14: the fleet's probability maps at a few steps of a crs-aet+ mission,
+        grid-only (no prediction) against graph-enhanced (DG-Prediction)."""
+        from crsaet.errors import CrsAetError
+        from crsaet.experiments.map_evolution import (
+            map_evolution,
+            sdd_scenario,
+            write_map_evolution,
+        )
+        from crsaet.outputs import check_out_file
+        from crsaet.scenarios import resolve
+
+        try:
+            wanted = [int(s) for s in steps.split(",") if s.strip()]
+        except ValueError:
+            raise CrsAetError(
+                f"--steps {steps!r}: give comma-separated whole steps, e.g. 10,30,50"
+            ) from None
+        check_out_file(out, "--out")
+        sc = resolve(scenario)
+        if targets is TargetSource.SDD:
+            sc = sdd_scenario(sc, str(sdd_root(sdd_root_opt)), seed)
+        with console.status("running 2 missions ..."):
+            evolution = map_evolution(sc, seed, wanted)
+        path = write_map_evolution(evolution, out)
+        ran = ", ".join(f"{label} {n} steps" for label, n in evolution.steps.items())
+        console.print(escape(f"wrote {path} ({sc.name}, seed {seed}: {ran})"), highlight=False)
