@@ -191,3 +191,39 @@ def test_with_identity_target_graph_nu_only_rescales_mu(
     a = Imraa(AllocationConfig(mu=mu, nu=nu), scenario(n, t)).allocate(know, tr)
     b = Imraa(AllocationConfig(mu=mu / (1 + nu), nu=0.0), scenario(n, t)).allocate(know, tr)
     np.testing.assert_array_equal(a.target, b.target)
+
+
+@settings(max_examples=40, deadline=None)
+@given(n=st.integers(1, 8), t=st.integers(1, 6), seed=st.integers(0, 10**6))
+def test_heard_scope_equals_the_global_auction_when_everyone_hears_everyone(
+    n: int, t: int, seed: int
+) -> None:
+    know, tr = random_case(np.random.default_rng(seed), n, t, p_inactive=0.2, comm_radius=None)
+    glob = Imraa(AllocationConfig(), scenario(n, t))
+    heard = Imraa(AllocationConfig(auction_scope="heard"), scenario(n, t))
+    for _ in range(2):  # and again with the claims heard at the first step
+        assert heard.allocate(know, tr).target.tolist() == glob.allocate(know, tr).target.tolist()
+
+
+def test_heard_scope_assumes_no_bid_beyond_radio_range_and_ages_claims() -> None:
+    cfg = AllocationConfig(n_max=1, auction_scope="heard", auction_memory=2)
+    est = np.array([[[1000.0, 1000.0]], [[1000.0, 1000.0]]])
+    near = np.array([[900.0, 1000.0, 0.0], [1100.0, 1000.0, 0.0]])
+    far = np.array([[900.0, 1000.0, 0.0], [3000.0, 1000.0, 0.0]])
+
+    def at(step: int, poses: np.ndarray) -> list[int]:
+        k = knowledge(poses, comm_radius=500.0, n_targets=1)
+        k = type(k)(step, k.poses, k.active, k.neighbours, found=k.found)
+        return imraa.allocate(k, tracks(est)).target.tolist()
+
+    # out of range from the start: nothing says the other's bid arrives, both take it
+    imraa = Imraa(cfg, scenario(2, 1))
+    assert at(0, far) == [0, 0]
+    # in range: one target, capacity one, the nearer bidder wins (tie: lower index)
+    imraa = Imraa(cfg, scenario(2, 1))
+    assert at(0, near) == [0, -1]
+    assert at(1, near) == [0, -1]
+    # apart: UAV 1 respects the claim it heard at step 1 for auction_memory = 2 steps
+    assert at(2, far) == [0, -1]
+    assert at(3, far) == [0, -1]
+    assert at(4, far) == [0, 0]  # then the claim is stale and ages out

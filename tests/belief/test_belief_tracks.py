@@ -199,3 +199,23 @@ def test_track_reacquires_a_target_detected_beyond_its_gate(reacquire: bool) -> 
         assert err == 0.0
     else:  # SPEC gate only: the track coasts north and never sees the detection
         assert err > 400.0
+
+
+@pytest.mark.parametrize("search", [True, False])
+def test_lost_track_is_searched_for_where_it_can_have_gone(search: bool) -> None:
+    """No fix anywhere: reacquire_search moves the track to the likeliest reachable cell."""
+    cfg = PredictionConfig(reacquire=True, reacquire_search=search)
+    tr = Tracker(GRID, cfg, SCEN)
+    tr.start(Report(0, 0, (3030.0, 3030.0), math.pi / 2, 8.0))
+    hint = GRID.cell_at([3530.0, 3030.0])  # 500 m east: beyond the gate, below a fix
+    unreachable = GRID.cell_at([5500.0, 3030.0])  # more likely, but too far to be reached
+    for _ in range(8):
+        p = flat(0.05)
+        p[:, hint] = 0.6
+        p[:, unreachable] = 0.7
+        t = tr.update(p, knowledge(FAR))
+    err = float(np.hypot(*(t.position[0, 0] - GRID.center(hint))))
+    if search:
+        assert err == 0.0
+    else:  # the gate result: the track coasts north from the report
+        assert err > 400.0

@@ -78,9 +78,17 @@ def goals_of(tracks: Tracks, target: NDArray[np.int64]) -> NDArray[np.float64]:
 
 
 def auction(
-    model: UtilityModel, price: float, max_rounds: int, min_bid: float | None, fill_first: bool
+    model: UtilityModel,
+    price: float,
+    max_rounds: int,
+    min_bid: float | None,
+    fill_first: bool,
+    load0: NDArray[np.int64] | None = None,
 ) -> tuple[NDArray[np.int64], int]:
     """Run Algorithm 1 on a prepared :class:`UtilityModel`.
+
+    ``load0`` (default zeros) is the load each target already carries from UAVs outside
+    the auction (the ``heard`` scope: claims of UAVs last heard a few steps ago).
 
     Returns:
         ``(target, rounds)``: the assigned target per UAV (-1 for none) and the number of
@@ -91,7 +99,7 @@ def auction(
     n_uav, n_t = eligible.shape
     n_max = model.config.n_max
     target = np.full(n_uav, -1, dtype=np.int64)
-    load = np.zeros(n_t, dtype=np.int64)
+    load = np.zeros(n_t, dtype=np.int64) if load0 is None else load0.astype(np.int64)
     level = 1 if fill_first else n_max
     rounds = 0
     while rounds < max_rounds:
@@ -141,13 +149,20 @@ class Imraa:
         self.config = config
         self.max_turn = scenario.uav.max_turn
         self.n_targets = scenario.n_targets
+        n = scenario.n_uavs
+        self._claim = np.full(n, -1, dtype=np.int64)
+        self._heard_claim = np.full((n, n), -1, dtype=np.int64)
+        self._heard_at = np.full((n, n), -(10**9), dtype=np.int64)
 
     def allocate(self, knowledge: Knowledge, tracks: Tracks) -> Assignment:
         """Assign each active UAV at most one target from its own track estimates."""
         check_inputs(knowledge, tracks, self.n_targets)
         c = self.config
         model = UtilityModel.build(c, knowledge, tracks, self.max_turn)
-        target, rounds = auction(model, c.price, c.max_rounds, c.min_bid, c.fill_first)
+        if c.auction_scope == "heard":
+            target, rounds = self._heard_auction(knowledge, tracks)
+        else:
+            target, rounds = auction(model, c.price, c.max_rounds, c.min_bid, c.fill_first)
         zero = np.zeros(tracks.n_targets, dtype=np.int64)
         return Assignment(
             target=target,
@@ -156,3 +171,47 @@ class Imraa:
             propagated=model.propagated(zero),
             rounds=rounds,
         )
+
+    def _heard_auction(self, knowledge: Knowledge, tracks: Tracks) -> tuple[NDArray[np.int64], int]:
+        """``auction_scope = "heard"``: each UAV's own result of the auction it can run.
+
+        UAV i auctions with the active UAVs it hears now (itself and its neighbours, each
+        bidding on its own estimates, propagation over the graph among them); targets that
+        other UAVs claimed when i last heard them, at most ``auction_memory`` steps ago,
+        start with that load. Claims travel with the messages: heard one step later.
+        """
+        c = self.config
+        active = np.asarray(knowledge.active, dtype=bool)
+        nb = np.asarray(knowledge.neighbours, dtype=bool) & active[None, :]
+        np.fill_diagonal(nb, False)
+        step = int(knowledge.step)
+        self._heard_claim = np.where(nb, self._claim[None, :], self._heard_claim)
+        self._heard_at = np.where(nb, step, self._heard_at)
+        target = np.full(knowledge.n_uavs, -1, dtype=np.int64)
+        rounds = 0
+        for i in np.flatnonzero(active):
+            hears = nb[i].copy()
+            hears[i] = True
+            members = np.flatnonzero(hears)  # ascending: ties go to the lower index, as globally
+            sub = Knowledge(
+                knowledge.step,
+                knowledge.poses[members],
+                knowledge.active[members],
+                knowledge.neighbours[np.ix_(members, members)],
+                found=knowledge.found,
+            )
+            sub_tracks = Tracks(
+                tracks.position[members],
+                tracks.heading[members],
+                tracks.speed[members],
+                tracks.valid[members],
+            )
+            fresh = (step - self._heard_at[i] <= c.auction_memory) & (self._heard_claim[i] >= 0)
+            fresh[members] = False
+            load0 = np.bincount(self._heard_claim[i, fresh], minlength=tracks.n_targets)
+            model = UtilityModel.build(c, sub, sub_tracks, self.max_turn)
+            got, r = auction(model, c.price, c.max_rounds, c.min_bid, c.fill_first, load0)
+            target[i] = got[np.searchsorted(members, i)]
+            rounds = max(rounds, r)
+        self._claim = target.copy()
+        return target, rounds

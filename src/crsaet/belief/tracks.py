@@ -200,7 +200,10 @@ class Tracker:
     that UAV i knows (itself and its neighbours) within R_t of the estimate, sliding along
     the border like the targets do; with none in range the last heading is kept (or, with
     ``config.adaptive``, the direction of the track's own smoothed motion when it moves);
-    the speed is the report's.
+    the speed is the report's. With ``config.reacquire``, a track whose gate holds no fix
+    jumps to a fix in the disc the target can have reached since the last one; with
+    ``config.reacquire_search`` as well, a lost track with no fix in that disc moves to its
+    most probable cell (the likeliest place the motion model allows), not the gate's.
 
     Args:
         grid: the search grid.
@@ -322,7 +325,8 @@ class Tracker:
                 )
                 found_again = prob[lost, alt] >= self.fix_threshold
                 sub = cells[~fixed]
-                sub[found_again] = alt[found_again]
+                take = found_again | self.config.reacquire_search
+                sub[take] = alt[take]
                 cells[~fixed] = sub
                 fixed[~fixed] = found_again
             t.position[rows, j] = self.grid.center(cells)

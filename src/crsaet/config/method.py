@@ -98,6 +98,10 @@ class PredictionConfig(Frozen):
     """When no cell of the gate holds a fix (one detection's evidence over the background),
     search the disc the target can have reached since the track's last fix for one (False:
     the SPEC §5.1 gate only)."""
+    reacquire_search: bool = False
+    """Beyond the paper, with ``reacquire``: a track with no fix in that disc is searched
+    for at the disc's most probable cell (ties: nearest the dead-reckoned position) rather
+    than at the gate's (docs/prediction.md)."""
 
 
 class AllocatorKind(StrEnum):
@@ -159,6 +163,28 @@ class AllocationConfig(Frozen):
     dhba_load_term: bool = True
     """DHBA: keep Eq. 31's load term as slot values rho (1 - k / n_max) of the k-th copy of
     each target; False drops the term."""
+    auction_scope: Literal["global", "heard"] = "global"
+    """IMRAA: "global" = one auction over every active UAV (every bid arrives, the paper);
+    "heard" = each UAV auctions with the UAVs it hears now, counting the targets others
+    claimed when last heard (at most ``auction_memory`` steps ago) as taken."""
+    auction_memory: Annotated[int, Field(ge=0)] = 5
+    """[steps] How long a target claim heard from a UAV now out of range is respected."""
+    coverage_tasks: bool = False
+    """Beyond the paper: UAVs the auction leaves without a target bid on search regions
+    valued on their own maps, deconflicted one UAV per region (docs/allocation.md)."""
+    coverage_map: Literal["probability", "uncertainty"] = "probability"
+    """The map a region is valued on: the predicted probability or the uncertainty."""
+    coverage_region: PositiveFloat = 1600.0
+    """[m] Side of a square search region (default 2 R_s: one sensor footprint wide)."""
+    coverage_distance: PositiveFloat = 3000.0
+    """[m] Distance scale of a region's score v exp(-d / coverage_distance)."""
+    coverage_hysteresis: NonNegFloat = 0.2
+    """Relative bonus of the region a UAV held at the previous step (against dithering)."""
+    coverage_deconflict: Literal["global", "heard"] = "global"
+    """"global": one region auction over every idle UAV; "heard": each UAV auctions only
+    with the UAVs it hears now, and avoids the regions others claimed when last heard."""
+    coverage_memory: Annotated[int, Field(ge=0)] = 5
+    """[steps] How long a claim heard from a UAV now out of range is respected."""
 
     @model_validator(mode="before")
     @classmethod

@@ -211,6 +211,8 @@ class Mission:
         """The choice phase of the decision: allocation and planning."""
         st = self.stages
         assignment = st.allocator.allocate(know, st.allocation_tracks.tracks(tracks, know))
+        if st.coverage is not None:
+            assignment = st.coverage.assign(assignment, know, prior, self.beliefs.unc)
         plan = self.stages.planner.plan(
             PlanningContext(know, prior, self.beliefs.unc, assignment), self.rng["planner"]
         )

@@ -16,6 +16,7 @@ from typing import Any
 
 from crsaet.allocation import ALLOCATORS, make_allocator
 from crsaet.allocation.base import Allocator
+from crsaet.allocation.coverage import CoverageTasks
 from crsaet.belief.tracks import Tracker
 from crsaet.config import (
     AllocationConfig,
@@ -198,6 +199,8 @@ class Stages:
     predictor: Predictor
     allocator: Allocator
     planner: Planner
+    coverage: CoverageTasks | None = None
+    """Search regions for the UAVs left without a target (``allocation.coverage_tasks``)."""
 
 
 def build_stages(method: MethodConfig, scenario: Scenario, world: World) -> Stages:
@@ -216,4 +219,7 @@ def build_stages(method: MethodConfig, scenario: Scenario, world: World) -> Stag
         predictor=make_predictor(method.prediction, known),
         allocator=make_allocator(method.allocation, known),
         planner=make_planner(method.planner, known),
+        coverage=(
+            CoverageTasks(method.allocation, known) if method.allocation.coverage_tasks else None
+        ),
     )
