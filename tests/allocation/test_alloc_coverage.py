@@ -159,3 +159,19 @@ def test_cli_runs_with_coverage_tasks_and_refuses_a_bad_map(
     )  # fmt: skip
     assert bad.returncode == 2
     assert "coverage_map" in bad.stderr and "Traceback" not in bad.stderr
+
+
+def test_a_fix_no_track_explains_gets_the_nearest_idle_uav_and_its_cell_as_goal() -> None:
+    sc = _square(2)
+    cfg = AllocationConfig(coverage_tasks=True, coverage_map="uncertainty")
+    know = _know(sc, [[200, 100], [1000, 100]], 5000.0)
+    prob = np.full((2, sc.grid.n_cells), 0.5)
+    unc = np.ones((2, sc.grid.n_cells))
+    suspect = sc.grid.cell_at([3000.0, 3300.0])
+    prob[:, suspect] = 0.85  # one detection's evidence over 0.5 (the fix threshold is 0.8)
+    a = CoverageTasks(cfg, sc).assign(Assignment.unassigned(2, 1), know, prob, unc)
+    assert a.goal[1].tolist() == sc.grid.center(suspect).tolist()  # UAV 1 is nearer
+    assert np.hypot(*(a.goal[0] - sc.grid.center(suspect))) > 1000.0
+    off = cfg.model_copy(update={"coverage_fixes": False})
+    a = CoverageTasks(off, sc).assign(Assignment.unassigned(2, 1), know, prob, unc)
+    assert sc.grid.center(suspect).tolist() not in a.goal.tolist()

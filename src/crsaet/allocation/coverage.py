@@ -10,7 +10,11 @@ region the UAV held at the previous step,
 where ``v_ir`` is the mean over the region's cells of UAV i's predicted probability map
 (``coverage_map = "probability"``: unsearched ground and reported targets weigh most) or
 of its uncertainty map (``"uncertainty"``: ground not seen for a long time), and ``d_ir``
-the distance from the UAV to the region's centre. Regions are deconflicted like target
+the distance from the UAV to the region's centre. With ``coverage_fixes`` a region
+holding a *fix* on the UAV's predicted map (a cell with one detection's evidence over the
+background, as for the tracker) comes before every other, the nearest first, and its goal
+is that most probable cell: a detection that no track explains (no intel, a late target)
+gets its confirming look. Regions are deconflicted like target
 tasks: each region takes one UAV, the highest bidder (ties: lower UAV index), round after
 round; regions whose centre lies in a no-fly zone's cost radius, or that hold the goal of a
 UAV assigned to a target, are not offered. The winner's goal is its region's centre; its
@@ -116,6 +120,15 @@ class CoverageTasks:
             axis=-1,
         )
         self.region_of_cell = region
+        order = np.argsort(region, kind="stable")
+        self._cells = np.split(order, np.cumsum(np.bincount(region, minlength=n_r))[:-1])
+        # a fix: one detection's evidence over the background (as the tracker's)
+        b, pd, pf = (
+            scenario.prior.background,
+            scenario.uav.detection_prob,
+            scenario.uav.false_alarm_prob,
+        )
+        self.fix_threshold = pd * b / (pd * b + pf * (1.0 - b)) - 1e-9
         self.grid = grid
         allowed = np.ones(n_r, dtype=bool)
         for z in scenario.no_fly_zones:
@@ -131,7 +144,14 @@ class CoverageTasks:
     def n_regions(self) -> int:
         return int(self.centre.shape[0])
 
-    def scores(self, knowledge: Knowledge, uavs: IntArray, maps: FloatArray) -> FloatArray:
+    def fixes(self, uavs: IntArray, prior: FloatArray) -> BoolArray:
+        """``(len(uavs), R)``: which regions hold a fix on each UAV's predicted map."""
+        hit = (prior[uavs] >= self.fix_threshold).astype(np.float64)
+        return np.asarray(self.mean_op.T @ hit.T).T > 0.0
+
+    def scores(
+        self, knowledge: Knowledge, uavs: IntArray, maps: FloatArray, fixes: BoolArray
+    ) -> FloatArray:
         """``(len(uavs), R)`` region scores of the given UAVs on their own maps."""
         c = self.config
         value = np.asarray(self.mean_op.T @ maps[uavs].T).T
@@ -143,6 +163,8 @@ class CoverageTasks:
         held = self._held[uavs]
         has = held >= 0
         s[np.flatnonzero(has), held[has]] *= 1.0 + c.coverage_hysteresis
+        if c.coverage_fixes:  # a region with a fix comes first, the nearest first
+            s = np.where(fixes, 2.0 + c.coverage_hysteresis + np.exp(-d / c.coverage_distance), s)
         return s
 
     def assign(
@@ -170,7 +192,8 @@ class CoverageTasks:
         held = np.full(target.shape[0], -1, dtype=np.int64)
         if idle.size:
             maps = prior if c.coverage_map == "probability" else unc
-            score = self.scores(knowledge, idle, maps)
+            fixes = self.fixes(idle, prior)
+            score = self.scores(knowledge, idle, maps, fixes)
             if c.coverage_deconflict == "global":
                 open_ = np.broadcast_to(self.allowed, score.shape).copy()
                 open_[:, goal_region[tasked]] = False
@@ -181,6 +204,12 @@ class CoverageTasks:
         goal = assignment.goal.copy()
         got = np.flatnonzero(held >= 0)
         goal[got] = self.centre[held[got]]
+        if c.coverage_fixes:  # to a fix region: its most probable cell
+            for i in got:
+                cells = self._cells[held[i]]
+                best = cells[np.argmax(prior[i, cells])]
+                if prior[i, best] >= self.fix_threshold:
+                    goal[i] = self.grid.center(best)
         return dataclasses.replace(assignment, goal=goal)
 
     def _heard_auction(

@@ -174,6 +174,8 @@ class AllocationConfig(Frozen):
     valued on their own maps, deconflicted one UAV per region (docs/allocation.md)."""
     coverage_map: Literal["probability", "uncertainty"] = "probability"
     """The map a region is valued on: the predicted probability or the uncertainty."""
+    coverage_fixes: bool = True
+    """Regions holding a fix (one detection's evidence) come first; the goal is the fix."""
     coverage_region: PositiveFloat = 1600.0
     """[m] Side of a square search region (default 2 R_s: one sensor footprint wide)."""
     coverage_distance: PositiveFloat = 3000.0
