@@ -104,7 +104,7 @@ def main() -> None:
     cfg = PlannerConfig()
     print(
         f"scenario1: {sc.n_uavs} UAVs, {sc.grid.n_cells} cells, P = {cfg.horizon}, "
-        f"{cfg.particles} particles x {cfg.iterations} iterations"
+        f"{cfg.pso.particles} particles x {cfg.pso.iterations} iterations"
     )
 
     # --- synthetic case
@@ -116,11 +116,11 @@ def main() -> None:
     # --- parts of one swarm evaluation (synthetic case)
     act = np.arange(sc.n_uavs)
     obj = planner.objective(ctx, act)
-    x0 = rng.uniform(-planner.max_turn, planner.max_turn, (sc.n_uavs, cfg.particles, 3))
+    x0 = rng.uniform(-planner.max_turn, planner.max_turn, (sc.n_uavs, cfg.pso.particles, 3))
     flat = np.ascontiguousarray(x0.reshape(-1, 3).T)
-    poses = np.repeat(ctx.knowledge.poses, cfg.particles, axis=0)
+    poses = np.repeat(ctx.knowledge.poses, cfg.pso.particles, axis=0)
     x, y, _ = planner.motion.rollout_steps(poses, flat)
-    cand = np.repeat(act, cfg.particles)
+    cand = np.repeat(act, cfg.pso.particles)
     reps = 50 * args.repeat
     for name, fn in [
         ("  one swarm evaluation (Eq. 18, 140 cand.)", lambda: obj(x0)),

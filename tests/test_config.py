@@ -131,7 +131,8 @@ def test_method_table_is_checked_when_the_scenario_loads(tmp_path: Path) -> None
         load_scenario(write(tmp_path, MINIMAL + "\n[method.planner]\nhorizn = 3\n"))
     assert "planner.horizn: unknown key" in str(exc.value) and "horizon" in str(exc.value)
     ok = load_scenario(write(tmp_path, MINIMAL + "\n[method.planner]\nhorizon = 2\n"))
-    assert ok.method == {"planner": {"horizon": 2}}
+    assert ok.method is not None and ok.method.values() == {"planner": {"horizon": 2}}
+    assert ok.method.planner.horizon == 2 and ok.method.prediction is None
 
 
 def test_the_scenario_grid_is_built_once_per_area() -> None:

@@ -16,6 +16,7 @@ import signal
 import sys
 import tomllib
 import traceback
+import warnings
 from pathlib import Path
 from types import FrameType
 from typing import Annotated, Any
@@ -27,6 +28,7 @@ from rich.table import Table
 
 from crsaet.config import MEMORY_LIMIT_ENV, MethodConfig, parse_bytes
 from crsaet.errors import (
+    ConfigDeprecationWarning,
     CrsAetError,
     Interrupted,
     InvariantError,
@@ -340,13 +342,31 @@ def _version() -> str:
     return crsaet.__version__
 
 
+def _show_warning(
+    message: Warning | str,
+    category: type[Warning],
+    filename: str,
+    lineno: int,
+    file: Any = None,
+    line: str | None = None,
+) -> None:
+    """A deprecated key is one ``warning: ...`` line; other warnings keep Python's format."""
+    if issubclass(category, ConfigDeprecationWarning):
+        sys.stderr.write(f"warning: {message}\n")
+    else:
+        sys.stderr.write(warnings.formatwarning(message, category, filename, lineno, line))
+
+
 def main(argv: list[str] | None = None) -> None:
     """Entry point: every outcome ends in the exit status the policy promises."""
     click_exception, aborts = _click_exceptions()
     stops: tuple[type[BaseException], ...] = (*aborts, KeyboardInterrupt)
     previous = signal.signal(signal.SIGTERM, _on_sigterm)
     try:
-        rv = app(args=argv, prog_name="crsaet", standalone_mode=False)
+        with warnings.catch_warnings():
+            warnings.simplefilter("default", ConfigDeprecationWarning)
+            warnings.showwarning = _show_warning
+            rv = app(args=argv, prog_name="crsaet", standalone_mode=False)
     except Interrupted as exc:
         sys.stderr.write(f"interrupted: {exc}\n")
         raise SystemExit(128 + exc.signum) from None

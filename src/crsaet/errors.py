@@ -27,6 +27,13 @@ class StoreError(CrsAetError):
     """A results database that cannot be opened, is corrupt or belongs to something else."""
 
 
+class ConfigDeprecationWarning(DeprecationWarning):
+    """A configuration key that still works but has a new name (the message names it).
+
+    The command line prints each one as one ``warning: ...`` line on stderr.
+    """
+
+
 class InvariantError(RuntimeError):
     """A checked model invariant was violated (a bug, never a user error).
 

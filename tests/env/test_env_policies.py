@@ -16,7 +16,7 @@ from crsaet.scenarios import resolve
 from crsaet.sim.engine import Mission
 from crsaet.sim.methods import get_method
 
-FAST = {"planner": {"particles": 8, "iterations": 6}}
+FAST = {"planner": {"pso": {"particles": 8, "iterations": 6}}}
 
 
 def overrides(method: str) -> dict[str, Any] | None:

@@ -178,7 +178,7 @@ def test_the_layer_guards_with_the_planners_separation_guard() -> None:
 def test_guarding_a_methods_guarded_commands_changes_neither_them_nor_the_commitments(
     scenario: str, method: str
 ) -> None:
-    fast = {"planner": {"particles": 8, "iterations": 6}} if method == "crs-aet+" else None
+    fast = {"planner": {"pso": {"particles": 8, "iterations": 6}}} if method == "crs-aet+" else None
     env = parallel_env(scenario, method=method, method_overrides=fast, max_steps=40)
     policy = MethodPolicy(method, fast)
     obs, _ = env.reset(seed=2)
@@ -247,7 +247,7 @@ def test_episodes_replay_after_reset() -> None:
 def test_a_method_without_the_guarantee_is_guarded_like_an_agent() -> None:
     """With ``planner.separation_guard`` off the planner has no guard to share: the layer
     guards the method's commands with its own."""
-    off = {"planner": {"separation_guard": False}}
+    off = {"planner": {"safety": {"separation_guard": False}}}
     sc = crowd()
     unguarded = Mission(sc, get_method("greedy", off), 0, record=False).run()
     sep = unguarded.min_separation_m

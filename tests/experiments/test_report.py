@@ -49,7 +49,7 @@ def test_separation_studies_pair_each_method_with_itself_unguarded() -> None:
     for s in studies:
         (off_label, off), (on_label, on) = s.methods
         assert s.baseline == off_label == f"{on_label} unguarded" and s.focus == on_label
-        assert on.planner.separation_guard and not off.planner.separation_guard
+        assert on.planner.safety.separation_guard and not off.planner.safety.separation_guard
         assert on.model_copy(update={"planner": off.planner}) == off
     assert all(
         s.methods[1][1].name in ("imraa", "crs-aet") for s in resolve_studies("separation-paper")
@@ -85,7 +85,7 @@ def test_every_sensitivity_variant_is_paired_with_itself_unguarded() -> None:
     for s in studies:
         (off_label, off), (on_label, on) = s.methods
         assert off_label == f"{on_label} unguarded" and s.baseline == off_label
-        assert on.planner.separation_guard and not off.planner.separation_guard
+        assert on.planner.safety.separation_guard and not off.planner.safety.separation_guard
         assert on.model_copy(update={"planner": off.planner}) == off
         study = s.name.removeprefix("separation-").removesuffix(f"-{on_label}")
         paired.add((study, on_label, on))

@@ -144,7 +144,7 @@ def test_report_uses_only_the_current_configuration(tmp_path: Path) -> None:
     with ResultStore(tmp_path / "r.sqlite") as store:
         run_specs(study.specs([0, 1]), store)
         # an older definition of the same label: another method configuration
-        old = RunSpec("t", sc, "sweep", get_method("sweep", {"planner": {"sweep_overlap": 0.3}}), 2)
+        old = RunSpec("t", sc, "sweep", get_method("sweep", {"planner": {"sweep": {"overlap": 0.3}}}), 2)
         store.put_ok(old.key, {"bogus": True})
         (row,) = summarise(study, store)
         assert row.runs == 2
@@ -157,14 +157,14 @@ def test_method_identity_ignores_defaults_but_not_changes() -> None:
         "t",
         resolve("scenario1"),
         "crs-aet",
-        get_method("crs-aet", {"planner": {"separation_guard": True}}),
+        get_method("crs-aet", {"planner": {"safety": {"separation_guard": True}}}),
         0,
     ).key
     other = RunSpec(
         "t",
         resolve("scenario1"),
         "crs-aet",
-        get_method("crs-aet", {"planner": {"w_assign": 10.0}}),
+        get_method("crs-aet", {"planner": {"weights": {"w_assign": 10.0}}}),
         0,
     ).key
     assert base.method_hash == same.method_hash != other.method_hash

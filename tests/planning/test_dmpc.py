@@ -9,7 +9,7 @@ from collections.abc import Callable
 import numpy as np
 import pytest
 
-from crsaet.config import PlannerConfig, Scenario
+from crsaet.config import PlannerConfig, PlannerWeights, PsoConfig, Scenario
 from crsaet.geometry.angles import wrap
 from crsaet.planning.base import PlanningContext
 from crsaet.planning.dmpc import DcRto, turn_towards
@@ -20,7 +20,7 @@ from crsaet.world.zones import clearance
 
 MakeScenario = Callable[..., Scenario]
 MakeContext = Callable[..., PlanningContext]
-FAST = PlannerConfig(particles=8, iterations=12)
+FAST = PlannerConfig(pso=PsoConfig(particles=8, iterations=12))
 
 
 def blob(
@@ -108,7 +108,7 @@ def test_a_uav_heading_straight_at_a_zone_never_enters(
     )
     sc = make_scenario([tuple(start)], zones=[zone])
     prob = blob(sc, (3300.0, 3000.0), 500.0, 0.85)
-    planner = DcRto(PlannerConfig(w5=w5), sc, model)
+    planner = DcRto(PlannerConfig(weights=PlannerWeights(w5=w5)), sc, model)
     worst, flagged = fly(planner, lambda p: make_context(sc, p, prob), start, model, [zone], 20)
     assert worst >= 0.0
     assert not flagged
@@ -124,7 +124,7 @@ def test_the_corridor_between_two_zones_is_never_entered(
     sc = make_scenario([tuple(start)], zones=zones)
     prob = blob(sc, (3600.0, 3000.0), 400.0, 0.85)
     for w5 in (1e5, 0.0):
-        planner = DcRto(PlannerConfig(w5=w5), sc, model)
+        planner = DcRto(PlannerConfig(weights=PlannerWeights(w5=w5)), sc, model)
         worst, flagged = fly(planner, lambda p: make_context(sc, p, prob), start, model, zones, 25)
         assert worst >= 0.0 and not flagged
 
@@ -207,7 +207,7 @@ def test_plan_shapes_inactive_uavs_and_warm_start(
     assert plan.commands[1] == 0.0 and np.isnan(plan.value[1]) and not plan.unsafe[1]
     np.testing.assert_array_equal(plan.commands, plan.horizon[:, 0])
     assert np.all(np.abs(plan.horizon) <= model.max_turn)
-    assert plan.evaluations == 2 * FAST.particles * FAST.iterations
+    assert plan.evaluations == 2 * FAST.pso.particles * FAST.pso.iterations
     # The plan is kept and shifted by one step for the next step's warm start and for the
     # neighbours' predicted trajectories.
     shifted = planner.shifted_plans()

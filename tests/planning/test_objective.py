@@ -300,13 +300,13 @@ def test_objective_is_the_weighted_sum_of_the_reference_terms(
             assert terms.target[i, k] == pytest.approx(jt, abs=1e-6)
             assert terms.information[i, k] == pytest.approx(jf, abs=1e-6)
     expected = (
-        cfg.w1 * terms.target
-        + cfg.w2 * terms.information
-        - cfg.w3 * terms.turn
-        - cfg.w4 * terms.collision
-        - cfg.w5 * terms.zone
-        - cfg.w_border * terms.border
-        + cfg.w_assign * terms.assignment
+        cfg.weights.w1 * terms.target
+        + cfg.weights.w2 * terms.information
+        - cfg.weights.w3 * terms.turn
+        - cfg.weights.w4 * terms.collision
+        - cfg.weights.w5 * terms.zone
+        - cfg.weights.w_border * terms.border
+        + cfg.weights.w_assign * terms.assignment
     )
     np.testing.assert_allclose(terms.total, expected, rtol=1e-12)
     np.testing.assert_allclose(terms.turn, np.abs(dpsi).sum(-1))

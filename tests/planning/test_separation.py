@@ -76,9 +76,9 @@ def starts_separated(sc: Scenario) -> bool:
 # (no coverage reward, no soft repulsion C2), so only the guarantee keeps them apart.
 ATTRACT: dict[str, Any] = {
     "allocation": {"kind": "imraa", "n_max": 5},
-    "planner": {"w1": 0.0, "w2": 0.0, "w4": 0.0, "w_assign": 1000.0},
+    "planner": {"weights": {"w1": 0.0, "w2": 0.0, "w4": 0.0, "w_assign": 1000.0}},
 }
-SMALL_SWARM = {"particles": 8, "iterations": 10}
+SMALL_SWARM = {"pso": {"particles": 8, "iterations": 10}}
 METHODS = {
     "dcrto": get_method("dcrto", {**ATTRACT, "planner": {**ATTRACT["planner"], **SMALL_SWARM}}),
     "greedy": get_method("greedy", ATTRACT),
@@ -89,7 +89,7 @@ METHODS = {
 def fly(sc: Scenario, method: str, seed: int = 0, guard: bool = True) -> Any:
     m = METHODS[method]
     if not guard:
-        m = m.with_overrides({"planner": {"separation_guard": False}})
+        m = m.with_overrides({"planner": {"safety": {"separation_guard": False}}})
     return Mission(sc, m, seed, record=False).run()
 
 
@@ -307,7 +307,7 @@ def test_the_guarantee_changes_a_mission_where_soft_c2_passes_a_few_metres() -> 
 
     sc = resolve("scenario1").model_copy(update={"max_steps": 60})
     soft = Mission(
-        sc, get_method("crs-aet+", {"planner": {"separation_guard": False}}), 1005, record=False
+        sc, get_method("crs-aet+", {"planner": {"safety": {"separation_guard": False}}}), 1005, record=False
     ).run()
     hard = Mission(sc, get_method("crs-aet+"), 1005, record=False).run()
     assert soft.min_separation_m is not None and soft.min_separation_m < D_SAFE / 2

@@ -14,7 +14,7 @@ from crsaet.scenarios import resolve
 from crsaet.sim.engine import Mission, rng_streams
 from crsaet.sim.methods import get_method, preset_names
 
-FAST = {"planner": {"particles": 8, "iterations": 6}}
+FAST = {"planner": {"pso": {"particles": 8, "iterations": 6}}}
 
 
 def fast(name: str) -> object:

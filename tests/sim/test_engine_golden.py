@@ -29,7 +29,7 @@ from crsaet.sim.engine import Mission
 from crsaet.sim.methods import get_method
 
 GOLDEN = Path(__file__).parent / "data" / "engine_golden.json"
-FAST = {"planner": {"particles": 8, "iterations": 6}}
+FAST = {"planner": {"pso": {"particles": 8, "iterations": 6}}}
 SAMPLE = [
     (scenario, method, seed)
     for scenario in ("scenario1", "scenario2", "scenario3")

@@ -4,8 +4,9 @@ from __future__ import annotations
 
 import types
 import typing
+import warnings
 from enum import Enum
-from typing import Annotated, Any
+from typing import Annotated, Any, ClassVar
 
 from pydantic import (
     BaseModel,
@@ -14,7 +15,10 @@ from pydantic import (
     ValidationError,
     ValidationInfo,
     field_validator,
+    model_validator,
 )
+
+from crsaet.errors import ConfigDeprecationWarning
 
 PositiveFloat = Annotated[float, Field(gt=0.0)]
 NonNegFloat = Annotated[float, Field(ge=0.0)]
@@ -87,6 +91,18 @@ class Frozen(BaseModel):
         frozen=True, extra="forbid", validate_default=True, allow_inf_nan=False
     )
 
+    legacy_keys: ClassVar[dict[str, tuple[str, str]]] = {}
+    """Deprecated keys that still load: old key -> (group, key) of the nested model."""
+    key_path: ClassVar[str] = ""
+    """Where the model sits in a method or scenario, to name keys in messages."""
+
+    @model_validator(mode="before")
+    @classmethod
+    def _legacy_keys(cls, data: Any) -> Any:
+        if cls.legacy_keys and isinstance(data, dict):
+            return upgrade_keys(cls, data)
+        return data
+
     @field_validator("*", mode="before")
     @classmethod
     def _strict_scalars(cls, value: Any, info: ValidationInfo) -> Any:
@@ -100,6 +116,82 @@ class Frozen(BaseModel):
             if why is not None:
                 raise ValueError(why)
         return value
+
+
+def upgrade_keys(model: type[BaseModel], data: dict[str, Any]) -> dict[str, Any]:
+    """``data`` with every deprecated key of ``model`` (and of its sub-models) moved to its
+    new place, each with a :class:`~crsaet.errors.ConfigDeprecationWarning` naming the new key.
+
+    Raises:
+        Problems: an old key and its new key are both given.
+    """
+    out = dict(data)
+    for key, value in data.items():
+        sub = _sub_model(model, key)
+        if sub is not None and isinstance(value, dict):
+            out[key] = upgrade_keys(sub, value)
+    legacy: dict[str, tuple[str, str]] = getattr(model, "legacy_keys", {})
+    where = getattr(model, "key_path", "")
+    prefix = f"{where}." if where else ""
+    problems: list[tuple[tuple[str | int, ...], str]] = []
+    for old in [k for k in out if k in legacy]:
+        group, new = legacy[old]
+        value = out.pop(old)
+        target = out.get(group)
+        target = target.model_dump() if isinstance(target, BaseModel) else dict(target or {})
+        if new in target:
+            problems.append(
+                (
+                    (old,),
+                    f"{prefix}{old} is the deprecated name of {prefix}{group}.{new}, which is "
+                    f"given too; keep only {prefix}{group}.{new}",
+                )
+            )
+            continue
+        target[new] = value
+        out[group] = target
+        warnings.warn(
+            f"{prefix}{old} is deprecated; write {prefix}{group}.{new}",
+            ConfigDeprecationWarning,
+            stacklevel=2,
+        )
+    if problems:
+        raise Problems(problems)
+    return out
+
+
+def legacy_layout(model: type[BaseModel], data: dict[str, Any]) -> dict[str, Any]:
+    """The inverse of :func:`upgrade_keys`: ``data`` (a dump of ``model``) with every value
+    that has a deprecated flat key back under that key, and groups left empty removed.
+
+    Stored identities are computed in this layout, so nesting keys changes no identity.
+    """
+    out = dict(data)
+    for key, value in data.items():
+        sub = _sub_model(model, key)
+        if sub is not None and isinstance(value, dict):
+            out[key] = legacy_layout(sub, value)
+    for old, (group, new) in getattr(model, "legacy_keys", {}).items():
+        target = out.get(group)
+        if isinstance(target, dict) and new in target:
+            target = dict(target)
+            out[old] = target.pop(new)
+            out[group] = target
+    for group in {g for g, _ in getattr(model, "legacy_keys", {}).values()}:
+        if out.get(group) == {}:
+            del out[group]
+    return out
+
+
+def _sub_model(model: type[BaseModel], key: str) -> type[BaseModel] | None:
+    """The model class of field ``key`` of ``model`` (through ``X | None``), if it has one."""
+    field = model.model_fields.get(key)
+    if field is None:
+        return None
+    for c in (field.annotation, *typing.get_args(field.annotation)):
+        if isinstance(c, type) and issubclass(c, BaseModel):
+            return c
+    return None
 
 
 # --------------------------------------------------------------------------- errors

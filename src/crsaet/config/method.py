@@ -2,14 +2,19 @@
 
 from __future__ import annotations
 
+import copy
 import math
 from enum import StrEnum
-from typing import Annotated, Any, Literal, Self
+from typing import Annotated, Any, ClassVar, Literal, Self
 
 from pydantic import (
     AfterValidator,
+    BaseModel,
     Field,
+    ModelWrapValidatorHandler,
+    PrivateAttr,
     ValidationError,
+    create_model,
     model_validator,
 )
 
@@ -18,7 +23,10 @@ from crsaet.config.base import (
     NonNegFloat,
     PositiveFloat,
     Problems,
+    _sub_model,
     format_validation_error,
+    legacy_layout,
+    upgrade_keys,
 )
 from crsaet.errors import MethodError
 
@@ -185,13 +193,9 @@ class PlannerKind(StrEnum):
     SWEEP = "sweep"
 
 
-class PlannerConfig(Frozen):
-    """Planning stage parameters (SPEC §7)."""
+class PlannerWeights(Frozen):
+    """Weights of the DC-RTO objective's terms (SPEC §7, Eq. 21)."""
 
-    kind: Annotated[str, _builtin_name(PlannerKind)] = PlannerKind.DCRTO
-    """A registered planner's name (``crsaet methods`` lists them)."""
-    horizon: Annotated[int, Field(ge=1, le=10)] = 3
-    """P = N [steps]."""
     w1: float = 100.0
     """Weight of J_T."""
     w2: float = 80.0
@@ -206,32 +210,94 @@ class PlannerConfig(Frozen):
     """w_A, weight of the progress towards the assigned target [per step of d]."""
     w_border: float = 1.0e3
     """Weight of the soft border cost [per m outside]."""
+
+
+class RepulsionConfig(Frozen):
+    """The neighbour repulsion of the collision cost C2 (SPEC §7, Eq. 13)."""
+
+    gain: NonNegFloat = 1.0
+    """k_f of Eq. 13."""
+    decay: NonNegFloat = 0.1
+    """omega_f of Eq. 13 per D_safe: F = k_f exp(-omega_f D / D_safe) (docs/planning.md)."""
+    sector: Annotated[float, Field(gt=0.0, le=math.pi)] = 0.75 * math.pi
+    """phi_max [rad]: half-angle of the sector ahead in which neighbours repel."""
+
+
+class PsoConfig(Frozen):
+    """The particle swarm that maximises the DC-RTO objective (:mod:`crsaet.planning.pso`).
+
+    These are the only PSO defaults: :func:`crsaet.planning.pso.maximise` reads them here.
+    """
+
     particles: Annotated[int, Field(ge=2)] = 20
     iterations: Annotated[int, Field(ge=1)] = 50
     inertia: float = 0.72
     cognitive: float = 1.49
     social: float = 1.49
-    sweep_overlap: Annotated[float, Field(ge=0.0, lt=1.0)] = 0.1
-    """Fraction of a sweep lane's width shared with the next lane."""
     velocity_clamp: Annotated[float, Field(gt=0.0, le=1.0)] = 0.25
-    """PSO speed limit per iteration, as a fraction of the box width 2 dpsi_max."""
-    repulsion_gain: NonNegFloat = 1.0
-    """k_f of Eq. 13 (C2)."""
-    repulsion_decay: NonNegFloat = 0.1
-    """omega_f of Eq. 13 per D_safe: F = k_f exp(-omega_f D / D_safe) (docs/planning.md)."""
-    repulsion_sector: Annotated[float, Field(gt=0.0, le=math.pi)] = 0.75 * math.pi
-    """phi_max [rad]: half-angle of the sector ahead in which neighbours repel (C2)."""
-    greedy_candidates: Annotated[int, Field(ge=2)] = 15
-    """Heading changes the greedy planner compares, evenly spread over +-dpsi_max."""
-    safety_candidates: Annotated[int, Field(ge=3)] = 61
-    """First commands examined when the optimised one fails the no-fly-zone check."""
-    safety_samples: Annotated[int, Field(ge=2)] = 16
+    """Speed limit per iteration, as a fraction of the box width 2 dpsi_max."""
+
+
+class GreedyConfig(Frozen):
+    """The one-step greedy reference planner (:mod:`crsaet.planning.greedy`)."""
+
+    candidates: Annotated[int, Field(ge=2)] = 15
+    """Heading changes compared, evenly spread over +-dpsi_max."""
+
+
+class SweepConfig(Frozen):
+    """The parallel-track sweep reference planner (:mod:`crsaet.planning.sweep`)."""
+
+    overlap: Annotated[float, Field(ge=0.0, lt=1.0)] = 0.1
+    """Fraction of a lane's width shared with the next lane."""
+
+
+class SafetyConfig(Frozen):
+    """The guards every planner's command passes: no-fly zones and separation."""
+
+    candidates: Annotated[int, Field(ge=3)] = 61
+    """First commands examined when the planned one fails the no-fly-zone check."""
+    samples: Annotated[int, Field(ge=2)] = 16
     """Path samples per step in the no-fly-zone and separation checks."""
     separation_guard: bool = True
     """Beyond the paper: the separation guarantee (docs/planning.md). Every UAV's committed
     plan (this step, then a loiter circle) stays D_safe from its neighbours' committed
     plans; lower UAV ids have right of way; zones take priority. False leaves the paper's
     soft C2 alone."""
+
+
+class PlannerConfig(Frozen):
+    """Planning stage parameters (SPEC §7), one group per concern."""
+
+    legacy_keys: ClassVar[dict[str, tuple[str, str]]] = {
+        **{w: ("weights", w) for w in ("w1", "w2", "w3", "w4", "w5", "w_assign", "w_border")},
+        **{
+            k: ("pso", k)
+            for k in ("particles", "iterations", "inertia", "cognitive", "social")
+        },
+        "velocity_clamp": ("pso", "velocity_clamp"),
+        "repulsion_gain": ("repulsion", "gain"),
+        "repulsion_decay": ("repulsion", "decay"),
+        "repulsion_sector": ("repulsion", "sector"),
+        "greedy_candidates": ("greedy", "candidates"),
+        "sweep_overlap": ("sweep", "overlap"),
+        "safety_candidates": ("safety", "candidates"),
+        "safety_samples": ("safety", "samples"),
+        "separation_guard": ("safety", "separation_guard"),
+    }
+    """The flat keys of before the groups (deprecated): old key -> (group, key)."""
+    key_path: ClassVar[str] = "planner"
+
+    kind: Annotated[str, _builtin_name(PlannerKind)] = PlannerKind.DCRTO
+    """A registered planner's name (``crsaet methods`` lists them)."""
+    horizon: Annotated[int, Field(ge=1, le=10)] = 3
+    """P = N [steps]."""
+    weights: PlannerWeights = PlannerWeights()
+    repulsion: RepulsionConfig = RepulsionConfig()
+    pso: PsoConfig = PsoConfig()
+    greedy: GreedyConfig = GreedyConfig()
+    sweep: SweepConfig = SweepConfig()
+    safety: SafetyConfig = SafetyConfig()
 
 
 class MethodConfig(Frozen):
@@ -260,19 +326,84 @@ class MethodConfig(Frozen):
         return self
 
     def with_overrides(
-        self, overrides: dict[str, Any] | None, source: str = "method"
+        self, overrides: dict[str, Any] | MethodOverrides | None, source: str = "method"
     ) -> MethodConfig:
         """Return a copy with nested overrides applied (and validated).
 
-        ``source`` names where the overrides came from in an error (``--set``).
+        Deprecated keys are moved to their new place first (a
+        :class:`~crsaet.errors.ConfigDeprecationWarning` names each). ``source`` names
+        where the overrides came from in an error (``--set``).
         """
+        if isinstance(overrides, MethodOverrides):
+            overrides = overrides.values()
         if not overrides:
             return self
-        data = _deep_merge(self.model_dump(), overrides)
         try:
+            data = _deep_merge(self.model_dump(), upgrade_keys(MethodConfig, overrides))
             return MethodConfig.model_validate(data)
+        except Problems as exc:
+            raise MethodError(
+                "\n".join(f"{source}: {'.'.join(map(str, loc))}: {m}" for loc, m in exc.problems)
+            ) from None
         except ValidationError as exc:
             raise MethodError(format_validation_error(exc, source, MethodConfig)) from None
+
+
+def identity(method: MethodConfig) -> dict[str, Any]:
+    """The method's non-default values, in the flat key layout of before the planner groups.
+
+    What identifies a method in the results store: an option added with a default, or a key
+    moved into a group, leaves every stored identity unchanged.
+    """
+    return legacy_layout(MethodConfig, method.model_dump(mode="json", exclude_defaults=True))
+
+
+def _partial(model: type[BaseModel]) -> type[Frozen]:
+    """``model`` with every key optional (None = not given), sub-models partial too.
+
+    Each given value is validated as in ``model`` (types, bounds, deprecated keys).
+    """
+    fields: dict[str, Any] = {}
+    for key, info in model.model_fields.items():
+        sub = _sub_model(model, key)
+        ann: Any = _partial(sub) if sub is not None else info.annotation
+        if sub is None and info.metadata:
+            ann = Annotated[(ann, *info.metadata)]
+        fields[key] = (ann | None, Field(default=None, description=info.description))
+    name = model.__name__.removesuffix("Config") + "Overrides"
+    partial = create_model(name, __base__=Frozen, **fields)
+    partial.legacy_keys = getattr(model, "legacy_keys", {})
+    partial.key_path = getattr(model, "key_path", "")
+    return partial
+
+
+class MethodOverrides(_partial(MethodConfig)):  # type: ignore[misc]  # generated fields
+    """A scenario's ``[method]`` table: any key of :class:`MethodConfig`, each optional.
+
+    Every given value is validated where it stands (``method.planner.pso.particles``);
+    :meth:`values` gives the nested overrides for :meth:`MethodConfig.with_overrides`. The
+    table as written is kept (:attr:`source`): a scenario's content hash is computed from
+    it, so stored results stay current whichever key names the table uses.
+    """
+
+    _source: dict[str, Any] = PrivateAttr(default_factory=dict)
+
+    @model_validator(mode="wrap")
+    @classmethod
+    def _keep_source(cls, data: Any, handler: ModelWrapValidatorHandler[Self]) -> Self:
+        out = handler(data)
+        if isinstance(data, dict):
+            out._source = copy.deepcopy(data)
+        return out
+
+    @property
+    def source(self) -> dict[str, Any]:
+        """The table as written (deprecated keys included)."""
+        return copy.deepcopy(self._source)
+
+    def values(self) -> dict[str, Any]:
+        """The given values as nested overrides, deprecated keys moved to their new place."""
+        return self.model_dump(exclude_unset=True)
 
 
 def _deep_merge(base: dict[str, Any], extra: dict[str, Any]) -> dict[str, Any]:

@@ -12,6 +12,7 @@ from pydantic import (
     Field,
     PrivateAttr,
     ValidationError,
+    field_serializer,
     model_validator,
 )
 
@@ -24,7 +25,7 @@ from crsaet.config.base import (
     Problems,
     located_problems,
 )
-from crsaet.config.method import MethodConfig, _deep_merge
+from crsaet.config.method import MethodConfig, MethodOverrides, _deep_merge
 from crsaet.geometry.grid import Grid
 
 
@@ -257,7 +258,7 @@ class Scenario(Frozen):
     prior: PriorConfig = PriorConfig()
     comms: CommsConfig = CommsConfig()
     target_model: TargetModelConfig = TargetModelConfig()
-    method: dict[str, Any] | None = None
+    method: MethodOverrides | None = None
     """Optional overrides of the method preset (see :class:`MethodConfig`)."""
     geo: GeoConfig | None = None
     """Optional geo-reference of the local frame (``[geo]``), used by exports only."""
@@ -323,7 +324,9 @@ class Scenario(Frozen):
                     )
         if self.method:
             try:
-                MethodConfig.model_validate(_deep_merge(MethodConfig().model_dump(), self.method))
+                MethodConfig.model_validate(
+                    _deep_merge(MethodConfig().model_dump(), self.method.values())
+                )
             except ValidationError as exc:
                 problems += [
                     (("method", *loc), msg) for loc, msg in located_problems(exc, MethodConfig)
@@ -331,6 +334,11 @@ class Scenario(Frozen):
         if problems:
             raise Problems(problems)
         return self
+
+    @field_serializer("method")
+    def _method_as_written(self, method: MethodOverrides | None) -> dict[str, Any] | None:
+        # as written, so the content hash and a dumped scenario keep the user's table
+        return None if method is None else method.source
 
     # derived values
     @property

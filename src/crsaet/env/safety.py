@@ -108,14 +108,14 @@ class SafetyLayer:
         self, scenario: Scenario, *, enabled: bool = True, config: PlannerConfig | None = None
     ) -> None:
         cfg = config or PlannerConfig()
-        kin = Kinematics.build(scenario, cfg.safety_samples)
+        kin = Kinematics.build(scenario, cfg.safety.samples)
         self.scenario = scenario
         self.guard = kin.guard
         self.max_turn = kin.max_turn
         """The largest command [rad] the step model flies (the action bound)."""
-        self.candidates = np.linspace(-self.max_turn, self.max_turn, cfg.safety_candidates)
+        self.candidates = np.linspace(-self.max_turn, self.max_turn, cfg.safety.candidates)
         self.enabled = bool(enabled)
-        self.own = SeparationGuard(scenario, kin.model, kin.loiter, cfg.safety_samples)
+        self.own = SeparationGuard(scenario, kin.model, kin.loiter, cfg.safety.samples)
         """The layer's separation guard, used when the planner holds none."""
         self.separation = self.own
         """The separation guard whose committed plans the fleet flies."""

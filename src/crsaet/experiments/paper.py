@@ -218,7 +218,7 @@ def _guarded_pair(
     """``method`` with the separation guarantee (focus) against itself without (baseline),
     so the report's paired difference is the guarantee's cost in steps."""
     off = f"{label} unguarded"
-    unguarded = method.with_overrides({"planner": {"separation_guard": False}})
+    unguarded = method.with_overrides({"planner": {"safety": {"separation_guard": False}}})
     return Study(
         name,
         scenario,

@@ -18,7 +18,7 @@ from enum import StrEnum
 from typing import Any
 
 import crsaet
-from crsaet.config import MethodConfig, Scenario
+from crsaet.config import MethodConfig, Scenario, identity
 from crsaet.errors import CrsAetError
 from crsaet.experiments.store import ResultStore, RunKey
 from crsaet.parallel import ignore_interrupts, stop_now
@@ -72,8 +72,12 @@ class RunSpec:
 
 
 def method_identity(method: MethodConfig) -> dict[str, Any]:
-    """The method's non-default values: what identifies it in the results store."""
-    return method.model_dump(mode="json", exclude_defaults=True)
+    """The method's non-default values: what identifies it in the results store.
+
+    They are taken in the flat planner key layout of before the groups
+    (:func:`crsaet.config.identity`), so stores written before the nesting stay current.
+    """
+    return identity(method)
 
 
 def execute(payload: dict[str, Any]) -> dict[str, Any]:

@@ -89,7 +89,7 @@ class GuardedPlanner:
     """Base of the map-based planners: configuration, scenario and the fleet's kinematics.
 
     Sets ``config``, ``scenario``, ``model``, ``motion``, ``loiter``, ``guard``,
-    ``separation`` (the separation guarantee, None when ``planner.separation_guard`` is off)
+    ``separation`` (the separation guarantee, None when ``planner.safety.separation_guard`` is off)
     and ``max_turn`` (the largest command the step model flies, which may be below dpsi_max:
     the planners search only commands the UAV can actually fly).
     """
@@ -99,14 +99,14 @@ class GuardedPlanner:
     ) -> None:
         self.config = config
         self.scenario = scenario
-        kin = Kinematics.build(scenario, config.safety_samples, step_model)
+        kin = Kinematics.build(scenario, config.safety.samples, step_model)
         self.model = kin.model
         self.motion = kin.motion
         self.loiter = kin.loiter
         self.guard = kin.guard
         self.max_turn = kin.max_turn
         self.separation = (
-            SeparationGuard(scenario, kin.model, kin.loiter, config.safety_samples)
-            if config.separation_guard
+            SeparationGuard(scenario, kin.model, kin.loiter, config.safety.samples)
+            if config.safety.separation_guard
             else None
         )

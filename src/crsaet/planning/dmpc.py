@@ -18,7 +18,7 @@ whose step is safe; if no step is safe, the one with the largest clearance, and 
 reported in ``Plan.unsafe``. From a pose that passed, the loiter command itself always
 passes again, so once a UAV is in a safe state it never needs the last resort.
 
-Separation guarantee (beyond the paper, on by default; ``planner.separation_guard``): the
+Separation guarantee (beyond the paper, on by default; ``planner.safety.separation_guard``): the
 same check, in id order, also keeps each UAV's committed plan (the executed step, then a
 loiter circle) D_safe from the committed plans its neighbours broadcast
 (:class:`~crsaet.planning.safety.SeparationGuard`); the fallback is to continue one's own
@@ -61,7 +61,7 @@ class DcRto(GuardedPlanner):
         super().__init__(config, scenario, step_model)
         self.horizon = config.horizon
         self.last = np.zeros((scenario.n_uavs, self.horizon))
-        self._candidates = np.linspace(-self.max_turn, self.max_turn, config.safety_candidates)
+        self._candidates = np.linspace(-self.max_turn, self.max_turn, config.safety.candidates)
 
     def reset(self) -> None:
         """Forget the previous plans (start of a new mission)."""
@@ -195,12 +195,12 @@ class DcRto(GuardedPlanner):
             dim=self.horizon,
             bound=self.max_turn,
             rng=rng,
-            particles=cfg.particles,
-            iterations=cfg.iterations,
-            inertia=cfg.inertia,
-            cognitive=cfg.cognitive,
-            social=cfg.social,
-            velocity_clamp=cfg.velocity_clamp,
+            particles=cfg.pso.particles,
+            iterations=cfg.pso.iterations,
+            inertia=cfg.pso.inertia,
+            cognitive=cfg.pso.cognitive,
+            social=cfg.pso.social,
+            velocity_clamp=cfg.pso.velocity_clamp,
             seeds=self.seeds(know.poses[act], shifted[act], ctx.assignment.goal[act]),
         )
         sep_unsafe = np.zeros(n, dtype=bool)

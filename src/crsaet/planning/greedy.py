@@ -1,7 +1,7 @@
 """Greedy one-step planner (a reference, SPEC §7): the best admissible heading change now.
 
 Each active UAV compares a fixed set of heading changes evenly spread over
-``[-dpsi_max, dpsi_max]`` (``PlannerConfig.greedy_candidates``, 15 by default) and takes the
+``[-dpsi_max, dpsi_max]`` (``planner.greedy.candidates``, 15 by default) and takes the
 one maximising the one-step version of Eq. 18: the same objective functions as DC-RTO
 (:mod:`crsaet.planning.objective`) with a horizon of one step, so mostly
 ``w1 J_T + w2 J_F`` of the footprint it will observe next, minus the turn, collision,
@@ -39,7 +39,7 @@ class Greedy(GuardedPlanner):
         self, config: PlannerConfig, scenario: Scenario, step_model: StepMotion | None = None
     ) -> None:
         super().__init__(config, scenario, step_model)
-        self.candidates = np.linspace(-self.max_turn, self.max_turn, config.greedy_candidates)
+        self.candidates = np.linspace(-self.max_turn, self.max_turn, config.greedy.candidates)
 
     def plan(self, ctx: PlanningContext, rng: np.random.Generator) -> Plan:
         """This step's commands (``rng`` draws only lost plan messages, with message loss)."""

@@ -46,13 +46,12 @@ def build_objective(
     pairs = know.neighbours[uavs] & know.active[None, :]
     pairs &= np.arange(n)[None, :] != uavs[:, None]
     centers, _, cost_radius = zone_arrays(scenario.no_fly_zones)
+    w = config.weights
     return PlanningObjective(
         motion=motion,
         grid=scenario.grid,
         size=scenario.area.size,
-        weights=Weights(
-            config.w1, config.w2, config.w3, config.w4, config.w5, config.w_border, config.w_assign
-        ),
+        weights=Weights(w.w1, w.w2, w.w3, w.w4, w.w5, w.w_border, w.w_assign),
         poses=know.poses[uavs],
         prob=ctx.prob[uavs],
         unc=ctx.unc[uavs],
@@ -63,9 +62,9 @@ def build_objective(
         others=others[: horizon + 1],
         pairs=pairs,
         safe_distance=scenario.uav.safe_distance,
-        repulsion_gain=config.repulsion_gain,
-        repulsion_decay=config.repulsion_decay,
-        repulsion_sector=config.repulsion_sector,
+        repulsion_gain=config.repulsion.gain,
+        repulsion_decay=config.repulsion.decay,
+        repulsion_sector=config.repulsion.sector,
         zone_centers=centers,
         zone_cost_radius=cost_radius,
         loiter=loiter,

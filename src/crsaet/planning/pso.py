@@ -31,7 +31,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from crsaet.config import PlannerConfig
+from crsaet.config import PsoConfig
 
 F64 = NDArray[np.float64]
 
@@ -59,8 +59,8 @@ class PsoResult:
     history: F64
 
 
-_DEFAULTS = PlannerConfig()
-"""The PSO defaults live in :class:`~crsaet.config.PlannerConfig` only."""
+_DEFAULTS = PsoConfig()
+"""The PSO defaults live in :class:`~crsaet.config.PsoConfig` only."""
 
 
 def maximise(

@@ -1,7 +1,7 @@
 """Parallel-track (lawnmower) sweep: the search pattern of search-and-rescue practice.
 
 A reference that uses no probability map. The area is split into north-south lanes of
-width ``w = 2 R_s (1 - overlap)`` (``overlap`` = ``PlannerConfig.sweep_overlap``, 10 % by
+width ``w = 2 R_s (1 - overlap)`` (``overlap`` = ``planner.sweep.overlap``, 10 % by
 default, so adjacent footprints overlap by ``2 R_s overlap``); when there are fewer such
 lanes than UAVs, the area is split into one lane per UAV instead (narrower lanes, more
 overlap), so no UAV idles. Lanes are dealt to the active UAVs in contiguous blocks, blocks
@@ -60,13 +60,13 @@ class Sweep:
     def __init__(self, config: PlannerConfig, scenario: Scenario) -> None:
         self.config = config
         self.scenario = scenario
-        kin = Kinematics.build(scenario, config.safety_samples)
+        kin = Kinematics.build(scenario, config.safety.samples)
         self.guard = kin.guard
         self.max_turn = kin.max_turn
-        self.candidates = np.linspace(-self.max_turn, self.max_turn, config.safety_candidates)
+        self.candidates = np.linspace(-self.max_turn, self.max_turn, config.safety.candidates)
         self.separation = (
-            SeparationGuard(scenario, kin.model, kin.loiter, config.safety_samples)
-            if config.separation_guard
+            SeparationGuard(scenario, kin.model, kin.loiter, config.safety.samples)
+            if config.safety.separation_guard
             else None
         )
         d = scenario.step_distance
@@ -74,7 +74,7 @@ class Sweep:
         ly = scenario.area.size[1]
         self.y_ends = (min(2.0 * turn_radius, ly / 2), max(ly - 2.0 * turn_radius, ly / 2))
         self.lanes = lane_centres(
-            scenario.area.size[0], scenario.uav.sensor_radius, config.sweep_overlap, scenario.n_uavs
+            scenario.area.size[0], scenario.uav.sensor_radius, config.sweep.overlap, scenario.n_uavs
         )
         self.lookahead = LOOKAHEAD_STEPS * d
         self.capture = d
