@@ -62,16 +62,20 @@ def test_overrides_and_presets_with_flat_keys_equal_the_nested_ones() -> None:
     new = get_method("crs-aet", {"planner": {"pso": {"particles": 8}, "weights": {"w1": 0.0}}})
     assert old == new and new.planner.pso.particles == 8 and new.planner.weights.w1 == 0.0
     with pytest.warns(DeprecationWarning, match="planner.safety.separation_guard"):
-        preset = MethodConfig.model_validate({"name": "mine", "planner": {"separation_guard": False}})
+        preset = MethodConfig.model_validate(
+            {"name": "mine", "planner": {"separation_guard": False}}
+        )
     assert not preset.planner.safety.separation_guard
-    env = EnvConfig.build({"method": "sweep", "method_overrides": {"planner": {"sweep_overlap": 0.3}}})
+    env = EnvConfig.build(
+        {"method": "sweep", "method_overrides": {"planner": {"sweep_overlap": 0.3}}}
+    )
     with pytest.warns(DeprecationWarning, match="planner.sweep.overlap"):
         core = SearchCore("scenario1", env)
     assert core.method.planner.sweep.overlap == 0.3
 
 
 def test_an_old_key_and_its_new_key_together_is_an_error() -> None:
-    with pytest.raises(MethodError, match="keep only planner.pso.particles"):
+    with pytest.raises(MethodError, match=r"keep only planner\.pso\.particles"):
         get_method("crs-aet", {"planner": {"particles": 8, "pso": {"particles": 9}}})
 
 
@@ -103,7 +107,9 @@ def test_cli_set_with_a_flat_key_warns_once_and_runs_the_nested_method(tmp_path:
 def test_cli_unknown_keys_are_one_error_line_naming_the_allowed_ones(tmp_path: Path) -> None:
     r = crsaet("run", "scenario1", "--set", "planner.particlez=3", "--out", str(tmp_path))
     assert r.returncode == 2 and len(r.stderr.splitlines()) == 1
-    assert "planner.particlez: unknown key; allowed keys here: greedy, horizon, kind, pso" in r.stderr
+    assert (
+        "planner.particlez: unknown key; allowed keys here: greedy, horizon, kind, pso" in r.stderr
+    )
     r = crsaet("run", "scenario1", "--set", "planner.pso.speed=3", "--out", str(tmp_path))
     assert r.returncode == 2 and "planner.pso.speed: unknown key" in r.stderr
     assert "velocity_clamp" in r.stderr
@@ -130,12 +136,17 @@ def test_cli_scenario_table_with_flat_keys_warns_and_flies_the_nested_method(
 
 def test_method_table_is_typed_and_checked_with_key_paths(tmp_path: Path) -> None:
     p = tmp_path / "s.toml"
-    p.write_text(MINIMAL + "\n[method.planner.pso]\nparticles = 12\n[method.prediction]\ngamma = 0.2\n")
+    p.write_text(
+        MINIMAL + "\n[method.planner.pso]\nparticles = 12\n[method.prediction]\ngamma = 0.2\n"
+    )
     s = load_scenario(p)
     assert s.method is not None
     assert s.method.planner.pso.particles == 12 and s.method.planner.weights is None
     assert s.method.prediction.gamma == 0.2 and s.method.allocation is None
-    assert s.method.values() == {"planner": {"pso": {"particles": 12}}, "prediction": {"gamma": 0.2}}
+    assert s.method.values() == {
+        "planner": {"pso": {"particles": 12}},
+        "prediction": {"gamma": 0.2},
+    }
     p.write_text(MINIMAL + "\n[method.planner.pso]\nparticles = 1\n")
     with pytest.raises(ScenarioError, match=r"method\.planner\.pso\.particles: .*greater than"):
         load_scenario(p)

@@ -66,7 +66,7 @@ def _options(
 
 
 def parse_overrides(items: list[str] | None) -> dict[str, Any]:
-    """``["planner.w_assign=20", "prediction.kind=isotropic"]`` -> nested dict.
+    """``["planner.weights.w_assign=20", "prediction.kind=isotropic"]`` -> nested dict.
 
     Values are read as TOML values (numbers, booleans, strings, arrays); a bare word is a
     string.
@@ -74,7 +74,9 @@ def parse_overrides(items: list[str] | None) -> dict[str, Any]:
     out: dict[str, Any] = {}
     for item in items or []:
         if "=" not in item:
-            raise MethodError(f"--set {item!r}: expected KEY=VALUE, e.g. planner.w_assign=20")
+            raise MethodError(
+                f"--set {item!r}: expected KEY=VALUE, e.g. planner.weights.w_assign=20"
+            )
         key, raw = item.split("=", 1)
         try:
             value = tomllib.loads(f"v = {raw}")["v"]
@@ -83,7 +85,9 @@ def parse_overrides(items: list[str] | None) -> dict[str, Any]:
         node = out
         parts = key.strip().split(".")
         if not all(parts):
-            raise MethodError(f"--set {item!r}: empty key part; write e.g. planner.w_assign=20")
+            raise MethodError(
+                f"--set {item!r}: empty key part; write e.g. planner.weights.w_assign=20"
+            )
         for p in parts[:-1]:
             nxt = node.setdefault(p, {})
             if not isinstance(nxt, dict):
@@ -107,7 +111,7 @@ def method_from_options(name: str, overrides: list[str] | None) -> MethodConfig:
 ScenarioArg = Annotated[str, typer.Argument(help="Built-in scenario name or path to a .toml")]
 SetOpt = Annotated[
     list[str] | None,
-    typer.Option("--set", help="Method override KEY=VALUE, e.g. planner.w_assign=20"),
+    typer.Option("--set", help="Method override KEY=VALUE, e.g. planner.weights.w_assign=20"),
 ]
 
 

@@ -144,7 +144,9 @@ def test_report_uses_only_the_current_configuration(tmp_path: Path) -> None:
     with ResultStore(tmp_path / "r.sqlite") as store:
         run_specs(study.specs([0, 1]), store)
         # an older definition of the same label: another method configuration
-        old = RunSpec("t", sc, "sweep", get_method("sweep", {"planner": {"sweep": {"overlap": 0.3}}}), 2)
+        old = RunSpec(
+            "t", sc, "sweep", get_method("sweep", {"planner": {"sweep": {"overlap": 0.3}}}), 2
+        )
         store.put_ok(old.key, {"bogus": True})
         (row,) = summarise(study, store)
         assert row.runs == 2

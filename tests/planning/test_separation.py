@@ -307,7 +307,10 @@ def test_the_guarantee_changes_a_mission_where_soft_c2_passes_a_few_metres() -> 
 
     sc = resolve("scenario1").model_copy(update={"max_steps": 60})
     soft = Mission(
-        sc, get_method("crs-aet+", {"planner": {"safety": {"separation_guard": False}}}), 1005, record=False
+        sc,
+        get_method("crs-aet+", {"planner": {"safety": {"separation_guard": False}}}),
+        1005,
+        record=False,
     ).run()
     hard = Mission(sc, get_method("crs-aet+"), 1005, record=False).run()
     assert soft.min_separation_m is not None and soft.min_separation_m < D_SAFE / 2

@@ -271,10 +271,7 @@ class PlannerConfig(Frozen):
 
     legacy_keys: ClassVar[dict[str, tuple[str, str]]] = {
         **{w: ("weights", w) for w in ("w1", "w2", "w3", "w4", "w5", "w_assign", "w_border")},
-        **{
-            k: ("pso", k)
-            for k in ("particles", "iterations", "inertia", "cognitive", "social")
-        },
+        **{k: ("pso", k) for k in ("particles", "iterations", "inertia", "cognitive", "social")},
         "velocity_clamp": ("pso", "velocity_clamp"),
         "repulsion_gain": ("repulsion", "gain"),
         "repulsion_decay": ("repulsion", "decay"),

@@ -7,7 +7,7 @@ Every study names its scenario(s), its labelled methods and, for the report, its
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 from crsaet.config import MethodConfig, Scenario
 from crsaet.errors import CrsAetError
@@ -19,6 +19,10 @@ REFERENCES = ("sweep", "oracle")
 PLUS_PREDICTION = ("gp-baseline+", "dg-prediction+", "imraa-gaussian+", "crs-aet+")
 PLUS_SCENARIO = ("no-allocation+", "dhba+", "imraa+")
 """The peak-hold variants (beyond the paper), reported beside the paper's presets."""
+DRAWN_SEED = 0
+"""The seed whose missions a report draws (trajectory panels, maps, animation)."""
+MAX_PANELS = 12
+"""Studies with more methods than this get no trajectory panels (none are recorded)."""
 
 
 @dataclass(frozen=True)
@@ -45,7 +49,17 @@ class Study:
     title: str = ""
 
     def specs(self, seeds: Sequence[int]) -> list[RunSpec]:
-        return expand(self.name, self.scenario, self.methods, seeds)
+        """Every run; those the report draws (seed :data:`DRAWN_SEED` of every method, the
+        focus with its maps each step) store their recorded arrays."""
+        specs = expand(self.name, self.scenario, self.methods, seeds)
+        if len(self.methods) > MAX_PANELS:
+            return specs
+        return [
+            replace(s, record=True, map_every=1 if s.label == self.focus else 0)
+            if s.seed == DRAWN_SEED
+            else s
+            for s in specs
+        ]
 
 
 def _presets(names: Sequence[str]) -> tuple[tuple[str, MethodConfig], ...]:

@@ -30,7 +30,7 @@ from typing import Any
 import numpy as np
 from scipy import stats
 
-from crsaet.experiments.paper import Study
+from crsaet.experiments.paper import DRAWN_SEED, MAX_PANELS, Study
 from crsaet.experiments.store import ResultStore
 
 
@@ -269,11 +269,13 @@ def _curves(store: ResultStore, study: Study, key: str) -> dict[str, np.ndarray]
 
 def write_figures(
     study: Study, store: ResultStore, out: Path, *, trajectories: bool = True
-) -> list[Path]:
+) -> tuple[list[Path], str | None]:
     """Detection/coverage curves, trajectory panels (seed 0), probability maps and an animation.
 
-    The trajectory panels re-run seed 0 of every method (missions are not stored); the focus
-    method's run also records its maps each step and is animated (``{study}_mission.gif``).
+    Everything is drawn from the database: the panels from the recorded arrays stored with
+    seed 0 of every method, the maps and the animation from the focus method's (recorded
+    with its maps each step). Returns the figures and, when the database holds no such
+    arrays, one line saying why the panels are missing and how to get them.
     """
     from matplotlib.figure import Figure
 
@@ -295,15 +297,40 @@ def write_figures(
     p = out / f"{study.name}_curves.png"
     fig.savefig(p)
     written.append(p)
-    if trajectories and len(study.methods) <= 12:
-        written += _trajectory_panels(study, out)
-    return written
+    if not trajectories or len(study.methods) > MAX_PANELS:
+        return written, None
+    drawn = drawn_runs(study, store)
+    if drawn is None:
+        return written, (
+            f"Trajectory panels, maps and animation: this database holds no recorded "
+            f"seed-{DRAWN_SEED} missions of every method of {study.name} (it was written "
+            f"before runs stored them, or without seed {DRAWN_SEED}); run `crsaet experiment "
+            f"{study.name}` into a new --db to get them."
+        )
+    return written + _trajectory_panels(study, drawn, out), None
 
 
-def _trajectory_panels(study: Study, out: Path, seed: int = 0) -> list[Path]:
+Drawn = dict[str, tuple[dict[str, Any], dict[str, Any]]]
+"""Per method label: the stored result and recorded arrays of its drawn run."""
+
+
+def drawn_runs(study: Study, store: ResultStore) -> Drawn | None:
+    """The stored result and arrays of seed 0 of every method, or None if any is missing."""
+    from crsaet.experiments.runner import RunSpec
+
+    out: Drawn = {}
+    for label, method in study.methods:
+        key = RunSpec(study.name, study.scenario, label, method, DRAWN_SEED).key
+        result, traj = store.get(key), store.trajectory(key)
+        if result is None or traj is None:
+            return None
+        out[label] = ({**result, "method": method.name}, traj)
+    return out
+
+
+def _trajectory_panels(study: Study, drawn: Drawn, out: Path) -> list[Path]:
     from matplotlib.figure import Figure
 
-    from crsaet.sim.engine import Mission
     from crsaet.viz.trajectories import plot_trajectories
 
     n = len(study.methods)
@@ -311,46 +338,40 @@ def _trajectory_panels(study: Study, out: Path, seed: int = 0) -> list[Path]:
     rows = math.ceil(n / cols)
     fig = Figure(figsize=(4.2 * cols, 4.2 * rows), dpi=100)
     axes = fig.subplots(rows, cols, squeeze=False)
-    maps = None
-    focus_result = None
-    for ax, (label, method) in zip(axes.flat, study.methods, strict=False):
-        mission = Mission(study.scenario, method, seed, record=True)
-        assert mission.recorder is not None
-        if label == study.focus:
-            mission.recorder.map_every = 1  # for the animation
-        res = mission.run()
-        traj = mission.recorder.arrays()
+    for ax, (label, _) in zip(axes.flat, study.methods, strict=False):
+        result, traj = drawn[label]
         plot_trajectories(
-            study.scenario, traj, ax=ax, title=f"{label}: {res.steps_to_all or 'not all'} steps"
+            study.scenario,
+            traj,
+            ax=ax,
+            title=f"{label}: {result['steps_to_all'] or 'not all'} steps",
         )
-        if label == study.focus:
-            maps = traj
-            focus_result = res.to_dict()
     for ax in list(axes.flat)[n:]:
         ax.axis("off")
     fig.tight_layout()
     p = out / f"{study.name}_trajectories.png"
     fig.savefig(p)
     written = [p]
-    if maps is not None:
-        snaps = sorted(k for k in maps if k.startswith("prob_k"))
-        if snaps:
-            fig = Figure(figsize=(4.2 * len(snaps), 4), dpi=100)
-            axes = fig.subplots(1, len(snaps), squeeze=False)
-            grid = study.scenario.grid
-            lx, ly = study.scenario.area.size
-            for ax, key in zip(axes[0], snaps, strict=True):
-                fleet = maps[key].max(axis=0).reshape(grid.shape)
-                im = ax.imshow(
-                    fleet, origin="lower", extent=(0, lx, 0, ly), vmin=0, vmax=1, cmap="viridis"
-                )
-                ax.set_title(f"{study.focus}: max over UAVs, k = {key[6:]}", fontsize=9)
-            fig.colorbar(im, ax=axes[0].tolist(), shrink=0.8, label="existence probability")
-            p = out / f"{study.name}_maps.png"
-            fig.savefig(p)
-            written.append(p)
-    if maps is not None and focus_result is not None:
-        written.append(_animation(study, maps, focus_result, out))
+    if study.focus not in drawn:
+        return written
+    focus_result, maps = drawn[study.focus]
+    snaps = sorted(k for k in maps if k.startswith("prob_k"))
+    if snaps:
+        fig = Figure(figsize=(4.2 * len(snaps), 4), dpi=100)
+        axes = fig.subplots(1, len(snaps), squeeze=False)
+        grid = study.scenario.grid
+        lx, ly = study.scenario.area.size
+        for ax, key in zip(axes[0], snaps, strict=True):
+            fleet = maps[key].max(axis=0).reshape(grid.shape)
+            im = ax.imshow(
+                fleet, origin="lower", extent=(0, lx, 0, ly), vmin=0, vmax=1, cmap="viridis"
+            )
+            ax.set_title(f"{study.focus}: max over UAVs, k = {key[6:]}", fontsize=9)
+        fig.colorbar(im, ax=axes[0].tolist(), shrink=0.8, label="existence probability")
+        p = out / f"{study.name}_maps.png"
+        fig.savefig(p)
+        written.append(p)
+    written.append(_animation(study, maps, focus_result, out))
     return written
 
 
@@ -453,9 +474,12 @@ def _report_study(
         parts.append(markdown_table(study, rows))
         (out / f"{study.name}.csv").write_text(csv_text(rows))
         if figures:
+            note = None
             if study.name == "propagation":
                 p = propagation_map(study, store, out)
                 figs = [p] if p else []
             else:
-                figs = write_figures(study, store, out)
+                figs, note = write_figures(study, store, out)
             parts.append("\n".join(f"![{f.stem}]({f.name})" for f in figs) + "\n")
+            if note is not None:
+                parts.append(note + "\n")

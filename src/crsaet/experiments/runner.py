@@ -20,7 +20,7 @@ from typing import Any
 import crsaet
 from crsaet.config import MethodConfig, Scenario, identity
 from crsaet.errors import CrsAetError
-from crsaet.experiments.store import ResultStore, RunKey
+from crsaet.experiments.store import ResultStore, RunKey, pack_arrays
 from crsaet.parallel import ignore_interrupts, stop_now
 
 
@@ -43,6 +43,11 @@ class RunSpec:
     ``"chase"`` (one run of the prediction study, :mod:`crsaet.experiments.prediction_study`)."""
     options: dict[str, Any] | None = None
     """Task options (the chase settings); they must be part of ``study`` to identify a run."""
+    record: bool = False
+    """Store the mission's recorded arrays with its result (what a report draws from); it
+    does not change the result, so it is not part of the run's identity."""
+    map_every: int = 0
+    """With ``record``: also every UAV's map every N steps (for the report's animation)."""
 
     @property
     def key(self) -> RunKey:
@@ -68,6 +73,8 @@ class RunSpec:
             "seed": self.seed,
             "task": self.task,
             "options": self.options or {},
+            "record": self.record,
+            "map_every": self.map_every,
         }
 
 
@@ -94,10 +101,17 @@ def execute(payload: dict[str, Any]) -> dict[str, Any]:
 
         scenario = Scenario.model_validate(payload["scenario"])
         method = MethodConfig.model_validate(payload["method"])
-        res = Mission(scenario, method, int(payload["seed"]), record=False).run()
+        record = bool(payload.get("record", False))
+        mission = Mission(scenario, method, int(payload["seed"]), record=record)
+        if mission.recorder is not None:
+            mission.recorder.map_every = int(payload.get("map_every", 0))
+        res = mission.run()
         out = res.to_dict()
         out["method"] = payload["label"]
-        return {"status": "ok", "result": out}
+        done: dict[str, Any] = {"status": "ok", "result": out}
+        if mission.recorder is not None:
+            done["trajectory"] = pack_arrays(mission.recorder.arrays())
+        return done
     except Exception:
         return {"status": "failed", "traceback": traceback.format_exc()}
 
@@ -140,7 +154,7 @@ def run_specs(
 
     def record(spec: RunSpec, out: dict[str, Any]) -> None:
         if out["status"] == "ok":
-            store.put_ok(spec.key, out["result"])
+            store.put_ok(spec.key, out["result"], out.get("trajectory"))
         else:
             store.put_failed(spec.key, out["traceback"])
             prog.failed += 1

@@ -8,6 +8,7 @@ invocation.
 
 from __future__ import annotations
 
+import io
 import json
 import sqlite3
 import time
@@ -16,6 +17,9 @@ from contextlib import closing
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
 
 from crsaet.errors import StoreError
 from crsaet.outputs import dumps
@@ -39,7 +43,19 @@ CREATE TABLE IF NOT EXISTS runs (
     finished REAL NOT NULL,
     PRIMARY KEY (study, scenario_hash, method, method_hash, seed, version)
 );
+CREATE TABLE IF NOT EXISTS trajectories (
+    study TEXT NOT NULL,
+    scenario_hash TEXT NOT NULL,
+    method TEXT NOT NULL,
+    method_hash TEXT NOT NULL,
+    seed INTEGER NOT NULL,
+    version TEXT NOT NULL,
+    npz BLOB NOT NULL,
+    PRIMARY KEY (study, scenario_hash, method, method_hash, seed, version)
+);
 """
+"""``trajectories`` holds the recorded arrays of the runs a report draws (a compressed
+``.npz``, :mod:`crsaet.sim.recorder`); databases from before it simply have none."""
 
 
 @dataclass(frozen=True)
@@ -137,6 +153,9 @@ class ResultStore:
                     f"{self.path}: results schema {meta.get('schema_version')} is not "
                     f"{SCHEMA_VERSION}; use a new --db file"
                 )
+            if not self.readonly and "trajectories" not in tables:
+                with c:
+                    c.executescript(_SCHEMA)  # a database from before the table
             return
         with c:
             c.executescript(_SCHEMA)
@@ -184,9 +203,22 @@ class ResultStore:
                 ),
             )
 
-    def put_ok(self, key: RunKey, result: dict[str, Any]) -> None:
-        """Store a finished run (committed at once)."""
+    def put_ok(self, key: RunKey, result: dict[str, Any], trajectory: bytes | None = None) -> None:
+        """Store a finished run (committed at once), with its recorded arrays if any
+        (``trajectory``: a compressed ``.npz``, see :func:`pack_arrays`)."""
         self._put(key, "ok", dumps(result), None)
+        if trajectory is not None:
+            try:
+                with self._conn:
+                    self._conn.execute(
+                        "INSERT OR REPLACE INTO trajectories VALUES (?,?,?,?,?,?,?)",
+                        (*_key_values(key), trajectory),
+                    )
+            except sqlite3.OperationalError as exc:
+                raise StoreError(
+                    f"--db {self.path}: could not store the trajectory of {key.method} seed "
+                    f"{key.seed} ({exc})"
+                ) from None
 
     def put_failed(self, key: RunKey, traceback: str) -> None:
         """Store a run that raised, with its traceback."""
@@ -209,6 +241,25 @@ class ResultStore:
             (key.study, key.scenario_hash, key.method, key.method_hash, key.seed, key.version),
         ).fetchone()
         return json.loads(row[0]) if row is not None and row[0] else None
+
+    def trajectory(self, key: RunKey) -> dict[str, NDArray[np.generic]] | None:
+        """The recorded arrays of a stored run, or None (not recorded, or an older database)."""
+        if not self._has_trajectories():
+            return None
+        row = self._conn.execute(
+            "SELECT npz FROM trajectories WHERE study=? AND scenario_hash=? AND method=? AND "
+            "method_hash=? AND seed=? AND version=?",
+            _key_values(key),
+        ).fetchone()
+        return None if row is None else unpack_arrays(row[0])
+
+    def _has_trajectories(self) -> bool:
+        return (
+            self._conn.execute(
+                "SELECT 1 FROM sqlite_master WHERE type='table' AND name='trajectories'"
+            ).fetchone()
+            is not None
+        )
 
     def rows(self, study: str | None = None, status: str = "ok") -> Iterator[dict[str, Any]]:
         """Stored runs as dicts (``result`` decoded), in insertion order."""
@@ -243,3 +294,20 @@ class ResultStore:
         return int(
             self._conn.execute("SELECT COUNT(*) FROM runs WHERE status=?", (status,)).fetchone()[0]
         )
+
+
+def _key_values(key: RunKey) -> tuple[str, str, str, str, int, str]:
+    return (key.study, key.scenario_hash, key.method, key.method_hash, key.seed, key.version)
+
+
+def pack_arrays(arrays: dict[str, NDArray[np.generic]]) -> bytes:
+    """Arrays as the bytes of a compressed ``.npz`` (what :meth:`ResultStore.put_ok` stores)."""
+    buf = io.BytesIO()
+    np.savez_compressed(buf, **arrays)  # type: ignore[arg-type]
+    return buf.getvalue()
+
+
+def unpack_arrays(blob: bytes) -> dict[str, NDArray[np.generic]]:
+    """The inverse of :func:`pack_arrays`."""
+    with np.load(io.BytesIO(blob)) as data:
+        return {k: data[k] for k in data.files}

@@ -28,7 +28,7 @@ class Greedy(GuardedPlanner):
     """One-step greedy planner on each UAV's own map.
 
     Args:
-        config: planner parameters (weights, ``greedy_candidates``, ``safety_samples``).
+        config: planner parameters (``greedy.candidates``, ``safety.samples``).
         scenario: the mission.
         step_model: the world's step model (default: built from the scenario).
     """
