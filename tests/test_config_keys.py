@@ -57,8 +57,12 @@ def test_every_flat_key_loads_into_its_group_with_a_warning_naming_it() -> None:
 
 
 def test_overrides_and_presets_with_flat_keys_equal_the_nested_ones() -> None:
-    with pytest.warns(DeprecationWarning, match="write planner.pso.particles"):
+    with pytest.warns(DeprecationWarning) as caught:
         old = get_method("crs-aet", {"planner": {"particles": 8, "w1": 0.0}})
+    assert sorted(str(w.message) for w in caught) == [
+        "planner.particles is deprecated; write planner.pso.particles",
+        "planner.w1 is deprecated; write planner.weights.w1",
+    ]
     new = get_method("crs-aet", {"planner": {"pso": {"particles": 8}, "weights": {"w1": 0.0}}})
     assert old == new and new.planner.pso.particles == 8 and new.planner.weights.w1 == 0.0
     with pytest.warns(DeprecationWarning, match="planner.safety.separation_guard"):
