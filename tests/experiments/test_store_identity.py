@@ -40,7 +40,8 @@ def test_every_study_method_keeps_the_hash_of_before_the_groups() -> None:
         for name, st in studies.items()
         for label, m in st.methods
     }
-    assert now == PINNED
+    # studies added later have no pinned hash; every pinned one must still be there
+    assert {k: now.get(k) for k in PINNED} == PINNED
     guarded = [k for k in PINNED if k.startswith("separation-scenario1-sweep")]
     assert len({PINNED[k] for k in guarded}) == 2  # the guard is part of the identity
 
