@@ -16,6 +16,7 @@ import signal
 import sys
 import tomllib
 import traceback
+import warnings
 from pathlib import Path
 from types import FrameType
 from typing import Annotated, Any
@@ -27,6 +28,7 @@ from rich.table import Table
 
 from crsaet.config import MEMORY_LIMIT_ENV, MethodConfig, parse_bytes
 from crsaet.errors import (
+    ConfigDeprecationWarning,
     CrsAetError,
     Interrupted,
     InvariantError,
@@ -64,7 +66,7 @@ def _options(
 
 
 def parse_overrides(items: list[str] | None) -> dict[str, Any]:
-    """``["planner.w_assign=20", "prediction.kind=isotropic"]`` -> nested dict.
+    """``["planner.weights.w_assign=20", "prediction.kind=isotropic"]`` -> nested dict.
 
     Values are read as TOML values (numbers, booleans, strings, arrays); a bare word is a
     string.
@@ -72,7 +74,9 @@ def parse_overrides(items: list[str] | None) -> dict[str, Any]:
     out: dict[str, Any] = {}
     for item in items or []:
         if "=" not in item:
-            raise MethodError(f"--set {item!r}: expected KEY=VALUE, e.g. planner.w_assign=20")
+            raise MethodError(
+                f"--set {item!r}: expected KEY=VALUE, e.g. planner.weights.w_assign=20"
+            )
         key, raw = item.split("=", 1)
         try:
             value = tomllib.loads(f"v = {raw}")["v"]
@@ -81,7 +85,9 @@ def parse_overrides(items: list[str] | None) -> dict[str, Any]:
         node = out
         parts = key.strip().split(".")
         if not all(parts):
-            raise MethodError(f"--set {item!r}: empty key part; write e.g. planner.w_assign=20")
+            raise MethodError(
+                f"--set {item!r}: empty key part; write e.g. planner.weights.w_assign=20"
+            )
         for p in parts[:-1]:
             nxt = node.setdefault(p, {})
             if not isinstance(nxt, dict):
@@ -105,7 +111,7 @@ def method_from_options(name: str, overrides: list[str] | None) -> MethodConfig:
 ScenarioArg = Annotated[str, typer.Argument(help="Built-in scenario name or path to a .toml")]
 SetOpt = Annotated[
     list[str] | None,
-    typer.Option("--set", help="Method override KEY=VALUE, e.g. planner.w_assign=20"),
+    typer.Option("--set", help="Method override KEY=VALUE, e.g. planner.weights.w_assign=20"),
 ]
 
 
@@ -340,13 +346,31 @@ def _version() -> str:
     return crsaet.__version__
 
 
+def _show_warning(
+    message: Warning | str,
+    category: type[Warning],
+    filename: str,
+    lineno: int,
+    file: Any = None,
+    line: str | None = None,
+) -> None:
+    """A deprecated key is one ``warning: ...`` line; other warnings keep Python's format."""
+    if issubclass(category, ConfigDeprecationWarning):
+        sys.stderr.write(f"warning: {message}\n")
+    else:
+        sys.stderr.write(warnings.formatwarning(message, category, filename, lineno, line))
+
+
 def main(argv: list[str] | None = None) -> None:
     """Entry point: every outcome ends in the exit status the policy promises."""
     click_exception, aborts = _click_exceptions()
     stops: tuple[type[BaseException], ...] = (*aborts, KeyboardInterrupt)
     previous = signal.signal(signal.SIGTERM, _on_sigterm)
     try:
-        rv = app(args=argv, prog_name="crsaet", standalone_mode=False)
+        with warnings.catch_warnings():
+            warnings.simplefilter("default", ConfigDeprecationWarning)
+            warnings.showwarning = _show_warning
+            rv = app(args=argv, prog_name="crsaet", standalone_mode=False)
     except Interrupted as exc:
         sys.stderr.write(f"interrupted: {exc}\n")
         raise SystemExit(128 + exc.signum) from None
