@@ -46,19 +46,19 @@ def col(*values: float) -> np.ndarray:
 def test_one_disc_covers_the_nine_nearest_cells() -> None:
     # R_s = 15 m around the centre of cell (5, 5): offsets with 10^2 (i^2 + j^2) <= 225,
     # i.e. the 3 x 3 block.
-    w = CoverageWindow(SMALL, np.ones((1, 100)), np.array([[55.0, 55.0]]), 20.0, 15.0)
+    w = CoverageWindow.on_maps(SMALL, np.ones((1, 100)), np.array([[55.0, 55.0]]), 20.0, 15.0)
     assert w.union_sum(col(55.0), col(55.0), IDX)[0] == 9.0
     assert footprint_union_reference(SMALL, np.ones(100), [[55.0, 55.0]], 15.0) == 9.0
 
 
 def test_union_counts_a_cell_once() -> None:
-    w = CoverageWindow(SMALL, np.ones((1, 100)), np.array([[55.0, 55.0]]), 20.0, 15.0)
+    w = CoverageWindow.on_maps(SMALL, np.ones((1, 100)), np.array([[55.0, 55.0]]), 20.0, 15.0)
     # The same disc twice is the disc once.
     assert w.union_sum(col(55.0, 55.0), col(55.0, 55.0), IDX)[0] == 9.0
     # Two discs one cell apart: columns 4..6 and 5..7 over rows 4..6 -> 4 x 3 cells.
     assert w.union_sum(col(55.0, 65.0), col(55.0, 55.0), IDX)[0] == 12.0
     # Far apart, nothing is shared: 9 + 9 (inside the window's reach of 20 m + 15 m).
-    w2 = CoverageWindow(SMALL, np.ones((1, 100)), np.array([[50.0, 50.0]]), 35.0, 15.0)
+    w2 = CoverageWindow.on_maps(SMALL, np.ones((1, 100)), np.array([[50.0, 50.0]]), 35.0, 15.0)
     assert w2.union_sum(col(25.0, 75.0), col(55.0, 55.0), IDX)[0] == 18.0
 
 
@@ -69,13 +69,13 @@ def test_confirmed_cells_earn_nothing() -> None:
     chi = np.full(100, 0.5)
     center = np.array([[55.0, 55.0]])
     jt = target_gain(
-        CoverageWindow(SMALL, target_weights(p, 0.9)[None], center, 20.0, 15.0),
+        CoverageWindow.on_maps(SMALL, target_weights(p, 0.9)[None], center, 20.0, 15.0),
         col(55.0),
         col(55.0),
         IDX,
     )
     jf = information_gain(
-        CoverageWindow(SMALL, information_weights(p, chi)[None], center, 20.0, 15.0),
+        CoverageWindow.on_maps(SMALL, information_weights(p, chi)[None], center, 20.0, 15.0),
         col(55.0),
         col(55.0),
         IDX,
@@ -110,7 +110,7 @@ def test_window_equals_reference(
     rad = reach * np.sqrt(rng.random((p, n_uav * k)))
     x = centers[uav, 0] + rad * np.cos(ang)
     y = centers[uav, 1] + rad * np.sin(ang)
-    window = CoverageWindow(grid, weights, centers, reach, radius)
+    window = CoverageWindow.on_maps(grid, weights, centers, reach, radius)
     fast = window.union_sum(x, y, uav)
     slow = [
         footprint_union_reference(
@@ -127,7 +127,7 @@ def test_window_wider_than_one_mask_word_equals_reference() -> None:
     rng = np.random.default_rng(3)
     weights = rng.random((2, grid.n_cells))
     centers = np.array([[1000.0, 300.0], [40.0, 580.0]])
-    window = CoverageWindow(grid, weights, centers, 100.0, 300.0)
+    window = CoverageWindow.on_maps(grid, weights, centers, 100.0, 300.0)
     assert window.width > 62
     uav = np.repeat(np.arange(2), 30)
     x = centers[uav, 0] + rng.uniform(-70, 70, (3, 60))
@@ -323,3 +323,41 @@ def test_objective_is_the_weighted_sum_of_the_reference_terms(
     assert (terms.assignment[1] == 0.0).all()  # no goal
     assert (terms.zone[2] == 0.0).all() and (terms.border[2] == 0.0).all()
     assert terms.zone[0].max() > 0.0  # flying at a zone 400 m ahead
+
+
+def test_objective_of_some_uavs_reads_their_own_maps_on_their_windows(
+    model: StepModel,
+    make_scenario: Callable[..., Scenario],
+    make_context: Callable[..., PlanningContext],
+) -> None:
+    """UAVs 2 and 0 plan, in that order: each one's J_T and J_F come from its own map row,
+    cut to its reachable window, and equal the full-map reference sums."""
+    sc = make_scenario([(300.0, 300.0, 0.0), (400.0, 330.0, 2.0), (3000.0, 3000.0, 1.0)])
+    rng = np.random.default_rng(11)
+    poses = np.array([[300.0, 300.0, 0.0], [400.0, 330.0, 2.0], [3000.0, 3000.0, 1.0]])
+    prob = rng.uniform(0.0, 1.0, (3, sc.grid.n_cells))
+    unc = rng.uniform(0.0, 1.0, (3, sc.grid.n_cells))
+    goals = np.full((3, 2), np.nan)
+    ctx = make_context(sc, poses, prob, unc, goals, np.zeros((3, 3), dtype=bool))
+    planner = DcRto(PlannerConfig(), sc, model)
+    uavs = np.array([2, 0])
+    obj = planner.objective(ctx, uavs)
+    assert obj.window.width < sc.grid.nx and obj.window.height < sc.grid.ny
+    dpsi = rng.uniform(-model.max_turn, model.max_turn, (2, 6, 3))
+    terms = obj.terms(dpsi)
+    states = model.rollout(np.broadcast_to(poses[uavs, None, :], (2, 6, 3)), dpsi)
+    for r, i in enumerate(uavs):
+        for k in range(6):
+            pts = states[r, k, :, :2]
+            jt = footprint_union_reference(sc.grid, target_weights(prob[i], 0.9), pts, 800.0)
+            jf = footprint_union_reference(
+                sc.grid, information_weights(prob[i], unc[i]), pts, 800.0
+            )
+            assert terms.target[r, k] == pytest.approx(jt, abs=1e-6)
+            assert terms.information[r, k] == pytest.approx(jf, abs=1e-6)
+    # The same objective on the two UAVs' maps alone, copied out in planning order.
+    alone = make_context(
+        sc, poses[uavs], prob[uavs], unc[uavs], goals[uavs], np.zeros((2, 2), bool)
+    )
+    ref = DcRto(PlannerConfig(), make_scenario([tuple(p) for p in poses[uavs]]), model)
+    assert np.array_equal(ref.objective(alone, np.arange(2))(dpsi), obj(dpsi))

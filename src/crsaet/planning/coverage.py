@@ -12,6 +12,7 @@ definition the tests hold the window to.
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -46,37 +47,79 @@ def footprint_union_reference(
     return float(weights[inside].sum())
 
 
+@dataclass(frozen=True)
+class ReachWindow:
+    """Each planning UAV's reachable window of the grid: the cells a horizon can observe.
+
+    The window of a UAV at ``c`` holds every cell whose centre lies within
+    ``reach + radius`` of ``c`` (``floor(2 (reach + radius) / dx) + 2`` columns and as many
+    rows, clipped to the grid). Everything the coverage terms read is elementwise on the
+    maps, so computing it on :meth:`cut` windows gives the values of the full maps.
+
+    Attributes:
+        grid: the search grid.
+        width, height: window size [cells].
+        col0, row0: ``(n,)`` first column and row of each UAV's window.
+    """
+
+    grid: Grid
+    width: int
+    height: int
+    col0: NDArray[np.int64]
+    row0: NDArray[np.int64]
+
+    @classmethod
+    def around(cls, grid: Grid, centers: F64, reach: float, radius: float) -> ReachWindow:
+        """The windows of UAVs at ``centers`` ``(n, 2)`` [m] whose horizon positions lie
+        within ``reach`` [m] of them, with footprints of ``radius`` [m]."""
+        span = reach + radius
+        wc = min(grid.nx, math.floor(2.0 * span / grid.dx) + 2)
+        hr = min(grid.ny, math.floor(2.0 * span / grid.dy) + 2)
+        c0 = np.ceil((centers[:, 0] - span) / grid.dx - 0.5).astype(np.int64)
+        r0 = np.ceil((centers[:, 1] - span) / grid.dy - 0.5).astype(np.int64)
+        return cls(grid, wc, hr, np.clip(c0, 0, grid.nx - wc), np.clip(r0, 0, grid.ny - hr))
+
+    def cut(self, maps: F64, rows: NDArray[np.intp] | None = None) -> F64:
+        """The windows ``(n, height, width)`` of per-UAV maps.
+
+        Args:
+            maps: ``(N, M)`` maps, one row per UAV (only the rows read are touched).
+            rows: ``(n,)`` the row of ``maps`` of each window's UAV (default ``0 .. n-1``).
+        """
+        g = self.grid
+        n = self.col0.size
+        idx = np.arange(n) if rows is None else np.asarray(rows, dtype=np.intp)
+        full = np.asarray(maps).reshape(-1, g.ny, g.nx)
+        r = self.row0[:, None] + np.arange(self.height)
+        c = self.col0[:, None] + np.arange(self.width)
+        return np.ascontiguousarray(full[idx[:, None, None], r[:, :, None], c[:, None, :]])
+
+
 class CoverageWindow:
     """Union-of-footprints sums on per-UAV local windows (the fast J_T / J_F kernel).
 
     Args:
-        grid: the search grid.
-        weights: ``(n, M)`` one weight map per UAV.
-        centers: ``(n, 2)`` the UAVs' current positions [m].
-        reach: largest distance [m] of a horizon position from its UAV's current position.
+        window: the UAVs' reachable windows.
+        weights: ``(n, height, width)`` each UAV's weights on its window
+            (:meth:`ReachWindow.cut` of one weight map per UAV).
         radius: footprint radius R_s [m].
 
-    Every position later passed to :meth:`union_sum` must lie within ``reach`` of its UAV's
-    centre (true by construction for horizons of ``P`` steps and ``reach >= P d``); the
-    window then contains every cell of every footprint.
+    Every position later passed to :meth:`union_sum` must lie within the ``reach`` the
+    window was built for (:meth:`ReachWindow.around`) of its UAV's centre (true by construction for horizons of ``P`` steps and
+    ``reach >= P d``); the window then contains every cell of every footprint.
     """
 
-    def __init__(self, grid: Grid, weights: F64, centers: F64, reach: float, radius: float) -> None:
-        n = centers.shape[0]
+    def __init__(self, window: ReachWindow, weights: F64, radius: float) -> None:
+        grid = window.grid
+        n = window.col0.size
         self.grid = grid
         self.radius = float(radius)
-        span = reach + radius
-        self.width = wc = min(grid.nx, math.floor(2.0 * span / grid.dx) + 2)
-        self.height = hr = min(grid.ny, math.floor(2.0 * span / grid.dy) + 2)
-        c0 = np.ceil((centers[:, 0] - span) / grid.dx - 0.5).astype(np.int64)
-        r0 = np.ceil((centers[:, 1] - span) / grid.dy - 0.5).astype(np.int64)
-        self.col0 = np.clip(c0, 0, grid.nx - wc)
-        self.row0 = np.clip(r0, 0, grid.ny - hr)
-        maps = np.asarray(weights, dtype=np.float64).reshape(n, grid.ny, grid.nx)
-        rows = self.row0[:, None] + np.arange(hr)
-        cols = self.col0[:, None] + np.arange(wc)
-        win = maps[np.arange(n)[:, None, None], rows[:, :, None], cols[:, None, :]]
-        self.window = np.ascontiguousarray(win)  # (n, H, W)
+        self.width = wc = window.width
+        self.height = hr = window.height
+        self.col0 = window.col0
+        self.row0 = window.row0
+        win = np.asarray(weights, dtype=np.float64).reshape(n, hr, wc)
+        self.window = win  # (n, H, W)
         # Row prefix sums, with `hr` empty rows after each window where the scan rows of a
         # candidate that needs fewer rows than the batch's longest scan may end.
         pre = np.zeros((n, 2 * hr, wc + 1))
@@ -94,6 +137,14 @@ class CoverageWindow:
         self._cache: dict[bytes, tuple[F64, F64, NDArray[np.int64]]] = {}
         self._shifts = np.arange(_WORD, dtype=np.int64)
         self._buffers: dict[tuple[int, int], dict[str, F64]] = {}
+
+    @classmethod
+    def on_maps(
+        cls, grid: Grid, weights: F64, centers: F64, reach: float, radius: float
+    ) -> CoverageWindow:
+        """The kernel on full weight maps ``(n, M)`` of UAVs at ``centers`` ``(n, 2)`` [m]."""
+        window = ReachWindow.around(grid, centers, reach, radius)
+        return cls(window, window.cut(weights), radius)
 
     def _workspace(self, p: int, n: int) -> dict[str, F64]:
         ws = self._buffers.get((p, n))

@@ -25,8 +25,10 @@ local windows of the maps, the neighbours' predictions) once and then evaluates 
 swarms. Two devices make it fast:
 
 - **Local windows and row intervals.** A horizon's reach is ``P d + R_s`` (1175 m, ~41
-  cells), so each UAV's weight map is cut once per step to a ``41 x 41`` window with row
-  prefix sums. In every window row a footprint disc covers one interval of columns; the
+  cells), so each UAV's prior and uncertainty maps are cut once per step to a ``41 x 41``
+  window (:class:`~crsaet.planning.coverage.ReachWindow`), the weights are computed there
+  (they are elementwise, so equal to the full-map values) and summed with row prefix
+  sums. In every window row a footprint disc covers one interval of columns; the
   union of a horizon's discs is computed per row as bit masks (one 64-bit word per row),
   and a row whose union is one interval (almost all rows) is summed with two prefix-sum
   look-ups. Rows with a gap fall back to an exact bitwise sum. Because J_T and J_F sum over
@@ -50,7 +52,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from crsaet.geometry.grid import Grid
-from crsaet.planning.coverage import CoverageWindow, information_gain, target_gain
+from crsaet.planning.coverage import CoverageWindow, ReachWindow, information_gain, target_gain
 from crsaet.planning.motion import Loiter, PlanningMotion
 
 F64 = NDArray[np.float64]
@@ -315,7 +317,10 @@ class PlanningObjective:
         grid: the search grid; size: the area (L_x, L_y) [m].
         weights: term weights.
         poses: ``(n, 3)`` current poses of the UAVs that plan (in this order).
-        prob, unc: ``(n, M)`` each planning UAV's own prior and uncertainty maps.
+        prob, unc: ``(N, M)`` per-UAV prior and uncertainty maps; only the planning UAVs'
+            rows are read, and only on their reachable windows.
+        map_rows: ``(n,)`` the row of ``prob`` and ``unc`` holding each planning UAV's own
+            maps (default ``0 .. n-1``).
         confirm_threshold: delta_p.
         sensor_radius: R_s [m].
         horizon: P.
@@ -351,6 +356,7 @@ class PlanningObjective:
         zone_centers: F64,
         zone_cost_radius: F64,
         loiter: Loiter | None,
+        map_rows: NDArray[np.intp] | None = None,
     ) -> None:
         self.motion = motion
         self.grid = grid
@@ -359,19 +365,18 @@ class PlanningObjective:
         self.poses = np.asarray(poses, dtype=np.float64)
         self.n_uav = self.poses.shape[0]
         self.horizon = int(horizon)
-        self.prob = prob
-        self.unc = unc
         self.confirm_threshold = confirm_threshold
         self.sensor_radius = sensor_radius
         self.reach = self.horizon * motion.step_distance
-        tw = target_weights(prob, confirm_threshold)
-        iw = information_weights(prob, unc)
+        # The weights are elementwise in the maps, so they are computed on each UAV's
+        # reachable window only: the same values as on the full maps, at the cost of a
+        # window instead of the map.
+        self.window = ReachWindow.around(grid, self.poses[:, :2], self.reach, sensor_radius)
+        prob_w = self.window.cut(prob, map_rows)
+        tw = target_weights(prob_w, confirm_threshold)
+        iw = information_weights(prob_w, self.window.cut(unc, map_rows))
         self.coverage = CoverageWindow(
-            grid,
-            weights.w1 * tw + weights.w2 * iw,
-            self.poses[:, :2],
-            self.reach,
-            sensor_radius,
+            self.window, weights.w1 * tw + weights.w2 * iw, sensor_radius
         )
         self.goals = np.asarray(goals, dtype=np.float64)
         self.safe_distance = safe_distance
@@ -522,19 +527,9 @@ class PlanningObjective:
         n, k, _ = dpsi.shape
         flat, x, y, psi, batch = self._states(dpsi, rows)
         cand = batch.cand
-        centers = self.poses[:, :2]
-        jt = target_gain(
-            CoverageWindow(self.grid, self._tw, centers, self.reach, self.sensor_radius),
-            x[1:],
-            y[1:],
-            cand,
-        )
-        jf = information_gain(
-            CoverageWindow(self.grid, self._iw, centers, self.reach, self.sensor_radius),
-            x[1:],
-            y[1:],
-            cand,
-        )
+        radius = self.sensor_radius
+        jt = target_gain(CoverageWindow(self.window, self._tw, radius), x[1:], y[1:], cand)
+        jf = information_gain(CoverageWindow(self.window, self._iw, radius), x[1:], y[1:], cand)
         c1, c2, c3, bord, ja = self._parts(flat, x, y, psi, batch)
         w = self.weights
         total = (

@@ -54,8 +54,9 @@ def build_objective(
             config.w1, config.w2, config.w3, config.w4, config.w5, config.w_border, config.w_assign
         ),
         poses=know.poses[uavs],
-        prob=ctx.prob[uavs],
-        unc=ctx.unc[uavs],
+        prob=ctx.prob,
+        unc=ctx.unc,
+        map_rows=uavs,
         confirm_threshold=scenario.uav.confirm_threshold,
         sensor_radius=scenario.uav.sensor_radius,
         horizon=horizon,
