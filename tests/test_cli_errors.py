@@ -192,6 +192,8 @@ CLI_PROBES: list[tuple[list[str], list[str]]] = [
     (["experiment", "scenario1", "--executor", "cluster"], ["--executor"]),
     (["bench", "step", "--steps", "0"], ["--steps"]),
     (["bench", "step", "--method", "teleport"], ["--method", "teleport"]),
+    (["bench", "scale", "--method", "teleport"], ["--method", "teleport"]),
+    (["bench", "scale", "--uavs", "0"], ["--uavs"]),
     (["report", "--db", "nothere.sqlite"], ["--db", "nothere.sqlite"]),
     (["--memory-limit", "lots", "validate", "scenario1"], ["--memory-limit"]),
     (["--memory-limit", "1KiB", "validate", "scenario1"], ["area.cells", "--memory-limit"]),
@@ -226,6 +228,46 @@ def test_validate_takes_builtin_names_and_the_memory_limit_can_be_raised(tmp_pat
     assert crsaet("--memory-limit", "1GiB", "validate", big).returncode == 0
     r = crsaet("validate", big, env={"CRSAET_MEMORY_LIMIT": "64MiB"})
     assert r.returncode == 2 and "area.cells" in r.stderr
+
+
+def test_experiment_refuses_jobs_whose_missions_do_not_fit_in_memory(tmp_path: Path) -> None:
+    """One scenario1 mission is estimated at 165 MiB: two at once exceed a 200 MiB limit."""
+    db = tmp_path / "r.sqlite"
+    args = ["experiment", "scenario1", "--runs", "1", "--jobs", "2", "--db", str(db)]
+    r = crsaet("--memory-limit", "200MiB", *args, cwd=tmp_path)
+    assert r.returncode == 2, (r.stdout, r.stderr)
+    assert "Traceback" not in r.stdout + r.stderr
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("error: --jobs 2: "), r.stderr
+    assert "scenario1" in lines[0] and "165 MiB" in lines[0] and "use --jobs 1" in lines[0]
+    assert not db.exists(), "a refused study must write nothing"
+    r = crsaet(*args, cwd=tmp_path, env={"CRSAET_MEMORY_LIMIT": "100MiB"})
+    assert r.returncode == 2 and "use fewer UAVs or cells" in r.stderr
+    assert not db.exists()
+
+
+def test_bench_scale_writes_the_table_and_the_plot(tmp_path: Path) -> None:
+    """Two fleets on a 40 x 40 grid, each in its own process; 90 UAVs do not fit the edge."""
+    out = tmp_path / "scale"
+    r = crsaet(
+        "bench", "scale", "--uavs", "2", "--uavs", "3", "--uavs", "90", "--cells", "40",
+        "--steps", "2", "--out", str(out), cwd=tmp_path,
+    )  # fmt: skip
+    assert r.returncode == 0, r.stderr
+    import csv
+
+    rows = list(csv.DictReader((out / "scale.csv").open(encoding="utf-8")))
+    assert [(row["uavs"], row["uav_cells"]) for row in rows] == [
+        ("2", "3200"),
+        ("3", "4800"),
+        ("90", "144000"),
+    ]
+    for row in rows[:2]:
+        assert row["status"] == "ok" and row["steps"] == "2"
+        assert float(row["wall_s_per_step"]) > 0 and float(row["decision_ms_median"]) > 0
+        assert 30 < float(row["peak_rss_mb"]) < 2000  # a whole process: interpreter and imports
+    assert "do not fit" in rows[2]["status"] and rows[2]["wall_s_per_step"] == ""
+    assert (out / "scale.png").read_bytes()[:4] == b"\x89PNG"
 
 
 def out_probes(tmp_path: Path) -> list[tuple[str, list[str]]]:

@@ -53,7 +53,8 @@ def _options(
         typer.Option(
             "--memory-limit",
             help=f"Largest belief-map memory a scenario may need, e.g. 16GiB (default 4GiB; "
-            f"also ${MEMORY_LIMIT_ENV})",
+            f"also ${MEMORY_LIMIT_ENV}); also caps the memory a study's --jobs may use "
+            "together (default: the machine's available memory)",
         ),
     ] = None,
 ) -> None:

@@ -168,3 +168,32 @@ def test_method_identity_ignores_defaults_but_not_changes() -> None:
         0,
     ).key
     assert base.method_hash == same.method_hash != other.method_hash
+
+
+def test_job_count_is_refused_when_the_missions_do_not_fit_together(tmp_path: Path) -> None:
+    specs = small_specs(2)
+    sc = specs[0].scenario
+    each = runner.mission_bytes(sc)
+    assert each == runner.PROCESS_BYTES + sc.n_uavs * sc.grid.n_cells * 8 * 10
+    runner.check_jobs(specs, 3, available=3 * each)  # fits exactly
+    with pytest.raises(runner.CrsAetError, match=r"--jobs 3: .* use --jobs 2 or fewer"):
+        runner.check_jobs(specs, 3, available=3 * each - 1)
+    with pytest.raises(runner.CrsAetError, match=r"--jobs 2: .*use --jobs 1$"):
+        runner.check_jobs(specs, 2, available=each + 1)
+    with pytest.raises(runner.CrsAetError, match=r"one mission of .* use fewer UAVs or cells"):
+        runner.check_jobs(specs, 1, available=each - 1)
+    runner.check_jobs(specs[:1], 8, available=each)  # one run needs one worker
+    runner.check_jobs([], 8, available=0)
+    # A larger fleet is the binding mission.
+    big = sc.model_copy(update={"uavs": sc.uavs * 2, "name": "twice"})
+    mixed = [*specs, RunSpec("t", big, "sweep", specs[0].method, 0)]
+    with pytest.raises(runner.CrsAetError, match="twice"):
+        runner.check_jobs(mixed, 1, available=each)
+    # run_specs refuses before running anything.
+    with ResultStore(tmp_path / "r.sqlite") as store:
+        monkey = pytest.MonkeyPatch()
+        monkey.setattr(runner, "available_memory", lambda: each)
+        with pytest.raises(runner.CrsAetError):
+            run_specs(specs, store, jobs=2)
+        monkey.undo()
+        assert store.rows("t") == []

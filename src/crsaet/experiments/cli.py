@@ -69,7 +69,7 @@ def register(app: typer.Typer) -> None:
             return
         from crsaet.experiments.paper import resolve_studies
         from crsaet.experiments.report import write_report
-        from crsaet.experiments.runner import check_dask, run_specs, seeds_for
+        from crsaet.experiments.runner import check_dask, check_jobs, run_specs, seeds_for
         from crsaet.experiments.store import ResultStore
 
         studies = resolve_studies(study)
@@ -78,6 +78,8 @@ def register(app: typer.Typer) -> None:
         check_out_file(db, "--db")
         if executor is ExecutorKind.DASK:
             check_dask(address)
+        else:
+            check_jobs(specs, jobs)  # before anything is written
         n_methods = sum(len(st.methods) for st in studies)
         console.print(
             escape(

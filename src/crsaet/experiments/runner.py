@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import os
 import traceback
 from collections.abc import Callable, Iterable, Sequence
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
@@ -18,7 +19,7 @@ from enum import StrEnum
 from typing import Any
 
 import crsaet
-from crsaet.config import MethodConfig, Scenario
+from crsaet.config import MEMORY_LIMIT_ENV, MethodConfig, Scenario, memory_limit
 from crsaet.errors import CrsAetError
 from crsaet.experiments.store import ResultStore, RunKey
 from crsaet.parallel import ignore_interrupts, stop_now
@@ -128,8 +129,14 @@ def run_specs(
         address: the Dask scheduler address (``tcp://host:8786``); None starts nothing and
             is an error for the Dask executor.
         on_progress: called after each finished run.
+
+    Raises:
+        CrsAetError: (local executor) ``jobs`` missions at once would not fit the
+            machine's available memory (:func:`check_jobs`); nothing is run.
     """
     todo = [s for s in specs if not store.is_done(s.key)]
+    if executor is ExecutorKind.LOCAL:
+        check_jobs(todo, jobs)
     prog = Progress(total=len(specs), skipped=len(specs) - len(todo))
     if on_progress:
         on_progress(prog)
@@ -155,6 +162,87 @@ def run_specs(
     else:
         _run_pool(todo, jobs, record)
     return prog
+
+
+PROCESS_BYTES = 160 * 1024**2
+"""Resident memory of a worker before its mission's maps [bytes]: the interpreter, numpy,
+scipy and crs-aet (``crsaet bench scale`` measures 110-160 MiB for the smallest missions)."""
+MISSION_MAPS_PER_UAV = 10
+"""float64 maps of the grid's size one mission holds per UAV at its peak: the four belief
+maps of the validation estimate plus the prediction's and the reports' temporaries
+(``crsaet bench scale``: about 4 GB at 50 UAVs over 10^6 cells, docs/performance.md)."""
+
+
+def mission_bytes(scenario: Scenario) -> int:
+    """Estimated peak memory of one mission of ``scenario`` in its own process [bytes]."""
+    cells = scenario.grid.n_cells
+    return PROCESS_BYTES + scenario.n_uavs * cells * 8 * MISSION_MAPS_PER_UAV
+
+
+def available_memory() -> int:
+    """Memory this machine can give new processes now [bytes]: ``MemAvailable`` of
+    /proc/meminfo, else the free physical pages; at most ``$CRSAET_MEMORY_LIMIT`` when
+    that is set (``--memory-limit``)."""
+    avail = 0
+    try:
+        with open("/proc/meminfo", encoding="ascii") as f:
+            for line in f:
+                if line.startswith("MemAvailable:"):
+                    avail = int(line.split()[1]) * 1024
+                    break
+    except OSError:
+        pass
+    if not avail:
+        avail = os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
+    if os.environ.get(MEMORY_LIMIT_ENV):
+        avail = min(avail, memory_limit())
+    return avail
+
+
+def _size(n: float) -> str:
+    return f"{n / 1024**3:.3g} GiB" if n >= 1024**3 else f"{n / 1024**2:.0f} MiB"
+
+
+def check_jobs(specs: Sequence[RunSpec], jobs: int, available: int | None = None) -> None:
+    """Refuse a job count whose missions would not fit in memory together.
+
+    ``jobs`` workers may each hold the largest mission of ``specs`` at once (one worker
+    runs in this process when ``jobs`` is 1).
+
+    Args:
+        specs: the runs still to do.
+        jobs: local worker processes.
+        available: bytes to fit in (default :func:`available_memory`).
+
+    Raises:
+        CrsAetError: one line naming the scenario, the estimate, what is available and the
+            job count that fits.
+    """
+    if not specs:
+        return
+    big = max(specs, key=lambda s: mission_bytes(s.scenario))
+    each = mission_bytes(big.scenario)
+    free = available_memory() if available is None else available
+    limited = (
+        available is None and bool(os.environ.get(MEMORY_LIMIT_ENV)) and memory_limit() <= free
+    )
+    room = f"{_size(free)} " + ("allowed (--memory-limit)" if limited else "available")
+    workers = max(1, min(jobs, len(specs)))
+    if workers * each <= free:
+        return
+    sc = big.scenario
+    what = f"{sc.name} ({sc.n_uavs} UAVs x {sc.grid.n_cells} cells) needs about {_size(each)}"
+    fits = free // each
+    if fits < 1:
+        raise CrsAetError(
+            f"--jobs {jobs}: one mission of {what} (estimated), more than the {room}; "
+            "use fewer UAVs or cells"
+        )
+    raise CrsAetError(
+        f"--jobs {jobs}: {workers} missions at once would need about {_size(workers * each)}: "
+        f"one mission of {what} (estimated), and {room}; "
+        + ("use --jobs 1" if fits == 1 else f"use --jobs {fits} or fewer")
+    )
 
 
 def _run_pool(

@@ -105,8 +105,9 @@ class CoverageWindow:
         radius: footprint radius R_s [m].
 
     Every position later passed to :meth:`union_sum` must lie within the ``reach`` the
-    window was built for (:meth:`ReachWindow.around`) of its UAV's centre (true by construction for horizons of ``P`` steps and
-    ``reach >= P d``); the window then contains every cell of every footprint.
+    window was built for (:meth:`ReachWindow.around`) of its UAV's centre (true by
+    construction for horizons of ``P`` steps and ``reach >= P d``); the window then
+    contains every cell of every footprint.
     """
 
     def __init__(self, window: ReachWindow, weights: F64, radius: float) -> None:

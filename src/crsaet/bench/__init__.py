@@ -1,4 +1,4 @@
-"""``crsaet bench``: decision-time benchmarks (also run by ``benchmarks/``).
+"""``crsaet bench``: decision-time, env and scale benchmarks (also run by ``benchmarks/``).
 
 Timings are measured and reported, never asserted in tests.
 """
@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import platform
 import time
+from pathlib import Path
 from typing import Annotated, Any
 
 import numpy as np
@@ -235,3 +236,70 @@ def register(app: typer.Typer) -> None:
                 f"{r['reset_ms']:.1f}",
             )
         console.print(table)
+
+    @bench.command("scale")
+    def scale(
+        uavs: Annotated[
+            list[int] | None,
+            typer.Option(help="Fleet size(s) (default 7 20 50 100 200)"),
+        ] = None,
+        cells: Annotated[
+            list[int] | None,
+            typer.Option(help="Cells per side, 60 m each (default 100 300 1000)"),
+        ] = None,
+        steps: Annotated[int, typer.Option(min=1, help="Steps per configuration")] = 5,
+        method: Annotated[str, typer.Option(help="Method preset")] = "crs-aet+",
+        seed: Annotated[int, typer.Option(min=0, help="Scenario and run seed")] = 0,
+        out: Annotated[Path, typer.Option(help="Folder for scale.csv and scale.png")] = Path(
+            "runs/bench-scale"
+        ),
+    ) -> None:
+        """Wall s/step, decision ms/step and peak memory over UAVs x grid, each
+        configuration in a fresh process; writes scale.csv and a log-log plot scale.png."""
+        from crsaet.bench.scale import CELLS, UAVS, plot, run_table, write_csv
+        from crsaet.errors import MethodError
+        from crsaet.sim.methods import get_method
+
+        try:
+            get_method(method)
+        except MethodError as exc:
+            raise MethodError(f"--method: {exc}") from None
+        for name, values in (("--uavs", uavs), ("--cells", cells)):
+            bad = [v for v in values or [] if v < 1]
+            if bad:
+                raise typer.BadParameter(f"{name} {bad[0]}: give 1 or more")
+        table = Table(
+            title=escape(
+                f"{method}, {steps} steps per configuration "
+                f"({platform.processor() or platform.machine()}, {load_average()})"
+            )
+        )
+        for col in ("UAVs", "cells", "wall s/step", "1st step s", "decision ms", "peak MB"):
+            table.add_column(col, justify="right")
+        table.add_column("status")
+
+        def show(r: dict[str, Any]) -> None:
+            ok = r["status"] == "ok"
+            console.print(
+                f"{r['uavs']} UAVs x {r['cells_per_side']}^2 cells: "
+                + (
+                    f"{r['wall_s_per_step']:.3f} s/step, {r['peak_rss_mb']:.0f} MB"
+                    if ok
+                    else escape(r["status"])
+                )
+            )
+            table.add_row(
+                str(r["uavs"]),
+                f"{r['cells_per_side']}^2",
+                f"{r['wall_s_per_step']:.3f}" if ok else "",
+                f"{r['first_step_s']:.3f}" if ok else "",
+                f"{r['decision_ms_median']:.1f}" if ok else "",
+                f"{r['peak_rss_mb']:.0f}" if ok else "",
+                "ok" if ok else escape(r["status"].split(":")[0]),
+            )
+
+        rows = run_table(uavs or list(UAVS), cells or list(CELLS), method, steps, seed, show)
+        write_csv(rows, out / "scale.csv")
+        drawn = plot(rows, out / "scale.png", f"{method}, {steps} steps, {load_average()}")
+        console.print(table)
+        console.print(f"wrote {out / 'scale.csv'}" + (f" and {out / 'scale.png'}" if drawn else ""))
