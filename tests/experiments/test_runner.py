@@ -196,4 +196,4 @@ def test_job_count_is_refused_when_the_missions_do_not_fit_together(tmp_path: Pa
         with pytest.raises(runner.CrsAetError):
             run_specs(specs, store, jobs=2)
         monkey.undo()
-        assert store.rows("t") == []
+        assert list(store.rows("t")) == []
