@@ -61,10 +61,13 @@ def measure(n_uavs: int, n_cells: int, method: str, steps: int, seed: int) -> di
     setup = time.perf_counter() - t0
     decisions: list[float] = []
     stamps: list[float] = []
+
+    def on_step(info: Any) -> None:
+        decisions.append(info.decision_ms)
+        stamps.append(time.perf_counter())
+
     t1 = time.perf_counter()
-    mission.run(
-        lambda info: (decisions.append(info.decision_ms), stamps.append(time.perf_counter()))
-    )
+    mission.run(on_step)
     wall = time.perf_counter() - t1
     done = max(len(decisions), 1)
     ordered = sorted(decisions)
