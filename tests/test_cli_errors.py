@@ -231,7 +231,7 @@ def test_validate_takes_builtin_names_and_the_memory_limit_can_be_raised(tmp_pat
 
 
 def test_experiment_refuses_jobs_whose_missions_do_not_fit_in_memory(tmp_path: Path) -> None:
-    """One scenario1 mission is estimated at 165 MiB: two at once exceed a 200 MiB limit."""
+    """One scenario1 mission is estimated at 164 MiB: two at once exceed a 200 MiB limit."""
     db = tmp_path / "r.sqlite"
     args = ["experiment", "scenario1", "--runs", "1", "--jobs", "2", "--db", str(db)]
     r = crsaet("--memory-limit", "200MiB", *args, cwd=tmp_path)
@@ -239,7 +239,7 @@ def test_experiment_refuses_jobs_whose_missions_do_not_fit_in_memory(tmp_path: P
     assert "Traceback" not in r.stdout + r.stderr
     lines = r.stderr.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("error: --jobs 2: "), r.stderr
-    assert "scenario1" in lines[0] and "165 MiB" in lines[0] and "use --jobs 1" in lines[0]
+    assert "scenario1" in lines[0] and "164 MiB" in lines[0] and "use --jobs 1" in lines[0]
     assert not db.exists(), "a refused study must write nothing"
     r = crsaet(*args, cwd=tmp_path, env={"CRSAET_MEMORY_LIMIT": "100MiB"})
     assert r.returncode == 2 and "use fewer UAVs or cells" in r.stderr

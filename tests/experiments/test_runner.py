@@ -174,7 +174,7 @@ def test_job_count_is_refused_when_the_missions_do_not_fit_together(tmp_path: Pa
     specs = small_specs(2)
     sc = specs[0].scenario
     each = runner.mission_bytes(sc)
-    assert each == runner.PROCESS_BYTES + sc.n_uavs * sc.grid.n_cells * 8 * 10
+    assert each == runner.PROCESS_BYTES + sc.n_uavs * sc.grid.n_cells * 8 * 8
     runner.check_jobs(specs, 3, available=3 * each)  # fits exactly
     with pytest.raises(runner.CrsAetError, match=r"--jobs 3: .* use --jobs 2 or fewer"):
         runner.check_jobs(specs, 3, available=3 * each - 1)

@@ -167,10 +167,11 @@ def run_specs(
 PROCESS_BYTES = 160 * 1024**2
 """Resident memory of a worker before its mission's maps [bytes]: the interpreter, numpy,
 scipy and crs-aet (``crsaet bench scale`` measures 110-160 MiB for the smallest missions)."""
-MISSION_MAPS_PER_UAV = 10
+MISSION_MAPS_PER_UAV = 8
 """float64 maps of the grid's size one mission holds per UAV at its peak: the four belief
 maps of the validation estimate plus the prediction's and the reports' temporaries
-(``crsaet bench scale``: about 4 GB at 50 UAVs over 10^6 cells, docs/performance.md)."""
+(``crsaet bench scale`` measured 2882 MiB at 50 UAVs over 10^6 cells, i.e. 7.2 maps per
+UAV after the process; docs/performance.md)."""
 
 
 def mission_bytes(scenario: Scenario) -> int:
