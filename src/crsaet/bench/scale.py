@@ -78,7 +78,7 @@ def measure(n_uavs: int, n_cells: int, method: str, steps: int, seed: int) -> di
         "decision_ms_median": ordered[len(ordered) // 2] if ordered else float("nan"),
         "decision_ms_mean": sum(decisions) / done,
         "setup_s": setup,
-        # ru_maxrss is in KiB on Linux
+        # [MiB]; ru_maxrss is in KiB on Linux
         "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0,
     }
 
