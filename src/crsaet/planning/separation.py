@@ -187,6 +187,22 @@ class SeparationRound:
         fallback = guard.loiter.commands[guard.direction]
         self.step, centres = guard.paths(poses, fallback)  # (n, S + 1, 2), (2, n, 2)
         self.centre = centres[guard.direction, np.arange(n)]  # (n, 2)
+        self._tried: tuple[int, F64, F64, F64] | None = None
+        """The last candidates :meth:`margins` sampled: UAV, commands, paths, centres."""
+        self._primed: dict[int, tuple[float, F64, F64]] = {}
+        """Per UAV, a single command's paths sampled ahead by :meth:`prime`."""
+
+    def prime(self, uavs: NDArray[np.intp], commands: F64) -> None:
+        """Sample the plans of one command per UAV ``(u,)`` at once, for :meth:`margins`.
+
+        A row of a batch of paths equals the path computed alone (elementwise operations),
+        so priming changes no result, only the number of array calls.
+        """
+        path, centres = self.guard.paths(self.poses[uavs], commands)
+        self._primed = {
+            i: (float(commands[r]), path[r : r + 1], centres[:, r : r + 1])
+            for r, i in enumerate(uavs.tolist())
+        }
 
     def can_commit(self, i: int) -> bool:
         """Every UAV that may need UAV i's new plan received it."""
@@ -215,10 +231,16 @@ class SeparationRound:
         g = self.guard
         others = np.flatnonzero(self.near[i])
         m = commands.shape[0]
+        self._tried = None
         if others.size == 0:
             return np.full((2, m), np.inf), np.full(m, np.inf)
-        pose = np.repeat(self.poses[i : i + 1], m, axis=0)
-        path, centres = g.paths(pose, commands)  # (m, S + 1, 2), (2, m, 2)
+        primed = self._primed.get(i)
+        if m == 1 and primed is not None and primed[0] == commands[0]:
+            path, centres = primed[1], primed[2]
+        else:
+            pose = np.repeat(self.poses[i : i + 1], m, axis=0)
+            path, centres = g.paths(pose, commands)  # (m, S + 1, 2), (2, m, 2)
+        self._tried = (i, commands, path, centres)
         rel = path[:, None, :, :] - self.step[others][None]  # (m, J, S + 1, 2)
         steps = segment_origin_distance(rel[:, :, :-1], rel[:, :, 1:]).min(axis=(1, 2))
         steps -= 2.0 * g.sagitta + g.distance
@@ -228,11 +250,27 @@ class SeparationRound:
 
     def commit(self, i: int, command: float, direction: int) -> None:
         """UAV i flies ``command`` and then circles ``direction``; later UAVs see it."""
+        self._commit(i, np.array([command]), 0, direction)
+
+    def _commit(self, i: int, commands: F64, c: int, direction: int) -> None:
+        """:meth:`commit` of ``commands[c]``, reusing the paths :meth:`margins` sampled.
+
+        A row of a batch of paths equals the path computed alone (elementwise operations),
+        so reusing it changes no result.
+        """
         g = self.guard
         assert g.direction is not None
-        path, centres = g.paths(self.poses[i : i + 1], np.array([command]))
-        self.step[i] = path[0]
-        self.centre[i] = centres[direction, 0]
+        tried = self._tried
+        primed = self._primed.get(i)
+        if tried is not None and tried[0] == i and tried[1] is commands:
+            path, centres = tried[2][c], tried[3][direction, c]
+        elif primed is not None and primed[0] == commands[c]:
+            path, centres = primed[1][0], primed[2][direction, 0]
+        else:
+            p, cs = g.paths(self.poses[i : i + 1], commands[c : c + 1])
+            path, centres = p[0], cs[direction, 0]
+        self.step[i] = path
+        self.centre[i] = centres
         g.direction[i] = direction
 
     def decide(
@@ -289,7 +327,7 @@ class SeparationRound:
             c = int(pick[0])
             d = int(np.argmax(circ[:, c]))
             decision = Decision(c, d, bool(unsafe[0]), bool(sep[d, c] < 0.0))
-        self.commit(i, float(commands[decision.index]), decision.direction)
+        self._commit(i, commands, decision.index, decision.direction)
         return decision
 
 
@@ -358,6 +396,7 @@ def guard_fleet(
     sep_unsafe = np.zeros(u, dtype=bool)
     gave_way = np.zeros(u, dtype=bool)
     evaluations = 0
+    rnd.prime(uavs, commands)
     for r, i in enumerate(uavs.tolist()):
         first = rnd.decide(i, zone, preferred[r : r + 1], preferred_values[r : r + 1], False)
         if first is not None:
