@@ -19,7 +19,12 @@ from hypothesis import strategies as st
 
 from crsaet.config import Scenario, scenario_from_dict
 from crsaet.planning.safety import Kinematics
-from crsaet.planning.separation import SeparationGuard, initial_directions, segment_origin_distance
+from crsaet.planning.separation import (
+    SeparationGuard,
+    guard_fleet,
+    initial_directions,
+    segment_origin_distance,
+)
 from crsaet.sim.engine import Mission
 from crsaet.sim.methods import get_method
 from crsaet.world import world as world_module
@@ -314,3 +319,42 @@ def test_the_guarantee_changes_a_mission_where_soft_c2_passes_a_few_metres() -> 
     assert soft.separation_violations > 0 and soft.separation_interventions == 0
     assert_guaranteed(hard)
     assert hard.separation_interventions > 0
+
+
+@settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(
+    n=st.integers(1, 9),
+    seed=st.integers(0, 2**31 - 1),
+)
+def test_a_fleets_committed_plans_are_the_paths_of_its_commands_sampled_alone(
+    n: int, seed: int
+) -> None:
+    # The round samples the preferred commands in one batch and commits the rows its checks
+    # sampled; each committed plan must be exactly the plan of its command computed alone.
+    rng = np.random.default_rng(seed)
+    poses = np.stack(
+        [rng.uniform(500, 2500, n), rng.uniform(500, 2500, n), rng.uniform(-np.pi, np.pi, n)],
+        axis=-1,
+    )
+    sc = scenario([tuple(p) for p in poses.tolist()], (1500.0, 1500.0), [(1500.0, 2600.0, 150.0)])
+    kin = Kinematics.build(sc, 16)
+    g = guard_of(sc)
+    active = rng.random(n) < 0.9
+    rnd = g.begin(poses, active, ~np.eye(n, dtype=bool), None, kin.guard)
+    uavs = np.flatnonzero(active)
+    preferred = rng.uniform(-kin.max_turn, kin.max_turn, uavs.size)
+    cands = np.linspace(-kin.max_turn, kin.max_turn, 9)
+    choice = guard_fleet(
+        rnd,
+        kin.guard,
+        uavs,
+        preferred,
+        np.zeros(uavs.size),
+        cands,
+        lambda r, c: -np.abs(c - preferred[r]),
+    )
+    assert g.direction is not None
+    for r, i in enumerate(uavs.tolist()):
+        path, centres = g.paths(poses[i : i + 1], choice.commands[r : r + 1])
+        assert np.array_equal(rnd.step[i], path[0])
+        assert np.array_equal(rnd.centre[i], centres[g.direction[i], 0])
