@@ -336,7 +336,10 @@ def test_a_fleets_committed_plans_are_the_paths_of_its_commands_sampled_alone(
         [rng.uniform(500, 2500, n), rng.uniform(500, 2500, n), rng.uniform(-np.pi, np.pi, n)],
         axis=-1,
     )
-    sc = scenario([tuple(p) for p in poses.tolist()], (1500.0, 1500.0), [(1500.0, 2600.0, 150.0)])
+    # the fleet's parameters and a zone; the round is opened at the random poses
+    sc = scenario(
+        [(500.0, 500.0, 0.0), (2500.0, 500.0, 0.0)], (1500.0, 1500.0), [(1500.0, 2800.0, 120.0)]
+    )
     kin = Kinematics.build(sc, 16)
     g = guard_of(sc)
     active = rng.random(n) < 0.9
