@@ -4,10 +4,21 @@ Each target's report is issued at its appearance step to every UAV: a position e
 (true position + N(0, sigma_intel^2) per axis), a heading (true + N(0, heading_sigma^2)) and
 the speed. The report adds a Gaussian bump to every map:
 ``p <- 1 - (1 - p)(1 - a exp(-|g - mu|^2 / (2 delta_0^2)))``.
+
+The bump is evaluated on its support only: the box of cells within
+:func:`support_radius` of ``mu``, outside which ``a exp(...) < 2^-60``. There
+``1 - bump`` rounds to exactly 1, so the update reduces to ``p <- 1 - (1 - p)``: not the
+identity in floating point for ``p < 1/2`` (it rounds ``p`` to a multiple of the spacing of
+``1 - p``), but idempotent, and the identity for ``p >= 1/2``. :func:`apply_reports` applies
+that rounding outside the support to the cells with ``p < 1/2`` only, so the result equals the
+whole-map formula bit for bit while the cost grows with the support (plus one comparison per
+cell per step with reports).
 """
 
 from __future__ import annotations
 
+import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -51,12 +62,94 @@ def make_report(
     return Report(target, step, (float(pos[0]), float(pos[1])), hdg, float(speed))
 
 
-def report_bump(report: Report, grid: Grid, spread: float, amplitude: float) -> NDArray[np.float64]:
-    """The bump ``a exp(-|g - mu|^2 / (2 delta_0^2))`` over all cells, shape ``(M,)``."""
-    d2 = np.sum((grid.centers - np.asarray(report.position)) ** 2, axis=1)
-    return amplitude * np.exp(-d2 / (2.0 * spread * spread))
+BUMP_FLOOR = 2.0**-60
+"""Bump value below which ``1 - bump`` is exactly 1 in float64 (anything below 2^-54 is)."""
 
 
-def apply_report(prob: NDArray[np.float64], bump: NDArray[np.float64]) -> NDArray[np.float64]:
+def support_radius(spread: float, amplitude: float) -> float:
+    """Radius [m] outside which a bump of ``amplitude`` and ``spread`` is below BUMP_FLOOR.
+
+    Example:
+        >>> round(support_radius(600.0, 0.5) / 600.0, 2)  # in units of the spread
+        9.08
+    """
+    if amplitude <= BUMP_FLOOR:
+        return 0.0
+    return float(spread) * math.sqrt(2.0 * math.log(float(amplitude) / BUMP_FLOOR))
+
+
+@dataclass(frozen=True)
+class Bump:
+    """A report bump on its support: the values on rows ``ys`` and columns ``xs`` of the grid."""
+
+    shape: tuple[int, int]
+    """The grid's ``(N_y, N_x)``."""
+    ys: slice
+    xs: slice
+    values: NDArray[np.float64]
+    """``(len(ys), len(xs))`` bump values; the bump is below BUMP_FLOOR elsewhere."""
+
+    def dense(self) -> NDArray[np.float64]:
+        """The bump over all cells, shape ``(M,)`` (exact zeros outside the support)."""
+        out = np.zeros(self.shape)
+        out[self.ys, self.xs] = self.values
+        return out.reshape(-1)
+
+
+def report_bump(report: Report, grid: Grid, spread: float, amplitude: float) -> Bump:
+    """The bump ``a exp(-|g - mu|^2 / (2 delta_0^2))`` on the cells of its support.
+
+    The values are those of the whole-map formula, cell by cell.
+    """
+    px, py = report.position
+    r = support_radius(spread, amplitude)
+    ny, nx = grid.shape
+    x0 = max(math.floor((px - r) / grid.dx - 0.5), 0)
+    x1 = min(math.ceil((px + r) / grid.dx - 0.5), nx - 1)
+    y0 = max(math.floor((py - r) / grid.dy - 0.5), 0)
+    y1 = min(math.ceil((py + r) / grid.dy - 0.5), ny - 1)
+    if r == 0.0 or x1 < x0 or y1 < y0:
+        return Bump(grid.shape, slice(0, 0), slice(0, 0), np.zeros((0, 0)))
+    cells = grid.index(*np.meshgrid(np.arange(x0, x1 + 1), np.arange(y0, y1 + 1))).reshape(-1)
+    d2 = np.sum((grid.center(cells) - np.asarray(report.position)) ** 2, axis=1)
+    values = amplitude * np.exp(-d2 / (2.0 * spread * spread))
+    return Bump(grid.shape, slice(y0, y1 + 1), slice(x0, x1 + 1), values.reshape(y1 - y0 + 1, -1))
+
+
+def apply_reports(
+    prob: NDArray[np.float64], bumps: Sequence[Bump], rows: NDArray[np.int64] | None = None
+) -> None:
+    """Fuse report bumps, in order, into the maps ``prob`` (``(n, M)``, C-contiguous) in place.
+
+    Equal bit for bit to ``p <- 1 - (1 - p)(1 - bump)`` over every cell for each bump in
+    turn. Outside the first bump's support that update is ``p <- 1 - (1 - p)``, which leaves
+    ``p >= 1/2`` unchanged and is idempotent, and every value it or the bump formula
+    produces is its fixed point: so later bumps only need their support.
+
+    Args:
+        prob: the maps, one row per UAV, updated in place.
+        bumps: the bumps of :func:`report_bump`, in the order the reports are fused.
+        rows: the rows to update (default all).
+    """
+    if not bumps:
+        return
+    if not prob.flags.c_contiguous:
+        raise ValueError("apply_reports needs C-contiguous maps (it updates them in place)")
+    shape = bumps[0].shape
+    first = bumps[0]
+    for i in range(prob.shape[0]) if rows is None else rows.tolist():
+        flat = prob[i]
+        grid2 = flat.reshape(shape)
+        inside = grid2[first.ys, first.xs].copy()
+        low = np.flatnonzero(flat < 0.5)
+        flat[low] = 1.0 - (1.0 - flat[low])
+        grid2[first.ys, first.xs] = 1.0 - (1.0 - inside) * (1.0 - first.values)
+        for b in bumps[1:]:
+            grid2[b.ys, b.xs] = 1.0 - (1.0 - grid2[b.ys, b.xs]) * (1.0 - b.values)
+
+
+def apply_report(prob: NDArray[np.float64], bump: Bump) -> NDArray[np.float64]:
     """Fuse a report bump into probability map(s) ``prob`` (``(..., M)``), returning a copy."""
-    return 1.0 - (1.0 - prob) * (1.0 - bump)
+    out = np.array(prob, dtype=np.float64, order="C", copy=True)
+    apply_reports(out.reshape(-1, out.shape[-1]), [bump])
+    return out

@@ -45,7 +45,7 @@ from numpy.typing import NDArray
 from crsaet.belief.comms import Exchange, neighbour_graph
 from crsaet.belief.knowledge import Knowledge
 from crsaet.belief.maps import BeliefMaps
-from crsaet.belief.reports import Report, apply_report, make_report, report_bump
+from crsaet.belief.reports import Report, apply_reports, make_report, report_bump
 from crsaet.config import MethodConfig, PredictionConfig, PredictorKind, ReplayConfig, Scenario
 from crsaet.errors import CrsAetError
 from crsaet.geometry.angles import wrap
@@ -450,8 +450,8 @@ def run_variant(
     tracker.start(chase.report)
     pred = make_predictor(cfg, scen)
     maps = BeliefMaps.uniform(n, grid.n_cells, scen.prior.background)
-    maps.prob = apply_report(
-        maps.prob, report_bump(chase.report, grid, scen.prior.spread, scen.prior.amplitude)
+    apply_reports(
+        maps.prob, [report_bump(chase.report, grid, scen.prior.spread, scen.prior.amplitude)]
     )
     active = np.ones(n, dtype=bool)
     radius = float(scen.targets[0].speed * scen.step_seconds * cfg.gate_steps + 2 * grid.dx)

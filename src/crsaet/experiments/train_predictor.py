@@ -76,7 +76,7 @@ class TrainingData:
 def _windows_of_chase(chase: Any, settings: Any, cap: int, rng: np.random.Generator) -> list[Any]:
     from crsaet.belief.knowledge import Knowledge
     from crsaet.belief.maps import BeliefMaps
-    from crsaet.belief.reports import apply_report, report_bump
+    from crsaet.belief.reports import apply_reports, report_bump
     from crsaet.config import PredictionConfig
     from crsaet.prediction import Tracker, make_predictor
     from crsaet.prediction.learned import ChiTracker, geometry_features, node_features
@@ -92,9 +92,7 @@ def _windows_of_chase(chase: Any, settings: Any, cap: int, rng: np.random.Genera
     chi = ChiTracker(grid, n, fleet.sensor_radius, fleet.uncertainty_decay)
     geo = geometry_features(sc)
     maps = BeliefMaps.uniform(n, grid.n_cells, sc.prior.background)
-    maps.prob = apply_report(
-        maps.prob, report_bump(chase.report, grid, sc.prior.spread, sc.prior.amplitude)
-    )
+    apply_reports(maps.prob, [report_bump(chase.report, grid, sc.prior.spread, sc.prior.amplitude)])
     active = np.ones(n, dtype=bool)
     radius = float(sc.targets[0].speed * sc.step_seconds * cfg.gate_steps + 2 * grid.dx)
     ny, nx = grid.shape

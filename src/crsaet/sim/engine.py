@@ -30,7 +30,7 @@ from crsaet.belief.assignment import Assignment
 from crsaet.belief.comms import Exchange, neighbour_graph
 from crsaet.belief.knowledge import Knowledge
 from crsaet.belief.maps import BeliefMaps
-from crsaet.belief.reports import Report, apply_report, make_report, report_bump
+from crsaet.belief.reports import Bump, Report, apply_reports, make_report, report_bump
 from crsaet.belief.tracks import Tracks
 from crsaet.config import (
     AllocatorKind,
@@ -173,6 +173,7 @@ class Mission:
 
     def _issue_reports(self, step: int, targets: tuple[int, ...]) -> None:
         sc, w = self.scenario, self.world
+        bumps: list[Bump] = []
         for j in targets:
             rep = make_report(
                 j,
@@ -186,9 +187,10 @@ class Mission:
                 self.rng["intel"],
             )
             self.reports.append(rep)
-            bump = report_bump(rep, sc.grid, sc.prior.spread, sc.prior.amplitude)
-            act = w.uav_active
-            self.beliefs.prob[act] = apply_report(self.beliefs.prob[act], bump)
+            bumps.append(report_bump(rep, sc.grid, sc.prior.spread, sc.prior.amplitude))
+        if bumps:
+            self.beliefs.prob = np.ascontiguousarray(self.beliefs.prob)
+            apply_reports(self.beliefs.prob, bumps, np.flatnonzero(w.uav_active))
 
     def _predict(self, know: Knowledge) -> tuple[Tracks, NDArray[np.float64]]:
         """The belief phase of the decision: track update and prediction (the prior)."""
@@ -204,6 +206,25 @@ class Mission:
             return tracks, prior
         prior = st.predictor.predict(self.beliefs.prob, know, tracks)
         return tracks, prior
+
+    def _adopt_prior(self, prior: NDArray[np.float64]) -> None:
+        """The active UAVs' maps become their priors.
+
+        With every UAV active, a fresh float64 prior array replaces the maps (no copy of
+        ``n_uav x M`` values); otherwise the active rows are copied.
+        """
+        prob, act = self.beliefs.prob, self.world.uav_active
+        if (
+            act.all()
+            and prior.shape == prob.shape
+            and prior.dtype == np.float64
+            and prior.flags.c_contiguous
+            and prior.flags.writeable
+            and not np.shares_memory(prior, prob)
+        ):
+            self.beliefs.prob = prior
+        else:
+            prob[act] = prior[act]
 
     def _decide(
         self, know: Knowledge, tracks: Tracks, prior: NDArray[np.float64]
@@ -255,7 +276,7 @@ class Mission:
         tracks, prior = self._predict(know)
         self._predict_ms = (time.perf_counter() - t0) * 1e3
         if self.method.prediction.kind is not PredictorKind.NONE:  # else prior == prob
-            self.beliefs.prob[w.uav_active] = prior[w.uav_active]
+            self._adopt_prior(prior)
         self._open = (know, tracks, prior)
         return know
 
