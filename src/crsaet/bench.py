@@ -19,7 +19,11 @@ console = Console()
 
 
 def bench_step(scenario: str, method: str, steps: int, seed: int = 0) -> dict[str, float]:
-    """Run a mission for ``steps`` steps and summarise its per-step decision times [ms]."""
+    """Run a mission for ``steps`` steps and summarise its per-step decision times [ms].
+
+    ``first_ms`` is the first step's: in a fresh process it includes importing numba and
+    loading (or, on a first run on the machine, compiling) the diffusion kernel.
+    """
     from crsaet.scenarios import resolve
     from crsaet.sim.engine import Mission
     from crsaet.sim.methods import get_method
@@ -33,6 +37,7 @@ def bench_step(scenario: str, method: str, steps: int, seed: int = 0) -> dict[st
     t = np.asarray(times)
     return {
         "steps": float(t.size),
+        "first_ms": float(t[0]),
         "median_ms": float(np.median(t)),
         "p95_ms": float(np.percentile(t, 95)),
         "mean_ms": float(t.mean()),
@@ -170,13 +175,15 @@ def register(app: typer.Typer) -> None:
                 f"python {platform.python_version()})"
             )
         )
-        for col in ("method", "steps", "median ms", "p95 ms", "mean ms", "wall s/step"):
+        cols = ("method", "steps", "first ms", "median ms", "p95 ms", "mean ms", "wall s/step")
+        for col in cols:
             table.add_column(col, justify="right")
         for m in names:
             r = bench_step(scenario, m, steps, seed)
             table.add_row(
                 escape(m),
                 f"{r['steps']:.0f}",
+                f"{r['first_ms']:.2f}",
                 f"{r['median_ms']:.2f}",
                 f"{r['p95_ms']:.2f}",
                 f"{r['mean_ms']:.2f}",

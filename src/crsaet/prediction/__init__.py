@@ -56,7 +56,10 @@ class PeakHold:
     ) -> NDArray[np.float64]:
         out = self.inner.predict(prob, knowledge, tracks)
         rows = np.flatnonzero(knowledge.active)
-        out[rows] = np.maximum(out[rows], prob[rows])
+        if rows.size == out.shape[0] and out.flags.writeable:
+            np.maximum(out, prob, out=out)  # the same values, no gather/scatter copies
+        else:
+            out[rows] = np.maximum(out[rows], prob[rows])
         return out
 
 

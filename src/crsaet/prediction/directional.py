@@ -17,6 +17,7 @@ Every UAV predicts on its own map with its own tracks; the fleet is one batched 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -27,24 +28,58 @@ from crsaet.config import PredictionConfig, Scenario
 from crsaet.geometry.angles import wrap
 from crsaet.geometry.grid import Grid
 from crsaet.prediction.base import map_active_rows
-from crsaet.prediction.graph import max_degree, neighbour_mean_at
+from crsaet.prediction.graph import HeadingField, max_degree, neighbour_mean_at
 from crsaet.prediction.isotropic import diffuse_substeps, euler_substeps
 
 
 @dataclass(frozen=True)
 class DirectionalFields:
-    """Per-cell inputs of DG-Prediction for a batch of maps.
+    """Per-cell inputs of DG-Prediction for a batch of maps, on the cells of influence discs.
 
     Attributes:
-        heading: ``(n, N_y, N_x)`` escape heading [rad] of the nearest peak within R_inf,
-            NaN outside every influence disc (isotropic there).
-        gain: ``(n, N_y, N_x)`` stretching gain ``min(lambda_d d(m), 1)`` (0 outside).
-        sector: ``(n, N_y, N_x)`` bool, inside a peak's ``3 sigma_theta`` sector.
+        shape: ``(n, N_y, N_x)`` of the batch.
+        cells: sorted flat indices into the batch of the cells within R_inf of a peak.
+        heading_at: ``(K,)`` escape heading [rad] of the nearest peak within R_inf.
+        gain_at: ``(K,)`` stretching gain ``min(lambda_d d(m), 1)``.
+        sector_at: ``(K,)`` bool, inside that peak's ``3 sigma_theta`` sector.
+
+    Every other cell diffuses isotropically and is not stretched. ``heading``, ``gain`` and
+    ``sector`` give the dense fields (NaN, 0 and False outside the discs).
     """
 
-    heading: NDArray[np.float64]
-    gain: NDArray[np.float64]
-    sector: NDArray[np.bool_]
+    shape: tuple[int, int, int]
+    cells: NDArray[np.int64]
+    heading_at: NDArray[np.float64]
+    gain_at: NDArray[np.float64]
+    sector_at: NDArray[np.bool_]
+
+    def _dense(self, values: NDArray[Any], fill: Any) -> NDArray[Any]:
+        out = np.full(int(np.prod(self.shape)), fill, dtype=values.dtype)
+        out[self.cells] = values
+        return out.reshape(self.shape)
+
+    @property
+    def heading(self) -> NDArray[np.float64]:
+        """``(n, N_y, N_x)`` heading, NaN outside every influence disc (isotropic there)."""
+        return self._dense(self.heading_at, np.nan)
+
+    @property
+    def gain(self) -> NDArray[np.float64]:
+        """``(n, N_y, N_x)`` stretching gain, 0 outside every disc."""
+        return self._dense(self.gain_at, 0.0)
+
+    @property
+    def sector(self) -> NDArray[np.bool_]:
+        """``(n, N_y, N_x)`` inside a peak's ``3 sigma_theta`` sector."""
+        return self._dense(self.sector_at, False)
+
+    @property
+    def heading_field(self) -> HeadingField:
+        """The heading field in the form :func:`crsaet.prediction.graph.diffuse` takes."""
+        ok = np.isfinite(self.heading_at)
+        if ok.all():
+            return HeadingField(self.cells, self.heading_at)
+        return HeadingField(self.cells[ok], self.heading_at[ok])
 
 
 def directional_fields(
@@ -74,61 +109,98 @@ def directional_fields(
         step_seconds: T_s [s].
 
     Returns:
-        The fields; the cost grows with the number of tracks, not with M.
+        The fields; the cost grows with the number of tracks and the disc areas, not with M
+        (one map's worth of scratch arrays is reset box by box).
     """
     n = position.shape[0]
     ny, nx = grid.shape
-    head = np.full((n, ny, nx), np.nan)
-    gain = np.zeros((n, ny, nx))
-    sector = np.zeros((n, ny, nx), dtype=bool)
-    best = np.full((n, ny, nx), np.inf)
+    m_cells = ny * nx
+    head = np.full((ny, nx), np.nan)
+    gain = np.zeros((ny, nx))
+    sector = np.zeros((ny, nx), dtype=bool)
+    best = np.full((ny, nx), np.inf)
     r = float(influence_radius)
     half = 3.0 * sigma_theta
-    for i, j in zip(*np.nonzero(valid), strict=True):
-        px, py = position[i, j]
-        if not (np.isfinite(px) and np.isfinite(py)):
+    parts: list[tuple[NDArray[np.int64], ...]] = []
+    for i in range(n):
+        boxes: list[tuple[slice, slice]] = []
+        for j in np.flatnonzero(valid[i]).tolist():
+            px, py = position[i, j]
+            if not (np.isfinite(px) and np.isfinite(py)):
+                continue
+            x0 = max(int(np.floor((px - r) / grid.dx - 0.5)), 0)
+            x1 = min(int(np.ceil((px + r) / grid.dx - 0.5)), nx - 1)
+            y0 = max(int(np.floor((py - r) / grid.dy - 0.5)), 0)
+            y1 = min(int(np.ceil((py + r) / grid.dy - 0.5)), ny - 1)
+            if x1 < x0 or y1 < y0:
+                continue
+            ddx = (np.arange(x0, x1 + 1) + 0.5) * grid.dx - px
+            ddy = (np.arange(y0, y1 + 1) + 0.5) * grid.dy - py
+            d2 = ddx[None, :] ** 2 + ddy[:, None] ** 2
+            box = (slice(y0, y1 + 1), slice(x0, x1 + 1))
+            closer = (d2 <= r * r) & (d2 < best[box])
+            if not closer.any():
+                continue
+            phi = float(heading[i, j])
+            theta = np.arctan2(
+                np.broadcast_to(ddy[:, None], d2.shape), np.broadcast_to(ddx[None, :], d2.shape)
+            )
+            insec = (np.abs(wrap(theta - phi)) <= half) | (d2 == 0.0)
+            vbar = float(speed[i, j]) * step_seconds / grid.dx  # [cells / step]
+            g = np.minimum(lambda_d * np.where(insec, w_o * vbar, vbar), 1.0)
+            best[box] = np.where(closer, d2, best[box])
+            head[box] = np.where(closer, phi, head[box])
+            gain[box] = np.where(closer, g, gain[box])
+            sector[box] = np.where(closer, insec, sector[box])
+            boxes.append(box)
+        if not boxes:
             continue
-        x0 = max(int(np.floor((px - r) / grid.dx - 0.5)), 0)
-        x1 = min(int(np.ceil((px + r) / grid.dx - 0.5)), nx - 1)
-        y0 = max(int(np.floor((py - r) / grid.dy - 0.5)), 0)
-        y1 = min(int(np.ceil((py + r) / grid.dy - 0.5)), ny - 1)
-        if x1 < x0 or y1 < y0:
-            continue
-        ddx = (np.arange(x0, x1 + 1) + 0.5) * grid.dx - px
-        ddy = (np.arange(y0, y1 + 1) + 0.5) * grid.dy - py
-        d2 = ddx[None, :] ** 2 + ddy[:, None] ** 2
-        box = (i, slice(y0, y1 + 1), slice(x0, x1 + 1))
-        closer = (d2 <= r * r) & (d2 < best[box])
-        if not closer.any():
-            continue
-        phi = float(heading[i, j])
-        theta = np.arctan2(
-            np.broadcast_to(ddy[:, None], d2.shape), np.broadcast_to(ddx[None, :], d2.shape)
+        flat = np.arange(m_cells).reshape(ny, nx)
+        cells = np.unique(np.concatenate([flat[b][np.isfinite(best[b])] for b in boxes]))
+        parts.append(
+            (
+                cells + i * m_cells,
+                head.reshape(-1)[cells],
+                gain.reshape(-1)[cells],
+                sector.reshape(-1)[cells],
+            )
         )
-        insec = (np.abs(wrap(theta - phi)) <= half) | (d2 == 0.0)
-        vbar = float(speed[i, j]) * step_seconds / grid.dx  # [cells / step]
-        g = np.minimum(lambda_d * np.where(insec, w_o * vbar, vbar), 1.0)
-        best[box] = np.where(closer, d2, best[box])
-        head[box] = np.where(closer, phi, head[box])
-        gain[box] = np.where(closer, g, gain[box])
-        sector[box] = np.where(closer, insec, sector[box])
-    return DirectionalFields(head, gain, sector)
+        for b in boxes:  # reset the scratch maps for the next UAV
+            best[b], head[b], gain[b], sector[b] = np.inf, np.nan, 0.0, False
+    if not parts:
+        return DirectionalFields(
+            (n, ny, nx), np.zeros(0, np.int64), np.zeros(0), np.zeros(0), np.zeros(0, bool)
+        )
+    return DirectionalFields((n, ny, nx), *(np.concatenate(a) for a in zip(*parts, strict=True)))
 
 
 def stretch(p: NDArray[np.float64], gain: NDArray[np.float64], grid: Grid) -> NDArray[np.float64]:
     """Eq. 21: ``p + gain (mean_8(p) - p)`` on the cells with a gain, clipped to [0, 1].
 
-    Cells without gain are returned unchanged; the cost grows with the number of cells
-    inside influence discs, not with M. Shapes as in ``gain`` (``(n, N_y, N_x)``).
+    Cells without gain are returned unchanged. Shapes as in ``gain`` (``(n, N_y, N_x)``);
+    :func:`stretch_at` takes the gain on given cells only.
+    """
+    idx = np.flatnonzero(gain)
+    return stretch_at(p, idx, gain.reshape(-1)[idx], grid)
+
+
+def stretch_at(
+    p: NDArray[np.float64], idx: NDArray[np.int64], gain_at: NDArray[np.float64], grid: Grid
+) -> NDArray[np.float64]:
+    """:func:`stretch` with the gain ``gain_at`` on the flat indices ``idx`` of ``p`` only.
+
+    The cost, beyond the copy of ``p``, grows with the number of cells with a gain.
     """
     q = np.array(p, dtype=np.float64, copy=True)
-    idx = np.flatnonzero(gain)
+    keep = gain_at != 0.0
+    if not keep.all():
+        idx, gain_at = idx[keep], gain_at[keep]
     if idx.size == 0:
         return q
     pf = q.reshape(-1)
     pm = pf[idx]
     mean = neighbour_mean_at(q, idx, grid)
-    pf[idx] = np.clip(pm + gain.reshape(-1)[idx] * (mean - pm), 0.0, 1.0)
+    pf[idx] = np.clip(pm + gain_at * (mean - pm), 0.0, 1.0)
     return q
 
 
@@ -174,7 +246,7 @@ class DirectionalPredictor:
         f = self.fields(tracks, rows)
 
         def step(p: NDArray[np.float64]) -> NDArray[np.float64]:
-            q = stretch(p.reshape(rows.size, *self.grid.shape), f.gain, self.grid)
-            return diffuse_substeps(q, self.grid, c, self.substeps, heading=f.heading)
+            q = stretch_at(p.reshape(rows.size, *self.grid.shape), f.cells, f.gain_at, self.grid)
+            return diffuse_substeps(q, self.grid, c, self.substeps, heading=f.heading_field)
 
         return map_active_rows(prob, knowledge.active, step)

@@ -40,8 +40,8 @@ Example:
 
 from __future__ import annotations
 
-import functools
 import math
+from dataclasses import dataclass
 from enum import StrEnum
 from typing import Literal
 
@@ -54,6 +54,15 @@ from crsaet.config import DiffusionForm
 from crsaet.errors import MethodError
 from crsaet.geometry.angles import wrap
 from crsaet.geometry.grid import Grid
+from crsaet.prediction.stencil import (
+    UniformStencil,
+    degree_map,
+    slices,
+    uniform_stencil,
+)
+from crsaet.prediction.stencil import (
+    uniform_stencil_reference as reference_stencil,
+)
 
 Connectivity = Literal[4, 8]
 
@@ -67,7 +76,31 @@ class DiffusionMethod(StrEnum):
     """Implementation of :func:`diffuse`."""
 
     STENCIL = "stencil"
+    """The 3 x 3 stencil by a numba kernel (:mod:`crsaet.prediction.stencil`), the default."""
+    NUMPY = "numpy"
+    """The same stencil by ``scipy.ndimage`` and numpy: the kernel's bit-exact reference."""
     SPARSE = "sparse"
+    """A ``scipy.sparse`` Laplacian: the reference of the discretisation (equal to rounding)."""
+
+
+@dataclass(frozen=True)
+class HeadingField:
+    """A heading field given on the directional cells only (isotropic everywhere else).
+
+    Equivalent to the dense per-cell array of :func:`diffuse` with NaN outside ``cells``, and
+    what lets DG-Prediction on large grids avoid building and scanning dense fields.
+    """
+
+    cells: NDArray[np.int64]
+    """Sorted flat indices into the batch of maps ``(B * N_y * N_x)``."""
+    values: NDArray[np.float64]
+    """Finite headings [rad] at ``cells``."""
+
+    def dense(self, shape: tuple[int, ...]) -> NDArray[np.float64]:
+        """The field as a dense array of ``shape`` (NaN outside ``cells``)."""
+        out = np.full(int(np.prod(shape)), np.nan)
+        out[self.cells] = self.values
+        return out.reshape(shape)
 
 
 # --------------------------------------------------------------------------- the graph
@@ -226,7 +259,7 @@ def diffuse(
     p: ArrayLike,
     grid: Grid,
     gamma: float,
-    heading: ArrayLike | None = None,
+    heading: ArrayLike | HeadingField | None = None,
     sigma_theta: ArrayLike = math.pi / 6,
     connectivity: int = 8,
     sigma_s: float = 100.0,
@@ -242,13 +275,15 @@ def diffuse(
         grid: the grid.
         gamma: diffusion coefficient gamma (>= 0).
         heading: None (isotropic, Eq. 26), a scalar heading phi [rad] for every cell, or a
-            per-cell array of ``p``'s shape, NaN where the cell diffuses isotropically.
+            per-cell array of ``p``'s shape, NaN where the cell diffuses isotropically, or
+            the same field as a :class:`HeadingField` (over the batch ``(B, N_y, N_x)``).
         sigma_theta: kernel width [rad]; a scalar or an array of ``p``'s shape.
         connectivity: 4 or 8.
         sigma_s: spatial scale of the edge weights [m].
         dt: Euler time step.
         form: ``row-sum`` or ``flux`` (module docstring).
-        method: ``stencil`` (array slices) or ``sparse`` (scipy.sparse reference).
+        method: ``stencil`` (numba kernel), ``numpy`` (its reference, equal bit for bit) or
+            ``sparse`` (scipy.sparse matrix, equal to rounding).
 
     Returns:
         The diffused map(s), same shape as ``p``. Not clipped: the ``row-sum`` form keeps
@@ -263,19 +298,26 @@ def diffuse(
     arr = np.asarray(p, dtype=np.float64)
     shape = arr.shape
     b3 = _as_batch(arr, grid, "p")
-    phi = None
+    phi: float | NDArray[np.float64] | HeadingField | None = None
     sig: float | NDArray[np.float64]
-    if heading is not None:
+    if isinstance(heading, HeadingField):
+        if heading.cells.size and not 0 <= int(heading.cells[-1]) < b3.size:
+            raise ValueError(f"heading field cells outside the {b3.shape} batch of maps")
+        phi = heading
+    elif heading is not None:
         h = np.asarray(heading, dtype=np.float64)
         phi = float(h) if h.ndim == 0 else _as_batch(np.broadcast_to(h, shape), grid, "heading")
     s = np.asarray(sigma_theta, dtype=np.float64)
     sig = float(s) if s.ndim == 0 else _as_batch(np.broadcast_to(s, shape), grid, "sigma_theta")
     if gamma < 0.0 or dt <= 0.0:
         raise MethodError(f"diffusion needs gamma >= 0 and dt > 0, got gamma={gamma}, dt={dt}")
-    if method is DiffusionMethod.STENCIL:
-        out = _diffuse_stencil(b3, grid, gamma * dt, phi, sig, connectivity, sigma_s, form)
-    else:
+    if method is DiffusionMethod.SPARSE:
+        if isinstance(phi, HeadingField):
+            phi = phi.dense(b3.shape)
         out = _diffuse_sparse(b3, grid, gamma * dt, phi, sig, connectivity, sigma_s, form)
+    else:
+        uniform = uniform_stencil if method is DiffusionMethod.STENCIL else reference_stencil
+        out = _diffuse_stencil(b3, grid, gamma * dt, phi, sig, connectivity, sigma_s, form, uniform)
     return out.reshape(shape)
 
 
@@ -301,24 +343,16 @@ def _as_batch(a: NDArray[np.float64], grid: Grid, what: str) -> NDArray[np.float
     )
 
 
-def _slices(ox: int, oy: int, ny: int, nx: int) -> tuple[tuple[slice, slice], tuple[slice, slice]]:
-    """(destination, source) slices of the last two axes for edges ``n -> m = n + o``."""
-    dy = slice(max(oy, 0), ny + min(oy, 0))
-    sy = slice(max(-oy, 0), ny + min(-oy, 0))
-    dx = slice(max(ox, 0), nx + min(ox, 0))
-    sx = slice(max(-ox, 0), nx + min(-ox, 0))
-    return (dy, dx), (sy, sx)
-
-
 def _diffuse_stencil(
     p: NDArray[np.float64],
     grid: Grid,
     c: float,
-    phi: float | NDArray[np.float64] | None,
+    phi: float | NDArray[np.float64] | HeadingField | None,
     sig: float | NDArray[np.float64],
     connectivity: int,
     sigma_s: float,
     form: DiffusionForm,
+    uniform: UniformStencil,
 ) -> NDArray[np.float64]:
     """Uniform-weight stencil for the whole map, plus a correction on directional cells.
 
@@ -332,21 +366,25 @@ def _diffuse_stencil(
     w = edge_weights(grid, connectivity, sigma_s)
     ang = edge_angles(grid, connectivity)
     field = phi is not None and not isinstance(phi, float)
-    if phi is None or isinstance(phi, np.ndarray) or not math.isfinite(phi):
+    if phi is None or not isinstance(phi, float) or not math.isfinite(phi):
         wk = w
     elif isinstance(sig, float):
         wk = w * kernel(ang, phi, sig)
     else:  # one heading, per-cell widths: a field of identical headings
         phi = np.full(p.shape, phi)
         field, wk = True, w
-    out = _uniform_stencil(p, c, o, wk, form)
+    out = uniform(p, c, o, wk, form)
     if not field:
         check_stability(c, float(wk.sum()))
         return out
-    assert isinstance(phi, np.ndarray)
+    assert phi is not None and not isinstance(phi, float)
     _, ny, nx = p.shape
-    idx = np.flatnonzero(np.isfinite(phi))
-    degree = float(_degree_map(ny, nx, o, w).max()) if idx.size < phi.size else 0.0
+    if isinstance(phi, HeadingField):
+        idx, phi_at = phi.cells, phi.values
+    else:
+        idx = np.flatnonzero(np.isfinite(phi))
+        phi_at = phi.ravel()[idx]
+    degree = float(degree_map(ny, nx, o, w).max()) if idx.size < p.size else 0.0
     if idx.size:
         degree = max(
             degree,
@@ -354,7 +392,7 @@ def _diffuse_stencil(
                 p,
                 out,
                 idx,
-                phi.ravel()[idx],
+                phi_at,
                 sig if isinstance(sig, float) else sig.ravel()[idx],
                 c,
                 o,
@@ -365,49 +403,6 @@ def _diffuse_stencil(
         )
     check_stability(c, degree)
     return out
-
-
-def _uniform_stencil(
-    p: NDArray[np.float64],
-    c: float,
-    o: NDArray[np.int64],
-    wk: NDArray[np.float64],
-    form: DiffusionForm,
-) -> NDArray[np.float64]:
-    """``p + c (sum_o wk_o p[m - o] - D p)`` with one weight per offset (3 x 3 correlation)."""
-    _, ny, nx = p.shape
-    kern = np.zeros((1, 3, 3))
-    for k in range(o.shape[0]):
-        # correlate: s[y, x] = sum kern[i, j] p[y + i - 1, x + j - 1]; the source is m - o
-        kern[0, 1 - o[k, 1], 1 - o[k, 0]] = wk[k]
-    s = ndimage.correlate(p, kern, mode="constant", cval=0.0)
-    if form is DiffusionForm.ROW_SUM:
-        deg = _degree_map(ny, nx, o, wk)  # in-degree: sources m - o inside the grid
-    else:
-        deg = _degree_map(ny, nx, -o, wk)  # out-degree: destinations n + o inside
-    s -= deg * p
-    s *= c
-    s += p
-    return s
-
-
-def _degree_map(
-    ny: int, nx: int, o: NDArray[np.int64], wk: NDArray[np.float64]
-) -> NDArray[np.float64]:
-    """``sum_o wk_o [m - o inside the grid]`` for every cell m, ``(N_y, N_x)``, read-only."""
-    return _degree_map_cached(ny, nx, tuple(map(tuple, o.tolist())), tuple(wk.tolist()))
-
-
-@functools.lru_cache(maxsize=16)
-def _degree_map_cached(
-    ny: int, nx: int, o: tuple[tuple[int, int], ...], wk: tuple[float, ...]
-) -> NDArray[np.float64]:
-    deg = np.zeros((ny, nx))
-    for (ox, oy), w in zip(o, wk, strict=True):
-        dst, _ = _slices(int(ox), int(oy), ny, nx)
-        deg[dst] += w
-    deg.setflags(write=False)
-    return deg
 
 
 def _directional_correction(
@@ -518,6 +513,6 @@ def neighbour_mean_at(
 def _neighbour_count(ny: int, nx: int) -> NDArray[np.float64]:
     count = np.zeros((ny, nx))
     for ox, oy in _OFFSETS_8:
-        dst, _ = _slices(ox, oy, ny, nx)
+        dst, _ = slices(ox, oy, ny, nx)
         count[dst] += 1.0
     return np.maximum(count, 1.0)

@@ -12,7 +12,7 @@ from crsaet.belief.tracks import Tracks
 from crsaet.config import PredictionConfig, Scenario
 from crsaet.geometry.grid import Grid
 from crsaet.prediction.base import map_active_rows
-from crsaet.prediction.graph import diffuse, max_degree
+from crsaet.prediction.graph import HeadingField, diffuse, max_degree
 
 
 def euler_substeps(config: PredictionConfig, degree: float) -> int:
@@ -34,7 +34,7 @@ def diffuse_substeps(
     grid: Grid,
     config: PredictionConfig,
     substeps: int,
-    heading: float | NDArray[np.float64] | None = None,
+    heading: float | NDArray[np.float64] | HeadingField | None = None,
 ) -> NDArray[np.float64]:
     """One prediction's diffusion: ``substeps`` Euler steps of ``dt / substeps`` each.
 

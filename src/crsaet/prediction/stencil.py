@@ -1,0 +1,160 @@
+"""The 3 x 3 uniform-weight step of graph diffusion: a numba kernel and its numpy reference.
+
+One forward-Euler step with one weight per offset is ``p + c (sum_o wk_o p[m - o] - D p)``
+(``D`` the in- or out-degree map). The reference, :func:`uniform_stencil_reference`, is a
+``scipy.ndimage.correlate`` of the 3 x 3 weights followed by three whole-array passes. The
+kernel, :func:`uniform_stencil`, does the same floating-point operations in the same order
+for every cell, in one pass over the maps:
+
+* the correlation sums, from 0.0, the products ``w p`` of the 3 x 3 weights in C order
+  (source rows y-1, y, y+1; columns x-1, x, x+1), skipping the weights with
+  ``|w| <= DBL_EPSILON`` as ``ndimage`` does, and adding nothing for a source outside the
+  grid (``ndimage`` adds ``w * 0.0``, which leaves the sum as it is);
+* then ``s -= D p``, ``s *= c``, ``s += p``.
+
+No reassociation or fused multiply-add is allowed (numba's default, no ``fastmath``), so the
+two are equal bit for bit (``tests/prediction/test_pred_stencil.py`` checks it). The kernel is
+compiled on first use and cached on disk (``cache=True``); ``benchmarks/`` report the compile
+time of a first call apart.
+"""
+
+from __future__ import annotations
+
+import functools
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy import ndimage
+
+from crsaet.config import DiffusionForm
+
+UniformStencil = Callable[
+    [NDArray[np.float64], float, NDArray[np.int64], NDArray[np.float64], DiffusionForm],
+    NDArray[np.float64],
+]
+"""The signature of :func:`uniform_stencil` and of its reference."""
+
+DBL_EPSILON = float(np.finfo(np.float64).eps)
+"""``ndimage.correlate`` drops the weights whose magnitude is at most this."""
+
+
+def stencil_weights(o: NDArray[np.int64], wk: NDArray[np.float64]) -> NDArray[np.float64]:
+    """The 3 x 3 correlation weights: ``kern[1 - o_y, 1 - o_x] = wk_o`` (the source is m - o)."""
+    kern = np.zeros((3, 3))
+    for k in range(o.shape[0]):
+        kern[1 - o[k, 1], 1 - o[k, 0]] = wk[k]
+    return kern
+
+
+def degree_map(
+    ny: int, nx: int, o: NDArray[np.int64], wk: NDArray[np.float64]
+) -> NDArray[np.float64]:
+    """``sum_o wk_o [m - o inside the grid]`` for every cell m, ``(N_y, N_x)``, read-only."""
+    return _degree_map_cached(ny, nx, tuple(map(tuple, o.tolist())), tuple(wk.tolist()))
+
+
+@functools.lru_cache(maxsize=16)
+def _degree_map_cached(
+    ny: int, nx: int, o: tuple[tuple[int, int], ...], wk: tuple[float, ...]
+) -> NDArray[np.float64]:
+    deg = np.zeros((ny, nx))
+    for (ox, oy), w in zip(o, wk, strict=True):
+        dst, _ = slices(int(ox), int(oy), ny, nx)
+        deg[dst] += w
+    deg.setflags(write=False)
+    return deg
+
+
+def slices(ox: int, oy: int, ny: int, nx: int) -> tuple[tuple[slice, slice], tuple[slice, slice]]:
+    """(destination, source) slices of the last two axes for edges ``n -> m = n + o``."""
+    dy = slice(max(oy, 0), ny + min(oy, 0))
+    sy = slice(max(-oy, 0), ny + min(-oy, 0))
+    dx = slice(max(ox, 0), nx + min(ox, 0))
+    sx = slice(max(-ox, 0), nx + min(-ox, 0))
+    return (dy, dx), (sy, sx)
+
+
+def _degree(
+    p: NDArray[np.float64], o: NDArray[np.int64], wk: NDArray[np.float64], form: DiffusionForm
+) -> NDArray[np.float64]:
+    _, ny, nx = p.shape
+    # row-sum: in-degree (sources m - o inside the grid); flux: out-degree (n + o inside)
+    return degree_map(ny, nx, o if form is DiffusionForm.ROW_SUM else -o, wk)
+
+
+def uniform_stencil_reference(
+    p: NDArray[np.float64],
+    c: float,
+    o: NDArray[np.int64],
+    wk: NDArray[np.float64],
+    form: DiffusionForm,
+) -> NDArray[np.float64]:
+    """``p + c (sum_o wk_o p[m - o] - D p)`` on ``(B, N_y, N_x)`` maps, in numpy and scipy."""
+    s = ndimage.correlate(p, stencil_weights(o, wk)[None], mode="constant", cval=0.0)
+    s -= _degree(p, o, wk, form) * p
+    s *= c
+    s += p
+    return s
+
+
+def uniform_stencil(
+    p: NDArray[np.float64],
+    c: float,
+    o: NDArray[np.int64],
+    wk: NDArray[np.float64],
+    form: DiffusionForm,
+) -> NDArray[np.float64]:
+    """:func:`uniform_stencil_reference` by the numba kernel: the same values, one pass."""
+    kern = stencil_weights(o, wk)
+    taps = [(i - 1, j - 1, kern[i, j]) for i in range(3) for j in range(3)]
+    taps = [t for t in taps if abs(t[2]) > DBL_EPSILON]
+    dy = np.array([t[0] for t in taps], dtype=np.int64)
+    dx = np.array([t[1] for t in taps], dtype=np.int64)
+    w = np.array([t[2] for t in taps], dtype=np.float64)
+    src = np.ascontiguousarray(p, dtype=np.float64)
+    out = np.empty_like(src)
+    deg = np.ascontiguousarray(_degree(src, o, wk, form))
+    _kernel()(src, dy, dx, w, deg, float(c), out)
+    return out
+
+
+@functools.cache
+def _kernel() -> Callable[..., Any]:
+    """The compiled kernel (numba is imported, and the kernel loaded or compiled, on first use)."""
+    import numba
+
+    @numba.njit(cache=True, nogil=True)
+    def stencil(
+        p: Any, dy: Any, dx: Any, w: Any, deg: Any, c: float, out: Any
+    ) -> None:  # pragma: no cover - compiled
+        n, ny, nx = p.shape
+        acc = np.empty(nx)
+        for b in range(n):
+            for y in range(ny):
+                # one output row: its sums, tap by tap in ndimage's order, over slices (no
+                # negative indices, so the inner loops vectorise across cells)
+                acc[:] = 0.0
+                for t in range(w.shape[0]):
+                    yy = y + dy[t]
+                    if yy < 0 or yy >= ny:
+                        continue
+                    ox = dx[t]
+                    x0 = max(0, -ox)
+                    x1 = min(nx, nx - ox)
+                    wt = w[t]
+                    src = p[b, yy, x0 + ox : x1 + ox]
+                    dst = acc[x0:x1]
+                    for k in range(x1 - x0):
+                        dst[k] += wt * src[k]
+                row = p[b, y]
+                d = deg[y]
+                o = out[b, y]
+                for x in range(nx):
+                    pm = row[x]
+                    s = acc[x] - d[x] * pm
+                    s *= c
+                    o[x] = s + pm
+
+    return stencil

@@ -1,0 +1,155 @@
+"""The numba diffusion kernel and the sparse DG-Prediction fields equal their numpy references
+bit for bit (the fast path changes no result)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from crsaet.belief.knowledge import Knowledge
+from crsaet.belief.tracks import Tracks
+from crsaet.config import DiffusionForm, PredictionConfig, Scenario
+from crsaet.geometry.grid import Grid
+from crsaet.prediction import DirectionalPredictor
+from crsaet.prediction.directional import stretch
+from crsaet.prediction.graph import (
+    HeadingField,
+    diffuse,
+    edge_angles,
+    edge_weights,
+    kernel,
+    offsets,
+)
+from crsaet.prediction.isotropic import diffuse_substeps
+from crsaet.prediction.stencil import uniform_stencil, uniform_stencil_reference
+
+GRID = Grid(size=(6000.0, 4200.0), cells=(100, 70))
+SCEN = Scenario.model_validate(
+    {
+        "uavs": [{"position": [100.0, 100.0]}, {"position": [5900.0, 100.0]}],
+        "targets": [{"position": [3000.0, 3000.0]}],
+    }
+)
+KNOW = Knowledge(
+    step=1,
+    poses=np.array([[100.0, 100.0, 0.0], [5900.0, 100.0, 0.0]]),
+    active=np.array([True, True]),
+    neighbours=np.zeros((2, 2), dtype=bool),
+)
+
+
+def bump(centre: tuple[float, float] = (3030.0, 3030.0), sigma: float = 150.0) -> np.ndarray:
+    d2 = np.sum((SCEN.grid.centers - np.asarray(centre)) ** 2, axis=1)
+    return 0.05 + 0.9 * np.exp(-d2 / (2 * sigma**2))
+
+
+def maps(rng: np.random.Generator, shape: tuple[int, ...]) -> np.ndarray:
+    """Random maps with a uniform part (where the stencil must reproduce itself exactly)."""
+    p = rng.random(shape) ** rng.uniform(0.3, 4.0)
+    p[..., : max(shape[-2] // 2, 1), :] = 0.5
+    return p
+
+
+@pytest.mark.parametrize("connectivity", [4, 8])
+@pytest.mark.parametrize("form", list(DiffusionForm))
+@pytest.mark.parametrize("shape", [(3, 70, 100), (1, 1, 1), (2, 1, 7), (1, 6, 1), (2, 2, 3)])
+def test_kernel_equals_ndimage_reference(
+    connectivity: int, form: DiffusionForm, shape: tuple[int, int, int]
+) -> None:
+    rng = np.random.default_rng(sum(shape) + connectivity)
+    o = offsets(connectivity)
+    w = edge_weights(GRID, connectivity, 100.0)
+    ang = edge_angles(GRID, connectivity)
+    # isotropic weights, and one heading with a narrow kernel: weights below DBL_EPSILON,
+    # which ndimage drops from the correlation
+    for wk in (w, w * kernel(ang, 0.3, math.pi / 36), w * kernel(ang, 2.0, math.pi / 6)):
+        p = maps(rng, shape)
+        a = uniform_stencil(p, 0.1, o, wk, form)
+        b = uniform_stencil_reference(p, 0.1, o, wk, form)
+        assert np.array_equal(a, b)
+
+
+@settings(max_examples=25, deadline=None)
+@given(
+    seed=st.integers(0, 2**32 - 1),
+    frac=st.floats(0.0, 1.0),
+    form=st.sampled_from(list(DiffusionForm)),
+    per_cell_sigma=st.booleans(),
+)
+def test_diffusion_fast_path_equals_reference(
+    seed: int, frac: float, form: DiffusionForm, per_cell_sigma: bool
+) -> None:
+    rng = np.random.default_rng(seed)
+    p = maps(rng, (2, *GRID.shape))
+    heading = np.where(rng.random(p.shape) < frac, rng.uniform(-4.0, 4.0, p.shape), np.nan)
+    sig = rng.uniform(0.2, 0.8, p.shape) if per_cell_sigma else math.pi / 6
+    kw = {"sigma_theta": sig, "form": form}
+    ref = diffuse(p, GRID, 0.1, heading=heading, method="numpy", **kw)  # type: ignore[arg-type]
+    assert np.array_equal(diffuse(p, GRID, 0.1, heading=heading, **kw), ref)  # type: ignore[arg-type]
+    cells = np.flatnonzero(np.isfinite(heading))
+    field = HeadingField(cells, heading.reshape(-1)[cells])
+    assert np.array_equal(diffuse(p, GRID, 0.1, heading=field, **kw), ref)  # type: ignore[arg-type]
+    # and the discretisation itself: the sparse matrix, to rounding
+    sparse = diffuse(p, GRID, 0.1, heading=field, method="sparse", **kw)  # type: ignore[arg-type]
+    np.testing.assert_allclose(sparse, ref, rtol=0.0, atol=1e-12)
+
+
+def test_heading_field_outside_the_batch_is_refused() -> None:
+    p = np.full((1, *GRID.shape), 0.5)
+    with pytest.raises(ValueError, match="outside"):
+        diffuse(p, GRID, 0.1, heading=HeadingField(np.array([p.size]), np.array([0.0])))
+
+
+def test_dg_prediction_equals_the_dense_numpy_pipeline() -> None:
+    """The predictor (sparse fields, kernel) against Eq. 19-30 on dense fields in numpy."""
+    cfg = PredictionConfig()
+    pred = DirectionalPredictor(cfg, SCEN)
+    # two peaks close enough for their discs to overlap, one on the border
+    p = np.stack([np.maximum(bump(), bump((3500.0, 3100.0))), bump((30.0, 3000.0))])
+    tracks = Tracks.empty(2, 2)
+    tracks.position[:, 0] = [(3030.0, 3030.0), (30.0, 3000.0)]
+    tracks.position[0, 1] = (3500.0, 3100.0)
+    tracks.heading[:, 0] = [0.3, -2.0]
+    tracks.heading[0, 1] = 1.2
+    tracks.speed[:] = 8.0
+    tracks.valid[:, 0] = True
+    tracks.valid[0, 1] = True
+    out = pred.predict(p, KNOW, tracks)
+    f = pred.fields(tracks, np.arange(2))
+    q = stretch(p.reshape(2, *SCEN.grid.shape), f.gain, SCEN.grid)
+    ref = np.clip(diffuse_substeps_numpy(q, cfg, pred.substeps, f.heading), 0.0, 1.0)
+    assert np.array_equal(out, ref.reshape(out.shape))
+    assert f.cells.size < 0.2 * p.size  # the fields are sparse
+
+
+def diffuse_substeps_numpy(
+    q: np.ndarray, cfg: PredictionConfig, substeps: int, heading: np.ndarray
+) -> np.ndarray:
+    for _ in range(substeps):
+        q = diffuse(
+            q,
+            SCEN.grid,
+            cfg.gamma,
+            heading=heading,
+            sigma_theta=cfg.sigma_theta,
+            connectivity=cfg.connectivity,
+            sigma_s=cfg.sigma_s,
+            dt=cfg.dt / substeps,
+            form=cfg.diffusion_form,
+            method="numpy",
+        )
+    return q
+
+
+def test_substeps_accept_a_heading_field() -> None:
+    cfg = PredictionConfig(gamma=0.2)
+    p = np.stack([bump()]).reshape(1, *SCEN.grid.shape)
+    cells = np.arange(0, p.size, 7)
+    field = HeadingField(cells, np.full(cells.size, 1.0))
+    a = diffuse_substeps(p, SCEN.grid, cfg, 2, heading=field)
+    b = diffuse_substeps(p, SCEN.grid, cfg, 2, heading=field.dense(p.shape))
+    assert np.array_equal(a, b)
