@@ -2,6 +2,9 @@
 
 Run: ``python benchmarks/bench_prediction.py`` (``--quick`` skips the sparse reference on the
 large grid, which takes tens of seconds per call). Timings are printed, never asserted.
+``stencil`` is the numba kernel and ``numpy`` its bit-exact reference; the first line gives
+the first call's time in this process (importing numba and loading the cached kernel, or
+compiling it on a machine's first run), which the medians leave out.
 
 The 100 x 100 grid is the paper's 6 km area (60 m cells); the 1000 x 1000 grid keeps the
 60 m cells over a 60 km area, so edge weights, the Euler bound and the kernels are those of
@@ -19,7 +22,7 @@ from collections.abc import Callable
 import numpy as np
 
 from crsaet.belief.knowledge import Knowledge
-from crsaet.belief.reports import Report, apply_report, report_bump
+from crsaet.belief.reports import Report, apply_reports, report_bump
 from crsaet.config import PredictionConfig, PredictorKind, Scenario
 from crsaet.prediction import Tracker, make_predictor
 from crsaet.prediction.directional import DirectionalPredictor
@@ -35,6 +38,16 @@ def _timeit(fn: Callable[[], object], repeat: int) -> float:
         fn()
         times.append((time.perf_counter() - t0) * 1e3)
     return statistics.median(times)
+
+
+def first_call_ms() -> float:
+    """Wall time [ms] of the first diffusion in this process (numba import, kernel load)."""
+    from crsaet.geometry.grid import Grid
+
+    g = Grid((600.0, 600.0), (10, 10))
+    t0 = time.perf_counter()
+    diffuse(np.full(g.shape, 0.5), g, 0.1)
+    return (time.perf_counter() - t0) * 1e3
 
 
 def setup(n: int, n_uavs: int = 7, n_targets: int = 4, seed: int = 0) -> dict[str, object]:
@@ -55,8 +68,7 @@ def setup(n: int, n_uavs: int = 7, n_targets: int = 4, seed: int = 0) -> dict[st
         for j, t in enumerate(targets)
     )
     prob = np.full((n_uavs, grid.n_cells), 0.5)
-    for r in reports:
-        prob = apply_report(prob, report_bump(r, grid, 600.0, 0.5))
+    apply_reports(prob, [report_bump(r, grid, 600.0, 0.5) for r in reports])
     prob = np.clip(prob + rng.normal(0.0, 0.05, prob.shape), 0.0, 1.0)
     poses = np.array([[u["position"][0], u["position"][1], np.pi / 2] for u in uavs])
     nb = np.ones((n_uavs, n_uavs), dtype=bool)
@@ -102,7 +114,7 @@ def bench(n: int, repeat: int, sparse: bool) -> list[tuple[str, float]]:
     f = d.fields(tracks, rows)
     maps = prob.reshape(-1, *grid.shape)  # type: ignore[attr-defined]
     out.append(("  directional: fields", _timeit(lambda: d.fields(tracks, rows), repeat)))
-    for method in ("stencil", "sparse") if sparse else ("stencil",):
+    for method in ("stencil", "numpy", "sparse") if sparse else ("stencil", "numpy"):
         reps = repeat if method == "stencil" or n <= 200 else 1
         out.append(
             (
@@ -130,6 +142,7 @@ def main() -> None:
         f"python {platform.python_version()}, numpy {np.__version__}, "
         f"{platform.processor() or platform.machine()}"
     )
+    print(f"first diffusion call (numba import + kernel load or compile): {first_call_ms():.0f} ms")
     for n in (100, 1000):
         res = bench(
             n,

@@ -118,7 +118,9 @@ def test_dg_prediction_equals_the_dense_numpy_pipeline() -> None:
     tracks.speed[:] = 8.0
     tracks.valid[:, 0] = True
     tracks.valid[0, 1] = True
+    before = p.copy()
     out = pred.predict(p, KNOW, tracks)
+    assert np.array_equal(p, before)  # the posteriors are left as they were
     f = pred.fields(tracks, np.arange(2))
     q = stretch(p.reshape(2, *SCEN.grid.shape), f.gain, SCEN.grid)
     ref = np.clip(diffuse_substeps_numpy(q, cfg, pred.substeps, f.heading), 0.0, 1.0)

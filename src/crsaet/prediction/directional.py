@@ -192,16 +192,21 @@ def stretch_at(
     The cost, beyond the copy of ``p``, grows with the number of cells with a gain.
     """
     q = np.array(p, dtype=np.float64, copy=True)
+    cells, values = stretched_cells(q, idx, gain_at, grid)
+    q.reshape(-1)[cells] = values
+    return q
+
+
+def stretched_cells(
+    p: NDArray[np.float64], idx: NDArray[np.int64], gain_at: NDArray[np.float64], grid: Grid
+) -> tuple[NDArray[np.int64], NDArray[np.float64]]:
+    """The cells that Eq. 21 changes (those of ``idx`` with a gain) and their new values."""
     keep = gain_at != 0.0
     if not keep.all():
         idx, gain_at = idx[keep], gain_at[keep]
-    if idx.size == 0:
-        return q
-    pf = q.reshape(-1)
-    pm = pf[idx]
-    mean = neighbour_mean_at(q, idx, grid)
-    pf[idx] = np.clip(pm + gain_at * (mean - pm), 0.0, 1.0)
-    return q
+    pm = np.asarray(p, dtype=np.float64).reshape(-1)[idx]
+    mean = neighbour_mean_at(p, idx, grid)
+    return idx, np.clip(pm + gain_at * (mean - pm), 0.0, 1.0)
 
 
 class DirectionalPredictor:
@@ -246,7 +251,21 @@ class DirectionalPredictor:
         f = self.fields(tracks, rows)
 
         def step(p: NDArray[np.float64]) -> NDArray[np.float64]:
-            q = stretch_at(p.reshape(rows.size, *self.grid.shape), f.cells, f.gain_at, self.grid)
-            return diffuse_substeps(q, self.grid, c, self.substeps, heading=f.heading_field)
+            maps = p.reshape(rows.size, *self.grid.shape)
+            heading = f.heading_field
+            if not (maps.flags.writeable and maps.flags.c_contiguous):
+                q = stretch_at(maps, f.cells, f.gain_at, self.grid)
+                return diffuse_substeps(q, self.grid, c, self.substeps, heading=heading)
+            # Stretch in place on the few cells with a gain, diffuse (which writes a new
+            # array), then restore those cells: the same values as diffusing a stretched
+            # copy, without copying n x M values.
+            cells, values = stretched_cells(maps, f.cells, f.gain_at, self.grid)
+            flat = maps.reshape(-1)
+            saved = flat[cells]
+            flat[cells] = values
+            try:
+                return diffuse_substeps(maps, self.grid, c, self.substeps, heading=heading)
+            finally:
+                flat[cells] = saved
 
         return map_active_rows(prob, knowledge.active, step)

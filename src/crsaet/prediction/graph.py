@@ -24,8 +24,9 @@ that probability moves *along* the heading ``phi``. Two discretisations are offe
   values may exceed 1 where flows converge (callers clip) and a constant map is no longer a
   fixed point where the heading field changes.
 
-Both forms are implemented twice: a stencil over array slices (fast, the default) and a
-``scipy.sparse`` matrix (the reference used in the tests); see ``benchmarks/``.
+Both forms are implemented as a 3 x 3 stencil (a numba kernel, the default, and its
+bit-exact numpy reference, :mod:`crsaet.prediction.stencil`) and as a ``scipy.sparse``
+matrix (the reference of the discretisation used in the tests); see ``benchmarks/``.
 
 Example:
     >>> g = Grid(size=(600.0, 600.0), cells=(10, 10))
