@@ -3,7 +3,11 @@ bit for bit (the fast path changes no result)."""
 
 from __future__ import annotations
 
+import json
 import math
+import subprocess
+import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -155,3 +159,45 @@ def test_substeps_accept_a_heading_field() -> None:
     a = diffuse_substeps(p, SCEN.grid, cfg, 2, heading=field)
     b = diffuse_substeps(p, SCEN.grid, cfg, 2, heading=field.dense(p.shape))
     assert np.array_equal(a, b)
+
+
+def test_cli_run_equals_a_run_on_the_reference_implementations(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """`crsaet run` (numba kernel, bumps on their support) against an in-process mission on
+    the ndimage stencil and whole-map report bumps: the same result.json."""
+    import crsaet.prediction.graph as graph
+    import crsaet.sim.engine as engine
+    from crsaet.belief.reports import Bump
+    from crsaet.prediction.stencil import uniform_stencil_reference
+    from crsaet.scenarios import resolve
+    from crsaet.sim.methods import get_method
+
+    out = tmp_path / "run"
+    args = ["run", "prediction", "--method", "crs-aet+", "--seed", "1", "--max-steps", "30"]
+    r = subprocess.run(
+        [sys.executable, "-m", "crsaet", *args, "--no-plot", "--out", str(out)],
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
+    assert r.returncode == 0, r.stderr
+    cli = json.loads((out / "result.json").read_text())
+
+    def whole_map_reports(
+        prob: np.ndarray, bumps: list[Bump], rows: np.ndarray | None = None
+    ) -> None:
+        sel = np.arange(prob.shape[0]) if rows is None else rows
+        for b in bumps:
+            prob[sel] = 1.0 - (1.0 - prob[sel]) * (1.0 - b.dense())
+
+    monkeypatch.setattr(graph, "uniform_stencil", uniform_stencil_reference)
+    monkeypatch.setattr(engine, "apply_reports", whole_map_reports)
+    ref = engine.Mission(
+        resolve("prediction"), get_method("crs-aet+"), 1, record=False, max_steps=30
+    ).run()
+    want = json.loads(json.dumps(ref.to_dict()))
+    for key in ("step_time_ms", *ref.TIMING_FIELDS):
+        cli.pop(key, None)
+        want.pop(key, None)
+    assert cli == want
