@@ -18,7 +18,7 @@ from crsaet.belief.knowledge import Knowledge
 from crsaet.belief.tracks import Tracks
 from crsaet.config import DiffusionForm, PredictionConfig, Scenario
 from crsaet.geometry.grid import Grid
-from crsaet.prediction import DirectionalPredictor
+from crsaet.prediction import DirectionalPredictor, stencil
 from crsaet.prediction.directional import stretch
 from crsaet.prediction.graph import (
     HeadingField,
@@ -87,6 +87,12 @@ def test_kernel_equals_ndimage_reference(
 def test_diffusion_fast_path_equals_reference(
     seed: int, frac: float, form: DiffusionForm, per_cell_sigma: bool
 ) -> None:
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(stencil, "KERNEL_MIN_CELLS", 0)  # the kernel on these small maps too
+        check_fast_path(seed, frac, form, per_cell_sigma)
+
+
+def check_fast_path(seed: int, frac: float, form: DiffusionForm, per_cell_sigma: bool) -> None:
     rng = np.random.default_rng(seed)
     p = maps(rng, (2, *GRID.shape))
     heading = np.where(rng.random(p.shape) < frac, rng.uniform(-4.0, 4.0, p.shape), np.nan)
@@ -166,15 +172,24 @@ def test_cli_run_equals_a_run_on_the_reference_implementations(
 ) -> None:
     """`crsaet run` (numba kernel, bumps on their support) against an in-process mission on
     the ndimage stencil and whole-map report bumps: the same result.json."""
+    # (the scenario's name and hash come from the file, the same for both)
     import crsaet.prediction.graph as graph
     import crsaet.sim.engine as engine
     from crsaet.belief.reports import Bump
+    from crsaet.config import dump_scenario
     from crsaet.prediction.stencil import uniform_stencil_reference
     from crsaet.scenarios import resolve
     from crsaet.sim.methods import get_method
 
+    # the prediction scenario on 30 m cells: a batch of maps large enough for the kernel
+    data = resolve("prediction").model_dump(mode="json")
+    data["area"]["cells"] = [200, 200]
+    big = Scenario.model_validate(data)
+    assert big.n_uavs * big.grid.n_cells >= stencil.KERNEL_MIN_CELLS
+    path = tmp_path / "big.toml"
+    path.write_text(dump_scenario(big))
     out = tmp_path / "run"
-    args = ["run", "prediction", "--method", "crs-aet+", "--seed", "1", "--max-steps", "30"]
+    args = ["run", str(path), "--method", "crs-aet+", "--seed", "1", "--max-steps", "12"]
     r = subprocess.run(
         [sys.executable, "-m", "crsaet", *args, "--no-plot", "--out", str(out)],
         capture_output=True,
@@ -193,9 +208,7 @@ def test_cli_run_equals_a_run_on_the_reference_implementations(
 
     monkeypatch.setattr(graph, "uniform_stencil", uniform_stencil_reference)
     monkeypatch.setattr(engine, "apply_reports", whole_map_reports)
-    ref = engine.Mission(
-        resolve("prediction"), get_method("crs-aet+"), 1, record=False, max_steps=30
-    ).run()
+    ref = engine.Mission(resolve(path), get_method("crs-aet+"), 1, record=False, max_steps=12).run()
     want = json.loads(json.dumps(ref.to_dict()))
     for key in ("step_time_ms", *ref.TIMING_FIELDS):
         cli.pop(key, None)

@@ -55,6 +55,7 @@ from crsaet.config import DiffusionForm
 from crsaet.errors import MethodError
 from crsaet.geometry.angles import wrap
 from crsaet.geometry.grid import Grid
+from crsaet.prediction import stencil
 from crsaet.prediction.stencil import (
     UniformStencil,
     degree_map,
@@ -77,7 +78,8 @@ class DiffusionMethod(StrEnum):
     """Implementation of :func:`diffuse`."""
 
     STENCIL = "stencil"
-    """The 3 x 3 stencil by a numba kernel (:mod:`crsaet.prediction.stencil`), the default."""
+    """The 3 x 3 stencil, the default: by a numba kernel (:mod:`crsaet.prediction.stencil`)
+    on batches of at least ``KERNEL_MIN_CELLS`` cells, by its reference on smaller ones."""
     NUMPY = "numpy"
     """The same stencil by ``scipy.ndimage`` and numpy: the kernel's bit-exact reference."""
     SPARSE = "sparse"
@@ -317,7 +319,9 @@ def diffuse(
             phi = phi.dense(b3.shape)
         out = _diffuse_sparse(b3, grid, gamma * dt, phi, sig, connectivity, sigma_s, form)
     else:
-        uniform = uniform_stencil if method is DiffusionMethod.STENCIL else reference_stencil
+        kernel_pays = b3.size >= stencil.KERNEL_MIN_CELLS  # else numba's import would not
+        fast = method is DiffusionMethod.STENCIL and kernel_pays
+        uniform = uniform_stencil if fast else reference_stencil
         out = _diffuse_stencil(b3, grid, gamma * dt, phi, sig, connectivity, sigma_s, form, uniform)
     return out.reshape(shape)
 

@@ -15,7 +15,8 @@ for every cell, in one pass over the maps:
 No reassociation or fused multiply-add is allowed (numba's default, no ``fastmath``), so the
 two are equal bit for bit (``tests/prediction/test_pred_stencil.py`` checks it). The kernel is
 compiled on first use and cached on disk (``cache=True``); ``benchmarks/`` report the compile
-time of a first call apart.
+time of a first call apart. ``diffuse`` uses it for batches of at least
+:data:`KERNEL_MIN_CELLS` cells.
 """
 
 from __future__ import annotations
@@ -35,6 +36,12 @@ UniformStencil = Callable[
     NDArray[np.float64],
 ]
 """The signature of :func:`uniform_stencil` and of its reference."""
+
+KERNEL_MIN_CELLS = 1 << 18
+"""Batches of fewer cells (maps x cells) use the numpy reference in ``diffuse``'s default
+method: importing numba and loading the kernel costs about 0.4 s of CPU once per process,
+more than the kernel saves over a whole mission on small grids (7 maps of 100 x 100: about
+1 ms per step). Both give the same values, so the choice changes no result."""
 
 DBL_EPSILON = float(np.finfo(np.float64).eps)
 """``ndimage.correlate`` drops the weights whose magnitude is at most this."""
