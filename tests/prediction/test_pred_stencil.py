@@ -172,7 +172,6 @@ def test_cli_run_equals_a_run_on_the_reference_implementations(
 ) -> None:
     """`crsaet run` (numba kernel, bumps on their support) against an in-process mission on
     the ndimage stencil and whole-map report bumps: the same result.json."""
-    # (the scenario's name and hash come from the file, the same for both)
     import crsaet.prediction.graph as graph
     import crsaet.sim.engine as engine
     from crsaet.belief.reports import Bump
