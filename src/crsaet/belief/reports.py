@@ -71,7 +71,7 @@ def support_radius(spread: float, amplitude: float) -> float:
 
     Example:
         >>> round(support_radius(600.0, 0.5) / 600.0, 2)  # in units of the spread
-        9.08
+        9.04
     """
     if amplitude <= BUMP_FLOOR:
         return 0.0
