@@ -20,8 +20,9 @@ import numpy as np
 from crsaet.belief.assignment import Assignment
 from crsaet.belief.knowledge import Knowledge
 from crsaet.config import PlannerConfig
-from crsaet.planning.base import PlanningContext
 from crsaet.planning.dmpc import DcRto
+from crsaet.planning.objective import PlanningObjective
+from crsaet.planning.problem import PlanningContext
 from crsaet.scenarios.generate import scale_scenario
 
 
@@ -45,7 +46,7 @@ def case(n_uavs: int, cells: int, repeat: int = 5) -> tuple[float, float]:
     wall, cpu = [], []
     for _ in range(repeat):
         t, c = time.perf_counter(), time.process_time()
-        planner.objective(ctx, uavs)
+        PlanningObjective(planner.problem(ctx, uavs))
         wall.append((time.perf_counter() - t) * 1e3)
         cpu.append((time.process_time() - c) * 1e3)
     return statistics.median(wall), statistics.median(cpu)

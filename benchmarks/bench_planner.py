@@ -11,8 +11,9 @@ Cases, all on the paper's 100 x 100 grid with 20 particles x 50 iterations and P
   5..40 (UAVs near each other, near zones and near the border, as they are in a mission).
 
 It also times the parts of one swarm evaluation (the union-of-footprints sum, the
-whole-horizon motion, the full objective), the greedy planner, and the whole decision
-step (prediction + allocation + planning) of a scenario1 mission.
+whole-horizon motion, the full objective), the greedy planner, the planners' phases
+(``PlanningResult.timings``: problem, solve, guard, terms) and the whole decision step
+(prediction + allocation + planning) of a scenario1 mission.
 """
 
 from __future__ import annotations
@@ -21,16 +22,17 @@ import argparse
 import platform
 import statistics
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 
 import numpy as np
 
 from crsaet.belief.assignment import Assignment
 from crsaet.belief.knowledge import Knowledge
 from crsaet.config import PlannerConfig, PlannerKind
-from crsaet.planning.base import PlanningContext
 from crsaet.planning.dmpc import DcRto
 from crsaet.planning.greedy import Greedy
+from crsaet.planning.objective import PlanningObjective
+from crsaet.planning.problem import PlanningContext, PlanningResult
 from crsaet.scenarios import resolve
 
 
@@ -76,7 +78,7 @@ def mission_contexts(steps: int = 40) -> list[tuple[PlanningContext, np.ndarray]
     plan = planner.plan
     captured: list[tuple[PlanningContext, np.ndarray]] = []
 
-    def keep(ctx: PlanningContext, rng: np.random.Generator) -> object:
+    def keep(ctx: PlanningContext, rng: np.random.Generator) -> PlanningResult:
         if ctx.knowledge.step >= 5:
             captured.append((ctx, planner.last.copy()))  # type: ignore[attr-defined]
         return plan(ctx, rng)
@@ -84,6 +86,12 @@ def mission_contexts(steps: int = 40) -> list[tuple[PlanningContext, np.ndarray]
     planner.plan = keep  # type: ignore[method-assign]
     mission.run()
     return captured
+
+
+def phases(name: str, laps: list[Mapping[str, float]]) -> str:
+    """Median of each planner phase (``PlanningResult.timings``) over ``laps``."""
+    med = {k: statistics.median(lap.get(k, 0.0) for lap in laps) for k in laps[0]}
+    return f"{name:44s} " + "  ".join(f"{k} {v:.2f}" for k, v in med.items()) + " ms"
 
 
 def summary(name: str, t: list[float]) -> str:
@@ -115,7 +123,7 @@ def main() -> None:
 
     # --- parts of one swarm evaluation (synthetic case)
     act = np.arange(sc.n_uavs)
-    obj = planner.objective(ctx, act)
+    obj = PlanningObjective(planner.problem(ctx, act))
     x0 = rng.uniform(-planner.max_turn, planner.max_turn, (sc.n_uavs, cfg.pso.particles, 3))
     flat = np.ascontiguousarray(x0.reshape(-1, 3).T)
     poses = np.repeat(ctx.knowledge.poses, cfg.pso.particles, axis=0)
@@ -129,7 +137,7 @@ def main() -> None:
             lambda: obj.coverage.union_sum(x[1:], y[1:], cand),
         ),
         ("    whole-horizon motion", lambda: planner.motion.rollout_steps(poses, flat)),
-        ("  objective set-up per step", lambda: planner.objective(ctx, act)),
+        ("  objective set-up per step", lambda: PlanningObjective(planner.problem(ctx, act))),
     ]:
         t = _times(fn, reps)
         print(f"{name:44s} median {statistics.median(t) * 1e3:7.1f} us")
@@ -137,18 +145,23 @@ def main() -> None:
     # --- mission contexts
     pairs = mission_contexts()
     times = []
+    laps = []
     for rep in range(3):  # the first pass warms the allocator; passes 2-3 are reported
         for ctx_k, last in pairs:
             p = DcRto(cfg, sc)
             p.last[:] = last
             t0 = time.perf_counter()
-            p.plan(ctx_k, np.random.default_rng(1))
+            res = p.plan(ctx_k, np.random.default_rng(1))
             if rep:
                 times.append((time.perf_counter() - t0) * 1e3)
+                laps.append(res.timings)
     print(summary("DcRto.plan, scenario1 mission steps 5-40", times))
+    print(phases("  phases (PlanningResult.timings)", laps))
 
     greedy = Greedy(PlannerConfig(kind=PlannerKind.GREEDY), sc)
     print(summary("Greedy.plan, synthetic", _times(lambda: greedy.plan(ctx, rng), args.repeat)))
+    glaps = [greedy.plan(ctx, rng).timings for _ in range(args.repeat)]
+    print(phases("  phases (PlanningResult.timings)", glaps))
 
     if not args.no_step:
         from crsaet.bench import bench_step

@@ -22,7 +22,7 @@ from crsaet.config import MethodConfig, PlannerConfig, Scenario
 from crsaet.experiments.runner import RunSpec, run_specs
 from crsaet.experiments.store import ResultStore
 from crsaet.geometry.angles import wrap
-from crsaet.planning import PLANNERS, Plan, PlanningContext
+from crsaet.planning import PLANNERS, PlanningContext, PlanningResult
 from crsaet.scenarios import resolve
 from crsaet.sim.engine import Mission
 from crsaet.sim.methods import METHODS, get_method
@@ -38,14 +38,14 @@ class HillClimb:
         self.centers = scenario.grid.centers
         self.max_turn = scenario.uav.max_turn
 
-    def plan(self, ctx: PlanningContext, rng: np.random.Generator) -> Plan:
+    def plan(self, ctx: PlanningContext, rng: np.random.Generator) -> PlanningResult:
         poses = ctx.knowledge.poses
         dist = np.linalg.norm(self.centers[None] - poses[:, None, :2], axis=-1)
         best = np.argmax(ctx.prob * np.exp(-dist / 1000.0), axis=1)
         to_peak = self.centers[best] - poses[:, :2]
         turn = wrap(np.arctan2(to_peak[:, 1], to_peak[:, 0]) - poses[:, 2])
         commands = np.where(ctx.knowledge.active, np.clip(turn, -self.max_turn, self.max_turn), 0.0)
-        return Plan(commands, commands[:, None].copy(), np.full(commands.size, np.nan))
+        return PlanningResult.from_commands(commands)
 
 
 METHODS.register(

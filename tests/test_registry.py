@@ -14,7 +14,7 @@ from typer.testing import CliRunner
 from crsaet.cli import app
 from crsaet.config import PlannerConfig, Scenario
 from crsaet.errors import MethodError
-from crsaet.planning import PLANNERS, Plan, PlanningContext
+from crsaet.planning import PLANNERS, PlanningContext, PlanningResult
 from crsaet.prediction import PREDICTORS
 from crsaet.registry import Registry
 from crsaet.scenarios import resolve
@@ -24,7 +24,7 @@ from crsaet.sim.methods import METHODS, get_method
 PLUGIN = """
 import numpy as np
 from crsaet.config import MethodConfig
-from crsaet.planning import Plan
+from crsaet.planning import PlanningResult
 
 class Straight:
     name = "straight"
@@ -34,7 +34,7 @@ class Straight:
 
     def plan(self, ctx, rng):
         zero = np.zeros(self.n)
-        return Plan(zero, zero[:, None].copy(), np.full(self.n, np.nan))
+        return PlanningResult.from_commands(zero)
 
 STRAIGHT = MethodConfig.model_validate(
     {"name": "straight-flight", "description": "fly straight (plugin)",
@@ -112,10 +112,10 @@ def test_a_registered_planner_runs_in_a_mission() -> None:
         def __init__(self, config: PlannerConfig, scenario: Scenario) -> None:
             pass
 
-        def plan(self, ctx: PlanningContext, rng: np.random.Generator) -> Plan:
+        def plan(self, ctx: PlanningContext, rng: np.random.Generator) -> PlanningResult:
             n = ctx.knowledge.n_uavs
             c = np.full(n, 0.05)
-            return Plan(c, c[:, None].copy(), np.full(n, np.nan))
+            return PlanningResult.from_commands(c)
 
     PLANNERS.register("left", Left)
     try:

@@ -18,7 +18,7 @@ from crsaet.belief.knowledge import Knowledge
 from crsaet.belief.tracks import Tracks
 from crsaet.config import MethodConfig, Scenario
 from crsaet.errors import InvariantError
-from crsaet.planning.base import Plan
+from crsaet.planning.problem import PlanningResult
 from crsaet.sim.engine import Mission
 
 
@@ -61,7 +61,7 @@ class _WalledMission(Mission):
 
     def _decide(
         self, know: Knowledge, tracks: Tracks, prior: NDArray[np.float64]
-    ) -> tuple[Assignment, Plan]:
+    ) -> tuple[Assignment, PlanningResult]:
         return self._walled(super()._decide, know, tracks, prior)
 
 

@@ -17,7 +17,7 @@ from numpy.typing import NDArray
 from crsaet.belief.assignment import Assignment
 from crsaet.belief.knowledge import Knowledge
 from crsaet.config import Scenario, scenario_from_dict
-from crsaet.planning.base import PlanningContext
+from crsaet.planning.problem import PlanningContext
 from crsaet.world.uav import StepModel
 
 D, R_MIN, MAX_TURN = 125.0, 80.0, math.pi / 4

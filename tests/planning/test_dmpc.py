@@ -11,9 +11,10 @@ import pytest
 
 from crsaet.config import PlannerConfig, PlannerWeights, PsoConfig, Scenario
 from crsaet.geometry.angles import wrap
-from crsaet.planning.base import PlanningContext
 from crsaet.planning.dmpc import DcRto, turn_towards
 from crsaet.planning.motion import Loiter, PlanningMotion
+from crsaet.planning.objective import PlanningObjective
+from crsaet.planning.problem import PlanningContext
 from crsaet.planning.safety import ZoneGuard, choose_safe
 from crsaet.world.uav import StepModel
 from crsaet.world.zones import clearance
@@ -35,7 +36,7 @@ def grid_search(planner: DcRto, ctx: PlanningContext, levels: int) -> tuple[floa
     """Best and worst objective over a ``levels^P`` grid of heading sequences (UAV 0)."""
     u = np.linspace(-planner.max_turn, planner.max_turn, levels)
     seq = np.stack(np.meshgrid(*[u] * planner.horizon, indexing="ij"), -1).reshape(-1, 3)
-    obj = planner.objective(ctx, np.array([0]))
+    obj = PlanningObjective(planner.problem(ctx, np.array([0])))
     vals = obj(seq[None])[0]
     return float(vals.max()), float(vals.min())
 

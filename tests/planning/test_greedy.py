@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 
 from crsaet.config import PlannerConfig, Scenario
-from crsaet.planning.base import PlanningContext
 from crsaet.planning.greedy import Greedy
+from crsaet.planning.problem import PlanningContext
 from crsaet.world.uav import StepModel
 from crsaet.world.zones import clearance
 

@@ -13,7 +13,6 @@ from hypothesis import strategies as st
 
 from crsaet.config import PlannerConfig, Scenario
 from crsaet.geometry.grid import Grid
-from crsaet.planning.base import PlanningContext
 from crsaet.planning.coverage import (
     CoverageWindow,
     footprint_union_reference,
@@ -23,6 +22,7 @@ from crsaet.planning.coverage import (
 from crsaet.planning.dmpc import DcRto
 from crsaet.planning.motion import Loiter, PlanningMotion
 from crsaet.planning.objective import (
+    PlanningObjective,
     assignment_progress,
     border_cost,
     collision_cost,
@@ -31,6 +31,7 @@ from crsaet.planning.objective import (
     turn_cost,
     zone_cost,
 )
+from crsaet.planning.problem import PlanningContext
 from crsaet.world.uav import StepModel
 
 SMALL = Grid(size=(100.0, 100.0), cells=(10, 10))  # 10 m cells
@@ -284,7 +285,7 @@ def test_objective_is_the_weighted_sum_of_the_reference_terms(
     ctx = make_context(sc, poses, prob, unc, goals, nbrs)
     planner = DcRto(PlannerConfig(), sc, model)
     planner.last[:] = rng.uniform(-0.5, 0.5, planner.last.shape)
-    obj = planner.objective(ctx, np.arange(3))
+    obj = PlanningObjective(planner.problem(ctx, np.arange(3)))
     dpsi = rng.uniform(-model.max_turn, model.max_turn, (3, 8, 3))
     terms = obj.terms(dpsi)
     np.testing.assert_allclose(obj(dpsi), terms.total, rtol=1e-10)
@@ -341,7 +342,7 @@ def test_objective_of_some_uavs_reads_their_own_maps_on_their_windows(
     ctx = make_context(sc, poses, prob, unc, goals, np.zeros((3, 3), dtype=bool))
     planner = DcRto(PlannerConfig(), sc, model)
     uavs = np.array([2, 0])
-    obj = planner.objective(ctx, uavs)
+    obj = PlanningObjective(planner.problem(ctx, uavs))
     assert obj.window.width < sc.grid.nx and obj.window.height < sc.grid.ny
     dpsi = rng.uniform(-model.max_turn, model.max_turn, (2, 6, 3))
     terms = obj.terms(dpsi)
@@ -360,4 +361,4 @@ def test_objective_of_some_uavs_reads_their_own_maps_on_their_windows(
         sc, poses[uavs], prob[uavs], unc[uavs], goals[uavs], np.zeros((2, 2), bool)
     )
     ref = DcRto(PlannerConfig(), make_scenario([tuple(p) for p in poses[uavs]]), model)
-    assert np.array_equal(ref.objective(alone, np.arange(2))(dpsi), obj(dpsi))
+    assert np.array_equal(PlanningObjective(ref.problem(alone, np.arange(2)))(dpsi), obj(dpsi))

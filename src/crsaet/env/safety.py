@@ -39,7 +39,7 @@ from numpy.typing import NDArray
 
 from crsaet.belief.knowledge import Knowledge
 from crsaet.config import PlannerConfig, Scenario
-from crsaet.planning.base import Plan
+from crsaet.planning.problem import PlanningResult
 from crsaet.planning.safety import Kinematics
 from crsaet.planning.separation import SeparationGuard, guard_fleet, plan_delivery
 from crsaet.sim.engine import STREAMS
@@ -144,13 +144,15 @@ class SafetyLayer:
         d = self.separation.direction
         self._before = None if d is None else d.copy()
 
-    def adopts(self, plan: Plan | None, active: Flags, commands: F64) -> bool:
+    def adopts(self, plan: PlanningResult | None, active: Flags, commands: F64) -> bool:
         """The commands are ``plan``'s and its planner's commitments stand for the fleet."""
         if plan is None or not np.array_equal(plan.commands[active], commands[active]):
             return False
         return not self.enabled or self.shared
 
-    def apply(self, know: Knowledge, commands: F64, plan: Plan | None = None) -> GuardOutcome:
+    def apply(
+        self, know: Knowledge, commands: F64, plan: PlanningResult | None = None
+    ) -> GuardOutcome:
         """Guard ``commands`` ``(n,)`` [rad] for the open step ``know``.
 
         Args:

@@ -7,7 +7,8 @@ ones import their module on first use.
 from __future__ import annotations
 
 from crsaet.config import PlannerConfig, PlannerKind, Scenario
-from crsaet.planning.base import PLANNERS, Plan, Planner, PlannerFactory, PlanningContext
+from crsaet.planning.base import PLANNERS, Planner, PlannerFactory
+from crsaet.planning.problem import PlanningContext, PlanningProblem, PlanningResult
 
 
 @PLANNERS.register(PlannerKind.DCRTO)
@@ -36,4 +37,12 @@ def make_planner(config: PlannerConfig, scenario: Scenario) -> Planner:
     return PLANNERS.get(config.kind)(config, scenario)
 
 
-__all__ = ["PLANNERS", "Plan", "Planner", "PlannerFactory", "PlanningContext", "make_planner"]
+__all__ = [
+    "PLANNERS",
+    "Planner",
+    "PlannerFactory",
+    "PlanningContext",
+    "PlanningProblem",
+    "PlanningResult",
+    "make_planner",
+]

@@ -15,7 +15,7 @@ be able to hold a full-rate loiter circle clear of every zone (so a safe future 
 the check fails, a fine set of admissible first commands (with the rest of the optimised
 horizon) is evaluated and the best one that passes is taken; if none passes, the best one
 whose step is safe; if no step is safe, the one with the largest clearance, and the UAV is
-reported in ``Plan.unsafe``. From a pose that passed, the loiter command itself always
+reported in ``PlanningResult.unsafe``. From a pose that passed, the loiter command itself always
 passes again, so once a UAV is in a safe state it never needs the last resort.
 
 Separation guarantee (beyond the paper, on by default; ``planner.safety.separation_guard``): the
@@ -33,10 +33,16 @@ from numpy.typing import NDArray
 from crsaet.belief.knowledge import Knowledge
 from crsaet.config import PlannerConfig, Scenario
 from crsaet.geometry.angles import wrap
-from crsaet.planning.base import GuardedPlanner, Plan, PlanningContext
+from crsaet.planning.base import GuardedPlanner
 from crsaet.planning.motion import PlanningMotion, StepMotion
 from crsaet.planning.objective import PlanningObjective
-from crsaet.planning.problem import build_objective
+from crsaet.planning.problem import (
+    PlanningContext,
+    PlanningProblem,
+    PlanningResult,
+    Stopwatch,
+    build_problem,
+)
 from crsaet.planning.pso import maximise
 from crsaet.planning.safety import ZoneGuard, choose_safe, default_step_model
 from crsaet.planning.separation import GuardedChoice, guard_fleet, plan_delivery
@@ -79,9 +85,9 @@ class DcRto(GuardedPlanner):
         x, y, _ = self.motion.rollout_steps(poses, np.ascontiguousarray(self.shifted_plans().T))
         return np.stack([x, y], axis=-1)
 
-    def objective(self, ctx: PlanningContext, uavs: NDArray[np.intp]) -> PlanningObjective:
+    def problem(self, ctx: PlanningContext, uavs: NDArray[np.intp]) -> PlanningProblem:
         """Eq. 18 for the UAVs ``uavs`` at this step (their own maps, goals, neighbours)."""
-        return build_objective(
+        return build_problem(
             self.config,
             self.scenario,
             self.motion,
@@ -174,8 +180,9 @@ class DcRto(GuardedPlanner):
         return best, choice.values, choice
 
     # ------------------------------------------------------------------ protocol
-    def plan(self, ctx: PlanningContext, rng: np.random.Generator) -> Plan:
+    def plan(self, ctx: PlanningContext, rng: np.random.Generator) -> PlanningResult:
         """This step's commands: every active UAV's optimised first heading change."""
+        clock = Stopwatch()
         know = ctx.knowledge
         n = know.n_uavs
         cfg = self.config
@@ -186,9 +193,10 @@ class DcRto(GuardedPlanner):
         act = np.flatnonzero(know.active)
         if act.size == 0:
             self.last[:] = 0.0
-            return Plan(commands, horizon, value, 0, unsafe)
+            return PlanningResult(commands, horizon, value, unsafe=unsafe)
         shifted = self.shifted_plans()
-        objective = self.objective(ctx, act)
+        objective = PlanningObjective(self.problem(ctx, act))
+        clock.lap("problem")
         res = maximise(
             objective,
             n_uav=act.size,
@@ -203,6 +211,7 @@ class DcRto(GuardedPlanner):
             velocity_clamp=cfg.pso.velocity_clamp,
             seeds=self.seeds(know.poses[act], shifted[act], ctx.assignment.goal[act]),
         )
+        clock.lap("solve")
         sep_unsafe = np.zeros(n, dtype=bool)
         gave_way = np.zeros(n, dtype=bool)
         if self.separation is None:
@@ -218,7 +227,20 @@ class DcRto(GuardedPlanner):
         unsafe[act] = flags
         self.last[:] = 0.0
         self.last[act] = best
-        return Plan(commands, horizon, value, res.evaluations + extra, unsafe, sep_unsafe, gave_way)
+        clock.lap("guard")
+        terms = objective.chosen(best)
+        clock.lap("terms")
+        return PlanningResult(
+            commands,
+            horizon,
+            value,
+            terms=terms,
+            evaluations=res.evaluations + extra,
+            timings=clock.laps,
+            unsafe=unsafe,
+            separation_unsafe=sep_unsafe,
+            gave_way=gave_way,
+        )
 
 
 def turn_towards(
@@ -254,7 +276,6 @@ def turn_towards(
 __all__ = [
     "DcRto",
     "ZoneGuard",
-    "build_objective",
     "choose_safe",
     "default_step_model",
     "turn_towards",

@@ -17,9 +17,10 @@ from __future__ import annotations
 import numpy as np
 
 from crsaet.config import PlannerConfig, Scenario
-from crsaet.planning.base import GuardedPlanner, Plan, PlanningContext
+from crsaet.planning.base import GuardedPlanner
 from crsaet.planning.motion import StepMotion
-from crsaet.planning.problem import build_objective
+from crsaet.planning.objective import PlanningObjective
+from crsaet.planning.problem import PlanningContext, PlanningResult, Stopwatch, build_problem
 from crsaet.planning.safety import choose_safe
 from crsaet.planning.separation import guard_fleet, plan_delivery
 
@@ -41,25 +42,31 @@ class Greedy(GuardedPlanner):
         super().__init__(config, scenario, step_model)
         self.candidates = np.linspace(-self.max_turn, self.max_turn, config.greedy.candidates)
 
-    def plan(self, ctx: PlanningContext, rng: np.random.Generator) -> Plan:
+    def plan(self, ctx: PlanningContext, rng: np.random.Generator) -> PlanningResult:
         """This step's commands (``rng`` draws only lost plan messages, with message loss)."""
+        clock = Stopwatch()
         know = ctx.knowledge
         n = know.n_uavs
         commands = np.zeros(n)
         value = np.full(n, np.nan)
         unsafe = np.zeros(n, dtype=bool)
+        sep_unsafe = np.zeros(n, dtype=bool)
+        gave_way = np.zeros(n, dtype=bool)
         act = np.flatnonzero(know.active)
         if act.size == 0:
-            return Plan(commands, commands[:, None].copy(), value, 0, unsafe)
+            return PlanningResult(commands, commands[:, None].copy(), value, unsafe=unsafe)
         x, y, _ = self.motion.rollout_steps(know.poses, np.zeros((1, n)))
         others = np.stack([x, y], axis=-1)  # neighbours fly straight
-        objective = build_objective(
+        problem = build_problem(
             self.config, self.scenario, self.motion, self.loiter, ctx, act, 1, others
         )
+        objective = PlanningObjective(problem)
+        clock.lap("problem")
         u, m = act.size, self.candidates.size
         cand = np.broadcast_to(self.candidates, (u, m))
         vals = objective(np.ascontiguousarray(cand)[:, :, None])
         pick = np.argmax(vals, axis=1)
+        clock.lap("solve")
         if self.separation is not None:
             delivered = plan_delivery(self.scenario, n, rng)
             rnd = self.separation.begin(
@@ -77,29 +84,33 @@ class Greedy(GuardedPlanner):
             commands[act] = choice.commands
             value[act] = choice.values
             unsafe[act] = choice.zone_unsafe
-            sep_unsafe = np.zeros(n, dtype=bool)
-            gave_way = np.zeros(n, dtype=bool)
             sep_unsafe[act] = choice.separation_unsafe
             gave_way[act] = choice.gave_way
-            return Plan(
-                commands,
-                commands[:, None].copy(),
-                value,
-                int(vals.size),
-                unsafe,
-                sep_unsafe,
-                gave_way,
-            )
-        flags = np.zeros(u, dtype=bool)
-        near = np.flatnonzero(self.guard.near(know.poses[act]))
-        if near.size:
-            clear, viab = self.guard.assess(
-                np.repeat(know.poses[act][near], m, axis=0), np.tile(self.candidates, near.size)
-            )
-            pick[near], flags[near] = choose_safe(
-                vals[near], clear.reshape(near.size, m), viab.reshape(near.size, m)
-            )
-        commands[act] = self.candidates[pick]
-        value[act] = vals[np.arange(u), pick]
-        unsafe[act] = flags
-        return Plan(commands, commands[:, None].copy(), value, int(vals.size), unsafe)
+        else:
+            zone_flags = np.zeros(u, dtype=bool)
+            near = np.flatnonzero(self.guard.near(know.poses[act]))
+            if near.size:
+                clear, viab = self.guard.assess(
+                    np.repeat(know.poses[act][near], m, axis=0),
+                    np.tile(self.candidates, near.size),
+                )
+                pick[near], zone_flags[near] = choose_safe(
+                    vals[near], clear.reshape(near.size, m), viab.reshape(near.size, m)
+                )
+            commands[act] = self.candidates[pick]
+            value[act] = vals[np.arange(u), pick]
+            unsafe[act] = zone_flags
+        clock.lap("guard")
+        terms = objective.chosen(commands[act][:, None])
+        clock.lap("terms")
+        return PlanningResult(
+            commands,
+            commands[:, None].copy(),
+            value,
+            terms=terms,
+            evaluations=int(vals.size),
+            timings=clock.laps,
+            unsafe=unsafe,
+            separation_unsafe=sep_unsafe,
+            gave_way=gave_way,
+        )

@@ -20,9 +20,10 @@ positions ``p_1 .. p_P`` (step motion of SPEC §2) define the objective to maxim
   over the horizon, in steps of d; zero without a goal.
 
 Every term is a separate function batched over ``(n_uav, n_particles)`` candidates. The
-planners use :class:`PlanningObjective`, which prepares what depends only on the step (the
-local windows of the maps, the neighbours' predictions) once and then evaluates whole
-swarms. Two devices make it fast:
+planners use :class:`PlanningObjective`, built from the step's
+:class:`~crsaet.planning.problem.PlanningProblem`, which prepares what depends only on the
+step (the local windows of the maps, the neighbours' predictions) once and then evaluates
+whole swarms. Two devices make it fast:
 
 - **Local windows and row intervals.** A horizon's reach is ``P d + R_s`` (1175 m, ~41
   cells), so each UAV's prior and uncertainty maps are cut once per step to a ``41 x 41``
@@ -44,6 +45,7 @@ The motion lives in :mod:`crsaet.planning.motion`, the union kernel and its refe
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -51,9 +53,9 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from crsaet.geometry.grid import Grid
 from crsaet.planning.coverage import CoverageWindow, ReachWindow, information_gain, target_gain
-from crsaet.planning.motion import Loiter, PlanningMotion
+from crsaet.planning.motion import Loiter
+from crsaet.planning.problem import ObjectiveTerms, PlanningProblem
 
 F64 = NDArray[np.float64]
 
@@ -263,37 +265,6 @@ def assignment_progress(
 
 # --------------------------------------------------------------------------- total
 @dataclass(frozen=True)
-class Weights:
-    """The weights of Eq. 18 and of the terms beyond the paper."""
-
-    w1: float
-    w2: float
-    w3: float
-    w4: float
-    w5: float
-    w_border: float
-    w_assign: float
-
-
-@dataclass(frozen=True)
-class ObjectiveTerms:
-    """Every term of Eq. 18 for a batch of candidates, each ``(n_uav, n_candidates)``.
-
-    ``total = w1 target + w2 information - w3 turn - w4 collision - w5 zone
-    - w_border border + w_assign assignment``.
-    """
-
-    target: F64
-    information: F64
-    turn: F64
-    collision: F64
-    zone: F64
-    border: F64
-    assignment: F64
-    total: F64
-
-
-@dataclass(frozen=True)
 class _Batch:
     """Per-batch constants: each candidate's UAV, start pose, goal, and which candidates
     can have non-zero C2, C3 and border costs."""
@@ -310,92 +281,52 @@ class _Batch:
 
 
 class PlanningObjective:
-    """Eq. 18 for the UAVs planning this step, prepared once, evaluated on whole swarms.
+    """Eq. 18 of a :class:`~crsaet.planning.problem.PlanningProblem`, prepared once,
+    evaluated on whole swarms.
 
-    Args:
-        motion: the whole-horizon motion model.
-        grid: the search grid; size: the area (L_x, L_y) [m].
-        weights: term weights.
-        poses: ``(n, 3)`` current poses of the UAVs that plan (in this order).
-        prob, unc: ``(N, M)`` per-UAV prior and uncertainty maps; only the planning UAVs'
-            rows are read, and only on their reachable windows.
-        map_rows: ``(n,)`` the row of ``prob`` and ``unc`` holding each planning UAV's own
-            maps (default ``0 .. n-1``).
-        confirm_threshold: delta_p.
-        sensor_radius: R_s [m].
-        horizon: P.
-        goals: ``(n, 2)`` assigned goals [m], NaN for none.
-        others: ``(P + 1, J, 2)`` predicted positions of the UAVs that may repel (row 0
-            their current positions).
-        pairs: ``(n, J)`` True where planning UAV i must consider UAV j.
-        safe_distance, repulsion_gain, repulsion_decay, repulsion_sector: C2 parameters.
-        zone_centers: ``(Z, 2)``; zone_cost_radius: ``(Z,)`` R_all [m].
-        loiter: terminal loiter circles for the border cost (None: no terminal term).
+    Candidate rows belong to the problem's planning UAVs (``problem.uavs``, in that
+    order); only their rows of the maps are read, and only on their reachable windows.
     """
 
-    def __init__(
-        self,
-        *,
-        motion: PlanningMotion,
-        grid: Grid,
-        size: tuple[float, float],
-        weights: Weights,
-        poses: F64,
-        prob: F64,
-        unc: F64,
-        confirm_threshold: float,
-        sensor_radius: float,
-        horizon: int,
-        goals: F64,
-        others: F64,
-        pairs: NDArray[np.bool_],
-        safe_distance: float,
-        repulsion_gain: float,
-        repulsion_decay: float,
-        repulsion_sector: float,
-        zone_centers: F64,
-        zone_cost_radius: F64,
-        loiter: Loiter | None,
-        map_rows: NDArray[np.intp] | None = None,
-    ) -> None:
-        self.motion = motion
-        self.grid = grid
-        self.size = size
-        self.weights = weights
-        self.poses = np.asarray(poses, dtype=np.float64)
+    def __init__(self, problem: PlanningProblem) -> None:
+        pb = problem
+        self.problem = pb
+        self.motion = pb.motion
+        self.grid = pb.grid
+        self.size = size = pb.size
+        self.weights = w = pb.weights
+        self.poses = np.asarray(pb.poses, dtype=np.float64)
         self.n_uav = self.poses.shape[0]
-        self.horizon = int(horizon)
-        self.confirm_threshold = confirm_threshold
-        self.sensor_radius = sensor_radius
-        self.reach = self.horizon * motion.step_distance
+        self.horizon = int(pb.horizon)
+        self.confirm_threshold = pb.confirm_threshold
+        self.sensor_radius = radius = pb.sensor_radius
+        self.reach = self.horizon * pb.motion.step_distance
         # The weights are elementwise in the maps, so they are computed on each UAV's
         # reachable window only: the same values as on the full maps, at the cost of a
         # window instead of the map.
-        self.window = ReachWindow.around(grid, self.poses[:, :2], self.reach, sensor_radius)
-        prob_w = self.window.cut(prob, map_rows)
-        tw = target_weights(prob_w, confirm_threshold)
-        iw = information_weights(prob_w, self.window.cut(unc, map_rows))
-        self.coverage = CoverageWindow(
-            self.window, weights.w1 * tw + weights.w2 * iw, sensor_radius
-        )
-        self.goals = np.asarray(goals, dtype=np.float64)
-        self.safe_distance = safe_distance
-        self.repulsion = (repulsion_gain, repulsion_decay, repulsion_sector)
-        self.zone_centers = zone_centers
-        self.zone_cost_radius = zone_cost_radius
-        self.loiter = loiter
+        self.window = ReachWindow.around(pb.grid, self.poses[:, :2], self.reach, radius)
+        prob_w = self.window.cut(pb.prob, pb.uavs)
+        tw = target_weights(prob_w, pb.confirm_threshold)
+        iw = information_weights(prob_w, self.window.cut(pb.unc, pb.uavs))
+        self.coverage = CoverageWindow(self.window, w.w1 * tw + w.w2 * iw, radius)
+        self.goals = np.asarray(pb.goals, dtype=np.float64)
+        self.safe_distance = safe_distance = pb.safe_distance
+        self.repulsion = (pb.repulsion.gain, pb.repulsion.decay, pb.repulsion.sector)
+        self.zone_centers = zone_centers = pb.zone_centers
+        self.zone_cost_radius = pb.zone_cost_radius
+        self.loiter = loiter = pb.loiter
         self._tw = tw
         self._iw = iw
         # Which UAVs' candidates can have a non-zero cost at all: the others are skipped.
         xy = self.poses[:, :2]
-        step = motion.step_distance
-        others = np.asarray(others, dtype=np.float64)
+        step = pb.motion.step_distance
+        others = np.asarray(pb.others, dtype=np.float64)
         lead = np.arange(self.horizon)[:, None, None] * step  # reach at step q [m]
         gap = np.hypot(
             xy[None, :, None, 0] - others[: self.horizon, None, :, 0],
             xy[None, :, None, 1] - others[: self.horizon, None, :, 1],
         )
-        pairs = np.asarray(pairs, dtype=bool) & (gap - lead <= safe_distance).any(axis=0)
+        pairs = np.asarray(pb.pairs, dtype=bool) & (gap - lead <= safe_distance).any(axis=0)
         keep = pairs.any(axis=0)
         self.others_x = np.ascontiguousarray(others[..., 0][:, keep])
         self.others_y = np.ascontiguousarray(others[..., 1][:, keep])
@@ -403,7 +334,7 @@ class PlanningObjective:
         self._near_uav: NDArray[np.bool_] = np.asarray(self.pairs.any(axis=1))
         if zone_centers.shape[0]:
             dz = np.hypot(xy[:, None, 0] - zone_centers[:, 0], xy[:, None, 1] - zone_centers[:, 1])
-            self._near_zone = (dz - zone_cost_radius).min(axis=1) <= self.reach
+            self._near_zone = (dz - pb.zone_cost_radius).min(axis=1) <= self.reach
         else:
             self._near_zone = np.zeros(self.n_uav, dtype=bool)
         extent = self.reach
@@ -546,3 +477,21 @@ class PlanningObjective:
             return np.asarray(v).reshape(n, k)
 
         return ObjectiveTerms(r(jt), r(jf), r(c1), r(c2), r(c3), r(bord), r(ja), r(total))
+
+    def chosen(self, horizons: F64) -> ObjectiveTerms:
+        """Every term of each planning UAV's chosen horizon ``(u, P)``, ``(n_fleet,)`` each.
+
+        Rows of the UAVs that did not plan are NaN (the form of
+        :attr:`~crsaet.planning.problem.PlanningResult.terms`).
+        """
+        t = self.terms(np.asarray(horizons, dtype=np.float64)[:, None, :])
+        rows, n = self.problem.uavs, self.problem.n_fleet
+
+        def scatter(v: F64) -> F64:
+            out = np.full(n, np.nan)
+            out[rows] = v[:, 0]
+            return out
+
+        return ObjectiveTerms(
+            *(scatter(getattr(t, f.name)) for f in dataclasses.fields(ObjectiveTerms))
+        )

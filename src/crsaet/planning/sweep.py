@@ -30,7 +30,7 @@ from scipy.optimize import linear_sum_assignment
 
 from crsaet.config import PlannerConfig, Scenario
 from crsaet.geometry.angles import wrap
-from crsaet.planning.base import Plan, PlanningContext
+from crsaet.planning.problem import PlanningContext, PlanningResult, Stopwatch
 from crsaet.planning.safety import Kinematics, guard_commands
 from crsaet.planning.separation import SeparationGuard, guard_fleet, plan_delivery
 
@@ -154,7 +154,9 @@ class Sweep:
         return route[self._leg[i] % n]
 
     # ------------------------------------------------------------------ protocol
-    def plan(self, ctx: PlanningContext, rng: np.random.Generator) -> Plan:
+    def plan(self, ctx: PlanningContext, rng: np.random.Generator) -> PlanningResult:
+        """This step's commands: pure pursuit along the lanes, then the guarantees."""
+        clock = Stopwatch()
         know = ctx.knowledge
         if self._active is None or not np.array_equal(self._active, know.active):
             self._deal(know.poses, know.active)
@@ -165,6 +167,7 @@ class Sweep:
             bearing = math.atan2(c[1] - know.poses[i, 1], c[0] - know.poses[i, 0])
             desired[i] = float(wrap(bearing - know.poses[i, 2]))
         desired = np.clip(desired, -self.max_turn, self.max_turn)
+        clock.lap("solve")
         commands = np.zeros(n)
         unsafe = np.zeros(n, dtype=bool)
         sep_unsafe = np.zeros(n, dtype=bool)
@@ -192,11 +195,10 @@ class Sweep:
             unsafe[act] = choice.zone_unsafe
             sep_unsafe[act] = choice.separation_unsafe
             gave_way[act] = choice.gave_way
-        return Plan(
-            commands=commands,
-            horizon=commands[:, None],
-            value=np.full(n, np.nan),
-            evaluations=0,
+        clock.lap("guard")
+        return PlanningResult.from_commands(
+            commands,
+            timings=clock.laps,
             unsafe=unsafe,
             separation_unsafe=sep_unsafe,
             gave_way=gave_way,

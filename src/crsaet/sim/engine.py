@@ -41,7 +41,7 @@ from crsaet.config import (
     TrackSource,
 )
 from crsaet.errors import InvariantError
-from crsaet.planning.base import Plan, PlanningContext
+from crsaet.planning.problem import PlanningContext, PlanningResult
 from crsaet.sim.methods import Stages, build_stages
 from crsaet.sim.metrics import (
     MetricsAccumulator,
@@ -72,7 +72,7 @@ class Decision:
 
     knowledge: Knowledge
     assignment: Assignment
-    plan: Plan
+    plan: PlanningResult
     decision_ms: float
 
 
@@ -228,7 +228,7 @@ class Mission:
 
     def _decide(
         self, know: Knowledge, tracks: Tracks, prior: NDArray[np.float64]
-    ) -> tuple[Assignment, Plan]:
+    ) -> tuple[Assignment, PlanningResult]:
         """The choice phase of the decision: allocation and planning."""
         st = self.stages
         assignment = st.allocator.allocate(know, st.allocation_tracks.tracks(tracks, know))
