@@ -165,6 +165,38 @@ def test_guard_clearance_is_conservative(model: StepModel, make_scenario: MakeSc
     assert np.all(clear >= true - 2 * guard.sagitta - 1e-6)  # ... and only ~0.2 m pessimistic
 
 
+@pytest.mark.parametrize("samples", [16, 7, 40])
+def test_a_viable_circle_s_own_loiter_step_passes_the_zone_rule(
+    model: StepModel, make_scenario: MakeScenario, samples: int
+) -> None:
+    # The zone rule's fallback (docs/planning.md): from a pose whose loiter circle passes the
+    # circle check, the loiter command must pass the step check and keep the circle viable.
+    # Zones are placed just beyond a circle, facing the sample of its step furthest from
+    # the centre, with clearances of up to 1.2 m (the chord allowances the proof must cover).
+    loiter = Loiter.from_model(model)
+    rng = np.random.default_rng(5)
+    checked = 0
+    for _ in range(60):
+        pose = np.array([[*rng.uniform(1000.0, 2000.0, 2), rng.uniform(-np.pi, np.pi)]])
+        k = int(rng.integers(2))
+        cx, cy = loiter.world_centers(pose[:, 0], pose[:, 1], pose[:, 2])
+        centre = np.array([cx[k, 0], cy[k, 0]])
+        path = model.paths(pose, loiter.commands[k : k + 1], samples)[0, :, :2]
+        far = path[int(np.argmax(np.hypot(*(path - centre).T)))] - centre
+        r_w = float(rng.uniform(150.0, 400.0))
+        gap = loiter.radius + r_w + float(rng.uniform(0.0, 1.2))
+        zone = centre + gap * far / np.hypot(*far)
+        sc = make_scenario([(100.0, 100.0, 0.0)], zones=[(zone[0], zone[1], r_w)])
+        guard = ZoneGuard(sc, model, loiter, samples)
+        if guard.circle_clearance(pose)[k, 0] < 0.0:
+            continue
+        checked += 1
+        clear, end = guard.step_clearance(pose, loiter.commands[k : k + 1])
+        assert clear[0] >= 0.0
+        assert guard.circle_clearance(end)[k, 0] >= 0.0
+    assert checked >= 20
+
+
 def test_choose_safe_tiers() -> None:
     values = np.array([[5.0, 9.0, 1.0], [5.0, 9.0, 1.0], [5.0, 9.0, 1.0]])
     clear = np.array([[1.0, 1.0, 1.0], [1.0, -1.0, 2.0], [-3.0, -1.0, -2.0]])

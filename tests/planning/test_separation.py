@@ -14,7 +14,7 @@ from typing import Any
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, assume, given, settings
+from hypothesis import HealthCheck, assume, example, given, settings
 from hypothesis import strategies as st
 
 from crsaet.config import Scenario, scenario_from_dict
@@ -243,6 +243,23 @@ def test_encounters_with_message_loss_keep_the_separation(
     zone_r=st.floats(150.0, 400.0),
     shift=st.tuples(st.floats(-300.0, 300.0), st.floats(-300.0, 300.0)),
     seed=st.integers(0, 3),
+)
+# Found by this test: UAV 0's committed circle cleared the zone by 0.04 m, less than the step
+# check's chord allowance, so its own loiter step failed the zone rule (docs/planning.md).
+@example(
+    enc=(
+        [
+            (2402.244525200518, 1615.639341794613, -3.0141191157744505),
+            (1781.0895835083115, 2365.104783634979, -1.8849555921538759),
+            (680.3899319322537, 1894.5338730033004, -0.4486310307179586),
+            (842.6068939822732, 871.3093409431266, 0.7630841557179586),
+            (1924.9068485519442, 695.716585600166, 2.056830592153876),
+        ],
+        (1500.0, 1500.0),
+    ),
+    zone_r=334.0,
+    shift=(0.0, 295.5),
+    seed=1,
 )
 def test_encounters_at_a_zone_keep_both_rules(
     method: str, enc: Any, zone_r: float, shift: tuple[float, float], seed: int

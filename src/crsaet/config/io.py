@@ -18,6 +18,7 @@ from crsaet.config.base import (
     _path,
     format_validation_error,
 )
+from crsaet.config.method import SafetyConfig
 from crsaet.config.scenario import (
     Scenario,
 )
@@ -28,6 +29,7 @@ from crsaet.geometry.loiter import (
     StartCircles,
     circle_zone_clearance,
     start_circles,
+    zone_circle_slack,
 )
 from crsaet.geometry.step import shared_step_model
 
@@ -145,7 +147,8 @@ def scenario_start_circles(scenario: Scenario) -> StartCircles:
 
     The same step model, loiter circles, margins, zone clearances and id-order choice as
     :class:`crsaet.planning.separation.SeparationGuard` (through
-    :func:`crsaet.geometry.loiter.start_circles`), for the UAVs active at step 0.
+    :func:`crsaet.geometry.loiter.start_circles`), for the UAVs active at step 0, with the
+    default ``planner.safety.samples`` in the zone clearance's slack.
     """
     model = shared_step_model(
         scenario.step_distance, scenario.uav.min_turn_radius, scenario.uav.max_turn
@@ -159,7 +162,10 @@ def scenario_start_circles(scenario: Scenario) -> StartCircles:
     radius = np.array([z.radius for z in zones], dtype=np.float64)
     circle = float(loiter.radius) + SEPARATION_MARGIN
     distance = float(scenario.uav.safe_distance) + SEPARATION_MARGIN
-    zc = circle_zone_clearance(loiter, poses, centers, radius)
+    slack = zone_circle_slack(
+        scenario.step_distance, SafetyConfig().samples, scenario.uav.min_turn_radius
+    )
+    zc = circle_zone_clearance(loiter, poses, centers, radius, slack)
     return start_circles(loiter, poses, active, circle, distance, zc)
 
 

@@ -23,6 +23,9 @@ F64 = NDArray[np.float64]
 SEPARATION_MARGIN = 1.0
 """Slack [m] added to every separation bound (table interpolation, rounding)."""
 
+LOITER_SAMPLES = 64
+"""Path pieces per step on which :meth:`Loiter.from_model` measures the loiter radius."""
+
 
 class StepMotion(Protocol):
     """The part of :class:`crsaet.world.uav.StepModel` the planners use."""
@@ -62,7 +65,7 @@ class Loiter:
     radius: float
 
     @classmethod
-    def from_model(cls, model: StepMotion, samples: int = 64) -> Loiter:
+    def from_model(cls, model: StepMotion, samples: int = LOITER_SAMPLES) -> Loiter:
         cmds = np.array([model.max_turn, -model.max_turn])
         centers = np.zeros((2, 2))
         radius = 0.0
@@ -160,19 +163,45 @@ def start_circles(
     return StartCircles(out, chosen, gaps, nearest, 2.0 * circle + distance)
 
 
-def circle_zone_clearance(loiter: Loiter, poses: F64, centers: F64, radius: F64) -> F64:
+def chord_sagitta(step_distance: float, samples: int, min_turn_radius: float) -> float:
+    """How far [m] a path of curvature <= 1/R_min leaves its chords of ``d / samples``."""
+    piece = float(step_distance) / int(samples)
+    return piece * piece / (8.0 * float(min_turn_radius))
+
+
+def zone_circle_slack(step_distance: float, samples: int, min_turn_radius: float) -> float:
+    """How far [m] beyond a zone a loiter circle must stay for its own step to pass.
+
+    The zone step check (:class:`crsaet.planning.safety.ZoneGuard`) joins ``samples + 1``
+    exact path samples by chords and subtracts their sagitta; the loiter radius is the
+    largest distance of :data:`LOITER_SAMPLES` + 1 samples from the centre, which the
+    continuous path exceeds by at most their sagitta. A circle clear of a zone by both
+    sagittas therefore has a loiter step that passes the step check: the zone rule's
+    fallback (continue the circle) always passes (docs/planning.md).
+    """
+    return chord_sagitta(step_distance, samples, min_turn_radius) + chord_sagitta(
+        step_distance, LOITER_SAMPLES, min_turn_radius
+    )
+
+
+def circle_zone_clearance(
+    loiter: Loiter, poses: F64, centers: F64, radius: F64, slack: float
+) -> F64:
     """How far [m] each of the two loiter circles from each pose stays outside every zone.
 
     Args:
         loiter: the loiter circles; poses: ``(k, 3)``.
         centers: ``(F, 2)`` zone centres [m]; radius: ``(F,)`` hard radii R_w [m].
+        slack: subtracted [m] so that a non-negative clearance lets the circle's own step
+            pass the zone step check (:func:`zone_circle_slack`).
 
     Returns:
         ``(2, k)`` for the circles of ``Loiter.commands`` (left, right); non-negative means
-        the UAV can circle there forever (+inf without zones).
+        the UAV can circle there forever, each step passing the zone rule (+inf without
+        zones).
     """
     if not centers.shape[0]:
         return np.full((2, poses.shape[0]), np.inf)
     cx, cy = loiter.world_centers(poses[:, 0], poses[:, 1], poses[:, 2])  # (2, k)
     d = np.hypot(cx[..., None] - centers[:, 0], cy[..., None] - centers[:, 1])
-    return np.asarray((d - radius - loiter.radius).min(axis=-1))
+    return np.asarray((d - radius - loiter.radius).min(axis=-1) - slack)

@@ -23,7 +23,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from crsaet.config import Scenario
-from crsaet.geometry.loiter import circle_zone_clearance
+from crsaet.geometry.loiter import chord_sagitta, circle_zone_clearance, zone_circle_slack
 from crsaet.planning.motion import Loiter, PlanningMotion, StepMotion
 from crsaet.planning.objective import segment_distances
 from crsaet.world.zones import zone_arrays
@@ -88,8 +88,10 @@ class ZoneGuard:
         self.loiter = loiter
         self.samples = int(samples)
         self.centers, self.radius, _ = zone_arrays(scenario.no_fly_zones)
-        piece = scenario.step_distance / self.samples
-        self.sagitta = piece * piece / (8.0 * scenario.uav.min_turn_radius)
+        d, r_min = scenario.step_distance, scenario.uav.min_turn_radius
+        self.sagitta = chord_sagitta(d, self.samples, r_min)
+        self.circle_slack = zone_circle_slack(d, self.samples, r_min)
+        """Subtracted from the circle clearance: the circle's own step then passes."""
         centre_offset = float(np.max(np.hypot(*loiter.centers.T)))
         # Beyond this distance from every zone, any command passes both checks.
         self.horizon = scenario.step_distance + centre_offset + loiter.radius + self.sagitta + 1.0
@@ -133,9 +135,13 @@ class ZoneGuard:
 
         Returns:
             ``(2, k)`` for the circles of ``Loiter.commands`` (left, right); non-negative
-            means the UAV can circle there forever (+inf without zones).
+            means the UAV can circle there forever, every loiter step passing
+            :meth:`step_clearance` (the chord allowances ``circle_slack`` are subtracted;
+            +inf without zones).
         """
-        return circle_zone_clearance(self.loiter, poses, self.centers, self.radius)
+        return circle_zone_clearance(
+            self.loiter, poses, self.centers, self.radius, self.circle_slack
+        )
 
     def viability(self, poses: F64) -> F64:
         """How far [m] the better loiter circle from each pose stays outside every zone.
