@@ -353,8 +353,10 @@ def resolve_studies(name: str) -> list[Study]:
     suite = suite_studies()
     if name in suite:
         return [suite[name]]
+    single = [n for n in studies if not n.startswith("separation-")]
     raise CrsAetError(
         f"unknown study {name!r}; choose one of: "
-        f"{', '.join([*GROUPS, 'separation-sensitivity', *studies])}, "
-        "suite, suite:FAMILY, suite-learned, diffusion-accuracy"
+        f"{', '.join([*GROUPS, 'separation-sensitivity', *single])}, "
+        "suite, suite:FAMILY, suite-learned, diffusion-accuracy, or one study of a "
+        "separation group (separation-SCENARIO-METHOD, separation-STUDY-VARIANT)"
     )
