@@ -91,7 +91,6 @@ def register(app: typer.Typer) -> None:
         )
         with ResultStore(db) as store:
             store.check_writable()
-            latest: list[object] = []
             try:
                 with Progress(
                     TextColumn("[bold]{task.description}"),
@@ -107,7 +106,6 @@ def register(app: typer.Typer) -> None:
                         from crsaet.experiments.runner import Progress as P
 
                         assert isinstance(p, P)
-                        latest[:] = [p]
                         bar.update(
                             task,
                             completed=p.done + p.skipped,
@@ -123,10 +121,9 @@ def register(app: typer.Typer) -> None:
                         on_progress=show,
                     )
             except KeyboardInterrupt:
-                from crsaet.experiments.runner import Progress as P
-
-                last = latest[0] if latest else None
-                kept = (last.done - last.failed + last.skipped) if isinstance(last, P) else 0
+                # count what the database holds: a run stored just before the signal may not
+                # have reached the progress display yet
+                kept = sum(store.is_done(s.key) for s in specs)
                 raise Interrupted(
                     f"{kept} of {len(specs)} runs are stored in {db}; run the same command "
                     "again to resume (finished runs are skipped)",
