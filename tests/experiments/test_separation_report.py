@@ -47,9 +47,12 @@ def test_pairs_and_the_pooled_difference_from_hand_computed_runs(tmp_path: Path)
         report = write_report([st], store, tmp_path / "rep", figures=False).read_text()
     assert p.diffs == (2, 6, 0)
     assert (p.on.found, p.off.found) == (2, 2)
-    assert p.on.min_separation_m == 105.0 and p.off.min_separation_m == 30.0
-    assert (p.on.runs_below_half, p.off.runs_below_half) == (0, 2)  # 30 and 45 m < 50 m
-    assert (p.off.worst_violations, p.off.total_violations) == (9, 15)
+    assert p.on.separation.min_separation_m == 105.0 and p.off.separation.min_separation_m == 30.0
+    assert (p.on.separation.runs_below_half, p.off.separation.runs_below_half) == (
+        0,
+        2,
+    )  # 30 and 45 m < 50 m
+    assert (p.off.separation.worst_violations, p.off.separation.total_violations) == (9, 15)
     assert p.on.interventions_per_run == 5.0
     # mean 8/3 = 2.67 steps over an unguarded censored mean of 382/3 = 127.3 -> +2.1 %
     assert "+2.7 [" in text and "(+2.1 %)" in text

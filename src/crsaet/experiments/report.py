@@ -81,6 +81,33 @@ def mean_ci(x: Sequence[float], level: float = 0.95) -> tuple[float, float, floa
     return m, s, m - h, m + h
 
 
+@dataclass(frozen=True)
+class WorstSeparation:
+    """The separation of a set of runs: the worst run, never a mean."""
+
+    min_separation_m: float | None
+    """The smallest separation [m] over every run's continuous paths (None: no pair flew)."""
+    worst_violations: int
+    """The most instants below D_safe in one run."""
+    total_violations: int
+    runs_below_half: int
+    """Runs whose separation went below D_safe / 2."""
+    unsafe_steps: int
+    """Summed over runs: steps where the guarantee's assumptions were broken."""
+
+    @classmethod
+    def of(cls, results: Sequence[dict[str, Any]], half_safe: float) -> WorstSeparation:
+        seps = [float(r["min_separation_m"]) for r in results if r["min_separation_m"] is not None]
+        viol = [int(r.get("separation_violations", 0)) for r in results]
+        return cls(
+            min_separation_m=min(seps) if seps else None,
+            worst_violations=max(viol, default=0),
+            total_violations=sum(viol),
+            runs_below_half=sum(x < half_safe for x in seps),
+            unsafe_steps=sum(int(r.get("separation_unsafe_steps", 0)) for r in results),
+        )
+
+
 def censored_steps(result: dict[str, Any]) -> int:
     """Steps to find every target; a run that did not counts as the steps it simulated."""
     return int(result["steps_to_all"]) if result["found_all"] else int(result["steps"])
@@ -124,7 +151,7 @@ def summarise(study: Study, store: ResultStore) -> list[Row]:
         paired = [censored_steps(runs[k]) - base_cens[k] for k in runs if k in base_cens]
         d = mean_ci(paired) if paired and label != study.baseline else None
         fail_cov = [next(iter(r["coverage_at"].values())) for r in res if r.get("coverage_at")]
-        seps = [r["min_separation_m"] for r in res if r["min_separation_m"] is not None]
+        sep = WorstSeparation.of(res, half_safe)
         paper = study.paper.get(label)
         rows.append(
             Row(
@@ -148,10 +175,10 @@ def summarise(study: Study, store: ResultStore) -> list[Row]:
                 coverage_at_failure_pct=100.0 * float(np.mean(fail_cov)) if fail_cov else None,
                 ms_per_step=float(np.mean([r["step_time_ms"]["median"] for r in res])),
                 conflicts=float(np.mean([r["assignment_conflicts"] for r in res])),
-                min_separation_m=float(np.min(seps)) if seps else None,
-                separation_violations=max(int(r.get("separation_violations", 0)) for r in res),
-                runs_below_half=sum(1 for x in seps if x < half_safe),
-                separation_unsafe_steps=sum(int(r.get("separation_unsafe_steps", 0)) for r in res),
+                min_separation_m=sep.min_separation_m,
+                separation_violations=sep.worst_violations,
+                runs_below_half=sep.runs_below_half,
+                separation_unsafe_steps=sep.unsafe_steps,
                 nfz_entries=int(sum(r["nfz_entries"] for r in res)),
                 paper_steps=paper.steps if paper else None,
                 paper_coverage=paper.coverage if paper else None,

@@ -19,14 +19,14 @@ paired difference over every pair of runs:
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
 from crsaet.experiments.paper import Study
-from crsaet.experiments.report import censored_steps, current_runs, mean_ci
+from crsaet.experiments.report import WorstSeparation, censored_steps, current_runs, mean_ci
 from crsaet.experiments.store import ResultStore
 
 PREFIX = "separation-"
@@ -39,26 +39,16 @@ class Side:
     runs: int
     found: int
     censored_mean: float
-    min_separation_m: float
-    runs_below_half: int
-    worst_violations: int
-    total_violations: int
-    unsafe_steps: int
+    separation: WorstSeparation
     interventions_per_run: float
 
     @classmethod
     def of(cls, results: Sequence[dict[str, Any]], half_safe: float) -> Side:
-        seps = [float(r["min_separation_m"]) for r in results if r["min_separation_m"] is not None]
-        viol = [int(r.get("separation_violations", 0)) for r in results]
         return cls(
             runs=len(results),
             found=sum(bool(r["found_all"]) for r in results),
             censored_mean=float(np.mean([censored_steps(r) for r in results])),
-            min_separation_m=min(seps) if seps else float("inf"),
-            runs_below_half=sum(s < half_safe for s in seps),
-            worst_violations=max(viol),
-            total_violations=sum(viol),
-            unsafe_steps=sum(int(r.get("separation_unsafe_steps", 0)) for r in results),
+            separation=WorstSeparation.of(results, half_safe),
             interventions_per_run=float(
                 np.mean([r.get("separation_interventions", 0) for r in results])
             ),
@@ -110,8 +100,12 @@ def _diff(diffs: Sequence[int], base: float) -> str:
     return f"{m:+.1f} [{lo:+.1f}, {hi:+.1f}] ({100 * m / base:+.1f} %)"
 
 
-def _sep(x: float) -> str:
-    return "-" if not np.isfinite(x) else f"{x:.1f}"
+def _worst(seps: Iterable[float | None]) -> float | None:
+    return min((x for x in seps if x is not None), default=None)
+
+
+def _sep(x: float | None) -> str:
+    return "-" if x is None else f"{x:.1f}"
 
 
 def markdown(studies: Sequence[Study], store: ResultStore) -> str:
@@ -130,29 +124,30 @@ def markdown(studies: Sequence[Study], store: ResultStore) -> str:
     )
     lines = []
     for p in ps:
+        on, off = p.on.separation, p.off.separation
         lines.append(
             f"| {p.study.removeprefix(PREFIX)} | {p.on.runs} | {p.on.found} / {p.off.found} | "
             f"{p.on.censored_mean:.1f} / {p.off.censored_mean:.1f} | "
             f"{_diff(p.diffs, p.off.censored_mean)} | "
-            f"{_sep(p.on.min_separation_m)} / {_sep(p.off.min_separation_m)} | "
-            f"{p.on.runs_below_half} / {p.off.runs_below_half} | "
-            f"{p.on.worst_violations} / {p.on.total_violations} | "
-            f"{p.off.worst_violations} / {p.off.total_violations} | "
-            f"{p.on.unsafe_steps} | {p.on.interventions_per_run:.1f} |"
+            f"{_sep(on.min_separation_m)} / {_sep(off.min_separation_m)} | "
+            f"{on.runs_below_half} / {off.runs_below_half} | "
+            f"{on.worst_violations} / {on.total_violations} | "
+            f"{off.worst_violations} / {off.total_violations} | "
+            f"{on.unsafe_steps} | {p.on.interventions_per_run:.1f} |"
         )
     every = [d for p in ps for d in p.diffs]
     base = float(np.mean([p.off.censored_mean for p in ps for _ in p.diffs]))
     on_runs = sum(p.on.runs for p in ps)
-    worst_on = min(p.on.min_separation_m for p in ps)
-    worst_off = min(p.off.min_separation_m for p in ps)
+    worst_on = _worst(p.on.separation.min_separation_m for p in ps)
+    worst_off = _worst(p.off.separation.min_separation_m for p in ps)
     pooled = (
         f"\nPooled over {len(ps)} studies: {on_runs} guarded runs, worst separation "
         f"{_sep(worst_on)} m (unguarded {_sep(worst_off)} m), "
-        f"{sum(p.on.runs_below_half for p in ps)} guarded runs below D_safe / 2 "
-        f"(unguarded {sum(p.off.runs_below_half for p in ps)}), "
-        f"{sum(p.on.total_violations for p in ps)} guarded instants below D_safe "
-        f"(unguarded {sum(p.off.total_violations for p in ps)}), "
-        f"{sum(p.on.unsafe_steps for p in ps)} unsafe steps; "
+        f"{sum(p.on.separation.runs_below_half for p in ps)} guarded runs below D_safe / 2 "
+        f"(unguarded {sum(p.off.separation.runs_below_half for p in ps)}), "
+        f"{sum(p.on.separation.total_violations for p in ps)} guarded instants below D_safe "
+        f"(unguarded {sum(p.off.separation.total_violations for p in ps)}), "
+        f"{sum(p.on.separation.unsafe_steps for p in ps)} unsafe steps; "
         f"paired difference over {len(every)} pairs {_diff(every, base)} steps.\n"
     )
     return head + "\n".join(lines) + "\n" + pooled
