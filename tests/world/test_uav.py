@@ -13,7 +13,7 @@ from scipy.optimize import brentq
 
 from crsaet.config import scenario_from_dict
 from crsaet.geometry.angles import wrap
-from crsaet.world.uav import StepModel
+from crsaet.world.uav import StepModel, compose
 
 D, R_MIN, MAX_TURN = 125.0, 80.0, math.pi / 4
 
@@ -272,3 +272,45 @@ def test_from_scenario_uses_the_fleet_parameters() -> None:
     built = StepModel.from_scenario(scenario, resolution=513)
     assert (built.step_distance, built.min_turn_radius, built.max_turn) == (100.0, 60.0, 0.5)
     assert built.resolution == 513
+
+
+# --------------------------------------------------------------------------- shared pieces
+def test_uniform_table_is_the_step_models_own_outcome(model: StepModel) -> None:
+    table = model.uniform_table(2049)
+    assert table.shape == (6, 2049)
+    assert model.uniform_table(2049) is table  # built once per model
+    assert not table.flags.writeable
+    nodes = np.linspace(-model.max_turn, model.max_turn, 2049)
+    at_nodes = model.advance(np.zeros((2049, 3)), nodes)
+    np.testing.assert_array_equal(table[:3].T, at_nodes)
+    np.testing.assert_array_equal(table[3:, :-1], np.diff(table[:3], axis=1))
+    assert not table[3:, -1].any()
+    # between nodes the linear interpolation stays close to the step model (h^2 error)
+    mid = 0.5 * (nodes[:-1] + nodes[1:])
+    interp = table[:3, :-1] + 0.5 * table[3:, :-1]
+    step = model.advance(np.zeros((mid.size, 3)), mid)
+    assert np.hypot(*(interp.T - step)[:, :2].T).max() < 5e-4
+    with pytest.raises(ValueError, match="at least 2 nodes"):
+        model.uniform_table(1)
+
+
+@settings(max_examples=200, deadline=None)
+@given(
+    x=st.floats(-1e4, 1e4),
+    y=st.floats(-1e4, 1e4),
+    psi=st.floats(-10.0, 10.0),
+    dx=st.floats(-500.0, 500.0),
+    dy=st.floats(-500.0, 500.0),
+)
+def test_compose_is_the_rigid_motion_of_the_pose(
+    model: StepModel, x: float, y: float, psi: float, dx: float, dy: float
+) -> None:
+    c, s = math.cos(psi), math.sin(psi)
+    nx, ny = compose(x, y, c, s, dx, dy)
+    rotation = np.array([[c, -s], [s, c]])
+    np.testing.assert_allclose([nx, ny], np.array([x, y]) + rotation @ [dx, dy], atol=1e-9)
+    assert math.hypot(nx - x, ny - y) == pytest.approx(math.hypot(dx, dy), abs=1e-9)
+    # the step model composes through it: advance = compose of the tabulated local outcome
+    local = model.advance(np.zeros(3), 0.3)
+    moved = model.advance(np.array([x, y, psi]), 0.3)
+    assert (moved[0], moved[1]) == compose(x, y, np.cos(psi), np.sin(psi), local[0], local[1])

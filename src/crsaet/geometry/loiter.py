@@ -18,6 +18,8 @@ from typing import Protocol
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from crsaet.geometry.step import compose
+
 F64 = NDArray[np.float64]
 
 SEPARATION_MARGIN = 1.0
@@ -42,6 +44,8 @@ class StepMotion(Protocol):
     def rollout(self, poses: ArrayLike, dpsi_seq: ArrayLike) -> F64: ...
 
     def paths(self, poses: ArrayLike, dpsi: ArrayLike, n: int = 16) -> F64: ...
+
+    def uniform_table(self, nodes: int = 8193) -> F64: ...
 
 
 # --------------------------------------------------------------------------- motion
@@ -87,7 +91,7 @@ class Loiter:
         c, s = np.cos(psi), np.sin(psi)
         lx = self.centers[:, 0].reshape((2,) + (1,) * np.ndim(x))
         ly = self.centers[:, 1].reshape((2,) + (1,) * np.ndim(x))
-        return x + c * lx - s * ly, y + s * lx + c * ly
+        return compose(x, y, c, s, lx, ly)
 
 
 @dataclass(frozen=True)

@@ -38,7 +38,7 @@ from __future__ import annotations
 import functools
 import math
 from dataclasses import dataclass
-from typing import Protocol
+from typing import Protocol, TypeVar
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -70,10 +70,14 @@ __all__ = [
     "StepModel",
     "StepScenario",
     "TableError",
+    "compose",
     "local_goal",
     "shared_step_model",
     "transform",
 ]
+
+F = TypeVar("F", float, NDArray[np.float64])
+"""Positions, sines and displacements: floats or arrays of them."""
 
 _BISECTIONS = 64
 _REVERSAL_MARGIN = 1e-6
@@ -109,16 +113,31 @@ def transform(poses: NDArray[np.float64], local: NDArray[np.float64]) -> NDArray
     """
     c = np.cos(poses[..., 2])
     s = np.sin(poses[..., 2])
-    dx = local[..., 0]
-    dy = local[..., 1]
-    return np.stack(
-        [
-            poses[..., 0] + c * dx - s * dy,
-            poses[..., 1] + s * dx + c * dy,
-            wrap(poses[..., 2] + local[..., 2]),
-        ],
-        axis=-1,
-    )
+    x, y = compose(poses[..., 0], poses[..., 1], c, s, local[..., 0], local[..., 1])
+    return np.stack([x, y, wrap(poses[..., 2] + local[..., 2])], axis=-1)
+
+
+def compose(x: F, y: F, c: F, s: F, dx: F, dy: F) -> tuple[F, F]:
+    """Position after a displacement given in a pose's own frame: the pose composition.
+
+    ``(x, y) + R(psi) (dx, dy)`` with ``c = cos psi`` and ``s = sin psi`` (passed in, since
+    callers reuse them). Every place that moves a pose (the world's step, the planners'
+    rollouts, the loiter centres) composes through this one function, so they all round
+    alike.
+
+    Args:
+        x, y: world positions [m] (arrays or floats, broadcastable).
+        c, s: cosine and sine of the headings.
+        dx, dy: displacements [m] in each pose's frame (x forward, y to the left).
+
+    Returns:
+        The world positions ``(x', y')`` [m]; the heading change is the caller's to add.
+
+    Example:
+        >>> compose(1.0, 2.0, 0.0, 1.0, 3.0, 0.0)  # heading pi/2: forward is +y
+        (1.0, 5.0)
+    """
+    return x + c * dx - s * dy, y + s * dx + c * dy
 
 
 def _broadcast(
@@ -197,6 +216,7 @@ class StepModel:
         self._break_hi = hi
         self._build_table()
         self._path_tables: dict[int, tuple[NDArray[np.float64], NDArray[np.float64]]] = {}
+        self._uniform_tables: dict[int, NDArray[np.float64]] = {}
 
     @classmethod
     def from_scenario(cls, scenario: StepScenario, resolution: int = 4097) -> StepModel:
@@ -310,8 +330,7 @@ class StepModel:
         c = np.cos(q[..., 2])
         s = np.sin(q[..., 2])
         out = np.empty(q.shape, dtype=np.float64)
-        out[..., 0] = q[..., 0] + c * dx - s * dy
-        out[..., 1] = q[..., 1] + s * dx + c * dy
+        out[..., 0], out[..., 1] = compose(q[..., 0], q[..., 1], c, s, dx, dy)
         out[..., 2] = math.pi - np.mod(math.pi - (q[..., 2] + dh), 2.0 * math.pi)  # wrap
         return out
 
@@ -357,6 +376,35 @@ class StepModel:
         local = node[idx] + frac[..., None, None] * slope[idx]
         local[..., 1:] *= sign[..., None, None]
         return transform(q[..., None, :], local)
+
+    def uniform_table(self, nodes: int = 8193) -> NDArray[np.float64]:
+        """The tabulated step outcome resampled on equally spaced commands (cached).
+
+        The planners look up hundreds of thousands of commands per decision; on equally
+        spaced nodes a look-up is index arithmetic, without the piece search and the arccos
+        of :meth:`advance`. The resampling is of this model's own outcome (through
+        :meth:`advance`), so it is the same motion, within ~2e-5 m at 8193 nodes (tested).
+
+        Args:
+            nodes: number of equally spaced commands over ``[-max_turn, max_turn]`` (2 or more).
+
+        Returns:
+            ``(6, nodes)`` rows dx, dy, dheading at the nodes, then their forward differences
+            (zero at the last node), read-only.
+        """
+        cached = self._uniform_tables.get(nodes)
+        if cached is not None:
+            return cached
+        if nodes < 2:
+            raise ValueError(f"a uniform table needs at least 2 nodes, got {nodes}")
+        grid = np.linspace(-self.max_turn, self.max_turn, nodes)
+        local = np.asarray(self.advance(np.zeros((nodes, 3)), grid), dtype=np.float64)
+        slope = np.zeros_like(local)
+        slope[:-1] = np.diff(local, axis=0)  # per interval (the fraction is in [0, 1))
+        table = np.ascontiguousarray(np.vstack([local.T, slope.T]))
+        table.setflags(write=False)
+        self._uniform_tables[nodes] = table
+        return table
 
     # ----------------------------------------------------------------- table inspection
     @property

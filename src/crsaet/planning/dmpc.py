@@ -33,6 +33,7 @@ from numpy.typing import NDArray
 from crsaet.belief.knowledge import Knowledge
 from crsaet.config import PlannerConfig, Scenario
 from crsaet.geometry.angles import wrap
+from crsaet.geometry.step import compose
 from crsaet.planning.base import GuardedPlanner
 from crsaet.planning.motion import PlanningMotion, StepMotion
 from crsaet.planning.objective import PlanningObjective
@@ -265,9 +266,7 @@ def turn_towards(
         err = np.abs(wrap(bearing[:, None] - psi[:, None] - dh[None, :]))
         k = np.argmin(err, axis=1)
         seq[:, q] = candidates[k]
-        c, s = np.cos(psi), np.sin(psi)
-        x = x + c * dx[k] - s * dy[k]
-        y = y + s * dx[k] + c * dy[k]
+        x, y = compose(x, y, np.cos(psi), np.sin(psi), dx[k], dy[k])
         psi = psi + dh[k]
     out[has] = seq
     return out

@@ -1,10 +1,11 @@
 """Planning motion (SPEC §2): the world's step model, composed over a whole horizon.
 
 :class:`PlanningMotion` looks up all P step outcomes of a swarm of candidate horizons at
-once in the step model's own table (the :class:`StepMotion` protocol, which
-:class:`crsaet.world.uav.StepModel` implements) and composes them with cumulative sums;
-:class:`Loiter` gives the terminal loiter circles of the border cost and the separation
-guarantee.
+once in the step model's uniform table (:meth:`StepModel.uniform_table
+<crsaet.world.uav.StepModel.uniform_table>`, through the :class:`StepMotion` protocol) and
+composes them step by step with :func:`crsaet.geometry.step.compose`, the world's own pose
+composition; :class:`Loiter` gives the terminal loiter circles of the border cost and the
+separation guarantee. The planner holds no kinematics of its own.
 """
 
 from __future__ import annotations
@@ -14,6 +15,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from crsaet.geometry.angles import wrap
 from crsaet.geometry.loiter import Loiter, StepMotion
+from crsaet.geometry.step import compose
 
 F64 = NDArray[np.float64]
 
@@ -21,13 +23,13 @@ __all__ = ["Loiter", "PlanningMotion", "StepMotion"]
 
 
 class PlanningMotion:
-    """Whole-horizon rollouts for swarms of candidates, from a step model's own table.
+    """Whole-horizon rollouts for swarms of candidates, on the world's step model.
 
     The step outcome ``(dx, dy, dheading)`` in the UAV frame depends on the command only
-    (SPEC §2). This class samples the step model at its table nodes once (through its public
-    :meth:`~crsaet.world.uav.StepModel.advance`) and interpolates linearly in the command, so
-    all P steps of a swarm need one table look-up, then cumulative sums compose them. It
-    agrees with :meth:`StepModel.rollout` to well under a millimetre (tested).
+    (SPEC §2). The look-up interpolates the step model's uniform table linearly in the
+    command (index arithmetic, no search), so all P steps of a swarm need one look-up; the
+    poses are then composed step by step as the world composes them. It agrees with
+    :meth:`StepModel.rollout` to well under a millimetre (tested).
 
     Args:
         model: the step model the world moves the UAVs with.
@@ -37,19 +39,12 @@ class PlanningMotion:
         self.model = model
         self.step_distance = float(model.step_distance)
         self.max_turn = float(model.max_turn)
-        # A uniform table over [-max_turn, max_turn] (index arithmetic, no search); linear
-        # interpolation on 8192 intervals stays within ~2e-5 m of the step model.
-        n = self.NODES
-        nodes = np.linspace(-self.max_turn, self.max_turn, n)
-        local = np.asarray(model.advance(np.zeros((n, 3)), nodes), dtype=np.float64)
-        slope = np.zeros_like(local)
-        slope[:-1] = np.diff(local, axis=0)  # per interval (the fraction is in [0, 1))
-        self._scale = (n - 1) / (2.0 * self.max_turn)
+        self._scale = (self.NODES - 1) / (2.0 * self.max_turn)
         # Rows: value and slope of dx, dy, dheading; one gather per look-up.
-        self._table = np.ascontiguousarray(np.vstack([local.T, slope.T]))  # (6, n)
+        self._table = model.uniform_table(self.NODES)
 
     NODES = 8193
-    """Table nodes over the admissible commands."""
+    """Nodes of the step model's uniform table the look-ups use (~2e-5 m from it)."""
 
     def local(self, dpsi: F64) -> tuple[F64, F64, F64]:
         """Step outcomes ``(dx [m], dy [m], dheading [rad])`` of commands (clamped)."""
@@ -87,13 +82,8 @@ class PlanningMotion:
             np.add(psi[q], dh[q], out=psi[q + 1])
         c = np.cos(psi[:-1])
         s = np.sin(psi[:-1])
-        ux = c * dx
-        ux -= s * dy
-        uy = s * dx
-        uy += c * dy
         for q in range(p):
-            np.add(x[q], ux[q], out=x[q + 1])
-            np.add(y[q], uy[q], out=y[q + 1])
+            x[q + 1], y[q + 1] = compose(x[q], y[q], c[q], s[q], dx[q], dy[q])
         return x, y, psi
 
     def rollout(self, poses: ArrayLike, dpsi_seq: ArrayLike) -> F64:
