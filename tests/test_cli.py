@@ -137,9 +137,9 @@ def test_missing_file_and_unknown_method(tmp_path: Path) -> None:
 
 def test_parse_overrides() -> None:
     assert parse_overrides(
-        ["planner.w_assign=20", "prediction.kind=isotropic", "allocation.bearing_limit=true"]
+        ["planner.w_assign=20", "prediction.kind=isotropic", "allocation.bearing.limit=true"]
     ) == {
         "planner": {"w_assign": 20},
         "prediction": {"kind": "isotropic"},
-        "allocation": {"bearing_limit": True},
+        "allocation": {"bearing": {"limit": True}},
     }

@@ -1,7 +1,8 @@
-"""Nested planner keys, the deprecated flat ones, and typed ``[method]`` tables.
+"""Nested planner and allocation keys, the deprecated flat ones, and typed ``[method]`` tables.
 
-The flat planner keys of before the groups (``planner.w_assign``) still load, each with one
-warning naming its new key; an unknown key is still an error naming the allowed ones.
+The flat keys of before the groups (``planner.w_assign``, ``allocation.auction_scope``)
+still load, each with one warning naming its new key; an unknown key is still an error
+naming the allowed ones.
 """
 
 from __future__ import annotations
@@ -10,11 +11,14 @@ import json
 import subprocess
 import sys
 import tomllib
+import typing
 from pathlib import Path
 
 import pytest
 
 from crsaet.config import (
+    AllocationConfig,
+    Frozen,
     MethodConfig,
     PlannerConfig,
     PsoConfig,
@@ -42,18 +46,50 @@ def crsaet(*args: str) -> subprocess.CompletedProcess[str]:
     )
 
 
-def test_every_flat_key_loads_into_its_group_with_a_warning_naming_it() -> None:
-    for old, (group, new) in PlannerConfig.legacy_keys.items():
-        value = getattr(getattr(PlannerConfig(), group), new)
-        if isinstance(value, bool):
-            changed: object = not value
-        else:
-            changed = value + 1 if isinstance(value, int) else value / 2
-        with pytest.warns(ConfigDeprecationWarning, match=rf"planner\.{group}\.{new}$"):
-            cfg = PlannerConfig.model_validate({old: changed})
+GROUPED: list[type[Frozen]] = [PlannerConfig, AllocationConfig]
+
+
+def _changed(value: object, choices: tuple[object, ...]) -> object:
+    """A valid value other than the default ``value`` (``choices``: a Literal's values)."""
+    if choices:
+        return next(c for c in choices if c != value)
+    if isinstance(value, bool):
+        return not value
+    if value is None:
+        return 0.5
+    if isinstance(value, int):
+        return value + 1
+    assert isinstance(value, float)
+    return value / 2
+
+
+@pytest.mark.parametrize("model", GROUPED, ids=lambda m: m.key_path)
+def test_every_flat_key_loads_into_its_group_with_a_warning_naming_it(
+    model: type[Frozen],
+) -> None:
+    path = model.key_path
+    for old, (group, new) in model.legacy_keys.items():
+        sub = type(getattr(model(), group))
+        value = getattr(getattr(model(), group), new)
+        ann = sub.model_fields[new].annotation
+        choices = typing.get_args(ann) if typing.get_origin(ann) is typing.Literal else ()
+        changed = _changed(value, choices)
+        with pytest.warns(ConfigDeprecationWarning, match=rf"{path}\.{group}\.{new}$"):
+            cfg = model.model_validate({old: changed})
         assert getattr(getattr(cfg, group), new) == changed
-        assert cfg == PlannerConfig.model_validate({group: {new: changed}})
+        assert cfg == model.model_validate({group: {new: changed}})
+        assert cfg != model()
     assert issubclass(ConfigDeprecationWarning, DeprecationWarning)
+
+
+@pytest.mark.parametrize("model", GROUPED, ids=lambda m: m.key_path)
+def test_no_flat_key_is_still_a_key_and_every_group_key_exists(model: type[Frozen]) -> None:
+    # an old key that were also a group's or a field's name could not be told apart
+    assert not set(model.legacy_keys) & set(model.model_fields)
+    targets = list(model.legacy_keys.values())
+    assert len(set(targets)) == len(targets)  # one old key per new key
+    for group, new in targets:
+        assert new in type(getattr(model(), group)).model_fields, (group, new)
 
 
 def test_overrides_and_presets_with_flat_keys_equal_the_nested_ones() -> None:
@@ -171,3 +207,100 @@ def test_scenario_hash_of_a_method_table_is_the_one_of_before_the_groups() -> No
     assert dumped["method"] == {"planner": {"w_assign": 20, "separation_guard": False}}
     with pytest.warns(DeprecationWarning):
         assert scenario_from_dict(dumped, "t").config_hash() == "caed206f41395c00"
+
+
+# method hashes computed by the code of before the allocation groups, from the same
+# overrides written in the flat keys (allocation.coverage_tasks, ...)
+ALLOCATION_HASHES = {
+    "coverage tasks": ("crs-aet+", {"coverage": {"tasks": True}}, "81ace0814800b09e"),
+    "coverage all": (
+        "crs-aet+",
+        {
+            "coverage": {
+                "tasks": True, "map": "uncertainty", "fixes": False, "region": 2000.0,
+                "distance": 8000.0, "hysteresis": 0.1, "deconflict": "heard", "memory": 2,
+            }
+        },
+        "e7df1b50ef3e406d",
+    ),
+    "heard": ("crs-aet+", {"auction": {"scope": "heard"}}, "f1f4bc210a41ab53"),
+    "auction all": (
+        "crs-aet",
+        {
+            "auction": {
+                "price": 0.5, "max_rounds": 3, "min_bid": 0.0, "fill_first": False,
+                "scope": "heard", "memory": 7,
+            }
+        },
+        "dfbc5868bf8bd404",
+    ),
+    "bearing": ("crs-aet+", {"bearing": {"limit": True, "angle": 0.5}}, "489cd580948a75d9"),
+    "target graph": (
+        "imraa", {"target_proximity": {"enabled": True, "radius": 2000.0}}, "ad4a436271c7f933"
+    ),
+    "dhba load": ("dhba+", {"dhba": {"load_term": False}}, "fd3a53ec81c86de4"),
+    "top and groups": (
+        "crs-aet+",
+        {"mu": 0.3, "nu": 0.0, "clip_distance": False, "coverage": {"tasks": True},
+         "auction": {"scope": "heard"}},
+        "6601d83e580061be",
+    ),
+    "defaults given": (
+        "crs-aet+",
+        {"auction": {"scope": "global", "price": 0.8}, "coverage": {"tasks": False}},
+        "d14f83296157466f",
+    ),
+}  # fmt: skip
+
+
+@pytest.mark.parametrize("label", list(ALLOCATION_HASHES))
+def test_allocation_options_keep_the_method_hash_of_before_the_groups(label: str) -> None:
+    from crsaet.experiments.runner import RunSpec
+    from crsaet.scenarios import resolve
+
+    base, overrides, pinned = ALLOCATION_HASHES[label]
+    method = get_method(base, {"allocation": overrides})
+    assert RunSpec("s", resolve("scenario1"), label, method, 0).key.method_hash == pinned
+
+
+def test_cli_set_with_a_flat_allocation_key_warns_once_and_flies_the_same_mission(
+    tmp_path: Path,
+) -> None:
+    common = ("run", "scenario1", "--max-steps", "30", "--no-plot")
+    r = crsaet(*common, "--set", "allocation.auction_scope=heard", "--out", str(tmp_path / "old"))
+    assert r.returncode == 0, r.stderr
+    assert r.stderr.splitlines() == [
+        "warning: allocation.auction_scope is deprecated; write allocation.auction.scope"
+    ]
+    r = crsaet(*common, "--set", "allocation.auction.scope=heard", "--out", str(tmp_path / "new"))
+    assert r.returncode == 0 and r.stderr == ""
+    old, new = (json.loads((tmp_path / d / "result.json").read_text()) for d in ("old", "new"))
+    assert old["method_config"] == new["method_config"]
+    assert old["method_config"]["allocation"]["auction"]["scope"] == "heard"
+    for key in ("coverage_curve", "detection_steps", "assignment_conflicts", "steps"):
+        assert old[key] == new[key], key
+    r = crsaet(
+        *common, "--set", "allocation.auction_scope=heard", "--set",
+        "allocation.auction.scope=global", "--out", str(tmp_path / "both"),
+    )  # fmt: skip
+    assert r.returncode == 2 and len(r.stderr.splitlines()) == 1
+    assert "keep only allocation.auction.scope" in r.stderr
+    r = crsaet(*common, "--set", "allocation.auction.scope=near", "--out", str(tmp_path / "b"))
+    assert r.returncode == 2 and "allocation.auction.scope" in r.stderr
+    assert "Traceback" not in r.stderr
+
+
+def test_scenario_hash_of_a_flat_allocation_table_is_the_one_of_before_the_groups() -> None:
+    table = '\n[method.allocation]\ncoverage_tasks = true\nauction_scope = "heard"\nprice = 0.5\n'
+    with pytest.warns(DeprecationWarning) as caught:
+        old = scenario_from_dict(tomllib.loads(MINIMAL + table), "t")
+    assert sorted(str(w.message) for w in caught) == [
+        "allocation.auction_scope is deprecated; write allocation.auction.scope",
+        "allocation.coverage_tasks is deprecated; write allocation.coverage.tasks",
+        "allocation.price is deprecated; write allocation.auction.price",
+    ]
+    assert old.config_hash() == "1e554567076f4c19"  # computed by the code of before
+    assert old.method is not None
+    assert old.method.values() == {
+        "allocation": {"coverage": {"tasks": True}, "auction": {"scope": "heard", "price": 0.5}}
+    }

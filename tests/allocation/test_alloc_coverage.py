@@ -1,4 +1,4 @@
-"""Coverage tasks for idle UAVs (allocation.coverage_tasks): auction, values, deconfliction."""
+"""Coverage tasks for idle UAVs (allocation.coverage.tasks): auction, values, deconfliction."""
 
 from __future__ import annotations
 
@@ -13,7 +13,7 @@ from hypothesis import strategies as st
 from crsaet.allocation.coverage import CoverageTasks, region_auction
 from crsaet.belief.assignment import Assignment
 from crsaet.belief.knowledge import Knowledge
-from crsaet.config import AllocationConfig, Scenario
+from crsaet.config import CoverageConfig, Scenario
 from crsaet.scenarios import resolve
 from crsaet.sim.methods import PRESETS, build_stages
 from crsaet.world.world import World
@@ -60,7 +60,7 @@ def _know(sc: Scenario, xy: list[list[float]], comm: float, step: int = 0) -> Kn
 
 def test_idle_uavs_go_to_distinct_region_centres_and_tasked_ones_keep_their_goal() -> None:
     sc = _square(3)
-    cov = CoverageTasks(AllocationConfig(coverage_tasks=True), sc)
+    cov = CoverageTasks(CoverageConfig(tasks=True), sc)
     know = _know(sc, [[200, 100], [600, 100], [1000, 100]], 5000.0)
     prob = np.full((3, sc.grid.n_cells), 0.5)
     goals = np.array([[300.0, 300.0], [np.nan, np.nan], [np.nan, np.nan]])
@@ -77,7 +77,7 @@ def test_idle_uavs_go_to_distinct_region_centres_and_tasked_ones_keep_their_goal
 
 def test_a_uav_heads_for_the_region_its_own_map_values_most() -> None:
     sc = _square(2)
-    cov = CoverageTasks(AllocationConfig(coverage_tasks=True, coverage_distance=1e6), sc)
+    cov = CoverageTasks(CoverageConfig(tasks=True, distance=1e6), sc)
     know = _know(sc, [[200, 100], [600, 100]], 5000.0)
     prob = np.full((2, sc.grid.n_cells), 0.1)
     far = sc.grid.cell_at([4000.0, 4000.0])
@@ -90,7 +90,7 @@ def test_a_uav_heads_for_the_region_its_own_map_values_most() -> None:
 def test_regions_in_a_no_fly_zone_are_never_goals() -> None:
     zone = {"center": [800.0, 800.0], "radius": 400.0}
     sc = _square(1, zones=[zone])
-    cov = CoverageTasks(AllocationConfig(coverage_tasks=True), sc)
+    cov = CoverageTasks(CoverageConfig(tasks=True), sc)
     know = _know(sc, [[200, 100]], 5000.0)
     prob = np.full((1, sc.grid.n_cells), 0.5)
     a = cov.assign(Assignment.unassigned(1, 1), know, prob, prob)
@@ -98,11 +98,11 @@ def test_regions_in_a_no_fly_zone_are_never_goals() -> None:
 
 
 def test_heard_deconfliction_uses_only_what_each_uav_heard_and_ages_stale_claims() -> None:
-    cfg = AllocationConfig(
-        coverage_tasks=True,
-        coverage_deconflict="heard",
-        coverage_memory=2,
-        coverage_hysteresis=0.0,
+    cfg = CoverageConfig(
+        tasks=True,
+        deconflict="heard",
+        memory=2,
+        hysteresis=0.0,
     )
     sc = _square(2, comm=500.0)
     prob = np.full((2, sc.grid.n_cells), 0.5)
@@ -123,7 +123,7 @@ def test_heard_deconfliction_uses_only_what_each_uav_heard_and_ages_stale_claims
     first = regions(cov, near, 0)
     assert first[0] != first[1]
     assert regions(cov, near, 1) == first  # claims of step 0 heard at step 1
-    # out of range again: the claims heard at step 1 hold for coverage_memory = 2 steps
+    # out of range again: the claims heard at step 1 hold for memory = 2 steps
     assert regions(cov, far, 2) == first
     assert regions(cov, far, 3) == first
     # then they age out: UAV 0 takes its own nearest region, the one UAV 1 holds
@@ -133,9 +133,9 @@ def test_heard_deconfliction_uses_only_what_each_uav_heard_and_ages_stale_claims
 def test_the_option_is_off_in_every_preset_and_builds_no_stage() -> None:
     sc = resolve("scenario1")
     for name, m in PRESETS.items():
-        assert not m.allocation.coverage_tasks, name
+        assert not m.allocation.coverage.tasks, name
     assert build_stages(PRESETS["crs-aet+"], sc, World(sc)).coverage is None
-    on = PRESETS["crs-aet+"].with_overrides({"allocation": {"coverage_tasks": True}})
+    on = PRESETS["crs-aet+"].with_overrides({"allocation": {"coverage": {"tasks": True}}})
     assert isinstance(build_stages(on, sc, World(sc)).coverage, CoverageTasks)
 
 
@@ -144,26 +144,26 @@ def test_cli_runs_with_coverage_tasks_and_refuses_a_bad_map(
 ) -> None:
     out = tmp_path / "run"
     r = subprocess.run(
-        [*crsaet_cmd, "run", "scenario1", "--set", "allocation.coverage_tasks=true",
-         "--set", "allocation.coverage_map=uncertainty", "--max-steps", "6",
+        [*crsaet_cmd, "run", "scenario1", "--set", "allocation.coverage.tasks=true",
+         "--set", "allocation.coverage.map=uncertainty", "--max-steps", "6",
          "--no-plot", "--out", str(out)],
         capture_output=True, text=True, timeout=600,
     )  # fmt: skip
     assert r.returncode == 0, r.stderr
-    alloc = json.loads((out / "result.json").read_text())["method_config"]["allocation"]
-    assert alloc["coverage_tasks"] is True and alloc["coverage_map"] == "uncertainty"
+    cover = json.loads((out / "result.json").read_text())["method_config"]["allocation"]["coverage"]
+    assert cover["tasks"] is True and cover["map"] == "uncertainty"
     bad = subprocess.run(
-        [*crsaet_cmd, "run", "scenario1", "--set", "allocation.coverage_map=entropy",
+        [*crsaet_cmd, "run", "scenario1", "--set", "allocation.coverage.map=entropy",
          "--max-steps", "2", "--no-plot", "--out", str(tmp_path / "bad")],
         capture_output=True, text=True, timeout=600,
     )  # fmt: skip
     assert bad.returncode == 2
-    assert "coverage_map" in bad.stderr and "Traceback" not in bad.stderr
+    assert "allocation.coverage.map" in bad.stderr and "Traceback" not in bad.stderr
 
 
 def test_a_fix_no_track_explains_gets_the_nearest_idle_uav_and_its_cell_as_goal() -> None:
     sc = _square(2)
-    cfg = AllocationConfig(coverage_tasks=True, coverage_map="uncertainty")
+    cfg = CoverageConfig(tasks=True, map="uncertainty")
     know = _know(sc, [[200, 100], [1000, 100]], 5000.0)
     prob = np.full((2, sc.grid.n_cells), 0.5)
     unc = np.ones((2, sc.grid.n_cells))
@@ -172,6 +172,6 @@ def test_a_fix_no_track_explains_gets_the_nearest_idle_uav_and_its_cell_as_goal(
     a = CoverageTasks(cfg, sc).assign(Assignment.unassigned(2, 1), know, prob, unc)
     assert a.goal[1].tolist() == sc.grid.center(suspect).tolist()  # UAV 1 is nearer
     assert np.hypot(*(a.goal[0] - sc.grid.center(suspect))) > 1000.0
-    off = cfg.model_copy(update={"coverage_fixes": False})
+    off = cfg.model_copy(update={"fixes": False})
     a = CoverageTasks(off, sc).assign(Assignment.unassigned(2, 1), know, prob, unc)
     assert sc.grid.center(suspect).tolist() not in a.goal.tolist()

@@ -15,7 +15,7 @@ from crsaet.allocation.cases import make_knowledge as knowledge
 from crsaet.allocation.cases import make_tracks as tracks
 from crsaet.allocation.cases import random_case
 from crsaet.allocation.utility import UtilityModel
-from crsaet.config import AllocationConfig
+from crsaet.config import AllocationConfig, DhbaConfig
 
 seeds = st.integers(min_value=0, max_value=2**32 - 1)
 
@@ -80,7 +80,7 @@ def test_inactive_uavs_and_invalid_tracks_never_assigned(
     seed: int, n: int, t: int, n_max: int, load: bool
 ) -> None:
     know, tr = random_case(np.random.default_rng(seed), n, t, p_inactive=0.3, p_invalid=0.3)
-    cfg = AllocationConfig(n_max=n_max, dhba_load_term=load)
+    cfg = AllocationConfig(n_max=n_max, dhba=DhbaConfig(load_term=load))
     a = Dhba(cfg, scenario(n, t)).allocate(know, tr)
     ok = a.target >= 0
     assert (a.target[~know.active] == -1).all()

@@ -16,7 +16,12 @@ from crsaet.allocation.cases import make_knowledge as knowledge
 from crsaet.allocation.cases import make_tracks as tracks
 from crsaet.allocation.cases import random_case
 from crsaet.allocation.utility import UtilityModel
-from crsaet.config import AllocationConfig
+from crsaet.config import (
+    AllocationConfig,
+    AuctionConfig,
+    BearingConfig,
+    TargetProximityConfig,
+)
 from crsaet.errors import InvariantError
 
 seeds = st.integers(min_value=0, max_value=2**32 - 1)
@@ -26,10 +31,9 @@ configs = st.builds(
     n_max=st.integers(1, 3),
     mu=st.floats(0.0, 0.5),
     nu=st.floats(0.0, 0.5),
-    target_graph=st.booleans(),
-    bearing_limit=st.booleans(),
-    fill_first=st.booleans(),
-    max_rounds=st.integers(1, 100),
+    target_proximity=st.builds(TargetProximityConfig, enabled=st.booleans()),
+    bearing=st.builds(BearingConfig, limit=st.booleans()),
+    auction=st.builds(AuctionConfig, fill_first=st.booleans(), max_rounds=st.integers(1, 100)),
 )
 
 
@@ -59,7 +63,7 @@ def test_capacity_validity_and_goals(
         a.goal[assigned], tr.position[np.flatnonzero(assigned), a.target[assigned]]
     )
     assert np.isnan(a.goal[~assigned]).all()
-    assert 0 <= a.rounds <= cfg.max_rounds
+    assert 0 <= a.rounds <= cfg.auction.max_rounds
     assert a.utility.shape == a.propagated.shape == (n, t)
 
 
@@ -78,7 +82,9 @@ def test_every_target_gets_a_uav_when_uavs_outnumber_targets(
 ) -> None:
     n = t + extra
     know, tr = random_case(np.random.default_rng(seed), n, t)
-    cfg = AllocationConfig(n_max=n_max, mu=mu, nu=nu, target_graph=graph)
+    cfg = AllocationConfig(
+        n_max=n_max, mu=mu, nu=nu, target_proximity=TargetProximityConfig(enabled=graph)
+    )
     a = Imraa(cfg, scenario(n, t)).allocate(know, tr)
     counts = np.bincount(a.target[a.target >= 0], minlength=t)
     assert (counts >= 1).all()
@@ -92,7 +98,9 @@ def test_literal_capacity_can_leave_a_target_uncovered() -> None:
     poses = np.array([[1000.0, 1000.0, 0.0], [1100.0, 1000.0, 0.0]])
     est = np.broadcast_to(np.array([[1200.0, 1000.0], [4000.0, 1000.0]]), (2, 2, 2)).copy()
     know = knowledge(poses, neighbours=np.zeros((2, 2), bool), n_targets=2)
-    literal = Imraa(AllocationConfig(fill_first=False, mu=0.0), scenario(2, 2))
+    literal = Imraa(
+        AllocationConfig(auction=AuctionConfig(fill_first=False), mu=0.0), scenario(2, 2)
+    )
     assert literal.allocate(know, tracks(est)).target.tolist() == [0, 0]
     filled = Imraa(AllocationConfig(mu=0.0), scenario(2, 2)).allocate(know, tracks(est))
     assert sorted(filled.target.tolist()) == [0, 1]
@@ -128,10 +136,14 @@ def test_negative_bids_still_assign_unless_a_minimum_bid_is_set() -> None:
     a = Imraa(AllocationConfig(), scenario(7, 6)).allocate(know, tr)
     assert np.nanmax(a.propagated) - 0.8 < 0.0  # every bid is negative at price 0.8
     assert (a.target >= 0).all()
-    none = Imraa(AllocationConfig(min_bid=0.0), scenario(7, 6)).allocate(know, tr)
+    none = Imraa(AllocationConfig(auction=AuctionConfig(min_bid=0.0)), scenario(7, 6)).allocate(
+        know, tr
+    )
     assert (none.target == -1).all()
     # the uniform price shifts bids but changes no choice
-    cheap = Imraa(AllocationConfig(price=0.0), scenario(7, 6)).allocate(know, tr)
+    cheap = Imraa(AllocationConfig(auction=AuctionConfig(price=0.0)), scenario(7, 6)).allocate(
+        know, tr
+    )
     np.testing.assert_array_equal(cheap.target, a.target)
 
 
@@ -141,7 +153,7 @@ def test_a_neighbours_interest_pushes_a_uav_to_another_target() -> None:
     poses = np.array([[1000.0, 1000.0, 0.0], [1500.0, 1000.0, 0.0]])
     est = np.broadcast_to(np.array([[1100.0, 1000.0], [2300.0, 1000.0]]), (2, 2, 2)).copy()
     know = knowledge(poses, n_targets=2)
-    cfg = AllocationConfig(n_max=2, fill_first=False)
+    cfg = AllocationConfig(n_max=2, auction=AuctionConfig(fill_first=False))
     plain = Imraa(cfg.model_copy(update={"mu": 0.0}), scenario(2, 2)).allocate(know, tracks(est))
     assert plain.target.tolist() == [0, 0]
     pushed = Imraa(cfg.model_copy(update={"mu": 0.5}), scenario(2, 2)).allocate(know, tracks(est))
@@ -151,7 +163,9 @@ def test_a_neighbours_interest_pushes_a_uav_to_another_target() -> None:
 
 def test_max_rounds_caps_the_auction() -> None:
     know, tr = random_case(np.random.default_rng(4), 7, 6)
-    one = Imraa(AllocationConfig(max_rounds=1), scenario(7, 6)).allocate(know, tr)
+    one = Imraa(AllocationConfig(auction=AuctionConfig(max_rounds=1)), scenario(7, 6)).allocate(
+        know, tr
+    )
     assert one.rounds == 1
     assert 1 <= (one.target >= 0).sum() < 7
     full = Imraa(AllocationConfig(), scenario(7, 6)).allocate(know, tr)
@@ -200,13 +214,13 @@ def test_heard_scope_equals_the_global_auction_when_everyone_hears_everyone(
 ) -> None:
     know, tr = random_case(np.random.default_rng(seed), n, t, p_inactive=0.2, comm_radius=None)
     glob = Imraa(AllocationConfig(), scenario(n, t))
-    heard = Imraa(AllocationConfig(auction_scope="heard"), scenario(n, t))
+    heard = Imraa(AllocationConfig(auction=AuctionConfig(scope="heard")), scenario(n, t))
     for _ in range(2):  # and again with the claims heard at the first step
         assert heard.allocate(know, tr).target.tolist() == glob.allocate(know, tr).target.tolist()
 
 
 def test_heard_scope_assumes_no_bid_beyond_radio_range_and_ages_claims() -> None:
-    cfg = AllocationConfig(n_max=1, auction_scope="heard", auction_memory=2)
+    cfg = AllocationConfig(n_max=1, auction=AuctionConfig(scope="heard", memory=2))
     est = np.array([[[1000.0, 1000.0]], [[1000.0, 1000.0]]])
     near = np.array([[900.0, 1000.0, 0.0], [1100.0, 1000.0, 0.0]])
     far = np.array([[900.0, 1000.0, 0.0], [3000.0, 1000.0, 0.0]])
@@ -223,7 +237,7 @@ def test_heard_scope_assumes_no_bid_beyond_radio_range_and_ages_claims() -> None
     imraa = Imraa(cfg, scenario(2, 1))
     assert at(0, near) == [0, -1]
     assert at(1, near) == [0, -1]
-    # apart: UAV 1 respects the claim it heard at step 1 for auction_memory = 2 steps
+    # apart: UAV 1 respects the claim it heard at step 1 for auction.memory = 2 steps
     assert at(2, far) == [0, -1]
     assert at(3, far) == [0, -1]
     assert at(4, far) == [0, 0]  # then the claim is stale and ages out

@@ -19,7 +19,7 @@ from crsaet.allocation.utility import (
     target_propagation_matrix,
     uav_propagation_matrix,
 )
-from crsaet.config import AllocationConfig
+from crsaet.config import AllocationConfig, BearingConfig, TargetProximityConfig
 
 seeds = st.integers(min_value=0, max_value=2**32 - 1)
 
@@ -127,7 +127,7 @@ def test_target_graph_is_row_normalised_on_each_uavs_own_estimates() -> None:
 def test_nan_only_where_not_eligible(seed: int, n: int, t: int) -> None:
     rng = np.random.default_rng(seed)
     know, tr = random_case(rng, n, t, p_inactive=0.3, p_invalid=0.3)
-    cfg = AllocationConfig(target_graph=bool(seed % 2))
+    cfg = AllocationConfig(target_proximity=TargetProximityConfig(enabled=bool(seed % 2)))
     model = UtilityModel.build(cfg, know, tr, math.pi / 4)
     load = rng.integers(0, 3, t)
     for m in (model.raw(load), model.propagated(load)):
@@ -144,10 +144,10 @@ def test_bearing_limit_excludes_targets_behind_only_when_enabled() -> None:
     assert eligibility(know, tr).tolist() == [[True, True, True]]
     assert eligibility(know, tr, math.pi / 4).tolist() == [[True, False, True]]
     assert eligibility(know, tr, math.pi / 8).tolist() == [[True, False, False]]
-    cfg = AllocationConfig(bearing_limit=True)
+    cfg = AllocationConfig(bearing=BearingConfig(limit=True))
     m = UtilityModel.build(cfg, know, tr, max_turn=math.pi / 4)
     assert m.eligible.tolist() == [[True, False, True]]
     m2 = UtilityModel.build(
-        cfg.model_copy(update={"bearing_limit_angle": 0.1}), know, tr, max_turn=math.pi / 4
+        AllocationConfig(bearing=BearingConfig(limit=True, angle=0.1)), know, tr, math.pi / 4
     )
     assert m2.eligible.tolist() == [[True, False, False]]

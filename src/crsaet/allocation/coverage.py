@@ -1,16 +1,16 @@
 """Coverage tasks: search regions for the UAVs the target auction left without a target.
 
-An option of the allocation stage beyond the paper (``allocation.coverage_tasks``,
+An option of the allocation stage beyond the paper (``allocation.coverage.tasks``,
 docs/allocation.md). After the auction, every active UAV without a target bids on square
-search regions of side ``coverage_region``, valued on its own maps:
+search regions of side ``region``, valued on its own maps:
 
-``s_ir = v_ir exp(-d_ir / coverage_distance)``, times ``1 + coverage_hysteresis`` for the
+``s_ir = v_ir exp(-d_ir / distance)``, times ``1 + hysteresis`` for the
 region the UAV held at the previous step,
 
 where ``v_ir`` is the mean over the region's cells of UAV i's predicted probability map
-(``coverage_map = "probability"``: unsearched ground and reported targets weigh most) or
+(``map = "probability"``: unsearched ground and reported targets weigh most) or
 of its uncertainty map (``"uncertainty"``: ground not seen for a long time), and ``d_ir``
-the distance from the UAV to the region's centre. With ``coverage_fixes`` a region
+the distance from the UAV to the region's centre. With ``fixes`` a region
 holding a *fix* on the UAV's predicted map (a cell with one detection's evidence over the
 background, as for the tracker) comes before every other, the nearest first, and its goal
 is that most probable cell: a detection that no track explains (no intel, a late target)
@@ -20,23 +20,23 @@ round; regions whose centre lies in a no-fly zone's cost radius, or that hold th
 UAV assigned to a target, are not offered. The winner's goal is its region's centre; its
 ``target`` stays -1 (it explores, towards a goal).
 
-Deconfliction (``coverage_deconflict``):
+Deconfliction (``deconflict``):
 
 - ``"global"``: one auction over every idle UAV (every bid arrives, as in IMRAA);
 - ``"heard"``: each idle UAV runs the auction over the idle UAVs it hears now (itself and
   its communication neighbours) and keeps its own result; regions that other UAVs claimed
-  when it last heard them, at most ``coverage_memory`` steps ago, are not offered (stale
+  when it last heard them, at most ``memory`` steps ago, are not offered (stale
   claims age out). Nothing assumes that a bid beyond radio range arrives.
 
 Example:
     >>> import numpy as np
-    >>> from crsaet.config import AllocationConfig, Scenario
+    >>> from crsaet.config import CoverageConfig, Scenario
     >>> from crsaet.belief.knowledge import Knowledge
     >>> from crsaet.belief.assignment import Assignment
     >>> sc = Scenario.model_validate({"area": {"size": [3200, 1600], "cells": [40, 20]},
     ...     "uavs": [{"position": [100, 100]}, {"position": [2000, 100]}],
     ...     "targets": [{"position": [3000, 1500]}]})
-    >>> cov = CoverageTasks(AllocationConfig(coverage_tasks=True), sc)
+    >>> cov = CoverageTasks(CoverageConfig(tasks=True), sc)
     >>> know = Knowledge(0, np.array([[100.0, 100, 0], [2000, 100, 0]]), np.ones(2, bool),
     ...                  np.ones((2, 2), bool) & ~np.eye(2, dtype=bool))
     >>> prob = np.full((2, sc.grid.n_cells), 0.5)
@@ -55,7 +55,7 @@ from scipy import sparse
 
 from crsaet.belief.assignment import Assignment
 from crsaet.belief.knowledge import Knowledge
-from crsaet.config import AllocationConfig, Scenario
+from crsaet.config import CoverageConfig, Scenario
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
@@ -92,15 +92,15 @@ class CoverageTasks:
     """Search regions for idle UAVs (see the module docstring); one object per mission.
 
     Args:
-        config: the allocation parameters (the ``coverage_*`` options).
+        config: the ``allocation.coverage`` group (region size, map, scores, deconfliction).
         scenario: the mission (grid, no-fly zones, fleet size).
     """
 
-    def __init__(self, config: AllocationConfig, scenario: Scenario) -> None:
+    def __init__(self, config: CoverageConfig, scenario: Scenario) -> None:
         self.config = config
         grid = scenario.grid
-        kx = max(1, round(config.coverage_region / grid.dx))
-        ky = max(1, round(config.coverage_region / grid.dy))
+        kx = max(1, round(config.region / grid.dx))
+        ky = max(1, round(config.region / grid.dy))
         nbx = -(-grid.nx // kx)
         nby = -(-grid.ny // ky)
         cx, cy = grid.cell_of_index(np.arange(grid.n_cells))
@@ -159,12 +159,12 @@ class CoverageTasks:
         d = np.hypot(
             self.centre[None, :, 0] - xy[:, None, 0], self.centre[None, :, 1] - xy[:, None, 1]
         )
-        s = value * np.exp(-d / c.coverage_distance)
+        s = value * np.exp(-d / c.distance)
         held = self._held[uavs]
         has = held >= 0
-        s[np.flatnonzero(has), held[has]] *= 1.0 + c.coverage_hysteresis
-        if c.coverage_fixes:  # a region with a fix comes first, the nearest first
-            s = np.where(fixes, 2.0 + c.coverage_hysteresis + np.exp(-d / c.coverage_distance), s)
+        s[np.flatnonzero(has), held[has]] *= 1.0 + c.hysteresis
+        if c.fixes:  # a region with a fix comes first, the nearest first
+            s = np.where(fixes, 2.0 + c.hysteresis + np.exp(-d / c.distance), s)
         return s
 
     def assign(
@@ -191,10 +191,10 @@ class CoverageTasks:
             goal_region[tasked] = self.region_of_cell[self.grid.cell_at(assignment.goal[tasked])]
         held = np.full(target.shape[0], -1, dtype=np.int64)
         if idle.size:
-            maps = prior if c.coverage_map == "probability" else unc
+            maps = prior if c.map == "probability" else unc
             fixes = self.fixes(idle, prior)
             score = self.scores(knowledge, idle, maps, fixes)
-            if c.coverage_deconflict == "global":
+            if c.deconflict == "global":
                 open_ = np.broadcast_to(self.allowed, score.shape).copy()
                 open_[:, goal_region[tasked]] = False
                 held[idle] = region_auction(score, open_)
@@ -204,7 +204,7 @@ class CoverageTasks:
         goal = assignment.goal.copy()
         got = np.flatnonzero(held >= 0)
         goal[got] = self.centre[held[got]]
-        if c.coverage_fixes:  # to a fix region: its most probable cell
+        if c.fixes:  # to a fix region: its most probable cell
             for i in got:
                 cells = self._cells[held[i]]
                 best = cells[np.argmax(prior[i, cells])]
@@ -223,7 +223,7 @@ class CoverageTasks:
         out = np.full(idle.size, -1, dtype=np.int64)
         for r, i in enumerate(idle):
             members = np.concatenate([[i], np.flatnonzero(nb[i] & is_idle)])
-            fresh = (step - self._heard_at[i] <= c.coverage_memory) & (self._heard_claim[i] >= 0)
+            fresh = (step - self._heard_at[i] <= c.memory) & (self._heard_claim[i] >= 0)
             fresh[members] = False
             heard_goals = goal_region[nb[i] & (goal_region >= 0)]
             open_ = self.allowed.copy()

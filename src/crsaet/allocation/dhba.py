@@ -11,7 +11,7 @@ Capacity n_max by column replication: target j appears n_max times. **Decision:*
 load term of Eq. 31 is kept as the value of the slot, ``rho (1 - k / n_max)`` for the k-th
 copy (k = 0 .. n_max - 1), which is exactly Eq. 31 with ``n_j`` = UAVs already on j; the
 Hungarian method then spreads UAVs over targets before doubling up
-(``dhba_load_term = False`` drops the term). No utility propagation: DHBA is the
+(``dhba.load_term = False`` drops the term). No utility propagation: DHBA is the
 paper's comparison without it.
 
 Example:
@@ -41,7 +41,7 @@ _FORBIDDEN = -1.0e6
 def slot_values(config: AllocationConfig) -> NDArray[np.float64]:
     """Value of the k-th copy of a target, ``rho (1 - k / n_max)`` (zeros without load)."""
     k = np.arange(config.n_max, dtype=np.float64)
-    if not config.dhba_load_term:
+    if not config.dhba.load_term:
         return np.zeros(config.n_max)
     return config.rho * (1.0 - k / config.n_max)
 
@@ -105,7 +105,7 @@ class Dhba:
             local = hungarian(model.base[group], model.eligible[group], c.n_max, slots)
             target[i] = local[np.searchsorted(group, i)]
         zero = np.zeros(tracks.n_targets, dtype=np.int64)
-        used = model.raw(zero) if c.dhba_load_term else model.base.copy()
+        used = model.raw(zero) if c.dhba.load_term else model.base.copy()
         return Assignment(
             target=target,
             goal=goals_of(tracks, target),

@@ -10,13 +10,13 @@ Each round:
    index first).
 
 The auction stops when every active UAV is assigned, every target is full, no unassigned
-UAV can bid, or after ``max_rounds`` rounds. Unassigned UAVs get -1 (they explore).
+UAV can bid, or after ``auction.max_rounds`` rounds. Unassigned UAVs get -1 (they explore).
 
 Decisions (see docs/allocation.md):
-- Negative bids are kept (``min_bid = None``): the price is the same for every pair, so it
+- Negative bids are kept (``auction.min_bid = None``): the price is the same for every pair, so it
   shifts bids without changing any choice; with the paper's price 0.8 and utilities <= 1,
   nearly every bid is negative, and the paper still assigns.
-- ``fill_first``: capacity rises level by level, 1, 2, ..., n_max ("if a target is searched
+- ``auction.fill_first``: capacity rises level by level, 1, 2, ..., n_max ("if a target is searched
   in a given round, the target drops out of the running ... until all targets have been
   assigned", §3.3.2), so every reachable target gets a UAV before any gets a second.
 
@@ -137,8 +137,8 @@ class Imraa:
     """The improved multi-round auction with graph-based utility propagation (SPEC §6).
 
     Args:
-        config: the allocation parameters (alpha, beta, rho, n_max, d_max, mu, nu, price,
-            max_rounds and the options documented in docs/allocation.md).
+        config: the allocation parameters (alpha, beta, rho, n_max, d_max, mu, nu, the
+            ``auction`` group and the options documented in docs/allocation.md).
         scenario: the mission; gives the fleet's dpsi_max for the bearing limit and the
             number of targets (checked against the tracks).
     """
@@ -159,10 +159,11 @@ class Imraa:
         check_inputs(knowledge, tracks, self.n_targets)
         c = self.config
         model = UtilityModel.build(c, knowledge, tracks, self.max_turn)
-        if c.auction_scope == "heard":
+        a = c.auction
+        if a.scope == "heard":
             target, rounds = self._heard_auction(knowledge, tracks)
         else:
-            target, rounds = auction(model, c.price, c.max_rounds, c.min_bid, c.fill_first)
+            target, rounds = auction(model, a.price, a.max_rounds, a.min_bid, a.fill_first)
         zero = np.zeros(tracks.n_targets, dtype=np.int64)
         return Assignment(
             target=target,
@@ -173,14 +174,14 @@ class Imraa:
         )
 
     def _heard_auction(self, knowledge: Knowledge, tracks: Tracks) -> tuple[NDArray[np.int64], int]:
-        """``auction_scope = "heard"``: each UAV's own result of the auction it can run.
+        """``auction.scope = "heard"``: each UAV's own result of the auction it can run.
 
         UAV i auctions with the active UAVs it hears now (itself and its neighbours, each
         bidding on its own estimates, propagation over the graph among them); targets that
-        other UAVs claimed when i last heard them, at most ``auction_memory`` steps ago,
+        other UAVs claimed when i last heard them, at most ``auction.memory`` steps ago,
         start with that load. Claims travel with the messages: heard one step later.
         """
-        c = self.config
+        a = self.config.auction
         active = np.asarray(knowledge.active, dtype=bool)
         nb = np.asarray(knowledge.neighbours, dtype=bool) & active[None, :]
         np.fill_diagonal(nb, False)
@@ -206,11 +207,11 @@ class Imraa:
                 tracks.speed[members],
                 tracks.valid[members],
             )
-            fresh = (step - self._heard_at[i] <= c.auction_memory) & (self._heard_claim[i] >= 0)
+            fresh = (step - self._heard_at[i] <= a.memory) & (self._heard_claim[i] >= 0)
             fresh[members] = False
             load0 = np.bincount(self._heard_claim[i, fresh], minlength=tracks.n_targets)
-            model = UtilityModel.build(c, sub, sub_tracks, self.max_turn)
-            got, r = auction(model, c.price, c.max_rounds, c.min_bid, c.fill_first, load0)
+            model = UtilityModel.build(self.config, sub, sub_tracks, self.max_turn)
+            got, r = auction(model, a.price, a.max_rounds, a.min_bid, a.fill_first, load0)
             target[i] = got[np.searchsorted(members, i)]
             rounds = max(rounds, r)
         self._claim = target.copy()

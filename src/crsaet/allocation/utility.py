@@ -188,11 +188,10 @@ class UtilityModel:
         max_turn: float,
     ) -> UtilityModel:
         """Evaluate the step-constant parts; ``max_turn`` [rad] is the fleet's dpsi_max."""
+        bearing = config.bearing
         limit = None
-        if config.bearing_limit:
-            limit = (
-                config.bearing_limit_angle if config.bearing_limit_angle is not None else max_turn
-            )
+        if bearing.limit:
+            limit = bearing.angle if bearing.angle is not None else max_turn
         eligible = eligibility(knowledge, tracks, limit)
         ratio = distance_ratio(
             knowledge.poses[:, :2], tracks.position, config.d_max, config.clip_distance
@@ -200,8 +199,8 @@ class UtilityModel:
         base = np.where(eligible, distance_utility(ratio, config.alpha, config.beta), np.nan)
         p_uav = uav_propagation_matrix(knowledge.neighbours, knowledge.active)
         p_target = (
-            target_propagation_matrix(tracks.position, eligible, config.target_graph_radius)
-            if config.target_graph
+            target_propagation_matrix(tracks.position, eligible, config.target_proximity.radius)
+            if config.target_proximity.enabled
             else None
         )
         return cls(config, eligible, base, p_uav, p_target)

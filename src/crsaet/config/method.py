@@ -130,71 +130,132 @@ class TrackSource(StrEnum):
     ``oracle`` preset, may choose it, and they must say ``reference = true``."""
 
 
-class AllocationConfig(Frozen):
-    """Allocation stage parameters (SPEC §6)."""
+Scope = Literal["global", "heard"]
+"""Who takes part in an auction: every active UAV (``global``, the paper: every bid arrives)
+or, for each UAV, the UAVs it hears now (``heard``: nothing beyond radio range arrives)."""
 
-    kind: Annotated[str, _builtin_name(AllocatorKind)] = AllocatorKind.IMRAA
-    """A registered allocator's name (``crsaet methods`` lists them)."""
-    tracks: TrackSource = TrackSource.BELIEF
-    """The tracks allocated on: the UAVs' own (``belief``) or the truth (``truth``)."""
-    alpha: float = 0.4
-    beta: float = 0.3
-    rho: float = 0.3
-    n_max: Annotated[int, Field(ge=1)] = 2
-    d_max: PositiveFloat = 6000.0
-    """[m]."""
-    mu: NonNegFloat = 0.2
-    """Neighbour-utility propagation weight (subtracted, SPEC §6 sign Decision)."""
-    nu: NonNegFloat = 0.1
-    """Target-graph propagation weight."""
+
+class AuctionConfig(Frozen):
+    """The IMRAA auction (SPEC §6, Eq. 36-37, Algorithm 1; docs/allocation.md)."""
+
     price: float = 0.8
     """Local public price p_ij."""
     max_rounds: Annotated[int, Field(ge=1)] = 100
-    bearing_limit: bool = False
-    """Algorithm 1 line 7 eligibility limit |dpsi_ij| <= dpsi_max (off by default)."""
-    target_graph: bool = False
-    """P_target from a target-proximity graph instead of the identity."""
-    target_graph_radius: PositiveFloat = 1600.0
-    """[m] Two track estimates closer than this are linked in the target-proximity graph
-    (default 2 R_s: one sensor footprint's width, so one pass can cover both)."""
-    bearing_limit_angle: PositiveFloat | None = None
-    """[rad] |dpsi_ij| allowed by the bearing limit; None = the fleet's dpsi_max."""
-    clip_distance: bool = True
-    """Clip d_ij / d_max to [0, 1] in Eq. 31 (beyond d_max the quadratic term would make
-    the farthest target the most attractive)."""
     min_bid: float | None = None
     """Bids b_ij below this are withdrawn; None keeps every bid (the price is uniform, so
     with utilities <= 1 and price 0.8 bids are usually negative and still win)."""
     fill_first: bool = True
     """Raise target capacity level by level (every target gets its first UAV before any
     gets a second, up to n_max); False = capacity n_max from the first round."""
-    dhba_load_term: bool = True
-    """DHBA: keep Eq. 31's load term as slot values rho (1 - k / n_max) of the k-th copy of
-    each target; False drops the term."""
-    auction_scope: Literal["global", "heard"] = "global"
-    """IMRAA: "global" = one auction over every active UAV (every bid arrives, the paper);
+    scope: Scope = "global"
+    """"global" = one auction over every active UAV (every bid arrives, the paper);
     "heard" = each UAV auctions with the UAVs it hears now, counting the targets others
-    claimed when last heard (at most ``auction_memory`` steps ago) as taken."""
-    auction_memory: Annotated[int, Field(ge=0)] = 5
+    claimed when last heard (at most ``memory`` steps ago) as taken."""
+    memory: Annotated[int, Field(ge=0)] = 5
     """[steps] How long a target claim heard from a UAV now out of range is respected."""
-    coverage_tasks: bool = False
-    """Beyond the paper: UAVs the auction leaves without a target bid on search regions
-    valued on their own maps, deconflicted one UAV per region (docs/allocation.md)."""
-    coverage_map: Literal["probability", "uncertainty"] = "probability"
+
+
+class BearingConfig(Frozen):
+    """Algorithm 1 line 7: the eligibility limit |dpsi_ij| <= dpsi_max (SPEC §6 Decision)."""
+
+    limit: bool = False
+    """Make a target eligible only within ``angle`` of the UAV's heading (off by default:
+    a fixed-wing UAV turns towards a target behind it over several steps)."""
+    angle: PositiveFloat | None = None
+    """[rad] |dpsi_ij| allowed by the limit; None = the fleet's dpsi_max."""
+
+
+class TargetProximityConfig(Frozen):
+    """P_target of the propagation (SPEC §6, Eq. 35): the identity or a proximity graph."""
+
+    enabled: bool = False
+    """P_target from a target-proximity graph instead of the identity."""
+    radius: PositiveFloat = 1600.0
+    """[m] Two track estimates closer than this are linked in the target-proximity graph
+    (default 2 R_s: one sensor footprint's width, so one pass can cover both)."""
+
+
+class DhbaConfig(Frozen):
+    """The DHBA baseline (one-hop Hungarian assignment, ref. [42])."""
+
+    load_term: bool = True
+    """Keep Eq. 31's load term as slot values rho (1 - k / n_max) of the k-th copy of each
+    target; False drops the term."""
+
+
+class CoverageConfig(Frozen):
+    """Search regions for the UAVs the auction leaves without a target (beyond the paper,
+    :mod:`crsaet.allocation.coverage`, docs/allocation.md)."""
+
+    tasks: bool = False
+    """Give idle UAVs search regions valued on their own maps, one UAV per region."""
+    map: Literal["probability", "uncertainty"] = "probability"
     """The map a region is valued on: the predicted probability or the uncertainty."""
-    coverage_fixes: bool = True
+    fixes: bool = True
     """Regions holding a fix (one detection's evidence) come first; the goal is the fix."""
-    coverage_region: PositiveFloat = 1600.0
+    region: PositiveFloat = 1600.0
     """[m] Side of a square search region (default 2 R_s: one sensor footprint wide)."""
-    coverage_distance: PositiveFloat = 3000.0
-    """[m] Distance scale of a region's score v exp(-d / coverage_distance)."""
-    coverage_hysteresis: NonNegFloat = 0.2
+    distance: PositiveFloat = 3000.0
+    """[m] Distance scale of a region's score v exp(-d / distance)."""
+    hysteresis: NonNegFloat = 0.2
     """Relative bonus of the region a UAV held at the previous step (against dithering)."""
-    coverage_deconflict: Literal["global", "heard"] = "global"
+    deconflict: Scope = "global"
     """"global": one region auction over every idle UAV; "heard": each UAV auctions only
     with the UAVs it hears now, and avoids the regions others claimed when last heard."""
-    coverage_memory: Annotated[int, Field(ge=0)] = 5
+    memory: Annotated[int, Field(ge=0)] = 5
     """[steps] How long a claim heard from a UAV now out of range is respected."""
+
+
+class AllocationConfig(Frozen):
+    """Allocation stage parameters (SPEC §6): the utility of Eq. 31-35 at the top, one
+    group per mechanism (the auction, the bearing limit, P_target, DHBA, coverage tasks)."""
+
+    legacy_keys: ClassVar[dict[str, tuple[str, str]]] = {
+        **{k: ("auction", k) for k in ("price", "max_rounds", "min_bid", "fill_first")},
+        "auction_scope": ("auction", "scope"),
+        "auction_memory": ("auction", "memory"),
+        "bearing_limit": ("bearing", "limit"),
+        "bearing_limit_angle": ("bearing", "angle"),
+        "target_graph": ("target_proximity", "enabled"),
+        "target_graph_radius": ("target_proximity", "radius"),
+        "dhba_load_term": ("dhba", "load_term"),
+        **{
+            f"coverage_{k}": ("coverage", k)
+            for k in (
+                "tasks", "map", "fixes", "region", "distance", "hysteresis", "deconflict",
+                "memory",
+            )
+        },
+    }  # fmt: skip
+    """The flat keys of before the groups (deprecated): old key -> (group, key)."""
+    key_path: ClassVar[str] = "allocation"
+
+    kind: Annotated[str, _builtin_name(AllocatorKind)] = AllocatorKind.IMRAA
+    """A registered allocator's name (``crsaet methods`` lists them)."""
+    tracks: TrackSource = TrackSource.BELIEF
+    """The tracks allocated on: the UAVs' own (``belief``) or the truth (``truth``)."""
+    alpha: float = 0.4
+    """Eq. 31: weight of the nearness term 1 - d_ij / d_max."""
+    beta: float = 0.3
+    """Eq. 31: weight of the quadratic term (d_ij / d_max)^2."""
+    rho: float = 0.3
+    """Eq. 31: weight of the load term 1 - n_j / n_max."""
+    n_max: Annotated[int, Field(ge=1)] = 2
+    """Capacity: the most UAVs one target takes."""
+    d_max: PositiveFloat = 6000.0
+    """[m]."""
+    clip_distance: bool = True
+    """Clip d_ij / d_max to [0, 1] in Eq. 31 (beyond d_max the quadratic term would make
+    the farthest target the most attractive)."""
+    mu: NonNegFloat = 0.2
+    """Neighbour-utility propagation weight (subtracted, SPEC §6 sign Decision)."""
+    nu: NonNegFloat = 0.1
+    """Target-graph propagation weight."""
+    auction: AuctionConfig = AuctionConfig()
+    bearing: BearingConfig = BearingConfig()
+    target_proximity: TargetProximityConfig = TargetProximityConfig()
+    dhba: DhbaConfig = DhbaConfig()
+    coverage: CoverageConfig = CoverageConfig()
 
     @model_validator(mode="before")
     @classmethod
@@ -375,7 +436,7 @@ class MethodConfig(Frozen):
 
 
 def identity(method: MethodConfig) -> dict[str, Any]:
-    """The method's non-default values, in the flat key layout of before the planner groups.
+    """The method's non-default values, in the flat key layout of before the key groups.
 
     What identifies a method in the results store: an option added with a default, or a key
     moved into a group, leaves every stored identity unchanged.

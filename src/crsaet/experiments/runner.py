@@ -82,7 +82,7 @@ class RunSpec:
 def method_identity(method: MethodConfig) -> dict[str, Any]:
     """The method's non-default values: what identifies it in the results store.
 
-    They are taken in the flat planner key layout of before the groups
+    They are taken in the flat key layout of before the planner and allocation groups
     (:func:`crsaet.config.identity`), so stores written before the nesting stay current.
     """
     return identity(method)

@@ -211,7 +211,7 @@ class Stages:
     allocator: Allocator
     planner: Planner
     coverage: CoverageTasks | None = None
-    """Search regions for the UAVs left without a target (``allocation.coverage_tasks``)."""
+    """Search regions for the UAVs left without a target (``allocation.coverage.tasks``)."""
 
 
 def build_stages(method: MethodConfig, scenario: Scenario, world: World) -> Stages:
@@ -231,6 +231,8 @@ def build_stages(method: MethodConfig, scenario: Scenario, world: World) -> Stag
         allocator=make_allocator(method.allocation, known),
         planner=make_planner(method.planner, known),
         coverage=(
-            CoverageTasks(method.allocation, known) if method.allocation.coverage_tasks else None
+            CoverageTasks(method.allocation.coverage, known)
+            if method.allocation.coverage.tasks
+            else None
         ),
     )
