@@ -130,7 +130,7 @@ class TrackSource(StrEnum):
     ``oracle`` preset, may choose it, and they must say ``reference = true``."""
 
 
-Scope = Literal["global", "heard"]
+AuctionScope = Literal["global", "heard"]
 """Who takes part in an auction: every active UAV (``global``, the paper: every bid arrives)
 or, for each UAV, the UAVs it hears now (``heard``: nothing beyond radio range arrives)."""
 
@@ -147,7 +147,7 @@ class AuctionConfig(Frozen):
     fill_first: bool = True
     """Raise target capacity level by level (every target gets its first UAV before any
     gets a second, up to n_max); False = capacity n_max from the first round."""
-    scope: Scope = "global"
+    scope: AuctionScope = "global"
     """"global" = one auction over every active UAV (every bid arrives, the paper);
     "heard" = each UAV auctions with the UAVs it hears now, counting the targets others
     claimed when last heard (at most ``memory`` steps ago) as taken."""
@@ -199,7 +199,7 @@ class CoverageConfig(Frozen):
     """[m] Distance scale of a region's score v exp(-d / distance)."""
     hysteresis: NonNegFloat = 0.2
     """Relative bonus of the region a UAV held at the previous step (against dithering)."""
-    deconflict: Scope = "global"
+    deconflict: AuctionScope = "global"
     """"global": one region auction over every idle UAV; "heard": each UAV auctions only
     with the UAVs it hears now, and avoids the regions others claimed when last heard."""
     memory: Annotated[int, Field(ge=0)] = 5
