@@ -25,6 +25,7 @@ Definitions:
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass, field
+from functools import lru_cache
 from typing import Any
 
 import numpy as np
@@ -41,6 +42,15 @@ def time_summary(times_ms: list[float]) -> dict[str, float]:
         "median": float(np.median(t)),
         "p95": float(np.percentile(t, 95)),
     }
+
+
+@lru_cache(maxsize=64)
+def pair_indices(n: int) -> tuple[NDArray[np.intp], NDArray[np.intp]]:
+    """``np.triu_indices(n, 1)``, built once per ``n`` (read-only arrays)."""
+    iu, ju = np.triu_indices(n, 1)
+    iu.flags.writeable = False
+    ju.flags.writeable = False
+    return iu, ju
 
 
 def separation_stats(points: NDArray[np.float64], distance: float) -> tuple[float, int]:
@@ -63,7 +73,7 @@ def separation_stats(points: NDArray[np.float64], distance: float) -> tuple[floa
     n = points.shape[0]
     if n < 2:
         return float("inf"), 0
-    iu, ju = np.triu_indices(n, 1)
+    iu, ju = pair_indices(n)
     d = np.linalg.norm(points[iu] - points[ju], axis=-1)
     return float(d.min()), int(np.sum(d[:, 1:] < distance))
 
@@ -73,7 +83,7 @@ def min_pairwise_distance(points: NDArray[np.float64]) -> float:
     n = points.shape[0]
     if n < 2:
         return float("inf")
-    iu, ju = np.triu_indices(n, 1)
+    iu, ju = pair_indices(n)
     d = np.linalg.norm(points[iu] - points[ju], axis=-1)
     return float(d.min())
 
