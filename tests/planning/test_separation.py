@@ -381,3 +381,57 @@ def test_a_fleets_committed_plans_are_the_paths_of_its_commands_sampled_alone(
         path, centres = g.paths(poses[i : i + 1], choice.commands[r : r + 1])
         assert np.array_equal(rnd.step[i], path[0])
         assert np.array_equal(rnd.centre[i], centres[g.direction[i], 0])
+
+
+@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(
+    n=st.integers(1, 8),
+    spread=st.sampled_from([300.0, 800.0, 2000.0]),
+    loss=st.sampled_from([0.0, 0.3]),
+    seed=st.integers(0, 2**31 - 1),
+)
+def test_the_single_candidate_decision_equals_the_array_form(
+    n: int, spread: float, loss: float, seed: int
+) -> None:
+    # decide() takes a scalar path for one candidate without a fallback; the array form
+    # (any number of candidates) is the reference. Two rounds opened alike decide the
+    # fleet in id order, one by each form, and must agree at every UAV and in every
+    # committed plan (crowded fleets, a zone in reach, lost plan messages).
+    rng = np.random.default_rng(seed)
+    centre = rng.uniform(1000.0, 2000.0, 2)
+    poses = np.stack(
+        [
+            centre[0] + rng.uniform(-spread, spread, n),
+            centre[1] + rng.uniform(-spread, spread, n),
+            rng.uniform(-np.pi, np.pi, n),
+        ],
+        axis=-1,
+    )
+    sc = scenario(
+        [(500.0, 500.0, 0.0), (2500.0, 500.0, 0.0)], (1500.0, 1500.0), [(1500.0, 1500.0, 150.0)]
+    )
+    kin = Kinematics.build(sc, 16)
+    active = rng.random(n) < 0.9
+    links = ~np.eye(n, dtype=bool) & (rng.random((n, n)) < 0.9)
+    delivered = None if loss == 0.0 else rng.random((n, n)) >= loss
+    fast_guard, ref_guard = guard_of(sc), guard_of(sc)
+    fast = fast_guard.begin(poses, active, links, delivered, kin.guard)
+    ref = ref_guard.begin(poses, active, links, delivered, kin.guard)
+    uavs = np.flatnonzero(active)
+    preferred = rng.uniform(-kin.max_turn, kin.max_turn, uavs.size)
+    fast.prime(uavs, preferred)
+    ref.prime(uavs, preferred)
+    cands = np.linspace(-kin.max_turn, kin.max_turn, 9)
+    if uavs.size:  # the fallback command itself, as a planner may prefer it
+        preferred[0] = fast.fallback_command(int(uavs[0]))
+    for r, i in enumerate(uavs.tolist()):
+        one, value = preferred[r : r + 1], np.zeros(1)
+        got = fast.decide(i, kin.guard, one, value, final=False)
+        want = ref._decide_arrays(i, kin.guard, one, value, final=False)
+        assert got == want
+        if got is None:
+            vals = -np.abs(cands - preferred[r])
+            assert fast.decide(i, kin.guard, cands, vals) == ref.decide(i, kin.guard, cands, vals)
+    assert np.array_equal(fast.step, ref.step)
+    assert np.array_equal(fast.centre, ref.centre)
+    assert np.array_equal(fast_guard.direction, ref_guard.direction)

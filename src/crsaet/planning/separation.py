@@ -183,30 +183,88 @@ class SeparationRound:
         self.near = pair & (dist <= guard.conflict_range)
         self.notify = pair & (dist <= guard.notify_range)
         self.delivered = np.ones((n, n), dtype=bool) if delivered is None else delivered
-        # Every UAV starts on its fallback: continue its committed circle.
-        fallback = guard.loiter.commands[guard.direction]
-        self.step, centres = guard.paths(poses, fallback)  # (n, S + 1, 2), (2, n, 2)
-        self.centre = centres[guard.direction, np.arange(n)]  # (n, 2)
+        self._all_delivered = delivered is None
+        # Every UAV starts on its fallback: continue its committed circle. The fallback
+        # plans are sampled on first use (with the primed commands when :meth:`prime` comes
+        # first): :attr:`step` ``(n, S + 1, 2)`` and :attr:`centre` ``(n, 2)``.
+        self._fallback_direction = guard.direction.copy()
+        self._step: F64 | None = None
+        self._centre: F64 | None = None
         self._tried: tuple[int, F64, F64, F64] | None = None
         """The last candidates :meth:`margins` sampled: UAV, commands, paths, centres."""
         self._primed: dict[int, tuple[float, F64, F64]] = {}
         """Per UAV, a single command's paths sampled ahead by :meth:`prime`."""
+        self._zone: ZoneGuard | None = None
+        self._zone_near: NDArray[np.bool_] | None = None
+
+    def _fallback_plans(
+        self, poses: F64 | None = None, commands: F64 | None = None
+    ) -> tuple[F64, F64]:
+        """Sample every UAV's fallback plan (its circle as the round opened), with the
+        plans of ``commands`` from ``poses`` in the same batch when given.
+
+        Returns the batch's paths ``(n + k, S + 1, 2)`` and centres ``(2, n + k, 2)``, the
+        fleet's rows first (a row of a batch equals the path computed alone: elementwise
+        operations).
+        """
+        g = self.guard
+        direction = self._fallback_direction
+        n = self.poses.shape[0]
+        fallback = g.loiter.commands[direction]
+        if poses is None or commands is None:
+            step, centres = g.paths(self.poses, fallback)  # (n, S + 1, 2), (2, n, 2)
+        else:
+            step, centres = g.paths(
+                np.concatenate([self.poses, poses]), np.concatenate([fallback, commands])
+            )
+        self._step = step[:n]
+        self._centre = centres[direction, np.arange(n)]  # (n, 2)
+        return step, centres
+
+    @property
+    def step(self) -> F64:
+        """``(n, S + 1, 2)`` the committed steps (fallback until a UAV commits)."""
+        if self._step is None:
+            self._fallback_plans()
+        assert self._step is not None
+        return self._step
+
+    @property
+    def centre(self) -> F64:
+        """``(n, 2)`` the committed loiter centres after the step."""
+        if self._centre is None:
+            self._fallback_plans()
+        assert self._centre is not None
+        return self._centre
 
     def prime(self, uavs: NDArray[np.intp], commands: F64) -> None:
         """Sample the plans of one command per UAV ``(u,)`` at once, for :meth:`margins`.
 
         A row of a batch of paths equals the path computed alone (elementwise operations),
-        so priming changes no result, only the number of array calls.
+        so priming changes no result, only the number of array calls. Before any plan is
+        sampled, the fleet's fallback plans are sampled in the same batch.
         """
-        path, centres = self.guard.paths(self.poses[uavs], commands)
+        n = self.poses.shape[0]
+        if self._step is None:
+            step, centres = self._fallback_plans(self.poses[uavs], commands)
+            path, centres = step[n:], centres[:, n:]
+        else:
+            path, centres = self.guard.paths(self.poses[uavs], commands)
         self._primed = {
             i: (float(commands[r]), path[r : r + 1], centres[:, r : r + 1])
             for r, i in enumerate(uavs.tolist())
         }
 
+    def zone_near(self, zone: ZoneGuard) -> NDArray[np.bool_]:
+        """``zone.near`` of every UAV's pose, computed once per round (row by row equal)."""
+        if self._zone is not zone or self._zone_near is None:
+            self._zone = zone
+            self._zone_near = zone.near(self.poses)
+        return self._zone_near
+
     def can_commit(self, i: int) -> bool:
         """Every UAV that may need UAV i's new plan received it."""
-        return bool(self.delivered[i, self.notify[i]].all())
+        return self._all_delivered or bool(self.delivered[i, self.notify[i]].all())
 
     def fallback_command(self, i: int) -> float:
         """UAV i's fallback: the loiter command of its committed circle."""
@@ -290,9 +348,17 @@ class SeparationRound:
         Returns:
             The decision (already committed), or None.
         """
+        if commands.shape[0] == 1 and not final:
+            return self._decide_one(i, zone, commands)
+        return self._decide_arrays(i, zone, commands, values, final)
+
+    def _decide_arrays(
+        self, i: int, zone: ZoneGuard, commands: F64, values: F64, final: bool
+    ) -> Decision | None:
+        """:meth:`decide` on ``(2, m)`` arrays (any number of candidates)."""
         pose = self.poses[i : i + 1]
         m = commands.shape[0]
-        if zone.near(pose)[0]:
+        if self.zone_near(zone)[i]:
             rep = np.repeat(pose, m, axis=0)
             clear, end = zone.step_clearance(rep, commands)
             circ = zone.circle_clearance(end)
@@ -329,6 +395,40 @@ class SeparationRound:
             decision = Decision(c, d, bool(unsafe[0]), bool(sep[d, c] < 0.0))
         self._commit(i, commands, decision.index, decision.direction)
         return decision
+
+    def _decide_one(self, i: int, zone: ZoneGuard, commands: F64) -> Decision | None:
+        """:meth:`decide` of a single candidate ``(1,)`` without a fallback, on scalars.
+
+        The same comparisons as the array form on its ``(2, 1)`` arrays: the candidate
+        passes with the circle (0 left, 1 right) that passes both rules with the larger
+        margin (ties: left), or the call returns None.
+        """
+        inf = float("inf")
+        if self.zone_near(zone)[i]:
+            clear, end = zone.step_clearance(self.poses[i : i + 1], commands)
+            circ = zone.circle_clearance(end)
+            step_clear = float(clear[0])
+            zc = (float(circ[0, 0]), float(circ[1, 0]))
+        else:
+            step_clear, zc = inf, (inf, inf)
+        if self.near[i].any():
+            sep_arr = self.margins(i, commands)[0]
+            sep = (float(sep_arr[0, 0]), float(sep_arr[1, 0]))
+        else:
+            self._tried = None
+            sep = (inf, inf)
+        ok = [step_clear >= 0.0 and zc[d] >= 0.0 and sep[d] >= 0.0 for d in (0, 1)]
+        if not self.can_commit(i):
+            assert self.guard.direction is not None
+            held = int(self.guard.direction[i])
+            fb = bool(np.isclose(commands, self.fallback_command(i), atol=1e-12)[0])
+            ok = [ok[d] and fb and d == held for d in (0, 1)]
+        if not (ok[0] or ok[1]):
+            return None
+        score = (min(sep[0], zc[0]), min(sep[1], zc[1]))
+        d = 1 if ok[1] and (not ok[0] or score[1] > score[0]) else 0
+        self._commit(i, commands, 0, d)
+        return Decision(0, d)
 
 
 @dataclass(frozen=True)
