@@ -51,3 +51,24 @@ def test_target_outside_footprint_is_never_seen_more_than_false_alarms() -> None
     )
     assert o.uav == 3
     assert not np.isin(g.cell_at([5000.0, 5000.0]), o.cells)
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_the_fleet_reads_as_its_uavs_one_by_one(seed: int) -> None:
+    # observe() draws the fleet's readings in one call; the stream must give each UAV the
+    # values a draw per UAV, in id order, gives (and leave the stream where they leave it).
+    g = Grid((3000.0, 2000.0), (60, 40))
+    rng = np.random.default_rng(seed)
+    k = int(rng.integers(0, 6))
+    xy = rng.uniform([-300.0, -300.0], [3300.0, 2300.0], (k, 2))  # some off the area
+    targets = g.cell_at(rng.uniform([0.0, 0.0], [3000.0, 2000.0], (int(rng.integers(0, 4)), 2)))
+    ids = np.sort(rng.choice(10, size=k, replace=False))
+    a, b = np.random.default_rng(seed + 100), np.random.default_rng(seed + 100)
+    got = observe(g, xy, ids, targets, 400.0, 0.8, 0.2, 7, a)
+    assert [o.uav for o in got] == ids.tolist()
+    for o, cells in zip(got, g.footprint_indices(xy, 400.0), strict=True):
+        rate = np.where(np.isin(cells, targets), 0.8, 0.2)
+        assert o.step == 7
+        assert np.array_equal(o.cells, cells)
+        assert np.array_equal(o.readings, b.random(cells.size) < rate)
+    assert a.random() == b.random()

@@ -115,10 +115,23 @@ class Grid:
         Within a disc the indices are in row-major order (rows are y). All points are
         processed in one pass over boxes of a common size.
         """
+        flat, counts = self.footprint_cells(xy, radius)
+        if counts.size == 0:
+            return []
+        return np.split(flat, np.cumsum(counts)[:-1])
+
+    def footprint_cells(
+        self, xy: ArrayLike, radius: float
+    ) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
+        """:meth:`footprint_indices` of every point concatenated, and the count per point.
+
+        Returns:
+            ``(total,)`` the points' cell lists one after the other, and ``(k,)`` counts.
+        """
         p = np.atleast_2d(np.asarray(xy, dtype=np.float64))
         k = p.shape[0]
         if k == 0:
-            return []
+            return np.empty(0, dtype=np.int64), np.zeros(0, dtype=np.int64)
         r2 = radius * radius
         x, y = p[:, 0], p[:, 1]
         x0 = np.maximum(np.floor((x - radius) / self.dx - 0.5).astype(np.int64), 0)
@@ -128,7 +141,7 @@ class Grid:
         bx = max(int((x1 - x0).max()) + 1, 0)
         by = max(int((y1 - y0).max()) + 1, 0)
         if bx == 0 or by == 0:
-            return [np.empty(0, dtype=np.int64) for _ in range(k)]
+            return np.empty(0, dtype=np.int64), np.zeros(k, dtype=np.int64)
         ix = x0[:, None] + np.arange(bx)  # (k, bx)
         iy = y0[:, None] + np.arange(by)  # (k, by)
         cx = (ix + 0.5) * self.dx
@@ -139,8 +152,7 @@ class Grid:
         inside &= (ix <= x1[:, None])[:, None, :] & (iy <= y1[:, None])[:, :, None]
         u, jy, jx = np.nonzero(inside)
         flat = self.index(ix[u, jx], iy[u, jy])
-        counts = np.bincount(u, minlength=k)
-        return np.split(flat, np.cumsum(counts)[:-1])
+        return np.asarray(flat, dtype=np.int64), np.bincount(u, minlength=k)
 
     def contains(self, xy: ArrayLike) -> NDArray[np.bool_]:
         """True where point(s) lie inside the area (borders included)."""

@@ -50,16 +50,22 @@ def observe(
         step: the step number, stored in each observation.
         rng: the sensing stream.
     """
-    out = []
+    flat, counts = grid.footprint_cells(uav_xy, sensor_radius)
+    if counts.size == 0:
+        return []
     targets = np.unique(np.asarray(target_cells, dtype=np.int64))
-    for uid, cells in zip(uav_ids, grid.footprint_indices(uav_xy, sensor_radius), strict=True):
+    if targets.size:
         # membership by binary search in the few occupied cells (as np.isin, cheaper)
-        pos = np.searchsorted(targets, cells)
-        occupied = (
-            targets[np.minimum(pos, targets.size - 1)] == cells
-            if targets.size
-            else (np.zeros(cells.size, dtype=bool))
-        )
-        rate = np.where(occupied, detection_prob, false_alarm_prob)
-        out.append(Observation(int(uid), step, cells, rng.random(cells.size) < rate))
-    return out
+        pos = np.searchsorted(targets, flat)
+        occupied = targets[np.minimum(pos, targets.size - 1)] == flat
+    else:
+        occupied = np.zeros(flat.size, dtype=bool)
+    rate = np.where(occupied, detection_prob, false_alarm_prob)
+    # one draw for the fleet: the stream's values in the UAVs' order, as a draw per UAV
+    readings = rng.random(flat.size) < rate
+    ends = np.cumsum(counts).tolist()
+    starts = [0, *ends[:-1]]
+    return [
+        Observation(uid, step, flat[a:b], readings[a:b])
+        for uid, a, b in zip(np.asarray(uav_ids).tolist(), starts, ends, strict=True)
+    ]
