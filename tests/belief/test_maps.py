@@ -71,6 +71,56 @@ def test_fuse_applies_each_observation_once_and_decays_uncertainty() -> None:
     np.testing.assert_allclose(maps.unc[1], 0.98)
 
 
+def fuse_per_uav(
+    maps: BeliefMaps,
+    received: list[list[Observation]],
+    active: np.ndarray,
+    eta: float,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Reference: one UAV at a time, the readings' log-likelihood ratios summed over a
+    full-map bincount in the order received, Eq. 7 in log-odds on the touched cells."""
+    l1 = np.log(PD) - np.log(PF)
+    l0 = np.log1p(-PD) - np.log1p(-PF)
+    prob, unc = maps.prob.copy(), maps.unc.copy()
+    m = prob.shape[1]
+    for i in np.flatnonzero(active):
+        obs_i = received[i]
+        cells = np.concatenate([o.cells for o in obs_i] + [np.zeros(0, dtype=np.int64)])
+        llr = np.concatenate([np.where(o.readings, l1, l0) for o in obs_i] + [np.zeros(0)])
+        delta = np.bincount(cells, weights=llr, minlength=m)
+        touched = np.bincount(cells, minlength=m) > 0
+        p = np.clip(prob[i, touched], P_MIN, P_MAX)
+        lo = np.log(p) - np.log1p(-p) + delta[touched]
+        prob[i, touched] = np.clip(0.5 * (1.0 + np.tanh(0.5 * lo)), P_MIN, P_MAX)
+        seen = unc[i, touched] * eta
+        unc[i] *= 1.0 - eta
+        unc[i, touched] = seen
+    return prob, unc
+
+
+@settings(max_examples=60, deadline=None)
+@given(seed=st.integers(0, 2**31 - 1), n=st.integers(1, 6), m=st.integers(1, 40))
+def test_fuse_of_the_fleet_equals_the_per_uav_update_bit_for_bit(seed: int, n: int, m: int) -> None:
+    # fuse() gathers every (UAV, cell) reading of the fleet in one pass; observations shared
+    # by several receivers, repeated, empty or received twice must update exactly as the
+    # per-UAV reference does.
+    rng = np.random.default_rng(seed)
+    maps = BeliefMaps(rng.uniform(0.0, 1.0, (n, m)), rng.uniform(0.0, 1.0, (n, m)))
+    pool = []
+    for u in range(n):
+        k = int(rng.integers(0, m + 1))
+        cells = np.sort(rng.choice(m, size=k, replace=False)).astype(np.int64)
+        pool.append(Observation(u, 0, cells, rng.random(k) < 0.3))
+    received = [
+        [pool[j] for j in rng.integers(0, n, int(rng.integers(0, 2 * n + 1)))] for _ in range(n)
+    ]
+    active = rng.random(n) < 0.8
+    want = fuse_per_uav(maps, received, active, 0.02)
+    maps.fuse(received, active, PD, PF, 0.02)
+    assert np.array_equal(maps.prob, want[0])
+    assert np.array_equal(maps.unc, want[1])
+
+
 def test_inactive_uav_maps_are_frozen() -> None:
     maps = BeliefMaps.uniform(2, 3, 0.5)
     maps.fuse([[obs(0, [0], [True])], [obs(0, [0], [True])]], np.array([True, False]), PD, PF, 0.02)

@@ -60,6 +60,45 @@ def log_likelihood_ratio(detection_prob: float, false_alarm_prob: float, reading
     return float(np.log1p(-detection_prob) - np.log1p(-false_alarm_prob))
 
 
+def received_pairs(
+    received: Sequence[Sequence[Observation]],
+    rows: NDArray[np.intp],
+    n_cells: int,
+    l1: float,
+    l0: float,
+) -> tuple[NDArray[np.int64], NDArray[np.float64]]:
+    """The (UAV, cell) keys ``i * M + cell`` of every reading the UAVs ``rows`` apply, in
+    the order received, and the log-likelihood ratio of each (``l1`` for b = 1, ``l0``).
+
+    Each distinct observation is converted once (one shared by several receivers is
+    gathered for each of them), in as many array calls for the fleet as for one UAV.
+    """
+    index: dict[int, int] = {}
+    distinct: list[Observation] = []
+    pair_row: list[int] = []
+    pair_obs: list[int] = []
+    for i in rows.tolist():
+        for o in received[i]:
+            j = index.setdefault(id(o), len(distinct))
+            if j == len(distinct):
+                distinct.append(o)
+            pair_row.append(i)
+            pair_obs.append(j)
+    if not distinct:
+        return np.empty(0, dtype=np.int64), np.empty(0)
+    sizes = np.array([o.cells.size for o in distinct], dtype=np.int64)
+    cells = np.concatenate([o.cells for o in distinct])
+    llr = np.where(np.concatenate([o.readings for o in distinct]), l1, l0)
+    first = np.cumsum(sizes) - sizes  # where each distinct observation starts in ``cells``
+    obs = np.asarray(pair_obs, dtype=np.int64)
+    lens = sizes[obs]
+    total = int(lens.sum())
+    at = np.cumsum(lens) - lens  # where each pair starts in the output
+    take = np.repeat(first[obs] - at, lens) + np.arange(total)
+    offset = np.repeat(np.asarray(pair_row, dtype=np.int64) * n_cells, lens)
+    return cells[take] + offset, llr[take]
+
+
 @dataclass
 class BeliefMaps:
     """The fleet's maps, one row per UAV (rows of failed UAVs are frozen and unused)."""
@@ -101,17 +140,13 @@ class BeliefMaps:
             self.unc = np.ascontiguousarray(self.unc)
         n_cells = self.prob.shape[1]
         rows = np.flatnonzero(active)
-        keys, llrs = [], []
-        for i in rows.tolist():
-            for o in received[i]:
-                keys.append(o.cells + i * n_cells)
-                llrs.append(np.where(o.readings, l1, l0))
+        keys, llrs = received_pairs(received, rows, n_cells, l1, l0)
         # Touch only the observed (UAV, cell) pairs, all UAVs at once: their sorted set, and
         # the log-likelihood ratios summed per pair in the order received (exactly as a
         # full-map bincount per UAV would sum them).
-        if keys:
-            idx, inverse = np.unique(np.concatenate(keys), return_inverse=True)
-            delta = np.bincount(inverse, weights=np.concatenate(llrs), minlength=idx.size)
+        if keys.size:
+            idx, inverse = np.unique(keys, return_inverse=True)
+            delta = np.bincount(inverse, weights=llrs, minlength=idx.size)
             prob = self.prob.reshape(-1)
             p = np.minimum(np.maximum(prob[idx], P_MIN), P_MAX)  # np.clip, cheaper
             prob[idx] = np.minimum(np.maximum(sigmoid(logit(p) + delta), P_MIN), P_MAX)
@@ -122,5 +157,5 @@ class BeliefMaps:
         else:
             for i in rows.tolist():
                 self.unc[i] *= keep
-        if keys:
+        if keys.size:
             unc[idx] = seen
