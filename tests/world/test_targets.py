@@ -115,3 +115,75 @@ def test_stopped_and_inactive_targets_stay_put() -> None:
     s.active[:] = False
     new, _ = step(s, [(3000, 2900)])
     np.testing.assert_array_equal(new.position, s.position)
+
+
+def step_targets_one_by_one(
+    state: TargetState,
+    uav_xy: np.ndarray,
+    model: TargetModelConfig,
+    sensor_radius: float,
+    step_seconds: float,
+    size: tuple[float, float],
+    rng: np.random.Generator,
+) -> tuple[TargetState, np.ndarray]:
+    """Reference: the step of SPEC §3, one target at a time."""
+    new = state.copy()
+    n = new.position.shape[0]
+    walk = rng.normal(0.0, model.walk_sigma, n) if model.walk_sigma > 0 else np.zeros(n)
+    evading = np.zeros(n, dtype=bool)
+    for j in np.flatnonzero(new.active & (new.speed > 0.0)):
+        step = new.speed[j] * step_seconds
+        direction = np.zeros(2)
+        if model.evade and uav_xy.shape[0] > 0:
+            dist = np.linalg.norm(uav_xy - new.position[j], axis=1)
+            near = dist <= new.sense_radius[j]
+            if model.annulus:
+                near &= dist > sensor_radius
+            if near.any():
+                direction = evasion_direction(new.position[j], uav_xy[near])
+        if np.any(direction != 0.0):
+            evading[j] = True
+            new.heading[j] = float(np.arctan2(direction[1], direction[0]))
+            new.position[j] = np.clip(new.position[j] + step * direction, 0.0, np.asarray(size))
+        else:
+            new.heading[j] = float(new.heading[j] + walk[j])
+            new.heading[j] = float(np.pi - np.mod(np.pi - new.heading[j], 2.0 * np.pi))
+            moved = new.position[j] + step * np.array(
+                [np.cos(new.heading[j]), np.sin(new.heading[j])]
+            )
+            p, h = reflect(moved[None, :], new.heading[j : j + 1], size)
+            new.position[j], new.heading[j] = p[0], h[0]
+    return new, evading
+
+
+@settings(max_examples=80, deadline=None)
+@given(
+    seed=st.integers(0, 2**31 - 1),
+    n=st.integers(0, 9),
+    k=st.integers(0, 5),
+    evade=st.booleans(),
+    annulus=st.booleans(),
+)
+def test_the_fleet_of_targets_steps_as_each_target_alone(
+    seed: int, n: int, k: int, evade: bool, annulus: bool
+) -> None:
+    # step_targets() moves the targets together; each must end exactly where stepping it
+    # alone puts it (walkers reflecting at borders, evaders sliding, stopped ones).
+    rng = np.random.default_rng(seed)
+    size = (2000.0, 1500.0)
+    state = TargetState(
+        position=rng.uniform([0.0, 0.0], size, (n, 2)),
+        heading=rng.uniform(-np.pi, np.pi, n),
+        speed=rng.choice([0.0, 5.0, 40.0, 400.0], n),
+        active=rng.random(n) < 0.8,
+        sense_radius=np.full(n, 500.0),
+    )
+    uav_xy = rng.uniform([0.0, 0.0], size, (k, 2))
+    model = TargetModelConfig(walk_sigma=0.3, evade=evade, annulus=annulus)
+    a, b = np.random.default_rng(seed + 1), np.random.default_rng(seed + 1)
+    got, got_ev = step_targets(state, uav_xy, model, 200.0, 2.0, size, a)
+    want, want_ev = step_targets_one_by_one(state, uav_xy, model, 200.0, 2.0, size, b)
+    assert np.array_equal(got.position, want.position)
+    assert np.array_equal(got.heading, want.heading)
+    assert np.array_equal(got_ev, want_ev)
+    assert a.random() == b.random()

@@ -108,27 +108,31 @@ def step_targets(
     n = new.position.shape[0]
     walk = np.asarray(rng.normal(0.0, model.walk_sigma, n) if model.walk_sigma > 0 else np.zeros(n))
     evading = np.zeros(n, dtype=bool)
-    moving = new.active & (new.speed > 0.0)
-    for j in np.flatnonzero(moving):
-        step = new.speed[j] * step_seconds
-        direction = np.zeros(2)
-        if model.evade and uav_xy.shape[0] > 0:
-            dist = np.linalg.norm(uav_xy - new.position[j], axis=1)
-            near = dist <= new.sense_radius[j]
-            if model.annulus:
-                near &= dist > sensor_radius
-            if near.any():
-                direction = evasion_direction(new.position[j], uav_xy[near])
-        if np.any(direction != 0.0):
-            evading[j] = True
-            new.heading[j] = float(np.arctan2(direction[1], direction[0]))
-            # slide along the border: a move across it is clipped to the border
-            new.position[j] = np.clip(new.position[j] + step * direction, 0.0, np.asarray(size))
-        else:
-            new.heading[j] = float(wrap(new.heading[j] + walk[j]))
-            moved = new.position[j] + step * np.array(
-                [np.cos(new.heading[j]), np.sin(new.heading[j])]
-            )
-            p, h = reflect(moved[None, :], new.heading[j : j + 1], size)
-            new.position[j], new.heading[j] = p[0], h[0]
+    moving = np.flatnonzero(new.active & (new.speed > 0.0))
+    if moving.size == 0:
+        return new, evading
+    # Each target moves on its own state and the UAVs' (no target depends on another), so
+    # the targets are stepped together, row by row the same elementwise operations.
+    direction = np.zeros((moving.size, 2))
+    if model.evade and uav_xy.shape[0] > 0:
+        dist = np.linalg.norm(uav_xy[None, :, :] - new.position[moving][:, None, :], axis=2)
+        near = dist <= new.sense_radius[moving][:, None]
+        if model.annulus:
+            near &= dist > sensor_radius
+        for r in np.flatnonzero(near.any(axis=1)).tolist():
+            direction[r] = evasion_direction(new.position[moving[r]], uav_xy[near[r]])
+    evades = np.any(direction != 0.0, axis=1)
+    step = new.speed[moving] * step_seconds
+    for r in np.flatnonzero(evades).tolist():
+        j = int(moving[r])
+        evading[j] = True
+        new.heading[j] = float(np.arctan2(direction[r, 1], direction[r, 0]))
+        # slide along the border: a move across it is clipped to the border
+        new.position[j] = np.clip(new.position[j] + step[r] * direction[r], 0.0, np.asarray(size))
+    walking = moving[~evades]
+    if walking.size:
+        heading = wrap(new.heading[walking] + walk[walking])
+        unit = np.stack([np.cos(heading), np.sin(heading)], axis=-1)
+        moved = new.position[walking] + step[~evades][:, None] * unit
+        new.position[walking], new.heading[walking] = reflect(moved, heading, size)
     return new, evading
