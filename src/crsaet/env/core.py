@@ -197,13 +197,7 @@ class SearchCore:
             sums = np.add.reduceat(m.beliefs.unc.reshape(-1).take(keys), starts)
             info[[o.uav for o in obs]] = sums / eta / self.footprint_cells
         zone_entry = out.entered & active
-        sep = np.zeros(n, dtype=bool)
-        ids = np.flatnonzero(active)
-        if ids.size >= 2:
-            xy = out.paths[ids][:, :, :2]
-            d = np.linalg.norm(xy[:, None] - xy[None, :], axis=-1).min(axis=-1)
-            np.fill_diagonal(d, np.inf)
-            sep[ids] = d.min(axis=1) < sc.uav.safe_distance
+        sep = (out.closest < sc.uav.safe_distance) & active
         return StepRecord(
             confirmed=int(out.newly_detected.sum()),
             information=info,

@@ -93,6 +93,9 @@ class StepOutcome:
     """``(n_targets,)`` targets confirmed at this step."""
     all_found: bool
     """Every target has appeared and been found."""
+    closest: NDArray[np.float64]
+    """``(n_uav,)`` each UAV's smallest distance [m] to another UAV that flew, over the
+    samples of this step's paths (0..S); ``inf`` for a UAV that did not fly or flew alone."""
 
 
 @dataclass
@@ -338,10 +341,12 @@ class Mission:
         paths, entries, obs = ws.paths, ws.nfz_entries, ws.observations
         acc.nfz_entries += entries
         acc.path_length[ws.flew] += sc.step_distance
+        closest = np.full(sc.n_uavs, np.inf)
         if ws.flew.sum() >= 2:
-            d_min, below = separation_stats(paths[ws.flew][:, :, :2], fleet.safe_distance)
-            acc.min_sep = min(acc.min_sep, d_min)
-            acc.separation_violations += below
+            sep = separation_stats(paths[ws.flew][:, :, :2], fleet.safe_distance)
+            acc.min_sep = min(acc.min_sep, sep.min_distance)
+            acc.separation_violations += sep.below
+            closest[ws.flew] = sep.closest
         for o in obs:
             self.covered[o.cells] = True
         nbrs = neighbour_graph(w.uav_poses[:, :2], w.uav_active, fleet.comm_radius)
@@ -384,6 +389,7 @@ class Mission:
             observations=obs,
             newly_detected=newly,
             all_found=all_found,
+            closest=closest,
         )
 
     @property

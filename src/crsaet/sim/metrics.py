@@ -53,29 +53,43 @@ def pair_indices(n: int) -> tuple[NDArray[np.intp], NDArray[np.intp]]:
     return iu, ju
 
 
-def separation_stats(points: NDArray[np.float64], distance: float) -> tuple[float, int]:
-    """Smallest pairwise distance [m] and instants closer than ``distance``.
+@dataclass(frozen=True)
+class StepSeparation:
+    """The separation of one step's paths (:func:`separation_stats`)."""
+
+    min_distance: float
+    """The minimum over pairs and samples [m] (``inf`` with fewer than two UAVs)."""
+    below: int
+    """(pair, sample) instants closer than D_safe over samples 1..S (sample 0 is the
+    previous step's last)."""
+    closest: NDArray[np.float64]
+    """``(n,)`` each UAV's smallest distance [m] to another over samples 0..S."""
+
+
+def separation_stats(points: NDArray[np.float64], distance: float) -> StepSeparation:
+    """Smallest pairwise distance [m], instants closer than ``distance``, closest per UAV.
 
     Args:
         points: ``(n, S + 1, 2)`` positions of n UAVs at matching sample times (one step,
             sample 0 the step's start).
         distance: D_safe [m].
 
-    Returns:
-        The minimum over pairs and samples, and the number of (pair, sample) below
-        ``distance`` over samples 1..S (sample 0 is the previous step's last).
-
     Example:
         >>> p = np.array([[[0.0, 0.0], [0.0, 0.0]], [[300.0, 0.0], [50.0, 0.0]]])
-        >>> separation_stats(p, 100.0)
-        (50.0, 1)
+        >>> s = separation_stats(p, 100.0)
+        >>> s.min_distance, s.below, s.closest.tolist()
+        (50.0, 1, [50.0, 50.0])
     """
     n = points.shape[0]
     if n < 2:
-        return float("inf"), 0
+        return StepSeparation(float("inf"), 0, np.full(n, np.inf))
     iu, ju = pair_indices(n)
-    d = np.linalg.norm(points[iu] - points[ju], axis=-1)
-    return float(d.min()), int(np.sum(d[:, 1:] < distance))
+    d = np.linalg.norm(points[iu] - points[ju], axis=-1)  # (pairs, S + 1)
+    pair_min = d.min(axis=1)
+    full = np.full((n, n), np.inf)
+    full[iu, ju] = pair_min
+    full[ju, iu] = pair_min
+    return StepSeparation(float(d.min()), int(np.sum(d[:, 1:] < distance)), full.min(axis=1))
 
 
 def min_pairwise_distance(points: NDArray[np.float64]) -> float:
