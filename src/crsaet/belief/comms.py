@@ -73,12 +73,15 @@ class Exchange:
         reach = delivery_matrix(neighbours, active, self.config, rng)
         received: list[list[Observation]] = [[] for _ in range(self.n_uavs)]
         latency = self.config.latency
-        for obs in observations:
-            for i in np.flatnonzero(reach[:, obs.uav]):
-                if i == obs.uav or latency == 0:
-                    received[i].append(obs)
-                else:
-                    self._pending.append((step + latency, int(i), obs))
+        senders = [o.uav for o in observations]
+        # (observation, receiver) pairs in observation order, receivers ascending
+        pairs = np.nonzero(reach[:, senders].T)
+        for k, i in zip(pairs[0].tolist(), pairs[1].tolist(), strict=True):
+            obs = observations[k]
+            if i == obs.uav or latency == 0:
+                received[i].append(obs)
+            else:
+                self._pending.append((step + latency, i, obs))
         while self._pending and self._pending[0][0] <= step:
             _, r, late = self._pending.popleft()
             if active[r]:

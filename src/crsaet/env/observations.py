@@ -126,16 +126,17 @@ def neighbour_features(
     dist = np.hypot(d[..., 0], d[..., 1])
     dist = np.where(know.neighbours, dist, np.inf)
     order = np.argsort(dist, axis=1, kind="stable")[:, :slots]
-    take = np.take_along_axis(dist, order, axis=1)
-    used = np.isfinite(take)
+    rows = np.arange(n)[:, None]
+    used = np.isfinite(dist[rows, order])
     c, s = np.cos(p[:, 2])[:, None], np.sin(p[:, 2])[:, None]
-    dx = np.take_along_axis(d[..., 0], order, axis=1)
-    dy = np.take_along_axis(d[..., 1], order, axis=1)
+    dx, dy = d[rows, order, 0], d[rows, order, 1]
     dpsi = p[order, 2] - p[:, None, 2]
     k = order.shape[1]
-    feats[:, :k, 0] = np.where(used, (c * dx + s * dy) / comm_radius, 0.0)
-    feats[:, :k, 1] = np.where(used, (-s * dx + c * dy) / comm_radius, 0.0)
-    feats[:, :k, 2] = np.where(used, np.cos(dpsi), 0.0)
-    feats[:, :k, 3] = np.where(used, np.sin(dpsi), 0.0)
+    slot = feats[:, :k]
+    slot[..., 0] = (c * dx + s * dy) / comm_radius
+    slot[..., 1] = (-s * dx + c * dy) / comm_radius
+    slot[..., 2] = np.cos(dpsi)
+    slot[..., 3] = np.sin(dpsi)
+    slot[~used] = 0.0  # unused slots read zeros
     mask[:, :k] = used
     return feats, mask
