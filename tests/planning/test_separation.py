@@ -435,3 +435,77 @@ def test_the_single_candidate_decision_equals_the_array_form(
     assert np.array_equal(fast.step, ref.step)
     assert np.array_equal(fast.centre, ref.centre)
     assert np.array_equal(fast_guard.direction, ref_guard.direction)
+
+
+@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(
+    n=st.integers(1, 9),
+    spread=st.sampled_from([250.0, 500.0, 1500.0, 6000.0]),
+    link=st.sampled_from([0.5, 1.0]),
+    loss=st.sampled_from([0.0, 0.3]),
+    seed=st.integers(0, 2**31 - 1),
+)
+def test_the_fleet_round_equals_deciding_every_uav_in_id_order(
+    n: int, spread: float, link: float, loss: float, seed: int
+) -> None:
+    # guard_fleet() commits the UAVs nothing can hinder in one go; the reference decides
+    # every UAV in id order. Choices, committed plans and circles must be the same (sparse
+    # and crowded fleets, one-way links, lost plan messages, a zone).
+    rng = np.random.default_rng(seed)
+    poses = np.stack(
+        [
+            3000.0 + rng.uniform(-spread, spread, n),
+            3000.0 + rng.uniform(-spread, spread, n),
+            rng.uniform(-np.pi, np.pi, n),
+        ],
+        axis=-1,
+    )
+    sc = scenario(
+        [(500.0, 500.0, 0.0), (2500.0, 500.0, 0.0)], (1500.0, 1500.0), [(3000.0, 3000.0, 200.0)]
+    )
+    kin = Kinematics.build(sc, 16)
+    active = rng.random(n) < 0.9
+    links = ~np.eye(n, dtype=bool) & (rng.random((n, n)) < link)
+    delivered = None if loss == 0.0 else rng.random((n, n)) >= loss
+    uavs = np.flatnonzero(active)
+    preferred = rng.uniform(-kin.max_turn, kin.max_turn, uavs.size)
+    cands = np.linspace(-kin.max_turn, kin.max_turn, 9)
+
+    def values_of(r: int, c: np.ndarray) -> np.ndarray:
+        return np.asarray(-np.abs(c - preferred[r]))
+
+    seen: dict[str, list[tuple[int, np.ndarray]]] = {"fleet": [], "ref": []}
+
+    def logged(rnd: Any, key: str) -> Any:
+        # every margin a UAV's check computes, to compare what each UAV saw of the others
+        inner = rnd.margins
+
+        def margins(i: int, commands: np.ndarray) -> Any:
+            out = inner(i, commands)
+            seen[key].append((i, out[0].copy()))
+            return out
+
+        rnd.margins = margins
+        return rnd
+
+    fleet_guard, ref_guard = guard_of(sc), guard_of(sc)
+    fleet = logged(fleet_guard.begin(poses, active, links, delivered, kin.guard), "fleet")
+    choice = guard_fleet(fleet, kin.guard, uavs, preferred, np.zeros(uavs.size), cands, values_of)
+    ref = logged(ref_guard.begin(poses, active, links, delivered, kin.guard), "ref")
+    ref.prime(uavs, preferred.copy())
+    for r, i in enumerate(uavs.tolist()):
+        first = ref.decide(i, kin.guard, preferred[r : r + 1], np.zeros(1), final=False)
+        if first is None:
+            dec = ref.decide(i, kin.guard, cands, values_of(r, cands))
+            assert dec is not None
+            assert choice.candidate[r] == dec.index
+            assert choice.zone_unsafe[r] == dec.zone_unsafe
+            assert choice.separation_unsafe[r] == dec.separation_unsafe
+        else:
+            assert choice.candidate[r] == -1
+    assert [i for i, _ in seen["fleet"]] == [i for i, _ in seen["ref"]]
+    for (_, a), (_, b) in zip(seen["fleet"], seen["ref"], strict=True):
+        assert np.array_equal(a, b)
+    assert np.array_equal(fleet.step, ref.step)
+    assert np.array_equal(fleet.centre, ref.centre)
+    assert np.array_equal(fleet_guard.direction, ref_guard.direction)

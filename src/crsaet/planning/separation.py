@@ -255,6 +255,28 @@ class SeparationRound:
             for r, i in enumerate(uavs.tolist())
         }
 
+    def commit_unhindered(self, zone: ZoneGuard, uavs: NDArray[np.intp]) -> NDArray[np.bool_]:
+        """Commit at once the primed commands of the UAVs nothing can hinder.
+
+        A UAV with no zone in reach, no UAV within conflict range (either way round) and a
+        deliverable plan passes both rules with its primed command on its left circle, as
+        :meth:`decide` would find it; and no other UAV's check reads its plan, so the order
+        of its commit does not matter. ``uavs`` must have been primed (:meth:`prime`).
+        Returns ``(u,)`` the UAVs committed.
+        """
+        g = self.guard
+        assert g.direction is not None
+        free = ~self.zone_near(zone)[uavs] & ~self.near[uavs].any(axis=1)
+        free &= ~self.near[:, uavs].any(axis=0)
+        if not self._all_delivered:
+            free &= ~(self.notify[uavs] & ~self.delivered[uavs]).any(axis=1)
+        for i in uavs[free].tolist():
+            _, path, centres = self._primed[i]
+            self.step[i] = path[0]
+            self.centre[i] = centres[0, 0]
+            g.direction[i] = 0
+        return free
+
     def zone_near(self, zone: ZoneGuard) -> NDArray[np.bool_]:
         """``zone.near`` of every UAV's pose, computed once per round (row by row equal)."""
         if self._zone is not zone or self._zone_near is None:
@@ -497,7 +519,10 @@ def guard_fleet(
     gave_way = np.zeros(u, dtype=bool)
     evaluations = 0
     rnd.prime(uavs, commands)
+    done = rnd.commit_unhindered(zone, uavs)
     for r, i in enumerate(uavs.tolist()):
+        if done[r]:
+            continue
         first = rnd.decide(i, zone, preferred[r : r + 1], preferred_values[r : r + 1], False)
         if first is not None:
             continue
