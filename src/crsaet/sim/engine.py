@@ -135,7 +135,7 @@ class Mission:
         self.max_steps = int(max_steps if max_steps is not None else scenario.max_steps)
         self.rng = rng_streams(self.seed)
         self.world = World(scenario)
-        grid = scenario.grid
+        self.grid = grid = scenario.grid
         background = scenario.prior.background
         self.beliefs = BeliefMaps.uniform(scenario.n_uavs, grid.n_cells, background)
         self.stages: Stages = build_stages(self.method, scenario, self.world)
@@ -347,8 +347,8 @@ class Mission:
             acc.min_sep = min(acc.min_sep, sep.min_distance)
             acc.separation_violations += sep.below
             closest[ws.flew] = sep.closest
-        for o in obs:
-            self.covered[o.cells] = True
+        if obs:
+            self.covered[np.concatenate([o.cells for o in obs])] = True
         nbrs = neighbour_graph(w.uav_poses[:, :2], w.uav_active, fleet.comm_radius)
         received = self.exchange.deliver(obs, nbrs, w.uav_active, k, self.rng["comms"])
         self.beliefs.fuse(
@@ -460,7 +460,7 @@ class Mission:
         newly = np.zeros(sc.n_targets, dtype=bool)
         if not candidates.any() or not w.uav_active.any():
             return newly
-        cells = sc.grid.cell_at(w.targets.position)
+        cells = self.grid.cell_at(w.targets.position)
         prob = self.beliefs.prob[np.ix_(np.flatnonzero(w.uav_active), cells)]
         newly = candidates & np.any(prob >= sc.uav.confirm_threshold, axis=0)
         return newly

@@ -45,6 +45,7 @@ class World:
 
     def __init__(self, scenario: Scenario) -> None:
         self.scenario = scenario
+        self.grid = scenario.grid
         self.step_model = shared_step_model(
             scenario.step_distance, scenario.uav.min_turn_radius, scenario.uav.max_turn
         )
@@ -96,7 +97,7 @@ class World:
         fleet = self.scenario.uav
         ids = np.flatnonzero(self.uav_active)
         obs = observe(
-            self.scenario.grid,
+            self.grid,
             self.uav_poses[ids, :2],
             ids,
             self.target_cells(),
@@ -161,5 +162,5 @@ class World:
 
     def target_cells(self) -> NDArray[np.int64]:
         """Cells holding an active target."""
-        grid = self.scenario.grid
+        grid = self.grid
         return grid.cell_at(self.targets.position[self.targets.active])
