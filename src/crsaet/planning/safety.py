@@ -40,6 +40,22 @@ def default_step_model(scenario: Scenario) -> StepMotion:
     )
 
 
+_VIEWS: dict[int, tuple[StepMotion, PlanningMotion, Loiter]] = {}
+
+
+def model_views(model: StepMotion) -> tuple[PlanningMotion, Loiter]:
+    """The planning view and the loiter circles of a step model, built once per model
+    object (both are read-only functions of the model; a mission or env reset reuses them).
+    """
+    hit = _VIEWS.get(id(model))
+    if hit is None or hit[0] is not model:  # the model is held, so its id is not reused
+        if len(_VIEWS) >= 32:
+            _VIEWS.clear()
+        hit = (model, PlanningMotion(model), Loiter.from_model(model))
+        _VIEWS[id(model)] = hit
+    return hit[1], hit[2]
+
+
 @dataclass(frozen=True)
 class Kinematics:
     """What every planner flies with: the step model, its planning view, the loiter
@@ -56,10 +72,8 @@ class Kinematics:
     ) -> Kinematics:
         """For ``scenario`` (``samples`` path pieces per step in the zone check)."""
         model = step_model if step_model is not None else default_step_model(scenario)
-        loiter = Loiter.from_model(model)
-        return cls(
-            model, PlanningMotion(model), loiter, ZoneGuard(scenario, model, loiter, samples)
-        )
+        motion, loiter = model_views(model)
+        return cls(model, motion, loiter, ZoneGuard(scenario, model, loiter, samples))
 
     @property
     def max_turn(self) -> float:
