@@ -129,7 +129,7 @@ def step_targets_one_by_one(
     """Reference: the step of SPEC §3, one target at a time."""
     new = state.copy()
     n = new.position.shape[0]
-    walk = rng.normal(0.0, model.walk_sigma, n) if model.walk_sigma > 0 else np.zeros(n)
+    walk = np.asarray(rng.normal(0.0, model.walk_sigma, n) if model.walk_sigma > 0 else np.zeros(n))
     evading = np.zeros(n, dtype=bool)
     for j in np.flatnonzero(new.active & (new.speed > 0.0)):
         step = new.speed[j] * step_seconds
