@@ -270,7 +270,7 @@ class Mission:
         ev = events_at(sc, k)
         w.apply_events(ev)
         if k in self._failure_steps:
-            self._acc.coverage_at[str(k)] = float(self.covered.mean())
+            self._acc.coverage_at[str(k)] = self.covered_fraction()
         if sc.prior.kind is PriorKind.REPORTS:
             self._issue_reports(k, ev.appearances)
         if not w.uav_active.any():
@@ -364,7 +364,7 @@ class Mission:
             self.detection_steps[j] = k + 1
         w.mark_detected(newly)
         self.step = k + 1
-        acc.coverage_curve.append(float(self.covered.mean()))
+        acc.coverage_curve.append(self.covered_fraction())
         acc.detected_curve.append(int(w.detected.sum()))
         if self.recorder is not None:
             self.recorder.step(
@@ -391,6 +391,10 @@ class Mission:
             all_found=all_found,
             closest=closest,
         )
+
+    def covered_fraction(self) -> float:
+        """Fraction of cells covered so far (``covered.mean()``, by a count: the same value)."""
+        return np.count_nonzero(self.covered) / self.covered.size
 
     @property
     def _acc(self) -> MetricsAccumulator:
