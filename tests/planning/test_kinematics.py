@@ -17,7 +17,9 @@ def test_a_step_model_shares_its_views_and_they_equal_a_fresh_build() -> None:
     assert a.motion is b.motion and a.loiter is b.loiter
     assert a.guard is not b.guard and a.guard.samples == 16 and b.guard.samples == 8
     fresh_motion, fresh_loiter = PlanningMotion(a.model), Loiter.from_model(a.model)
-    assert np.array_equal(a.motion._table, fresh_motion._table)
+    cmds = np.linspace(-a.max_turn, a.max_turn, 101)
+    for got, want in zip(a.motion.local(cmds), fresh_motion.local(cmds), strict=True):
+        assert np.array_equal(got, want)
     assert np.array_equal(a.loiter.centers, fresh_loiter.centers)
     assert np.array_equal(a.loiter.commands, fresh_loiter.commands)
     assert a.loiter.radius == fresh_loiter.radius
