@@ -93,6 +93,9 @@ class StepOutcome:
     """``(n_targets,)`` targets confirmed at this step."""
     all_found: bool
     """Every target has appeared and been found."""
+    closest: NDArray[np.float64]
+    """``(n_uav,)`` each UAV's smallest distance [m] to another UAV that flew, over the
+    samples of this step's paths (0..S); ``inf`` for a UAV that did not fly or flew alone."""
 
 
 @dataclass
@@ -132,7 +135,7 @@ class Mission:
         self.max_steps = int(max_steps if max_steps is not None else scenario.max_steps)
         self.rng = rng_streams(self.seed)
         self.world = World(scenario)
-        grid = scenario.grid
+        self.grid = grid = scenario.grid
         background = scenario.prior.background
         self.beliefs = BeliefMaps.uniform(scenario.n_uavs, grid.n_cells, background)
         self.stages: Stages = build_stages(self.method, scenario, self.world)
@@ -267,7 +270,7 @@ class Mission:
         ev = events_at(sc, k)
         w.apply_events(ev)
         if k in self._failure_steps:
-            self._acc.coverage_at[str(k)] = float(self.covered.mean())
+            self._acc.coverage_at[str(k)] = self.covered_fraction()
         if sc.prior.kind is PriorKind.REPORTS:
             self._issue_reports(k, ev.appearances)
         if not w.uav_active.any():
@@ -338,12 +341,14 @@ class Mission:
         paths, entries, obs = ws.paths, ws.nfz_entries, ws.observations
         acc.nfz_entries += entries
         acc.path_length[ws.flew] += sc.step_distance
+        closest = np.full(sc.n_uavs, np.inf)
         if ws.flew.sum() >= 2:
-            d_min, below = separation_stats(paths[ws.flew][:, :, :2], fleet.safe_distance)
-            acc.min_sep = min(acc.min_sep, d_min)
-            acc.separation_violations += below
-        for o in obs:
-            self.covered[o.cells] = True
+            sep = separation_stats(paths[ws.flew][:, :, :2], fleet.safe_distance)
+            acc.min_sep = min(acc.min_sep, sep.min_distance)
+            acc.separation_violations += sep.below
+            closest[ws.flew] = sep.closest
+        if obs:
+            self.covered[np.concatenate([o.cells for o in obs])] = True
         nbrs = neighbour_graph(w.uav_poses[:, :2], w.uav_active, fleet.comm_radius)
         received = self.exchange.deliver(obs, nbrs, w.uav_active, k, self.rng["comms"])
         self.beliefs.fuse(
@@ -359,7 +364,7 @@ class Mission:
             self.detection_steps[j] = k + 1
         w.mark_detected(newly)
         self.step = k + 1
-        acc.coverage_curve.append(float(self.covered.mean()))
+        acc.coverage_curve.append(self.covered_fraction())
         acc.detected_curve.append(int(w.detected.sum()))
         if self.recorder is not None:
             self.recorder.step(
@@ -384,7 +389,12 @@ class Mission:
             observations=obs,
             newly_detected=newly,
             all_found=all_found,
+            closest=closest,
         )
+
+    def covered_fraction(self) -> float:
+        """Fraction of cells covered so far (``covered.mean()``, by a count: the same value)."""
+        return np.count_nonzero(self.covered) / self.covered.size
 
     @property
     def _acc(self) -> MetricsAccumulator:
@@ -454,7 +464,7 @@ class Mission:
         newly = np.zeros(sc.n_targets, dtype=bool)
         if not candidates.any() or not w.uav_active.any():
             return newly
-        cells = sc.grid.cell_at(w.targets.position)
+        cells = self.grid.cell_at(w.targets.position)
         prob = self.beliefs.prob[np.ix_(np.flatnonzero(w.uav_active), cells)]
         newly = candidates & np.any(prob >= sc.uav.confirm_threshold, axis=0)
         return newly
