@@ -92,16 +92,6 @@ def separation_stats(points: NDArray[np.float64], distance: float) -> StepSepara
     return StepSeparation(float(d.min()), int(np.sum(d[:, 1:] < distance)), full.min(axis=1))
 
 
-def min_pairwise_distance(points: NDArray[np.float64]) -> float:
-    """Smallest distance between two rows of ``(n, ..., 2)`` at matching sample indices."""
-    n = points.shape[0]
-    if n < 2:
-        return float("inf")
-    iu, ju = pair_indices(n)
-    d = np.linalg.norm(points[iu] - points[ju], axis=-1)
-    return float(d.min())
-
-
 @dataclass
 class MissionResult:
     """Everything ``result.json`` holds about one mission (timing fields marked)."""
