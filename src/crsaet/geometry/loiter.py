@@ -18,7 +18,7 @@ from typing import Protocol
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from crsaet.geometry.step import compose
+from crsaet.geometry.pose import compose
 
 F64 = NDArray[np.float64]
 

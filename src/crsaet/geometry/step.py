@@ -38,13 +38,13 @@ from __future__ import annotations
 import functools
 import math
 from dataclasses import dataclass
-from typing import Protocol, TypeVar
+from typing import Protocol
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from crsaet.geometry.angles import wrap
 from crsaet.geometry.dubins import DubinsPaths, sample_segments, shortest_paths
+from crsaet.geometry.pose import compose, transform
 
 
 class _Fleet(Protocol):
@@ -76,9 +76,6 @@ __all__ = [
     "transform",
 ]
 
-F = TypeVar("F", float, NDArray[np.float64])
-"""Positions, sines and displacements: floats or arrays of them."""
-
 _BISECTIONS = 64
 _REVERSAL_MARGIN = 1e-6
 """Commands stay this far [rad] below the reversal, where rounding could flip the word."""
@@ -98,46 +95,6 @@ def local_goal(dpsi: ArrayLike, step_distance: float) -> NDArray[np.float64]:
     """
     a = np.asarray(dpsi, dtype=np.float64)
     return np.stack([step_distance * np.cos(a), step_distance * np.sin(a), a], axis=-1)
-
-
-def transform(poses: NDArray[np.float64], local: NDArray[np.float64]) -> NDArray[np.float64]:
-    """Compose world poses with local displacements.
-
-    Args:
-        poses: ``(..., 3)`` world poses (x [m], y [m], heading [rad]).
-        local: ``(..., 3)`` displacements (dx [m], dy [m], dheading [rad]) in each pose's frame
-            (x forward, y to the left), broadcastable with ``poses``.
-
-    Returns:
-        ``(..., 3)`` world poses, heading wrapped to (-pi, pi].
-    """
-    c = np.cos(poses[..., 2])
-    s = np.sin(poses[..., 2])
-    x, y = compose(poses[..., 0], poses[..., 1], c, s, local[..., 0], local[..., 1])
-    return np.stack([x, y, wrap(poses[..., 2] + local[..., 2])], axis=-1)
-
-
-def compose(x: F, y: F, c: F, s: F, dx: F, dy: F) -> tuple[F, F]:
-    """Position after a displacement given in a pose's own frame: the pose composition.
-
-    ``(x, y) + R(psi) (dx, dy)`` with ``c = cos psi`` and ``s = sin psi`` (passed in, since
-    callers reuse them). Every place that moves a pose (the world's step, the planners'
-    rollouts, the loiter centres) composes through this one function, so they all round
-    alike.
-
-    Args:
-        x, y: world positions [m] (arrays or floats, broadcastable).
-        c, s: cosine and sine of the headings.
-        dx, dy: displacements [m] in each pose's frame (x forward, y to the left).
-
-    Returns:
-        The world positions ``(x', y')`` [m]; the heading change is the caller's to add.
-
-    Example:
-        >>> compose(1.0, 2.0, 0.0, 1.0, 3.0, 0.0)  # heading pi/2: forward is +y
-        (1.0, 5.0)
-    """
-    return x + c * dx - s * dy, y + s * dx + c * dy
 
 
 def _broadcast(

@@ -33,7 +33,7 @@ from numpy.typing import NDArray
 from crsaet.belief.knowledge import Knowledge
 from crsaet.config import PlannerConfig, Scenario
 from crsaet.geometry.angles import wrap
-from crsaet.geometry.step import compose
+from crsaet.geometry.pose import compose
 from crsaet.planning.base import GuardedPlanner
 from crsaet.planning.motion import PlanningMotion, StepMotion
 from crsaet.planning.objective import PlanningObjective

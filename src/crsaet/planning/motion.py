@@ -3,7 +3,7 @@
 :class:`PlanningMotion` looks up all P step outcomes of a swarm of candidate horizons at
 once in the step model's uniform table (:meth:`StepModel.uniform_table
 <crsaet.world.uav.StepModel.uniform_table>`, through the :class:`StepMotion` protocol) and
-composes them step by step with :func:`crsaet.geometry.step.compose`, the world's own pose
+composes them step by step with :func:`crsaet.geometry.pose.compose`, the world's own pose
 composition; :class:`Loiter` gives the terminal loiter circles of the border cost and the
 separation guarantee. The planner holds no kinematics of its own.
 """
@@ -15,7 +15,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from crsaet.geometry.angles import wrap
 from crsaet.geometry.loiter import Loiter, StepMotion
-from crsaet.geometry.step import compose
+from crsaet.geometry.pose import compose
 
 F64 = NDArray[np.float64]
 
