@@ -80,14 +80,12 @@ class RandomLayouts(gymnasium.Env[Any, Any]):
         self.env = make_env(layout(0))
         self.observation_space = self.env.observation_space
         self.action_space = self.env.action_space
-        self.stream = np.random.default_rng(0)
 
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[Any, dict[str, Any]]:
-        if seed is not None:  # restart the stream of training layouts
-            self.stream = np.random.default_rng(seed)
-        layout_seed, episode_seed = (int(s) for s in self.stream.integers(EVAL_BASE, size=2))
+        super().reset(seed=seed)  # a seed restarts the stream of training layouts
+        layout_seed, episode_seed = (int(s) for s in self.np_random.integers(EVAL_BASE, size=2))
         self.env = make_env(layout(layout_seed))
         return self.env.reset(seed=episode_seed)
 
