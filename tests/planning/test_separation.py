@@ -16,6 +16,7 @@ import numpy as np
 import pytest
 from hypothesis import HealthCheck, assume, example, given, settings
 from hypothesis import strategies as st
+from numpy.typing import NDArray
 
 from crsaet.config import Scenario, scenario_from_dict
 from crsaet.planning.safety import Kinematics
@@ -56,6 +57,20 @@ def scenario(
         **extra,
     }
     return scenario_from_dict(data)
+
+
+def poses_around(
+    rng: np.random.Generator, centre: NDArray[np.float64], spread: float, n: int
+) -> NDArray[np.float64]:
+    """``(n, 3)`` poses within ``spread`` [m] of ``centre`` (per axis), random headings."""
+    return np.stack(
+        [
+            centre[0] + rng.uniform(-spread, spread, n),
+            centre[1] + rng.uniform(-spread, spread, n),
+            rng.uniform(-np.pi, np.pi, n),
+        ],
+        axis=-1,
+    )
 
 
 def guard_of(sc: Scenario) -> SeparationGuard:
@@ -398,15 +413,7 @@ def test_the_single_candidate_decision_equals_the_array_form(
     # fleet in id order, one by each form, and must agree at every UAV and in every
     # committed plan (crowded fleets, a zone in reach, lost plan messages).
     rng = np.random.default_rng(seed)
-    centre = rng.uniform(1000.0, 2000.0, 2)
-    poses = np.stack(
-        [
-            centre[0] + rng.uniform(-spread, spread, n),
-            centre[1] + rng.uniform(-spread, spread, n),
-            rng.uniform(-np.pi, np.pi, n),
-        ],
-        axis=-1,
-    )
+    poses = poses_around(rng, rng.uniform(1000.0, 2000.0, 2), spread, n)
     sc = scenario(
         [(500.0, 500.0, 0.0), (2500.0, 500.0, 0.0)], (1500.0, 1500.0), [(1500.0, 1500.0, 150.0)]
     )
@@ -452,14 +459,7 @@ def test_the_fleet_round_equals_deciding_every_uav_in_id_order(
     # every UAV in id order. Choices, committed plans and circles must be the same (sparse
     # and crowded fleets, one-way links, lost plan messages, a zone).
     rng = np.random.default_rng(seed)
-    poses = np.stack(
-        [
-            3000.0 + rng.uniform(-spread, spread, n),
-            3000.0 + rng.uniform(-spread, spread, n),
-            rng.uniform(-np.pi, np.pi, n),
-        ],
-        axis=-1,
-    )
+    poses = poses_around(rng, np.array([3000.0, 3000.0]), spread, n)
     sc = scenario(
         [(500.0, 500.0, 0.0), (2500.0, 500.0, 0.0)], (1500.0, 1500.0), [(3000.0, 3000.0, 200.0)]
     )
