@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
+from typing import Any
 
 import numpy as np
 import pytest
@@ -266,6 +267,20 @@ def test_loiter_circle_holds(model: StepModel) -> None:
             pose = path[-1]
 
 
+def assert_coverage_terms_match_reference(
+    terms: Any, states: np.ndarray, grid: Grid, prob: np.ndarray, unc: np.ndarray, uavs: Any
+) -> None:
+    """J_T and J_F of every (row, candidate) horizon equal the slow union reference on the
+    maps of the UAV the row plans for (``uavs[row]``), R_s = 800 m, delta_p = 0.9."""
+    for r, i in enumerate(uavs):
+        for k in range(states.shape[1]):
+            pts = states[r, k, :, :2]
+            jt = footprint_union_reference(grid, target_weights(prob[i], 0.9), pts, 800.0)
+            jf = footprint_union_reference(grid, information_weights(prob[i], unc[i]), pts, 800.0)
+            assert terms.target[r, k] == pytest.approx(jt, abs=1e-6)
+            assert terms.information[r, k] == pytest.approx(jf, abs=1e-6)
+
+
 # --------------------------------------------------------------------------- the total
 def test_objective_is_the_weighted_sum_of_the_reference_terms(
     model: StepModel,
@@ -291,15 +306,7 @@ def test_objective_is_the_weighted_sum_of_the_reference_terms(
     np.testing.assert_allclose(obj(dpsi), terms.total, rtol=1e-10)
     cfg = PlannerConfig()
     states = model.rollout(np.broadcast_to(poses[:, None, :], (3, 8, 3)), dpsi)
-    for i in range(3):
-        for k in range(8):
-            pts = states[i, k, :, :2]
-            jt = footprint_union_reference(sc.grid, target_weights(prob[i], 0.9), pts, 800.0)
-            jf = footprint_union_reference(
-                sc.grid, information_weights(prob[i], unc[i]), pts, 800.0
-            )
-            assert terms.target[i, k] == pytest.approx(jt, abs=1e-6)
-            assert terms.information[i, k] == pytest.approx(jf, abs=1e-6)
+    assert_coverage_terms_match_reference(terms, states, sc.grid, prob, unc, range(3))
     expected = (
         cfg.weights.w1 * terms.target
         + cfg.weights.w2 * terms.information
@@ -347,15 +354,7 @@ def test_objective_of_some_uavs_reads_their_own_maps_on_their_windows(
     dpsi = rng.uniform(-model.max_turn, model.max_turn, (2, 6, 3))
     terms = obj.terms(dpsi)
     states = model.rollout(np.broadcast_to(poses[uavs, None, :], (2, 6, 3)), dpsi)
-    for r, i in enumerate(uavs):
-        for k in range(6):
-            pts = states[r, k, :, :2]
-            jt = footprint_union_reference(sc.grid, target_weights(prob[i], 0.9), pts, 800.0)
-            jf = footprint_union_reference(
-                sc.grid, information_weights(prob[i], unc[i]), pts, 800.0
-            )
-            assert terms.target[r, k] == pytest.approx(jt, abs=1e-6)
-            assert terms.information[r, k] == pytest.approx(jf, abs=1e-6)
+    assert_coverage_terms_match_reference(terms, states, sc.grid, prob, unc, uavs)
     # The same objective on the two UAVs' maps alone, copied out in planning order.
     alone = make_context(
         sc, poses[uavs], prob[uavs], unc[uavs], goals[uavs], np.zeros((2, 2), bool)
