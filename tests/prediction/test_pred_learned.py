@@ -1,8 +1,10 @@
-"""The learned predictor: numpy inference equals the torch network, its guarantees, its
-features, the shipped weights, deterministic training, and torch kept out of the package."""
+"""The learned predictor: inference equals the torch network and, bit for bit, the plain
+numpy form it was first written in; its guarantees, its features, the shipped weights,
+deterministic training, and torch kept out of the package."""
 
 from __future__ import annotations
 
+import json
 import subprocess
 import sys
 from pathlib import Path
@@ -17,11 +19,82 @@ from crsaet.config import PredictionConfig, Scenario
 from crsaet.errors import MethodError
 from crsaet.prediction import make_predictor
 from crsaet.prediction.learned import (
+    OFFSETS,
     ChiTracker,
+    LearnedPredictor,
     LearnedWeights,
+    Workspace,
     forward,
     geometry_features,
+    node_features,
 )
+from crsaet.scenarios import resolve
+from crsaet.sim.engine import Mission
+from crsaet.sim.methods import get_method
+from crsaet.sim.metrics import MissionResult
+
+# --- the reference: the plain numpy form of the network, as first written -------------------
+
+
+def shift_reference(a: np.ndarray, dr: int, dc: int) -> np.ndarray:
+    """``out[..., r, c, :] = a[..., r + dr, c + dc, :]`` (zero outside)."""
+    out = np.zeros_like(a)
+    ny, nx = a.shape[-3], a.shape[-2]
+    rs = slice(max(0, -dr), ny - max(0, dr))
+    cs = slice(max(0, -dc), nx - max(0, dc))
+    rd = slice(max(0, dr), ny - max(0, -dr) if dr < 0 else ny)
+    cd = slice(max(0, dc), nx - max(0, -dc) if dc < 0 else nx)
+    out[..., rs, cs, :] = a[..., rd, cd, :]
+    return out
+
+
+def valid_offsets_reference(ny: int, nx: int) -> np.ndarray:
+    """``(ny, nx, 9)``: offset o of cell (r, c) lies inside the grid."""
+    ones = np.ones((ny, nx, 1))
+    return np.concatenate([shift_reference(ones, dr, dc) for dr, dc in OFFSETS], axis=-1) > 0.5
+
+
+def forward_reference(
+    weights: LearnedWeights, features: np.ndarray, prob: np.ndarray, work: object = None
+) -> np.ndarray:
+    """The network on maps in whole-array numpy: shifted zero-padded copies, ``np.where``."""
+    ny, nx = prob.shape[-2], prob.shape[-1]
+    valid = valid_offsets_reference(ny, nx)
+    deg = valid[..., 1:].sum(axis=-1, keepdims=True).astype(np.float64)
+    h = features
+    for ws, wm, b in zip(weights.w_self, weights.w_msg, weights.bias, strict=True):
+        f = h.shape[-1]
+        total = np.zeros_like(h)
+        for dr, dc in OFFSETS[1:]:
+            total += shift_reference(h, dr, dc)
+        mean = total / deg
+        h = np.maximum(h @ ws + mean @ (wm[:f] + wm[f:]) - h @ wm[f:] + b, 0.0)
+    logits = h @ weights.head_w + weights.head_b
+    logits = np.where(valid, logits, -np.inf)
+    logits -= logits.max(axis=-1, keepdims=True)
+    a = np.exp(logits)
+    a /= a.sum(axis=-1, keepdims=True)
+    p = prob[..., None]
+    out = np.zeros(prob.shape)
+    for o, (dr, dc) in enumerate(OFFSETS):
+        out += a[..., o] * shift_reference(p, dr, dc)[..., 0]
+    return out
+
+
+def chi_update_reference(chi: ChiTracker, knowledge: Knowledge) -> np.ndarray:
+    """:meth:`ChiTracker.update` with a full-map mask and ``np.where`` per UAV."""
+    if knowledge.step == chi.step:
+        return chi.chi
+    chi.step = knowledge.step
+    if knowledge.step == 0:
+        return chi.chi
+    cells = chi.grid.footprint_indices(knowledge.poses[:, :2], chi.sensor_radius)
+    for i in np.flatnonzero(knowledge.active).tolist():
+        seen = np.zeros(chi.grid.n_cells, dtype=bool)
+        for j in [i, *np.flatnonzero(knowledge.neighbours[i]).tolist()]:
+            seen[cells[j]] = True
+        chi.chi[i] *= np.where(seen, chi.eta, 1.0 - chi.eta)
+    return chi.chi
 
 
 def small_scenario(zones: bool = False) -> Scenario:
@@ -82,6 +155,61 @@ def test_prior_is_a_convex_combination() -> None:
     assert np.allclose(flat, 0.37)  # a map with no information stays put
 
 
+def border_maps(rng: np.random.Generator, b: int, ny: int, nx: int) -> np.ndarray:
+    """Random maps with exact zeros and ones, and mass on the border rows and columns."""
+    p = rng.random((b, ny, nx))
+    p[rng.random(p.shape) < 0.15] = 0.0
+    p[rng.random(p.shape) < 0.05] = 1.0
+    p[:, 0, :] = rng.random((b, nx))
+    p[:, :, -1] = 0.0
+    if ny > 1 and nx > 1:
+        p[:, -1, 0] = 1.0
+    return p
+
+
+def features_of(rng: np.random.Generator, p: np.ndarray) -> np.ndarray:
+    b, ny, nx = p.shape
+    chi = rng.random((b, ny * nx))
+    chi[:, ::7] = 1.0
+    geo = np.stack([np.minimum(rng.random(ny * nx) * 2, 1.0), np.zeros(ny * nx)], axis=1)
+    return node_features(p.reshape(b, -1), chi, geo).reshape(b, ny, nx, 4)
+
+
+@pytest.mark.parametrize("batch", [1, 3, 7])
+def test_forward_equals_the_reference_bit_for_bit(batch: int) -> None:
+    rng = np.random.default_rng(batch)
+    work = Workspace()  # one workspace over every shape: reused buffers carry nothing over
+    for weights in (LearnedWeights.load(), random_weights(batch)):
+        for ny, nx in ((7, 10), (1, 5), (6, 1), (2, 2), (23, 31), (100, 100)):
+            p = border_maps(rng, batch, ny, nx)
+            x = features_of(rng, p)
+            ref = forward_reference(weights, x, p)
+            for w in (work, work, None):
+                got = forward(weights, x, p, w)
+                assert got.dtype == np.float64 and got.flags.c_contiguous
+                assert np.array_equal(got, ref), (ny, nx)
+            assert not np.shares_memory(forward(weights, x, p, work), forward(weights, x, p, work))
+
+
+def test_forward_on_a_single_cell_is_nan_like_the_reference() -> None:
+    # no neighbour: the mean divides 0 by 0 in both forms (a 1-cell grid is degenerate)
+    rng = np.random.default_rng(0)
+    p = rng.random((2, 1, 1))
+    with np.errstate(invalid="ignore"):
+        ref = forward_reference(random_weights(), features_of(rng, p), p)
+        got = forward(random_weights(), features_of(np.random.default_rng(0), p), p)
+    assert np.all(np.isnan(ref)) and np.array_equal(got, ref, equal_nan=True)
+
+
+def test_node_features_are_the_concatenated_maps() -> None:
+    rng = np.random.default_rng(2)
+    p, chi, geo = rng.random((3, 20)), rng.random((3, 20)), rng.random((20, 2))
+    ref = np.concatenate([p[..., None], chi[..., None], np.broadcast_to(geo, (3, 20, 2))], -1)
+    assert np.array_equal(node_features(p, chi, geo), ref)
+    buf = np.full((3, 20, 4), np.nan)
+    assert node_features(p, chi, geo, buf) is buf and np.array_equal(buf, ref)
+
+
 def test_geometry_features() -> None:
     sc = small_scenario(zones=True)
     geo = geometry_features(sc)
@@ -109,6 +237,67 @@ def test_chi_equals_the_missions_uncertainty_under_one_hop_exchange() -> None:
         know = Knowledge(k + 1, ch.uavs[k], active, ch.neighbours[k])
         assert np.allclose(chi.update(know), maps.unc)
         assert np.allclose(chi.update(know), maps.unc)  # once per step
+
+
+def test_chi_update_equals_the_reference_bit_for_bit() -> None:
+    from crsaet.experiments.prediction_study import StudySettings, simulate_chase
+
+    ch = simulate_chase(1, StudySettings(steps=15))
+    sc = ch.scenario
+    n = ch.uavs.shape[1]
+    fast = ChiTracker(sc.grid, n, sc.uav.sensor_radius, sc.uav.uncertainty_decay)
+    ref = ChiTracker(sc.grid, n, sc.uav.sensor_radius, sc.uav.uncertainty_decay)
+    rng = np.random.default_rng(0)
+    for k in range(0, 16):
+        active = np.asarray(rng.random(n) < 0.8, dtype=bool)
+        know = Knowledge(k, ch.uavs[k], active, ch.neighbours[k])
+        assert np.array_equal(fast.update(know), chi_update_reference(ref, know))
+    assert np.any(fast.chi < 1.0)
+
+
+def missions_with(monkeypatch: pytest.MonkeyPatch, reference: bool, spec: str) -> dict:
+    import crsaet.prediction.learned as learned
+
+    with monkeypatch.context() as m:
+        if reference:
+            m.setattr(learned, "forward", forward_reference)
+            m.setattr(ChiTracker, "update", chi_update_reference)
+        scenario, seed = spec.split(":")
+        mission = Mission(resolve(scenario), get_method("crs-aet-learned+"), int(seed),
+                          record=False, max_steps=8)  # fmt: skip
+        return mission.run().deterministic_dict()
+
+
+def test_missions_equal_those_of_the_reference_forward(
+    monkeypatch: pytest.MonkeyPatch, tmp_path: Path
+) -> None:
+    calls: list[int] = []
+    original = LearnedPredictor.predict
+
+    def checked(self: LearnedPredictor, prob, knowledge, tracks):
+        calls.append(1)
+        got = original(self, prob, knowledge, tracks)
+        with monkeypatch.context() as m:
+            m.setattr("crsaet.prediction.learned.forward", forward_reference)
+            assert np.array_equal(got, original(self, prob, knowledge, tracks))
+        return got
+
+    with monkeypatch.context() as m:
+        m.setattr(LearnedPredictor, "predict", checked)
+        missions_with(monkeypatch, False, "scenario2:1")
+    assert len(calls) >= 7  # every prediction step of the mission was checked
+    ref = missions_with(monkeypatch, True, "scenario1:0")
+    assert ref == missions_with(monkeypatch, False, "scenario1:0")
+    # and what users run: the CLI in a subprocess gives the reference's result
+    out = tmp_path / "run"
+    r = subprocess.run(
+        [sys.executable, "-m", "crsaet", "run", "scenario1", "--method", "crs-aet-learned+",
+         "--seed", "0", "--max-steps", "8", "--no-plot", "--out", str(out)],
+        capture_output=True, text=True, timeout=600,
+    )  # fmt: skip
+    assert r.returncode == 0, r.stderr
+    res = MissionResult.from_dict(json.loads((out / "result.json").read_text()))
+    assert res.deterministic_dict() == ref
 
 
 def test_shipped_weights_run_in_a_mission_and_keep_bounds() -> None:

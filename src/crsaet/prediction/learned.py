@@ -22,16 +22,21 @@ Layers (the same in :mod:`crsaet.experiments.train_predictor`, written with PyTo
 
     h' = relu(W_s h_m + mean_{n in N8(m)} W_m [h_n, h_n - h_m] + b)    (twice, 4 -> 16 -> 16)
 
-Inference is numpy only, from the stored weights (``prediction/weights/learned-v1.npz``); torch
-is needed only to train them (``crsaet train-predictor``, extra ``[learn]``).
+Inference is numpy (matrix products, ``exp``) and numba (the neighbour sums, the softmax's
+masking and the 9-term prior, in the operation order of the plain numpy form, so the floats
+are the same), from the stored weights (``prediction/weights/learned-v1.npz``); torch is
+needed only to train them (``crsaet train-predictor``, extra ``[learn]``).
 """
 
 from __future__ import annotations
 
+import functools
 import json
 from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
+from types import SimpleNamespace
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -103,6 +108,18 @@ class LearnedWeights:
                 f"prediction.learned_weights {npz}: not a weights file ({exc})"
             ) from None
 
+    @functools.cached_property
+    def layer_matrices(
+        self,
+    ) -> tuple[tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]], ...]:
+        """Per layer ``(W_s, A + B, B)`` with ``W_m = [A; B]``: what :func:`forward` multiplies
+        by, built once per weights."""
+        out = []
+        for ws, wm in zip(self.w_self, self.w_msg, strict=True):
+            f = ws.shape[0]
+            out.append((ws, wm[:f] + wm[f:], wm[f:]))
+        return tuple(out)
+
     def save(self, path: Path) -> None:
         """Write ``path`` (.npz) and the metadata as JSON beside it."""
         arrays: dict[str, NDArray[np.float64] | int] = {"layers": len(self.w_self)}
@@ -119,50 +136,197 @@ class LearnedWeights:
         )
 
 
-def _shift(a: NDArray[np.float64], dr: int, dc: int) -> NDArray[np.float64]:
-    """``out[..., r, c, :] = a[..., r + dr, c + dc, :]`` (zero outside)."""
-    out = np.zeros_like(a)
-    ny, nx = a.shape[-3], a.shape[-2]
-    rs = slice(max(0, -dr), ny - max(0, dr))
-    cs = slice(max(0, -dc), nx - max(0, dc))
-    rd = slice(max(0, dr), ny - max(0, -dr) if dr < 0 else ny)
-    cd = slice(max(0, dc), nx - max(0, -dc) if dc < 0 else nx)
-    out[..., rs, cs, :] = a[..., rd, cd, :]
-    return out
+@dataclass(frozen=True)
+class _GridPlan:
+    """What :func:`forward` needs of an ``(ny, nx)`` grid, built once per grid size."""
+
+    dr: NDArray[np.int64]
+    """``(9,)`` row offsets of :data:`OFFSETS`."""
+    dc: NDArray[np.int64]
+    """``(9,)`` column offsets of :data:`OFFSETS`."""
+    deg: NDArray[np.float64]
+    """``(ny, nx)``: the number of neighbours inside the grid (read-only)."""
 
 
-def valid_offsets(ny: int, nx: int) -> NDArray[np.bool_]:
-    """``(ny, nx, 9)``: offset o of cell (r, c) lies inside the grid."""
-    ones = np.ones((ny, nx, 1))
-    return np.concatenate([_shift(ones, dr, dc) for dr, dc in OFFSETS], axis=-1) > 0.5
+@functools.lru_cache(maxsize=16)
+def _grid_plan(ny: int, nx: int) -> _GridPlan:
+    dr = np.array([o[0] for o in OFFSETS], dtype=np.int64)
+    dc = np.array([o[1] for o in OFFSETS], dtype=np.int64)
+    deg = np.zeros((ny, nx))
+    for r, c in OFFSETS[1:]:
+        deg[max(0, -r) : ny - max(0, r), max(0, -c) : nx - max(0, c)] += 1.0
+    for a in (dr, dc, deg):
+        a.setflags(write=False)
+    return _GridPlan(dr, dc, deg)
+
+
+class Workspace:
+    """Reusable buffers of :func:`forward` (and the predictor's features), by name and shape.
+
+    A mission calls the network on maps of one shape every step; writing the intermediate
+    arrays into the same buffers saves the allocation and first touch of ~10 MB a call.
+    """
+
+    def __init__(self) -> None:
+        self._arrays: dict[str, NDArray[np.float64]] = {}
+
+    def get(self, name: str, shape: tuple[int, ...]) -> NDArray[np.float64]:
+        """An uninitialised float64 buffer ``name`` of ``shape`` (kept while the shape is)."""
+        a = self._arrays.get(name)
+        if a is None or a.shape != shape:
+            a = np.empty(shape)
+            self._arrays[name] = a
+        return a
 
 
 def forward(
-    weights: LearnedWeights, features: NDArray[np.float64], prob: NDArray[np.float64]
+    weights: LearnedWeights,
+    features: NDArray[np.float64],
+    prob: NDArray[np.float64],
+    work: Workspace | None = None,
 ) -> NDArray[np.float64]:
-    """The network on maps: ``features (B, ny, nx, 4)``, ``prob (B, ny, nx)`` -> prior."""
-    ny, nx = prob.shape[-2], prob.shape[-1]
-    valid = valid_offsets(ny, nx)
-    deg = valid[..., 1:].sum(axis=-1, keepdims=True).astype(np.float64)
-    h = features
-    for ws, wm, b in zip(weights.w_self, weights.w_msg, weights.bias, strict=True):
-        f = h.shape[-1]
+    """The network on maps: ``features (B, ny, nx, 4)``, ``prob (B, ny, nx)`` -> prior.
+
+    Matrix products and ``exp`` are numpy's; the neighbour means, the softmax's masking and
+    shift and the 9-term prior are numba kernels (:func:`_kernels`) that do the operations
+    of the plain numpy form in the same order, so the result is the same bit for bit
+    (``tests/prediction/test_pred_learned.py`` keeps that form as the reference).
+    ``work`` holds the buffers between calls (a fresh one if None); the prior returned is a
+    new array.
+    """
+    k = _kernels()
+    b_, ny, nx = prob.shape
+    plan = _grid_plan(ny, nx)
+    w = work if work is not None else Workspace()
+    cells = (b_, ny, nx)
+    h = np.ascontiguousarray(features, dtype=np.float64)
+    for i, ((ws, wc, wb), bias) in enumerate(
+        zip(weights.layer_matrices, weights.bias, strict=True)
+    ):
         # mean_n W_m [h_n, h_n - h_m] = (mean_n h_n) (A + B) - h_m B, with W_m = [A; B]
-        total = np.zeros_like(h)
-        for dr, dc in OFFSETS[1:]:
-            total += _shift(h, dr, dc)  # zero where the neighbour is outside the grid
-        mean = total / deg
-        h = np.maximum(h @ ws + mean @ (wm[:f] + wm[f:]) - h @ wm[f:] + b, 0.0)
-    logits = h @ weights.head_w + weights.head_b
-    logits = np.where(valid, logits, -np.inf)
-    logits -= logits.max(axis=-1, keepdims=True)
-    a = np.exp(logits)
-    a /= a.sum(axis=-1, keepdims=True)
-    p = prob[..., None]
-    out = np.zeros(prob.shape)
-    for o, (dr, dc) in enumerate(OFFSETS):
-        out += a[..., o] * _shift(p, dr, dc)[..., 0]
+        f = h.shape[-1]
+        mean = w.get(f"mean{i}", h.shape)
+        k.neighbour_mean(
+            h.reshape(b_, ny, nx * f), f, plan.dr, plan.dc, plan.deg, mean.reshape(b_, ny, nx * f)
+        )
+        z = w.get(f"h{i % 2}", (*cells, ws.shape[1]))
+        t1 = w.get("t1", z.shape)
+        t2 = w.get("t2", z.shape)
+        np.matmul(h, ws, out=z)
+        np.matmul(mean, wc, out=t1)
+        np.matmul(h, wb, out=t2)
+        rows = (-1, z.shape[-1])
+        k.add_sub_add(z.reshape(rows), t1.reshape(rows), t2.reshape(rows), bias)
+        h = np.maximum(z, 0.0, out=z)
+    logits = w.get("logits", (*cells, len(OFFSETS)))
+    np.matmul(h, weights.head_w, out=logits)
+    logits += weights.head_b
+    k.mask_and_shift(logits, plan.dr, plan.dc)  # -inf outside the grid, minus the row max
+    e = np.exp(logits, out=logits)
+    total = e.sum(axis=-1)
+    out = np.empty(prob.shape)
+    k.combine(e, total, np.ascontiguousarray(prob, dtype=np.float64), plan.dr, plan.dc, out)
     return out
+
+
+@functools.cache
+def _kernels() -> Any:
+    """The compiled kernels (numba is imported, and the kernels loaded or compiled, on first
+    use; ``cache=True`` keeps them on disk). No ``fastmath``: no reassociation, no fused
+    multiply-add. Each sum starts from +0.0 and adds the in-grid terms in the order of
+    :data:`OFFSETS`; the numpy form adds a zero for a neighbour outside instead, which
+    changes nothing, as ``x + 0.0 == x`` for every x except -0.0 and a sum started from +0.0
+    is never -0.0."""
+    import numba
+
+    jit = numba.njit(cache=True, nogil=True, error_model="numpy")
+
+    @jit
+    def neighbour_mean(h, f, dr, dc, deg, out):  # pragma: no cover
+        # h, out: (B, ny, nx * f); out = (sum of the in-grid neighbours of offsets 1..8) / deg
+        n, ny, w = h.shape
+        nx = w // f
+        for b in range(n):
+            for y in range(ny):
+                acc = out[b, y]
+                for j in range(w):
+                    acc[j] = 0.0
+                for t in range(1, dr.shape[0]):
+                    yy = y + dr[t]
+                    if yy < 0 or yy >= ny:
+                        continue
+                    x0 = max(0, -dc[t]) * f
+                    x1 = min(nx, nx - dc[t]) * f
+                    sh = dc[t] * f
+                    src = h[b, yy, x0 + sh : x1 + sh]
+                    dst = acc[x0:x1]
+                    for j in range(x1 - x0):  # slices, so the loop vectorises across cells
+                        dst[j] += src[j]
+                d = deg[y]
+                for x in range(nx):
+                    dv = d[x]
+                    for j in range(x * f, (x + 1) * f):
+                        acc[j] /= dv
+
+    @jit
+    def add_sub_add(z, t1, t2, bias):  # pragma: no cover
+        # z = ((z + t1) - t2) + bias, row by row; z, t1, t2 (rows, f)
+        for r in range(z.shape[0]):
+            zr = z[r]
+            ar = t1[r]
+            br = t2[r]
+            for j in range(z.shape[1]):
+                zr[j] = ((zr[j] + ar[j]) - br[j]) + bias[j]
+
+    @jit
+    def mask_and_shift(logits, dr, dc):  # pragma: no cover
+        # logits (B, ny, nx, 9): -inf where the neighbour is outside, then minus the row max
+        n, ny, nx, k = logits.shape
+        for b in range(n):
+            for y in range(ny):
+                for x in range(nx):
+                    row = logits[b, y, x]
+                    for t in range(1, k):
+                        yy = y + dr[t]
+                        xx = x + dc[t]
+                        if yy < 0 or yy >= ny or xx < 0 or xx >= nx:
+                            row[t] = -np.inf
+                    m = row[0]
+                    for t in range(1, k):
+                        v = row[t]
+                        if v > m or v != v:  # numpy's max: NaN wins
+                            m = v
+                        if m != m:
+                            break
+                    for t in range(k):
+                        row[t] -= m
+
+    @jit
+    def combine(e, total, p, dr, dc, out):  # pragma: no cover
+        # out = sum over in-grid offsets of (e_o / total) p(m + o), in the order of OFFSETS
+        n, ny, nx = p.shape
+        for b in range(n):
+            for y in range(ny):
+                acc = out[b, y]
+                acc[:] = 0.0
+                for t in range(dr.shape[0]):
+                    yy = y + dr[t]
+                    if yy < 0 or yy >= ny:
+                        continue
+                    x0 = max(0, -dc[t])
+                    x1 = min(nx, nx - dc[t])
+                    src = p[b, yy]
+                    et = e[b, y]
+                    s = total[b, y]
+                    for x in range(x0, x1):
+                        acc[x] += (et[x, t] / s[x]) * src[x + dc[t]]
+
+    return SimpleNamespace(
+        neighbour_mean=neighbour_mean,
+        add_sub_add=add_sub_add,
+        mask_and_shift=mask_and_shift,
+        combine=combine,
+    )
 
 
 def geometry_features(scenario: Scenario) -> NDArray[np.float64]:
@@ -198,21 +362,28 @@ class ChiTracker:
             return self.chi
         cells = self.grid.footprint_indices(knowledge.poses[:, :2], self.sensor_radius)
         for i in np.flatnonzero(knowledge.active).tolist():
-            seen = np.zeros(self.grid.n_cells, dtype=bool)
-            for j in [i, *np.flatnonzero(knowledge.neighbours[i]).tolist()]:
-                seen[cells[j]] = True
-            self.chi[i] *= np.where(seen, self.eta, 1.0 - self.eta)
+            js = [i, *np.flatnonzero(knowledge.neighbours[i]).tolist()]
+            seen = np.concatenate([cells[j] for j in js])  # repeats write the same value
+            row = self.chi[i]
+            kept = row[seen] * self.eta
+            row *= 1.0 - self.eta
+            row[seen] = kept
         return self.chi
 
 
 def node_features(
-    prob: NDArray[np.float64], chi: NDArray[np.float64], geo: NDArray[np.float64]
+    prob: NDArray[np.float64],
+    chi: NDArray[np.float64],
+    geo: NDArray[np.float64],
+    out: NDArray[np.float64] | None = None,
 ) -> NDArray[np.float64]:
-    """``(B, M, 4)`` features h_m = [p, chi, border, zone] of ``(B, M)`` maps."""
-    b = prob.shape[0]
-    return np.concatenate(
-        [prob[..., None], chi[..., None], np.broadcast_to(geo, (b, *geo.shape))], axis=-1
-    )
+    """``(B, M, 4)`` features h_m = [p, chi, border, zone] of ``(B, M)`` maps (into ``out``
+    if given)."""
+    x = np.empty((*prob.shape, N_FEATURES)) if out is None else out
+    x[..., 0] = prob
+    x[..., 1] = chi
+    x[..., 2:] = geo
+    return x
 
 
 class LearnedPredictor:
@@ -227,6 +398,7 @@ class LearnedPredictor:
         self.chi = ChiTracker(
             self.grid, scenario.n_uavs, scenario.uav.sensor_radius, scenario.uav.uncertainty_decay
         )
+        self.work = Workspace()
 
     def predict(
         self, prob: NDArray[np.float64], knowledge: Knowledge, tracks: Tracks
@@ -236,9 +408,11 @@ class LearnedPredictor:
         shape = self.grid.shape
 
         def fn(p: NDArray[np.float64]) -> NDArray[np.float64]:
-            c = chi if p.shape[0] == chi.shape[0] else chi[rows]
-            x = node_features(p, c, self.geo).reshape(p.shape[0], *shape, N_FEATURES)
-            return forward(self.weights, x, p.reshape(p.shape[0], *shape)).reshape(p.shape)
+            n = p.shape[0]
+            c = chi if n == chi.shape[0] else chi[rows]
+            x = node_features(p, c, self.geo, self.work.get("x", (*p.shape, N_FEATURES)))
+            x = x.reshape(n, *shape, N_FEATURES)
+            return forward(self.weights, x, p.reshape(n, *shape), self.work).reshape(p.shape)
 
         return map_active_rows(prob, knowledge.active, fn)
 
@@ -250,8 +424,8 @@ __all__ = [
     "ChiTracker",
     "LearnedPredictor",
     "LearnedWeights",
+    "Workspace",
     "forward",
     "geometry_features",
     "node_features",
-    "valid_offsets",
 ]
