@@ -164,7 +164,7 @@ class Workspace:
     """Reusable buffers of :func:`forward` (and the predictor's features), by name and shape.
 
     A mission calls the network on maps of one shape every step; writing the intermediate
-    arrays into the same buffers saves the allocation and first touch of ~10 MB a call.
+    arrays into the same buffers saves allocating and first touching them on every call.
     """
 
     def __init__(self) -> None:
@@ -190,42 +190,43 @@ def forward(
     Matrix products and ``exp`` are numpy's; the neighbour means, the softmax's masking and
     shift and the 9-term prior are numba kernels (:func:`_kernels`) that do the operations
     of the plain numpy form in the same order, so the result is the same bit for bit
-    (``tests/prediction/test_pred_learned.py`` keeps that form as the reference).
-    ``work`` holds the buffers between calls (a fresh one if None); the prior returned is a
-    new array.
+    (``tests/prediction/test_pred_learned.py`` keeps that form as the reference). The maps
+    go through one at a time (the products are the same numpy calls on each map's rows), so
+    the buffers, held by ``work`` between calls (a fresh one if None), are those of one map.
+    The prior returned is a new array.
     """
     k = _kernels()
-    b_, ny, nx = prob.shape
+    n, ny, nx = prob.shape
     plan = _grid_plan(ny, nx)
     w = work if work is not None else Workspace()
-    cells = (b_, ny, nx)
-    h = np.ascontiguousarray(features, dtype=np.float64)
-    for i, ((ws, wc, wb), bias) in enumerate(
-        zip(weights.layer_matrices, weights.bias, strict=True)
-    ):
-        # mean_n W_m [h_n, h_n - h_m] = (mean_n h_n) (A + B) - h_m B, with W_m = [A; B]
-        f = h.shape[-1]
-        mean = w.get(f"mean{i}", h.shape)
-        k.neighbour_mean(
-            h.reshape(b_, ny, nx * f), f, plan.dr, plan.dc, plan.deg, mean.reshape(b_, ny, nx * f)
-        )
-        z = w.get(f"h{i % 2}", (*cells, ws.shape[1]))
-        t1 = w.get("t1", z.shape)
-        t2 = w.get("t2", z.shape)
-        np.matmul(h, ws, out=z)
-        np.matmul(mean, wc, out=t1)
-        np.matmul(h, wb, out=t2)
-        rows = (-1, z.shape[-1])
-        k.add_sub_add(z.reshape(rows), t1.reshape(rows), t2.reshape(rows), bias)
-        h = np.maximum(z, 0.0, out=z)
-    logits = w.get("logits", (*cells, len(OFFSETS)))
-    np.matmul(h, weights.head_w, out=logits)
-    logits += weights.head_b
-    k.mask_and_shift(logits, plan.dr, plan.dc)  # -inf outside the grid, minus the row max
-    e = np.exp(logits, out=logits)
-    total = e.sum(axis=-1)
+    cells = (1, ny, nx)
+    x = np.ascontiguousarray(features, dtype=np.float64)
+    p = np.ascontiguousarray(prob, dtype=np.float64)
     out = np.empty(prob.shape)
-    k.combine(e, total, np.ascontiguousarray(prob, dtype=np.float64), plan.dr, plan.dc, out)
+    for m in range(n):
+        h = x[m : m + 1]
+        for i, ((ws, wc, wb), bias) in enumerate(
+            zip(weights.layer_matrices, weights.bias, strict=True)
+        ):
+            # mean_n W_m [h_n, h_n - h_m] = (mean_n h_n) (A + B) - h_m B, with W_m = [A; B]
+            f = h.shape[-1]
+            mean = w.get(f"mean{i}", h.shape)
+            rows = (1, ny, nx * f)
+            k.neighbour_mean(h.reshape(rows), f, plan.dr, plan.dc, plan.deg, mean.reshape(rows))
+            z = w.get(f"h{i % 2}", (*cells, ws.shape[1]))
+            t = w.get("t", z.shape)
+            np.matmul(h, ws, out=z)
+            z += np.matmul(mean, wc, out=t)
+            z -= np.matmul(h, wb, out=t)
+            z += bias
+            h = np.maximum(z, 0.0, out=z)
+        logits = w.get("logits", (*cells, len(OFFSETS)))
+        np.matmul(h, weights.head_w, out=logits)
+        logits += weights.head_b
+        k.mask_and_shift(logits, plan.dr, plan.dc)  # -inf outside the grid, minus the row max
+        e = np.exp(logits, out=logits)
+        total = np.sum(e, axis=-1, out=w.get("total", cells))
+        k.combine(e, total, p[m : m + 1], plan.dr, plan.dc, out[m : m + 1])
     return out
 
 
@@ -233,10 +234,16 @@ def forward(
 def _kernels() -> Any:
     """The compiled kernels (numba is imported, and the kernels loaded or compiled, on first
     use; ``cache=True`` keeps them on disk). No ``fastmath``: no reassociation, no fused
-    multiply-add. Each sum starts from +0.0 and adds the in-grid terms in the order of
-    :data:`OFFSETS`; the numpy form adds a zero for a neighbour outside instead, which
-    changes nothing, as ``x + 0.0 == x`` for every x except -0.0 and a sum started from +0.0
-    is never -0.0."""
+    multiply-add.
+
+    * Each sum starts from +0.0 and adds the in-grid terms in the order of :data:`OFFSETS`;
+      the numpy form adds a zero for a neighbour outside instead, which changes nothing, as
+      ``x + 0.0 == x`` for every x except -0.0 and a sum started from +0.0 is never -0.0.
+    * The prior's terms are ``(e_o / total) p``: the numpy form's ``a = e / total`` then
+      ``a * p``; an outside term there is ``0 * 0``.
+    * A maximum is exact whatever the order; a row maximum that differs only in the sign of
+      a zero leaves every ``exp(l - max)`` as it is.
+    """
     import numba
 
     jit = numba.njit(cache=True, nogil=True, error_model="numpy")
@@ -267,16 +274,6 @@ def _kernels() -> Any:
                     dv = d[x]
                     for j in range(x * f, (x + 1) * f):
                         acc[j] /= dv
-
-    @jit
-    def add_sub_add(z, t1, t2, bias):  # pragma: no cover
-        # z = ((z + t1) - t2) + bias, row by row; z, t1, t2 (rows, f)
-        for r in range(z.shape[0]):
-            zr = z[r]
-            ar = t1[r]
-            br = t2[r]
-            for j in range(z.shape[1]):
-                zr[j] = ((zr[j] + ar[j]) - br[j]) + bias[j]
 
     @jit
     def mask_and_shift(logits, dr, dc):  # pragma: no cover
@@ -323,7 +320,6 @@ def _kernels() -> Any:
 
     return SimpleNamespace(
         neighbour_mean=neighbour_mean,
-        add_sub_add=add_sub_add,
         mask_and_shift=mask_and_shift,
         combine=combine,
     )
