@@ -383,7 +383,7 @@ def node_features(
 
 
 class LearnedPredictor:
-    """``learned``: the message-passing predictor with numpy inference (module doc)."""
+    """``learned``: the message-passing predictor, inference in numpy and numba (module doc)."""
 
     name = "learned"
 
