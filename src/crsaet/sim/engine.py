@@ -150,6 +150,10 @@ class Mission:
         """True once every target is found, ``max_steps`` is reached or no UAV is left."""
         self.metrics: MetricsAccumulator | None = None
         self._open: tuple[Knowledge, Tracks, NDArray[np.float64]] | None = None
+        self._links: NDArray[np.bool_] | None = None
+        """The communication graph of the last exchange, at the UAVs' current poses: the
+        next step's graph is it without the UAVs failed since (poses move only in
+        ``advance``), so it is computed once per step."""
         self._predict_ms = 0.0
         self._all_appeared_at = last_appearance(scenario)
         self._failure_steps = {u.fails_at for u in scenario.uavs if u.fails_at is not None}
@@ -164,7 +168,11 @@ class Mission:
     def knowledge(self, step: int) -> Knowledge:
         """What the fleet knows now (built from its own poses, never from the targets)."""
         w = self.world
-        nbrs = neighbour_graph(w.uav_poses[:, :2], w.uav_active, self.scenario.uav.comm_radius)
+        if self._links is None:
+            nbrs = neighbour_graph(w.uav_poses[:, :2], w.uav_active, self.scenario.uav.comm_radius)
+        else:  # the graph of the last exchange (same poses), without the UAVs failed since
+            act = w.uav_active
+            nbrs = self._links & act[:, None] & act[None, :]
         return Knowledge(
             step=step,
             poses=w.uav_poses.copy(),
@@ -350,6 +358,7 @@ class Mission:
         if obs:
             self.covered[np.concatenate([o.cells for o in obs])] = True
         nbrs = neighbour_graph(w.uav_poses[:, :2], w.uav_active, fleet.comm_radius)
+        self._links = nbrs
         received = self.exchange.deliver(obs, nbrs, w.uav_active, k, self.rng["comms"])
         self.beliefs.fuse(
             received,
