@@ -72,3 +72,32 @@ def test_the_fleet_reads_as_its_uavs_one_by_one(seed: int) -> None:
         assert np.array_equal(o.cells, cells)
         assert np.array_equal(o.readings, b.random(cells.size) < rate)
     assert a.random() == b.random()
+
+
+@pytest.mark.parametrize("seed", range(8))
+def test_the_footprint_kernel_reads_as_the_numpy_path(seed: int) -> None:
+    # the compiled footprints and occupancy against Grid.footprint_cells and the binary
+    # search, bit for bit, with UAVs off the area, on its borders and cell edges
+    rng = np.random.default_rng(seed)
+    nx, ny = int(rng.integers(1, 80)), int(rng.integers(1, 80))
+    g = Grid((nx * 57.3, ny * 61.0), (nx, ny))
+    k = int(rng.integers(0, 9))
+    lo, hi = np.array([-900.0, -900.0]), np.array(g.size) + 900.0
+    xy = rng.uniform(lo, hi, (k, 2))
+    if k:
+        xy[0] = np.round(xy[0] / 57.3) * 57.3  # a centre on a cell corner
+    radius = float(rng.choice([30.0, 250.0, 400.0, 801.7]))
+    targets = g.cell_at(rng.uniform([0.0, 0.0], g.size, (int(rng.integers(0, 5)), 2)))
+    if k and seed % 2:
+        targets = np.concatenate([targets, g.cell_at(xy[:1])])  # under a UAV
+    ids = np.arange(k) * 2
+    a, b = np.random.default_rng(seed), np.random.default_rng(seed)
+    ref = observe(g, xy, ids, targets, radius, 0.8, 0.2, 3, a)
+    got = observe(g, xy, ids, targets, radius, 0.8, 0.2, 3, b, kernel=True)
+    assert len(got) == len(ref) == k
+    for o, r in zip(got, ref, strict=True):
+        assert (o.uav, o.step) == (r.uav, r.step)
+        assert o.cells.dtype == r.cells.dtype
+        assert np.array_equal(o.cells, r.cells)
+        assert np.array_equal(o.readings, r.readings)
+    assert a.random() == b.random()

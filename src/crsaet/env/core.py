@@ -33,9 +33,11 @@ from crsaet.env.observations import WindowSampler, neighbour_features, own_featu
 from crsaet.env.safety import GuardOutcome, SafetyLayer
 from crsaet.planning.separation import SeparationGuard
 from crsaet.scenarios import resolve
+from crsaet.sim import fusion
 from crsaet.sim.engine import Decision, Mission, StepOutcome
 from crsaet.sim.methods import get_method
 from crsaet.sim.metrics import MissionResult
+from crsaet.world.sensor import footprint_kernel
 
 F64 = NDArray[np.float64]
 
@@ -100,6 +102,9 @@ class SearchCore:
         self.turns = np.linspace(-self.max_turn, self.max_turn, config.n_turns)
         r = sc.uav.sensor_radius
         self.footprint_cells = max(np.pi * r * r / (self.grid.dx * self.grid.dy), 1.0)
+        # the compiled kernels of sensing and fusion, loaded or compiled now, not in a step
+        fusion.load_kernel()
+        footprint_kernel()
         self.mission: Mission | None = None
         self.know: Knowledge | None = None
         self.last = StepRecord()
@@ -111,7 +116,12 @@ class SearchCore:
     def reset(self, seed: int, *, record: bool = False) -> Knowledge:
         """Start an episode with ``seed`` (the seed of ``crsaet run``)."""
         self.mission = Mission(
-            self.scenario, self.method, seed, record=record, max_steps=self.max_steps
+            self.scenario,
+            self.method,
+            seed,
+            record=record,
+            max_steps=self.max_steps,
+            kernels=True,
         )
         self.mission.begin()
         planner_guard = getattr(self.mission.stages.planner, "separation", None)

@@ -20,6 +20,7 @@ from __future__ import annotations
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
+from functools import partial
 
 import numpy as np
 from numpy.typing import NDArray
@@ -42,6 +43,7 @@ from crsaet.config import (
 )
 from crsaet.errors import InvariantError
 from crsaet.planning.problem import PlanningContext, PlanningResult
+from crsaet.sim import fusion
 from crsaet.sim.methods import Stages, build_stages
 from crsaet.sim.metrics import (
     MetricsAccumulator,
@@ -128,13 +130,18 @@ class Mission:
         record: bool = True,
         max_steps: int | None = None,
         snapshot_steps: tuple[int, ...] = (10, 30, 50),
+        kernels: bool = False,
     ) -> None:
         self.scenario = scenario
+        self.kernels = kernels
+        """Sensing and fusion by their compiled kernels (:func:`crsaet.sim.fusion.fuse`,
+        :func:`crsaet.world.sensor.footprint_kernel`): the same values, bit for bit, for
+        the cost of importing numba once per process (the environments use them)."""
         self.method = method.with_overrides(scenario.method)
         self.seed = int(seed)
         self.max_steps = int(max_steps if max_steps is not None else scenario.max_steps)
         self.rng = rng_streams(self.seed)
-        self.world = World(scenario)
+        self.world = World(scenario, kernels=kernels)
         self.grid = grid = scenario.grid
         background = scenario.prior.background
         self.beliefs = BeliefMaps.uniform(scenario.n_uavs, grid.n_cells, background)
@@ -360,7 +367,8 @@ class Mission:
         nbrs = neighbour_graph(w.uav_poses[:, :2], w.uav_active, fleet.comm_radius)
         self._links = nbrs
         received = self.exchange.deliver(obs, nbrs, w.uav_active, k, self.rng["comms"])
-        self.beliefs.fuse(
+        fuse = partial(fusion.fuse, self.beliefs) if self.kernels else self.beliefs.fuse
+        fuse(
             received,
             w.uav_active,
             fleet.detection_prob,

@@ -7,7 +7,10 @@ only path from the ground truth to the UAVs' beliefs.
 
 from __future__ import annotations
 
+import functools
+from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -37,6 +40,8 @@ def observe(
     false_alarm_prob: float,
     step: int,
     rng: np.random.Generator,
+    *,
+    kernel: bool = False,
 ) -> list[Observation]:
     """Sensor readings of the given UAVs.
 
@@ -49,17 +54,21 @@ def observe(
         detection_prob, false_alarm_prob: p_d, p_f.
         step: the step number, stored in each observation.
         rng: the sensing stream.
+        kernel: find the footprints and their occupied cells by the compiled kernel
+            (:func:`footprint_kernel`; the same cells, in the same order).
     """
-    flat, counts = grid.footprint_cells(uav_xy, sensor_radius)
+    targets = np.unique(np.asarray(target_cells, dtype=np.int64))
+    if kernel:
+        g = grid
+        xy = np.ascontiguousarray(uav_xy, dtype=np.float64).reshape(-1, 2)
+        flat, counts, occupied = footprint_kernel()(
+            xy, float(sensor_radius), g.dx, g.dy, g.nx, g.ny, targets
+        )
+    else:
+        flat, counts = grid.footprint_cells(uav_xy, sensor_radius)
+        occupied = _occupied(flat, targets)
     if counts.size == 0:
         return []
-    targets = np.unique(np.asarray(target_cells, dtype=np.int64))
-    if targets.size:
-        # membership by binary search in the few occupied cells (as np.isin, cheaper)
-        pos = np.searchsorted(targets, flat)
-        occupied = targets[np.minimum(pos, targets.size - 1)] == flat
-    else:
-        occupied = np.zeros(flat.size, dtype=bool)
     rate = np.where(occupied, detection_prob, false_alarm_prob)
     # one draw for the fleet: the stream's values in the UAVs' order, as a draw per UAV
     readings = rng.random(flat.size) < rate
@@ -69,3 +78,64 @@ def observe(
         Observation(uid, step, flat[a:b], readings[a:b])
         for uid, a, b in zip(np.asarray(uav_ids).tolist(), starts, ends, strict=True)
     ]
+
+
+def _occupied(flat: NDArray[np.int64], targets: NDArray[np.int64]) -> NDArray[np.bool_]:
+    """Which of the cells ``flat`` hold a target (``targets`` sorted, distinct)."""
+    if targets.size:
+        # membership by binary search in the few occupied cells (as np.isin, cheaper)
+        pos = np.searchsorted(targets, flat)
+        occupied = targets[np.minimum(pos, targets.size - 1)] == flat
+    else:
+        occupied = np.zeros(flat.size, dtype=bool)
+    return np.asarray(occupied)
+
+
+@functools.cache
+def footprint_kernel() -> Callable[..., Any]:
+    """The compiled footprints: ``(xy, radius, dx, dy, nx, ny, targets) -> (flat, counts,
+    occupied)``, the cells :meth:`Grid.footprint_cells
+    <crsaet.geometry.grid.Grid.footprint_cells>` gives (each disc's bounding box row by row,
+    a cell kept when ``(c_x - x)^2 + (c_y - y)^2 <= R_s^2``, the same operations without
+    ``fastmath``) and whether each holds a target. numba is imported, and the kernel loaded
+    or compiled, on first use.
+    """
+    import numba
+
+    @numba.njit(cache=True, nogil=True)
+    def footprints(
+        xy: Any, radius: float, dx: float, dy: float, nx: int, ny: int, targets: Any
+    ) -> tuple[Any, Any, Any]:  # pragma: no cover - compiled
+        k = xy.shape[0]
+        r2 = radius * radius
+        counts = np.zeros(k, dtype=np.int64)
+        box = np.empty((k, 4), dtype=np.int64)
+        total = 0
+        for u in range(k):
+            x, y = xy[u, 0], xy[u, 1]
+            box[u, 0] = max(np.int64(np.floor((x - radius) / dx - 0.5)), 0)
+            box[u, 1] = min(np.int64(np.ceil((x + radius) / dx - 0.5)), nx - 1)
+            box[u, 2] = max(np.int64(np.floor((y - radius) / dy - 0.5)), 0)
+            box[u, 3] = min(np.int64(np.ceil((y + radius) / dy - 0.5)), ny - 1)
+            total += max(box[u, 1] - box[u, 0] + 1, 0) * max(box[u, 3] - box[u, 2] + 1, 0)
+        flat = np.empty(total, dtype=np.int64)
+        occupied = np.zeros(total, dtype=np.bool_)
+        n = 0
+        nt = targets.shape[0]
+        for u in range(k):
+            x, y = xy[u, 0], xy[u, 1]
+            for iy in range(box[u, 2], box[u, 3] + 1):
+                ey = (iy + 0.5) * dy - y
+                ey2 = ey * ey
+                for ix in range(box[u, 0], box[u, 1] + 1):
+                    ex = (ix + 0.5) * dx - x
+                    if ex * ex + ey2 <= r2:
+                        c = iy * nx + ix
+                        flat[n] = c
+                        pos = np.searchsorted(targets, c) if nt else 0
+                        occupied[n] = pos < nt and targets[pos] == c
+                        counts[u] += 1
+                        n += 1
+        return flat[:n], counts, occupied[:n]
+
+    return footprints  # type: ignore[no-any-return]

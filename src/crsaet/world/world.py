@@ -43,8 +43,10 @@ class WorldStep:
 class World:
     """Ground-truth state and its step functions."""
 
-    def __init__(self, scenario: Scenario) -> None:
+    def __init__(self, scenario: Scenario, *, kernels: bool = False) -> None:
         self.scenario = scenario
+        self.kernels = kernels
+        """Sense by the compiled footprint kernel (the same readings; ``observe``)."""
         self.grid = scenario.grid
         self.step_model = shared_step_model(
             scenario.step_distance, scenario.uav.min_turn_radius, scenario.uav.max_turn
@@ -106,6 +108,7 @@ class World:
             fleet.false_alarm_prob,
             step,
             sensing_rng,
+            kernel=self.kernels,
         )
         return WorldStep(paths, flew, entries, obs)
 

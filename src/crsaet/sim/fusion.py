@@ -1,0 +1,157 @@
+"""Bayes and uncertainty fusion of the fleet's received readings by a numba kernel.
+
+:meth:`BeliefMaps.fuse <crsaet.belief.maps.BeliefMaps.fuse>` is the reference: it gathers
+the (UAV, cell) keys of every reading the active UAVs apply, in the order received, sorts
+their distinct set (``np.unique``) and sums each key's log-likelihood ratios in that order
+(``np.bincount``), then updates the touched cells in log-odds and decays chi.
+:func:`fuse` gives the same keys and sums by one compiled pass per receiving UAV (a scratch
+map of the sums from 0.0, added to in the order received; the touched cells sorted), then
+runs the reference's own numpy update on them, so the maps are equal bit for bit
+(``tests/sim/test_fusion_kernel.py``). No ``fastmath``: no reassociation, no fused
+multiply-add. The log-odds update itself (``log``, ``log1p``, ``tanh``) stays in numpy.
+
+The kernel is compiled on first use and cached on disk; a
+:class:`~crsaet.sim.engine.Mission` built with ``kernels=True`` (the environments) uses it.
+"""
+
+from __future__ import annotations
+
+import functools
+from collections.abc import Callable, Sequence
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from crsaet.belief.maps import P_MAX, P_MIN, BeliefMaps, log_likelihood_ratio, logit, sigmoid
+from crsaet.world.sensor import Observation
+
+
+def fuse(
+    maps: BeliefMaps,
+    received: Sequence[Sequence[Observation]],
+    active: NDArray[np.bool_],
+    detection_prob: float,
+    false_alarm_prob: float,
+    eta: float,
+) -> None:
+    """:meth:`BeliefMaps.fuse` of ``maps`` (same arguments, same values), by the kernel."""
+    l1 = log_likelihood_ratio(detection_prob, false_alarm_prob, True)
+    l0 = log_likelihood_ratio(detection_prob, false_alarm_prob, False)
+    keep = 1.0 - eta
+    if not (maps.prob.flags.c_contiguous and maps.unc.flags.c_contiguous):
+        maps.prob = np.ascontiguousarray(maps.prob)
+        maps.unc = np.ascontiguousarray(maps.unc)
+    n_cells = maps.prob.shape[1]
+    rows = np.flatnonzero(active)
+    index: dict[int, int] = {}
+    distinct: list[Observation] = []
+    pair_row: list[int] = []
+    pair_obs: list[int] = []
+    for i in rows.tolist():
+        for o in received[i]:
+            j = index.setdefault(id(o), len(distinct))
+            if j == len(distinct):
+                distinct.append(o)
+            pair_row.append(i)
+            pair_obs.append(j)
+    if distinct:
+        sizes = np.array([o.cells.size for o in distinct], dtype=np.int64)
+        cells = np.concatenate([o.cells for o in distinct]).astype(np.int64, copy=False)
+        readings = np.concatenate([o.readings for o in distinct])
+        idx, delta = load_kernel()(
+            cells,
+            readings,
+            np.cumsum(sizes) - sizes,
+            sizes,
+            np.asarray(pair_row, dtype=np.int64),
+            np.asarray(pair_obs, dtype=np.int64),
+            n_cells,
+            l1,
+            l0,
+        )
+    else:
+        idx = np.empty(0, dtype=np.int64)
+    # from here on, the reference's operations on the same keys and sums
+    if idx.size:
+        prob = maps.prob.reshape(-1)
+        p = np.minimum(np.maximum(prob[idx], P_MIN), P_MAX)
+        prob[idx] = np.minimum(np.maximum(sigmoid(logit(p) + delta), P_MIN), P_MAX)
+        unc = maps.unc.reshape(-1)
+        seen = unc[idx] * eta
+    if rows.size == maps.unc.shape[0]:
+        maps.unc *= keep
+    else:
+        for i in rows.tolist():
+            maps.unc[i] *= keep
+    if idx.size:
+        unc[idx] = seen
+
+
+@functools.cache
+def load_kernel() -> Callable[..., Any]:
+    """The compiled kernel (numba is imported, and the kernel loaded or compiled, on first use)."""
+    import numba
+
+    @numba.njit(cache=True, nogil=True)
+    def keys_and_sums(
+        cells: Any,
+        readings: Any,
+        first: Any,
+        sizes: Any,
+        pair_row: Any,
+        pair_obs: Any,
+        n_cells: int,
+        l1: float,
+        l0: float,
+    ) -> tuple[Any, Any]:  # pragma: no cover - compiled
+        n_pairs = pair_row.shape[0]
+        total = 0
+        for q in range(n_pairs):
+            total += sizes[pair_obs[q]]
+        keys = np.empty(total, dtype=np.int64)
+        sums = np.empty(total, dtype=np.float64)
+        acc = np.zeros(n_cells, dtype=np.float64)
+        seen = np.zeros(n_cells, dtype=np.bool_)
+        touched = np.empty(total, dtype=np.int64)
+        out = 0
+        q = 0
+        while q < n_pairs:
+            row = pair_row[q]
+            n_touched = 0
+            lo, hi = n_cells, -1
+            # every pair of this receiver, in the order received
+            while q < n_pairs and pair_row[q] == row:
+                o = pair_obs[q]
+                a = first[o]
+                for t in range(a, a + sizes[o]):
+                    c = cells[t]
+                    if not seen[c]:
+                        seen[c] = True
+                        touched[n_touched] = c
+                        n_touched += 1
+                        lo = min(lo, c)
+                        hi = max(hi, c)
+                    acc[c] += l1 if readings[t] else l0
+                q += 1
+            base = row * n_cells
+            if hi - lo < 16 * n_touched:  # the touched cells in order: scan their range
+                for c in range(lo, hi + 1):
+                    if seen[c]:
+                        keys[out] = base + c
+                        sums[out] = acc[c]
+                        out += 1
+                        acc[c] = 0.0
+                        seen[c] = False
+            else:  # sparse over a large map: sort them
+                mine = np.sort(touched[:n_touched])
+                for t in range(n_touched):
+                    c = mine[t]
+                    keys[out] = base + c
+                    sums[out] = acc[c]
+                    out += 1
+                    acc[c] = 0.0
+                    seen[c] = False
+        return keys[:out], sums[:out]
+
+    return keys_and_sums  # type: ignore[no-any-return]
