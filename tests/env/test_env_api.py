@@ -12,7 +12,9 @@ from pettingzoo.test import parallel_api_test, parallel_seed_test
 
 import crsaet.env
 from crsaet.env import ENV_ID, parallel_env
+from crsaet.env.observations import WindowSampler
 from crsaet.errors import MethodError
+from crsaet.geometry.grid import Grid
 
 
 @pytest.mark.parametrize("action", ["continuous", "discrete"])
@@ -81,6 +83,33 @@ def test_rotated_window_puts_the_heading_up() -> None:
     # UAV 1 heads north (pi/2): the window's forward axis (rows) must run north
     ahead = core.grid.cell_at(poses[0, :2] + np.array([0.0, 3 * core.grid.dy]))
     assert inside[0, 6, 3] and flat[0, 6, 3] == ahead
+
+
+@pytest.mark.parametrize("rotate", [False, True])
+@pytest.mark.parametrize("seed", range(4))
+def test_the_window_kernel_samples_as_the_numpy_path(seed: int, rotate: bool) -> None:
+    rng = np.random.default_rng(seed)
+    nx, ny = int(rng.integers(3, 60)), int(rng.integers(3, 60))
+    grid = Grid((nx * 61.0, ny * 47.5), (nx, ny))
+    n = int(rng.integers(1, 9))
+    prob = rng.uniform(1e-6, 1.0, (n, grid.n_cells))
+    unc = rng.uniform(0.0, 1.0, (n, grid.n_cells))
+    k = int(rng.integers(0, n + 1))
+    uavs = np.sort(rng.choice(n, k, replace=False))
+    poses = np.column_stack(
+        [
+            rng.uniform(-800.0, grid.size[0] + 800.0, k),
+            rng.uniform(-800.0, grid.size[1] + 800.0, k),
+            rng.uniform(-7.0, 7.0, k),
+        ]
+    )
+    if k:
+        poses[0, :2] = [61.0 * 2, 47.5 * 3]  # on a cell corner
+    sampler = WindowSampler(grid, int(rng.choice([1, 5, 21])), rotate)
+    ref = sampler.sample(prob, unc, uavs, poses)
+    got = sampler.sample(prob, unc, uavs, poses, kernel=True)
+    assert got.dtype == ref.dtype and got.shape == ref.shape
+    assert np.array_equal(got, ref)
 
 
 def test_observations_do_not_read_the_ground_truth() -> None:

@@ -29,7 +29,12 @@ from crsaet.config import (
     Scenario,
 )
 from crsaet.env.config import ActionKind, EnvConfig
-from crsaet.env.observations import WindowSampler, neighbour_features, own_features
+from crsaet.env.observations import (
+    WindowSampler,
+    neighbour_features,
+    own_features,
+    window_kernel,
+)
 from crsaet.env.safety import GuardOutcome, SafetyLayer
 from crsaet.planning.separation import SeparationGuard
 from crsaet.scenarios import resolve
@@ -102,9 +107,10 @@ class SearchCore:
         self.turns = np.linspace(-self.max_turn, self.max_turn, config.n_turns)
         r = sc.uav.sensor_radius
         self.footprint_cells = max(np.pi * r * r / (self.grid.dx * self.grid.dy), 1.0)
-        # the compiled kernels of sensing and fusion, loaded or compiled now, not in a step
+        # the compiled kernels (sensing, fusion, windows), loaded or compiled now, not in a step
         fusion.load_kernel()
         footprint_kernel()
+        window_kernel()
         self.mission: Mission | None = None
         self.know: Knowledge | None = None
         self.last = StepRecord()
@@ -314,7 +320,9 @@ class SearchCore:
         nb, mask = neighbour_features(know, sc.uav.comm_radius, self.config.max_neighbours)
         return {
             "own": own_features(know, sc.area.size),
-            "belief": self.sampler.sample(m.beliefs.prob, m.beliefs.unc, ids, know.poses),
+            "belief": self.sampler.sample(
+                m.beliefs.prob, m.beliefs.unc, ids, know.poses, kernel=True
+            ),
             "neighbours": nb,
             "neighbours_mask": mask,
             "found": np.asarray(know.found, dtype=np.int8),

@@ -21,6 +21,10 @@ is never read.
 
 from __future__ import annotations
 
+import functools
+from collections.abc import Callable
+from typing import Any
+
 import numpy as np
 from numpy.typing import NDArray
 
@@ -96,8 +100,32 @@ class WindowSampler:
         unc: NDArray[np.float64],
         uavs: NDArray[np.int64],
         poses: NDArray[np.float64],
+        *,
+        kernel: bool = False,
     ) -> F32:
-        """``(k, 2, W, W)`` windows of the maps of ``uavs`` around their ``poses``."""
+        """``(k, 2, W, W)`` windows of the maps of ``uavs`` around their ``poses``.
+
+        ``kernel``: gather by the compiled :func:`window_kernel` (the same values).
+        """
+        if kernel:
+            g = self.grid
+            out = np.empty((uavs.size, 2, self.window, self.window), dtype=np.float32)
+            psi = poses[:, 2]
+            window_kernel()(
+                np.ascontiguousarray(prob),
+                np.ascontiguousarray(unc),
+                np.ascontiguousarray(uavs, dtype=np.int64),
+                np.ascontiguousarray(poses[:, :2]),
+                np.cos(psi),
+                np.sin(psi),
+                self.rotate,
+                g.dx,
+                g.dy,
+                g.nx,
+                g.ny,
+                out,
+            )
+            return out
         flat, inside = self.indices(poses)
         keys = flat + (uavs * prob.shape[1])[:, None, None]
         out = np.empty((uavs.size, 2, self.window, self.window), dtype=np.float32)
@@ -105,6 +133,60 @@ class WindowSampler:
         out[:, 1] = unc.reshape(-1).take(keys)
         out *= inside[:, None]
         return out
+
+
+@functools.cache
+def window_kernel() -> Callable[..., Any]:
+    """The compiled windows of :meth:`WindowSampler.sample`: ``(prob, unc, uavs, xy, cos psi,
+    sin psi, rotate, dx, dy, nx, ny, out)`` fills ``out`` ``(k, 2, W, W)`` with the values of
+    the numpy path (the same cell of each sample, by the same operations without
+    ``fastmath``; float32 by rounding; zeros outside the area). numba is imported, and the
+    kernel loaded or compiled, on first use.
+    """
+    import numba
+
+    @numba.njit(cache=True, nogil=True)
+    def windows(
+        prob: Any,
+        unc: Any,
+        uavs: Any,
+        xy: Any,
+        cos: Any,
+        sin: Any,
+        rotate: bool,
+        dx: float,
+        dy: float,
+        nx: int,
+        ny: int,
+        out: Any,
+    ) -> None:  # pragma: no cover - compiled
+        w = out.shape[2]
+        h = w // 2
+        for u in range(uavs.shape[0]):
+            x, y = xy[u, 0], xy[u, 1]
+            c, s = cos[u], sin[u]
+            col0 = np.int64(np.floor(x / dx)) - h
+            row0 = np.int64(np.floor(y / dy)) - h
+            pu, uu = prob[uavs[u]], unc[uavs[u]]
+            for a in range(w):
+                for b in range(w):
+                    if rotate:
+                        # sample (a, b): a cells along the heading, b to its right
+                        fwd = (a - h) * dx
+                        left = -((b - h) * dy)
+                        ix = np.int64(np.floor((x + c * fwd - s * left) / dx))
+                        iy = np.int64(np.floor((y + s * fwd + c * left) / dy))
+                    else:
+                        ix, iy = col0 + b, row0 + a
+                    if 0 <= ix < nx and 0 <= iy < ny:
+                        m = iy * nx + ix
+                        out[u, 0, a, b] = pu[m]
+                        out[u, 1, a, b] = uu[m]
+                    else:
+                        out[u, 0, a, b] = 0.0
+                        out[u, 1, a, b] = 0.0
+
+    return windows  # type: ignore[no-any-return]
 
 
 def neighbour_features(
