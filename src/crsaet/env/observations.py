@@ -186,6 +186,10 @@ def window_kernel() -> Callable[..., Any]:
                         out[u, 0, a, b] = 0.0
                         out[u, 1, a, b] = 0.0
 
+    # the first call loads (or compiles) the machine code: here, not in an env step
+    one, ids = np.zeros((1, 1)), np.zeros(1, dtype=np.int64)
+    out = np.empty((1, 2, 1, 1), dtype=np.float32)
+    windows(one, one, ids, np.zeros((1, 2)), one[0], one[0], True, 1.0, 1.0, 1, 1, out)
     return windows  # type: ignore[no-any-return]
 
 

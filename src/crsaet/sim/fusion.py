@@ -154,4 +154,7 @@ def load_kernel() -> Callable[..., Any]:
                     seen[c] = False
         return keys[:out], sums[:out]
 
+    # the first call loads (or compiles) the machine code: here, not in a mission's step
+    one = np.zeros(1, dtype=np.int64)
+    keys_and_sums(one, np.zeros(1, dtype=np.bool_), one, one + 1, one, one, 1, 0.0, 0.0)
     return keys_and_sums  # type: ignore[no-any-return]

@@ -138,4 +138,6 @@ def footprint_kernel() -> Callable[..., Any]:
                         n += 1
         return flat[:n], counts, occupied[:n]
 
+    # the first call loads (or compiles) the machine code: here, not in a mission's step
+    footprints(np.zeros((1, 2)), 1.0, 1.0, 1.0, 1, 1, np.zeros(1, dtype=np.int64))
     return footprints  # type: ignore[no-any-return]
