@@ -28,7 +28,7 @@ import crsaet.env.core as core
 import crsaet.env.parallel as parallel
 import crsaet.env.safety as safety
 import crsaet.sim.engine as engine
-import crsaet.sim.fusion as fusion
+import crsaet.sim.kernels as kernels
 import crsaet.world.world as world
 from crsaet.bench import ENV_SIZES, env_scenario
 from crsaet.env import parallel_env
@@ -43,9 +43,10 @@ PARTS: list[tuple[Any, str, str]] = [
     (world, "observe", "sensing"),
     (comms.Exchange, "deliver", "exchange"),
     (maps.BeliefMaps, "fuse", "fusion"),
-    (fusion, "fuse", "fusion"),
+    (kernels, "fuse", "fusion"),
     (engine.Mission, "_detection_check", "detection check"),
     (engine, "separation_stats", "separation metric"),
+    (kernels, "separation_stats", "separation metric"),
     (engine.Mission, "start_step", "start_step"),
     (core.SearchCore, "_record", "reward terms"),
     (core.SearchCore, "observations", "observations"),

@@ -38,11 +38,10 @@ from crsaet.env.observations import (
 from crsaet.env.safety import GuardOutcome, SafetyLayer
 from crsaet.planning.separation import SeparationGuard
 from crsaet.scenarios import resolve
-from crsaet.sim import fusion
+from crsaet.sim import kernels
 from crsaet.sim.engine import Decision, Mission, StepOutcome
 from crsaet.sim.methods import get_method
 from crsaet.sim.metrics import MissionResult
-from crsaet.world.sensor import footprint_kernel
 
 F64 = NDArray[np.float64]
 
@@ -107,9 +106,9 @@ class SearchCore:
         self.turns = np.linspace(-self.max_turn, self.max_turn, config.n_turns)
         r = sc.uav.sensor_radius
         self.footprint_cells = max(np.pi * r * r / (self.grid.dx * self.grid.dy), 1.0)
-        # the compiled kernels (sensing, fusion, windows), loaded or compiled now, not in a step
-        fusion.load_kernel()
-        footprint_kernel()
+        # the compiled kernels (the engine's, the windows'), loaded or compiled now, not in
+        # the first steps
+        kernels.load()
         window_kernel()
         self.mission: Mission | None = None
         self.know: Knowledge | None = None

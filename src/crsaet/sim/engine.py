@@ -43,7 +43,7 @@ from crsaet.config import (
 )
 from crsaet.errors import InvariantError
 from crsaet.planning.problem import PlanningContext, PlanningResult
-from crsaet.sim import fusion
+from crsaet.sim import kernels as compiled
 from crsaet.sim.methods import Stages, build_stages
 from crsaet.sim.metrics import (
     MetricsAccumulator,
@@ -134,9 +134,11 @@ class Mission:
     ) -> None:
         self.scenario = scenario
         self.kernels = kernels
-        """Sensing and fusion by their compiled kernels (:func:`crsaet.sim.fusion.fuse`,
-        :func:`crsaet.world.sensor.footprint_kernel`): the same values, bit for bit, for
-        the cost of importing numba once per process (the environments use them)."""
+        """Sensing, fusion, the separation metric and the detection check by their compiled
+        kernels (:mod:`crsaet.sim.kernels`): the same values, bit for bit, for the cost of
+        importing numba once per process (the environments use them)."""
+        if kernels:
+            compiled.load()
         self.method = method.with_overrides(scenario.method)
         self.seed = int(seed)
         self.max_steps = int(max_steps if max_steps is not None else scenario.max_steps)
@@ -358,7 +360,10 @@ class Mission:
         acc.path_length[ws.flew] += sc.step_distance
         closest = np.full(sc.n_uavs, np.inf)
         if ws.flew.sum() >= 2:
-            sep = separation_stats(paths[ws.flew][:, :, :2], fleet.safe_distance)
+            if self.kernels:
+                sep = compiled.separation_stats(paths, np.flatnonzero(ws.flew), fleet.safe_distance)
+            else:
+                sep = separation_stats(paths[ws.flew][:, :, :2], fleet.safe_distance)
             acc.min_sep = min(acc.min_sep, sep.min_distance)
             acc.separation_violations += sep.below
             closest[ws.flew] = sep.closest
@@ -367,7 +372,7 @@ class Mission:
         nbrs = neighbour_graph(w.uav_poses[:, :2], w.uav_active, fleet.comm_radius)
         self._links = nbrs
         received = self.exchange.deliver(obs, nbrs, w.uav_active, k, self.rng["comms"])
-        fuse = partial(fusion.fuse, self.beliefs) if self.kernels else self.beliefs.fuse
+        fuse = partial(compiled.fuse, self.beliefs) if self.kernels else self.beliefs.fuse
         fuse(
             received,
             w.uav_active,
@@ -481,6 +486,15 @@ class Mission:
         newly = np.zeros(sc.n_targets, dtype=bool)
         if not candidates.any() or not w.uav_active.any():
             return newly
+        if self.kernels:
+            return compiled.confirmed(
+                self.beliefs.prob,
+                w.uav_active,
+                candidates,
+                w.targets.position,
+                self.grid,
+                sc.uav.confirm_threshold,
+            )
         cells = self.grid.cell_at(w.targets.position)
         prob = self.beliefs.prob[np.ix_(np.flatnonzero(w.uav_active), cells)]
         newly = candidates & np.any(prob >= sc.uav.confirm_threshold, axis=0)

@@ -1,0 +1,289 @@
+"""The engine's compiled kernels: Bayes fusion, the separation metric, the detection check.
+
+Each gives the values of its numpy reference bit for bit (``tests/sim/test_kernels.py``):
+the same floating-point operations in the same order, without ``fastmath`` (no
+reassociation, no fused multiply-add); the transcendental functions stay in numpy. A
+:class:`~crsaet.sim.engine.Mission` built with ``kernels=True`` (the environments) uses
+them; each is compiled on first use, cached on disk, and its loader makes a first call so
+that the machine code is loaded with it, not in a mission's step.
+
+**Fusion.** :meth:`BeliefMaps.fuse <crsaet.belief.maps.BeliefMaps.fuse>` is the reference:
+it gathers the (UAV, cell) keys of every reading the active UAVs apply, in the order
+received, sorts their distinct set (``np.unique``) and sums each key's log-likelihood
+ratios in that order (``np.bincount``), then updates the touched cells in log-odds and
+decays chi. :func:`fuse` gives the same keys and sums by one compiled pass per receiving
+UAV (a scratch map of the sums from 0.0, added to in the order received; the touched cells
+in increasing order), then runs the reference's own numpy update on them (``log``,
+``log1p`` and ``tanh`` of numpy differ from the C library's in the last bits).
+
+**Separation metric.** :func:`separation_stats` is
+:func:`crsaet.sim.metrics.separation_stats` (``sqrt(dx^2 + dy^2)``, as ``np.linalg.norm``
+computes it, for every pair and sample).
+
+**Detection check.** :func:`confirmed` is the engine's ``_detection_check``: the cell of
+each candidate target (``Grid.cell_at``) and whether some active UAV's map holds
+``p >= delta_p`` there.
+"""
+
+from __future__ import annotations
+
+import functools
+from collections.abc import Callable, Sequence
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from crsaet.belief.maps import P_MAX, P_MIN, BeliefMaps, log_likelihood_ratio, logit, sigmoid
+from crsaet.geometry.grid import Grid
+from crsaet.sim.metrics import StepSeparation
+from crsaet.world.sensor import Observation, footprint_kernel
+
+
+def load() -> None:
+    """Load (or compile) the engine's kernels and the world's sensing kernel now."""
+    fusion_kernel()
+    separation_kernel()
+    detection_kernel()
+    footprint_kernel()
+
+
+def fuse(
+    maps: BeliefMaps,
+    received: Sequence[Sequence[Observation]],
+    active: NDArray[np.bool_],
+    detection_prob: float,
+    false_alarm_prob: float,
+    eta: float,
+) -> None:
+    """:meth:`BeliefMaps.fuse` of ``maps`` (same arguments, same values), by the kernel."""
+    l1 = log_likelihood_ratio(detection_prob, false_alarm_prob, True)
+    l0 = log_likelihood_ratio(detection_prob, false_alarm_prob, False)
+    keep = 1.0 - eta
+    if not (maps.prob.flags.c_contiguous and maps.unc.flags.c_contiguous):
+        maps.prob = np.ascontiguousarray(maps.prob)
+        maps.unc = np.ascontiguousarray(maps.unc)
+    n_cells = maps.prob.shape[1]
+    rows = np.flatnonzero(active)
+    index: dict[int, int] = {}
+    distinct: list[Observation] = []
+    pair_row: list[int] = []
+    pair_obs: list[int] = []
+    for i in rows.tolist():
+        for o in received[i]:
+            j = index.setdefault(id(o), len(distinct))
+            if j == len(distinct):
+                distinct.append(o)
+            pair_row.append(i)
+            pair_obs.append(j)
+    if distinct:
+        sizes = np.array([o.cells.size for o in distinct], dtype=np.int64)
+        cells = np.concatenate([o.cells for o in distinct]).astype(np.int64, copy=False)
+        readings = np.concatenate([o.readings for o in distinct])
+        idx, delta = fusion_kernel()(
+            cells,
+            readings,
+            np.cumsum(sizes) - sizes,
+            sizes,
+            np.asarray(pair_row, dtype=np.int64),
+            np.asarray(pair_obs, dtype=np.int64),
+            n_cells,
+            l1,
+            l0,
+        )
+    else:
+        idx = np.empty(0, dtype=np.int64)
+    # from here on, the reference's operations on the same keys and sums
+    if idx.size:
+        prob = maps.prob.reshape(-1)
+        p = np.minimum(np.maximum(prob[idx], P_MIN), P_MAX)
+        prob[idx] = np.minimum(np.maximum(sigmoid(logit(p) + delta), P_MIN), P_MAX)
+        unc = maps.unc.reshape(-1)
+        seen = unc[idx] * eta
+    if rows.size == maps.unc.shape[0]:
+        maps.unc *= keep
+    else:
+        for i in rows.tolist():
+            maps.unc[i] *= keep
+    if idx.size:
+        unc[idx] = seen
+
+
+@functools.cache
+def fusion_kernel() -> Callable[..., Any]:
+    """The compiled keys and sums of :func:`fuse` (numba is imported on first use)."""
+    import numba
+
+    @numba.njit(cache=True, nogil=True)
+    def keys_and_sums(
+        cells: Any,
+        readings: Any,
+        first: Any,
+        sizes: Any,
+        pair_row: Any,
+        pair_obs: Any,
+        n_cells: int,
+        l1: float,
+        l0: float,
+    ) -> tuple[Any, Any]:  # pragma: no cover - compiled
+        n_pairs = pair_row.shape[0]
+        total = 0
+        for q in range(n_pairs):
+            total += sizes[pair_obs[q]]
+        keys = np.empty(total, dtype=np.int64)
+        sums = np.empty(total, dtype=np.float64)
+        acc = np.zeros(n_cells, dtype=np.float64)
+        seen = np.zeros(n_cells, dtype=np.bool_)
+        touched = np.empty(total, dtype=np.int64)
+        out = 0
+        q = 0
+        while q < n_pairs:
+            row = pair_row[q]
+            n_touched = 0
+            lo, hi = n_cells, -1
+            # every pair of this receiver, in the order received
+            while q < n_pairs and pair_row[q] == row:
+                o = pair_obs[q]
+                a = first[o]
+                for t in range(a, a + sizes[o]):
+                    c = cells[t]
+                    if not seen[c]:
+                        seen[c] = True
+                        touched[n_touched] = c
+                        n_touched += 1
+                        lo = min(lo, c)
+                        hi = max(hi, c)
+                    acc[c] += l1 if readings[t] else l0
+                q += 1
+            base = row * n_cells
+            if hi - lo < 16 * n_touched:  # the touched cells in order: scan their range
+                for c in range(lo, hi + 1):
+                    if seen[c]:
+                        keys[out] = base + c
+                        sums[out] = acc[c]
+                        out += 1
+                        acc[c] = 0.0
+                        seen[c] = False
+            else:  # sparse over a large map: sort them
+                mine = np.sort(touched[:n_touched])
+                for t in range(n_touched):
+                    c = mine[t]
+                    keys[out] = base + c
+                    sums[out] = acc[c]
+                    out += 1
+                    acc[c] = 0.0
+                    seen[c] = False
+        return keys[:out], sums[:out]
+
+    # the first call loads (or compiles) the machine code: here, not in a mission's step
+    one = np.zeros(1, dtype=np.int64)
+    keys_and_sums(one, np.zeros(1, dtype=np.bool_), one, one + 1, one, one, 1, 0.0, 0.0)
+    return keys_and_sums  # type: ignore[no-any-return]
+
+
+def separation_stats(
+    paths: NDArray[np.float64], flew: NDArray[np.intp], distance: float
+) -> StepSeparation:
+    """:func:`crsaet.sim.metrics.separation_stats` of ``paths[flew][:, :, :2]`` (``flew``:
+    the indices of at least two UAVs; ``paths`` ``(n, S + 1, >= 2)``), by the kernel."""
+    low, below, closest = separation_kernel()(
+        np.ascontiguousarray(paths, dtype=np.float64), flew.astype(np.int64), float(distance)
+    )
+    return StepSeparation(float(low), int(below), closest)
+
+
+@functools.cache
+def separation_kernel() -> Callable[..., Any]:
+    """The compiled separation metric (numba is imported on first use)."""
+    import numba
+
+    @numba.njit(cache=True, nogil=True)
+    def separation(
+        paths: Any, flew: Any, distance: float
+    ) -> tuple[float, int, Any]:  # pragma: no cover - compiled
+        n = flew.shape[0]
+        samples = paths.shape[1]
+        closest = np.full(n, np.inf)
+        low = np.inf
+        below = 0
+        for a in range(n):
+            pa = paths[flew[a]]
+            for b in range(a + 1, n):
+                pb = paths[flew[b]]
+                pair = np.inf
+                for t in range(samples):
+                    dx = pa[t, 0] - pb[t, 0]
+                    dy = pa[t, 1] - pb[t, 1]
+                    d = np.sqrt(dx * dx + dy * dy)
+                    pair = min(pair, d)
+                    if t > 0 and d < distance:
+                        below += 1
+                low = min(low, pair)
+                closest[a] = min(closest[a], pair)
+                closest[b] = min(closest[b], pair)
+        return low, below, closest
+
+    separation(np.zeros((2, 1, 2)), np.arange(2), 1.0)
+    return separation  # type: ignore[no-any-return]
+
+
+def confirmed(
+    prob: NDArray[np.float64],
+    active: NDArray[np.bool_],
+    candidates: NDArray[np.bool_],
+    positions: NDArray[np.float64],
+    grid: Grid,
+    threshold: float,
+) -> NDArray[np.bool_]:
+    """The candidate targets whose cell (``grid.cell_at(positions)``) some active UAV's
+    ``prob`` row holds at ``>= threshold``, by the kernel."""
+    return np.asarray(
+        detection_kernel()(
+            np.ascontiguousarray(prob),
+            np.flatnonzero(active),
+            candidates,
+            np.ascontiguousarray(positions, dtype=np.float64).reshape(-1, 2),
+            grid.dx,
+            grid.dy,
+            grid.nx,
+            grid.ny,
+            float(threshold),
+        )
+    )
+
+
+@functools.cache
+def detection_kernel() -> Callable[..., Any]:
+    """The compiled detection check (numba is imported on first use)."""
+    import numba
+
+    @numba.njit(cache=True, nogil=True)
+    def detection(
+        prob: Any,
+        rows: Any,
+        candidates: Any,
+        xy: Any,
+        dx: float,
+        dy: float,
+        nx: int,
+        ny: int,
+        threshold: float,
+    ) -> Any:  # pragma: no cover - compiled
+        out = np.zeros(candidates.shape[0], dtype=np.bool_)
+        for j in range(candidates.shape[0]):
+            if not candidates[j]:
+                continue
+            ix = min(max(np.int64(np.floor(xy[j, 0] / dx)), 0), nx - 1)
+            iy = min(max(np.int64(np.floor(xy[j, 1] / dy)), 0), ny - 1)
+            m = iy * nx + ix
+            for i in rows:
+                if prob[i, m] >= threshold:
+                    out[j] = True
+                    break
+        return out
+
+    one = np.ones(1, dtype=np.bool_)
+    detection(
+        np.zeros((1, 1)), np.zeros(1, dtype=np.int64), one, np.zeros((1, 2)), 1.0, 1.0, 1, 1, 0.5
+    )
+    return detection  # type: ignore[no-any-return]
