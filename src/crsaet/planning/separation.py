@@ -194,6 +194,10 @@ class SeparationRound:
         """The last candidates :meth:`margins` sampled: UAV, commands, paths, centres."""
         self._primed: dict[int, tuple[float, F64, F64]] = {}
         """Per UAV, a single command's paths sampled ahead by :meth:`prime`."""
+        self._to_prime: tuple[NDArray[np.intp], F64] | None = None
+        """The commands :meth:`prime` was given, until their plans are first needed."""
+        self._free: list[int] = []
+        """UAVs :meth:`commit_unhindered` committed (their plans written once sampled)."""
         self._zone: ZoneGuard | None = None
         self._zone_near: NDArray[np.bool_] | None = None
 
@@ -224,6 +228,7 @@ class SeparationRound:
     @property
     def step(self) -> F64:
         """``(n, S + 1, 2)`` the committed steps (fallback until a UAV commits)."""
+        self._sample_primed()
         if self._step is None:
             self._fallback_plans()
         assert self._step is not None
@@ -232,6 +237,7 @@ class SeparationRound:
     @property
     def centre(self) -> F64:
         """``(n, 2)`` the committed loiter centres after the step."""
+        self._sample_primed()
         if self._centre is None:
             self._fallback_plans()
         assert self._centre is not None
@@ -242,8 +248,20 @@ class SeparationRound:
 
         A row of a batch of paths equals the path computed alone (elementwise operations),
         so priming changes no result, only the number of array calls. Before any plan is
-        sampled, the fleet's fallback plans are sampled in the same batch.
+        sampled, the fleet's fallback plans are sampled in the same batch. The batch is
+        sampled when a plan is first needed: a round whose UAVs are all unhindered
+        (:meth:`commit_unhindered`) reads none and samples none.
         """
+        self._to_prime = (uavs, commands)
+        self._primed = {}
+
+    def _sample_primed(self) -> None:
+        """Sample the primed batch (:meth:`prime`) if it is pending, and write the plans of
+        the UAVs committed unhindered."""
+        if self._to_prime is None:
+            return
+        uavs, commands = self._to_prime
+        self._to_prime = None
         n = self.poses.shape[0]
         if self._step is None:
             step, centres = self._fallback_plans(self.poses[uavs], commands)
@@ -254,6 +272,11 @@ class SeparationRound:
             i: (float(commands[r]), path[r : r + 1], centres[:, r : r + 1])
             for r, i in enumerate(uavs.tolist())
         }
+        assert self._step is not None and self._centre is not None
+        for i in self._free:
+            _, p, c = self._primed[i]
+            self._step[i] = p[0]
+            self._centre[i] = c[0, 0]
 
     def commit_unhindered(self, zone: ZoneGuard, uavs: NDArray[np.intp]) -> NDArray[np.bool_]:
         """Commit at once the primed commands of the UAVs nothing can hinder.
@@ -270,10 +293,9 @@ class SeparationRound:
         free &= ~self.near[:, uavs].any(axis=0)
         if not self._all_delivered:
             free &= ~(self.notify[uavs] & ~self.delivered[uavs]).any(axis=1)
+        assert self._to_prime is not None, "commit_unhindered needs primed commands"
         for i in uavs[free].tolist():
-            _, path, centres = self._primed[i]
-            self.step[i] = path[0]
-            self.centre[i] = centres[0, 0]
+            self._free.append(i)  # its plan, the primed one, is written once sampled
             g.direction[i] = 0
         return free
 
@@ -314,6 +336,7 @@ class SeparationRound:
         self._tried = None
         if others.size == 0:
             return np.full((2, m), np.inf), np.full(m, np.inf)
+        self._sample_primed()
         primed = self._primed.get(i)
         if m == 1 and primed is not None and primed[0] == commands[0]:
             path, centres = primed[1], primed[2]
@@ -341,6 +364,7 @@ class SeparationRound:
         g = self.guard
         assert g.direction is not None
         tried = self._tried
+        self._sample_primed()
         primed = self._primed.get(i)
         if tried is not None and tried[0] == i and tried[1] is commands:
             path, centres = tried[2][c], tried[3][direction, c]
