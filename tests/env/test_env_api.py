@@ -11,8 +11,9 @@ from gymnasium.utils.env_checker import check_env
 from pettingzoo.test import parallel_api_test, parallel_seed_test
 
 import crsaet.env
+from crsaet.belief.knowledge import Knowledge
 from crsaet.env import ENV_ID, parallel_env
-from crsaet.env.observations import WindowSampler
+from crsaet.env.observations import WindowSampler, neighbour_features
 from crsaet.errors import MethodError
 from crsaet.geometry.grid import Grid
 
@@ -110,6 +111,23 @@ def test_the_window_kernel_samples_as_the_numpy_path(seed: int, rotate: bool) ->
     got = sampler.sample(prob, unc, uavs, poses, kernel=True)
     assert got.dtype == ref.dtype and got.shape == ref.shape
     assert np.array_equal(got, ref)
+
+
+@pytest.mark.parametrize("seed", range(8))
+def test_the_neighbour_kernel_gives_the_numpy_features(seed: int) -> None:
+    rng = np.random.default_rng(seed)
+    n = int(rng.integers(1, 10))
+    poses = np.column_stack([rng.uniform(0.0, 3000.0, (n, 2)), rng.uniform(-7.0, 7.0, n)])
+    if n > 2:
+        poses[2, :2] = 2.0 * poses[0, :2] - poses[1, :2]  # a tie in distance to UAV 0
+    graph = rng.random((n, n)) < 0.6
+    graph = graph & graph.T & ~np.eye(n, dtype=bool)
+    know = Knowledge(step=0, poses=poses, active=np.ones(n, dtype=bool), neighbours=graph)
+    for slots in (0, 1, 3, 6, 12):
+        ref = neighbour_features(know, 2000.0, slots)
+        got = neighbour_features(know, 2000.0, slots, kernel=True)
+        for a, b in zip(got, ref, strict=True):
+            assert a.dtype == b.dtype and np.array_equal(a, b)
 
 
 def test_observations_do_not_read_the_ground_truth() -> None:

@@ -32,6 +32,7 @@ from crsaet.env.config import ActionKind, EnvConfig
 from crsaet.env.observations import (
     WindowSampler,
     neighbour_features,
+    neighbour_kernel,
     own_features,
     window_kernel,
 )
@@ -110,6 +111,7 @@ class SearchCore:
         # the first steps
         kernels.load()
         window_kernel()
+        neighbour_kernel()
         self.mission: Mission | None = None
         self.know: Knowledge | None = None
         self.last = StepRecord()
@@ -316,7 +318,9 @@ class SearchCore:
         know = self.know if self.know is not None else m.knowledge(m.step)
         sc = self.scenario
         ids = np.arange(self.n_uavs)
-        nb, mask = neighbour_features(know, sc.uav.comm_radius, self.config.max_neighbours)
+        nb, mask = neighbour_features(
+            know, sc.uav.comm_radius, self.config.max_neighbours, kernel=True
+        )
         return {
             "own": own_features(know, sc.area.size),
             "belief": self.sampler.sample(
