@@ -23,7 +23,8 @@ def neighbour_graph(
     xy: NDArray[np.float64], active: NDArray[np.bool_], radius: float
 ) -> NDArray[np.bool_]:
     """Adjacency ``(n, n)`` of active UAVs within ``radius`` [m] of each other, no loops."""
-    d = np.linalg.norm(xy[:, None, :] - xy[None, :, :], axis=-1)
+    r = xy[:, None, :] - xy[None, :, :]
+    d = np.sqrt(np.add.reduce(r * r, axis=-1))  # np.linalg.norm's computation, less overhead
     adj = (d <= radius) & active[:, None] & active[None, :]
     np.fill_diagonal(adj, False)
     return np.asarray(adj)

@@ -159,7 +159,8 @@ def segment_origin_distance(a: F64, b: F64) -> F64:
     uu = np.einsum("...k,...k->...", u, u)
     t = -np.einsum("...k,...k->...", a, u) / np.where(uu > 0.0, uu, 1.0)
     t = np.clip(t, 0.0, 1.0)
-    return np.asarray(np.linalg.norm(a + t[..., None] * u, axis=-1))
+    p = a + t[..., None] * u
+    return np.asarray(np.sqrt(np.add.reduce(p * p, axis=-1)))  # np.linalg.norm's computation
 
 
 class SeparationRound:
@@ -178,7 +179,8 @@ class SeparationRound:
         self.poses = poses
         self.active = active
         n = poses.shape[0]
-        dist = np.linalg.norm(poses[:, None, :2] - poses[None, :, :2], axis=-1)
+        r = poses[:, None, :2] - poses[None, :, :2]
+        dist = np.sqrt(np.add.reduce(r * r, axis=-1))  # np.linalg.norm's computation
         pair = neighbours & active[:, None] & active[None, :] & ~np.eye(n, dtype=bool)
         self.near = pair & (dist <= guard.conflict_range)
         self.notify = pair & (dist <= guard.notify_range)
@@ -347,7 +349,8 @@ class SeparationRound:
         rel = path[:, None, :, :] - self.step[others][None]  # (m, J, S + 1, 2)
         steps = segment_origin_distance(rel[:, :, :-1], rel[:, :, 1:]).min(axis=(1, 2))
         steps -= 2.0 * g.sagitta + g.distance
-        gap = np.linalg.norm(centres[:, :, None, :] - self.centre[others][None, None], axis=-1)
+        r = centres[:, :, None, :] - self.centre[others][None, None]
+        gap = np.sqrt(np.add.reduce(r * r, axis=-1))  # np.linalg.norm's computation
         circles = gap.min(axis=-1) - 2.0 * g.circle - g.distance  # (2, m)
         return np.asarray(np.minimum(steps[None, :], circles)), np.asarray(steps)
 

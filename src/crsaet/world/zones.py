@@ -40,7 +40,8 @@ def segment_distance(
     t = np.where(denom > 0.0, np.sum(ao * ab, axis=-1) / np.where(denom > 0, denom, 1.0), 0.0)
     t = np.minimum(np.maximum(t, 0.0), 1.0)  # np.clip, cheaper
     foot = a[..., None, :] + t[..., None] * ab
-    return np.asarray(np.linalg.norm(centers - foot, axis=-1))
+    r = centers - foot
+    return np.asarray(np.sqrt(np.add.reduce(r * r, axis=-1)))  # np.linalg.norm's computation
 
 
 def clearance(
@@ -57,5 +58,6 @@ def clearance(
     """
     if centers.shape[0] == 0:
         return np.full(points.shape[:-2], np.inf)
-    d = np.linalg.norm(points[..., :, None, :] - centers, axis=-1) - radius
+    r = points[..., :, None, :] - centers
+    d = np.sqrt(np.add.reduce(r * r, axis=-1)) - radius  # np.linalg.norm's computation
     return np.asarray(d.min(axis=(-1, -2)))
