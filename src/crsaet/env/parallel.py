@@ -123,20 +123,21 @@ class ParallelSearchEnv(RenderedEpisode, ParallelEnv):
         given = [a for a in self.agents if a in actions]
         turns = np.zeros(n)
         if given:
-            raw = np.array([np.asarray(actions[a]).reshape(-1)[0] for a in given])
+            raw = np.array([np.ravel(actions[a])[0] for a in given])
             turns[[self._index[a] for a in given]] = core.commands(raw)
         core.step(turns)
-        active = core.active
-        rewards_all = core.rewards()
+        active = core.active.tolist()
+        rewards_all = core.rewards().tolist()
         done = core.terminated
-        trunc = core.truncated
+        trunc = bool(core.truncated)
         acting = list(self.agents)
+        index = [self._index[a] for a in acting]
         obs = self._observe(acting)
-        rewards = {a: float(rewards_all[self._index[a]]) for a in acting}
-        terminations = {a: bool(done or not active[self._index[a]]) for a in acting}
-        truncations = {a: bool(trunc) for a in acting}
+        rewards = {a: rewards_all[i] for a, i in zip(acting, index, strict=True)}
+        terminations = {a: bool(done or not active[i]) for a, i in zip(acting, index, strict=True)}
+        truncations = dict.fromkeys(acting, trunc)
         per_uav = core.uav_infos()
-        infos = {a: per_uav[self._index[a]] for a in acting}
+        infos = {a: per_uav[i] for a, i in zip(acting, index, strict=True)}
         self.agents = [a for a in acting if not (terminations[a] or truncations[a])]
         if self.render_mode == "human":
             self.render()
