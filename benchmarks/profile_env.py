@@ -15,6 +15,7 @@ from __future__ import annotations
 import argparse
 import collections
 import cProfile
+import importlib
 import pstats
 import time
 from collections.abc import Callable
@@ -22,42 +23,45 @@ from typing import Any
 
 import numpy as np
 
-import crsaet.belief.comms as comms
-import crsaet.belief.maps as maps
-import crsaet.env.core as core
-import crsaet.env.parallel as parallel
-import crsaet.env.safety as safety
-import crsaet.sim.engine as engine
-import crsaet.sim.kernels as kernels
-import crsaet.world.world as world
 from crsaet.bench import ENV_SIZES, env_scenario
 from crsaet.env import parallel_env
 from crsaet.scenarios import resolve
 
-PARTS: list[tuple[Any, str, str]] = [
-    (parallel.ParallelSearchEnv, "step", "env.step (all)"),
-    (safety.SafetyLayer, "apply", "safety layer"),
-    (engine.Mission, "advance", "advance (all)"),
-    (world.World, "move_uavs", "UAV flight, zone check"),
-    (world.World, "move_targets", "target motion"),
-    (world, "observe", "sensing"),
-    (comms.Exchange, "deliver", "exchange"),
-    (maps.BeliefMaps, "fuse", "fusion"),
-    (kernels, "fuse", "fusion"),
-    (engine.Mission, "_detection_check", "detection check"),
-    (engine, "separation_stats", "separation metric"),
-    (kernels, "separation_stats", "separation metric"),
-    (engine.Mission, "start_step", "start_step"),
-    (core.SearchCore, "_record", "reward terms"),
-    (core.SearchCore, "observations", "observations"),
+PARTS: list[tuple[str, str, str]] = [
+    ("crsaet.env.parallel:ParallelSearchEnv", "step", "env.step (all)"),
+    ("crsaet.env.safety:SafetyLayer", "apply", "safety layer"),
+    ("crsaet.sim.engine:Mission", "advance", "advance (all)"),
+    ("crsaet.world.world:World", "move_uavs", "UAV flight, zone check"),
+    ("crsaet.world.world:World", "move_targets", "target motion"),
+    ("crsaet.world.world", "observe", "sensing"),
+    ("crsaet.belief.comms:Exchange", "deliver", "exchange"),
+    ("crsaet.belief.maps:BeliefMaps", "fuse", "fusion"),
+    ("crsaet.sim.kernels", "fuse", "fusion"),
+    ("crsaet.sim.engine:Mission", "_detection_check", "detection check"),
+    ("crsaet.sim.engine", "separation_stats", "separation metric"),
+    ("crsaet.sim.kernels", "separation_stats", "separation metric"),
+    ("crsaet.sim.engine:Mission", "start_step", "start_step"),
+    ("crsaet.env.core:SearchCore", "_record", "reward terms"),
+    ("crsaet.env.core:SearchCore", "observations", "observations"),
 ]
-"""(owner, attribute, label) of the timed functions."""
+"""(module[:class], attribute, label) of the timed functions; those the code at hand does
+not have are skipped (so the script also profiles earlier versions)."""
+
+
+def owner(spec: str) -> Any:
+    module, _, cls = spec.partition(":")
+    try:
+        mod = importlib.import_module(module)
+    except ImportError:
+        return None
+    return getattr(mod, cls, None) if cls else mod
 
 
 def timed(totals: collections.Counter[str]) -> None:
     clock = time.process_time
-    for owner, name, label in PARTS:
-        f = getattr(owner, name, None)
+    for spec, name, label in PARTS:
+        obj = owner(spec)
+        f = getattr(obj, name, None)
         if f is None:
             continue
 
@@ -67,7 +71,7 @@ def timed(totals: collections.Counter[str]) -> None:
             totals[_label] += clock() - t
             return r
 
-        setattr(owner, name, g)
+        setattr(obj, name, g)
 
 
 def main() -> None:
