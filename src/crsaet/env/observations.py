@@ -190,7 +190,7 @@ def window_kernel() -> Callable[..., Any]:
     one, ids = np.zeros((1, 1)), np.zeros(1, dtype=np.int64)
     out = np.empty((1, 2, 1, 1), dtype=np.float32)
     windows(one, one, ids, np.zeros((1, 2)), one[0], one[0], True, 1.0, 1.0, 1, 1, out)
-    return windows  # type: ignore[no-any-return]
+    return windows
 
 
 def neighbour_features(
@@ -314,4 +314,4 @@ def neighbour_kernel() -> Callable[..., Any]:
     order, used = np.empty((2, 1), dtype=np.int64), np.empty((2, 1), dtype=np.bool_)
     out = np.zeros((2, 1, 4), dtype=np.float32)
     neighbours(z, np.eye(2, dtype=np.bool_), np.zeros((2, 2, 2)), z[0], z[0], 1.0, order, used, out)
-    return neighbours  # type: ignore[no-any-return]
+    return neighbours

@@ -178,7 +178,7 @@ def fusion_kernel() -> Callable[..., Any]:
     # the first call loads (or compiles) the machine code: here, not in a mission's step
     one = np.zeros(1, dtype=np.int64)
     keys_and_sums(one, np.zeros(1, dtype=np.bool_), one, one + 1, one, one, 1, 0.0, 0.0)
-    return keys_and_sums  # type: ignore[no-any-return]
+    return keys_and_sums
 
 
 def separation_stats(
@@ -224,7 +224,7 @@ def separation_kernel() -> Callable[..., Any]:
         return low, below, closest
 
     separation(np.zeros((2, 1, 2)), np.arange(2), 1.0)
-    return separation  # type: ignore[no-any-return]
+    return separation
 
 
 def confirmed(
@@ -273,8 +273,8 @@ def detection_kernel() -> Callable[..., Any]:
         for j in range(candidates.shape[0]):
             if not candidates[j]:
                 continue
-            ix = min(max(np.int64(np.floor(xy[j, 0] / dx)), 0), nx - 1)
-            iy = min(max(np.int64(np.floor(xy[j, 1] / dy)), 0), ny - 1)
+            ix = min(max(int(np.floor(xy[j, 0] / dx)), 0), nx - 1)
+            iy = min(max(int(np.floor(xy[j, 1] / dy)), 0), ny - 1)
             m = iy * nx + ix
             for i in rows:
                 if prob[i, m] >= threshold:
@@ -286,4 +286,4 @@ def detection_kernel() -> Callable[..., Any]:
     detection(
         np.zeros((1, 1)), np.zeros(1, dtype=np.int64), one, np.zeros((1, 2)), 1.0, 1.0, 1, 1, 0.5
     )
-    return detection  # type: ignore[no-any-return]
+    return detection

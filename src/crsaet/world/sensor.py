@@ -140,4 +140,4 @@ def footprint_kernel() -> Callable[..., Any]:
 
     # the first call loads (or compiles) the machine code: here, not in a mission's step
     footprints(np.zeros((1, 2)), 1.0, 1.0, 1.0, 1, 1, np.zeros(1, dtype=np.int64))
-    return footprints  # type: ignore[no-any-return]
+    return footprints

@@ -115,8 +115,8 @@ def step_targets(
     # the targets are stepped together, row by row the same elementwise operations.
     direction = np.zeros((moving.size, 2))
     if model.evade and uav_xy.shape[0] > 0:
-        r = uav_xy[None, :, :] - new.position[moving][:, None, :]
-        dist = np.sqrt(np.add.reduce(r * r, axis=2))  # np.linalg.norm's computation
+        rel = uav_xy[None, :, :] - new.position[moving][:, None, :]
+        dist = np.sqrt(np.add.reduce(rel * rel, axis=2))  # np.linalg.norm's computation
         near = dist <= new.sense_radius[moving][:, None]
         if model.annulus:
             near &= dist > sensor_radius
