@@ -184,3 +184,33 @@ def test_step_wise_api_refuses_out_of_order_calls() -> None:
         mission.begin()
     with pytest.raises(InvariantError):
         mission.advance(np.zeros(resolve("prediction").n_uavs))
+
+
+def test_the_communication_graph_is_the_fresh_one_at_every_step() -> None:
+    # the engine reuses the exchange's graph for the next step, without the UAVs failed
+    # since: it must equal the graph computed from the poses and the active UAVs
+    from crsaet.belief.comms import neighbour_graph
+
+    sc = resolve("scenario2")  # UAV 4 fails at step 30
+    m = Mission(sc, get_method("sweep"), seed=1, record=False, max_steps=40)
+    m.begin()
+    seen_failure = False
+    while (know := m.start_step()) is not None:
+        w = m.world
+        fresh = neighbour_graph(w.uav_poses[:, :2], w.uav_active, sc.uav.comm_radius)
+        assert np.array_equal(know.neighbours, fresh)
+        seen_failure |= not w.uav_active.all()
+        decision = m.decide()
+        m.advance(decision.plan.commands, decision)
+    assert seen_failure
+
+
+@pytest.mark.parametrize(
+    ("scenario", "method"),
+    [("scenario2", "sweep"), ("multi-entry", "greedy"), ("scenario3", "dhba")],
+)
+def test_a_mission_with_kernels_gives_the_same_result(scenario: str, method: str) -> None:
+    sc = resolve(scenario)
+    a = Mission(sc, fast(method), seed=2, record=False, max_steps=45).run()  # type: ignore[arg-type]
+    b = Mission(sc, fast(method), seed=2, record=False, max_steps=45, kernels=True).run()  # type: ignore[arg-type]
+    assert a.deterministic_dict() == b.deterministic_dict()
