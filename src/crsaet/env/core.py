@@ -29,10 +29,17 @@ from crsaet.config import (
     Scenario,
 )
 from crsaet.env.config import ActionKind, EnvConfig
-from crsaet.env.observations import WindowSampler, neighbour_features, own_features
+from crsaet.env.observations import (
+    WindowSampler,
+    neighbour_features,
+    neighbour_kernel,
+    own_features,
+    window_kernel,
+)
 from crsaet.env.safety import GuardOutcome, SafetyLayer
 from crsaet.planning.separation import SeparationGuard
 from crsaet.scenarios import resolve
+from crsaet.sim import kernels
 from crsaet.sim.engine import Decision, Mission, StepOutcome
 from crsaet.sim.methods import get_method
 from crsaet.sim.metrics import MissionResult
@@ -100,6 +107,11 @@ class SearchCore:
         self.turns = np.linspace(-self.max_turn, self.max_turn, config.n_turns)
         r = sc.uav.sensor_radius
         self.footprint_cells = max(np.pi * r * r / (self.grid.dx * self.grid.dy), 1.0)
+        # the compiled kernels (the engine's, the windows'), loaded or compiled now, not in
+        # the first steps
+        kernels.load()
+        window_kernel()
+        neighbour_kernel()
         self.mission: Mission | None = None
         self.know: Knowledge | None = None
         self.last = StepRecord()
@@ -111,7 +123,12 @@ class SearchCore:
     def reset(self, seed: int, *, record: bool = False) -> Knowledge:
         """Start an episode with ``seed`` (the seed of ``crsaet run``)."""
         self.mission = Mission(
-            self.scenario, self.method, seed, record=record, max_steps=self.max_steps
+            self.scenario,
+            self.method,
+            seed,
+            record=record,
+            max_steps=self.max_steps,
+            kernels=True,
         )
         self.mission.begin()
         planner_guard = getattr(self.mission.stages.planner, "separation", None)
@@ -301,10 +318,14 @@ class SearchCore:
         know = self.know if self.know is not None else m.knowledge(m.step)
         sc = self.scenario
         ids = np.arange(self.n_uavs)
-        nb, mask = neighbour_features(know, sc.uav.comm_radius, self.config.max_neighbours)
+        nb, mask = neighbour_features(
+            know, sc.uav.comm_radius, self.config.max_neighbours, kernel=True
+        )
         return {
             "own": own_features(know, sc.area.size),
-            "belief": self.sampler.sample(m.beliefs.prob, m.beliefs.unc, ids, know.poses),
+            "belief": self.sampler.sample(
+                m.beliefs.prob, m.beliefs.unc, ids, know.poses, kernel=True
+            ),
             "neighbours": nb,
             "neighbours_mask": mask,
             "found": np.asarray(know.found, dtype=np.int8),

@@ -21,6 +21,10 @@ is never read.
 
 from __future__ import annotations
 
+import functools
+from collections.abc import Callable
+from typing import Any
+
 import numpy as np
 from numpy.typing import NDArray
 
@@ -96,8 +100,32 @@ class WindowSampler:
         unc: NDArray[np.float64],
         uavs: NDArray[np.int64],
         poses: NDArray[np.float64],
+        *,
+        kernel: bool = False,
     ) -> F32:
-        """``(k, 2, W, W)`` windows of the maps of ``uavs`` around their ``poses``."""
+        """``(k, 2, W, W)`` windows of the maps of ``uavs`` around their ``poses``.
+
+        ``kernel``: gather by the compiled :func:`window_kernel` (the same values).
+        """
+        if kernel:
+            g = self.grid
+            out = np.empty((uavs.size, 2, self.window, self.window), dtype=np.float32)
+            psi = poses[:, 2]
+            window_kernel()(
+                np.ascontiguousarray(prob),
+                np.ascontiguousarray(unc),
+                np.ascontiguousarray(uavs, dtype=np.int64),
+                np.ascontiguousarray(poses[:, :2]),
+                np.cos(psi),
+                np.sin(psi),
+                self.rotate,
+                g.dx,
+                g.dy,
+                g.nx,
+                g.ny,
+                out,
+            )
+            return out
         flat, inside = self.indices(poses)
         keys = flat + (uavs * prob.shape[1])[:, None, None]
         out = np.empty((uavs.size, 2, self.window, self.window), dtype=np.float32)
@@ -107,10 +135,71 @@ class WindowSampler:
         return out
 
 
+@functools.cache
+def window_kernel() -> Callable[..., Any]:
+    """The compiled windows of :meth:`WindowSampler.sample`: ``(prob, unc, uavs, xy, cos psi,
+    sin psi, rotate, dx, dy, nx, ny, out)`` fills ``out`` ``(k, 2, W, W)`` with the values of
+    the numpy path (the same cell of each sample, by the same operations without
+    ``fastmath``; float32 by rounding; zeros outside the area). numba is imported, and the
+    kernel loaded or compiled, on first use.
+    """
+    import numba
+
+    @numba.njit(cache=True, nogil=True)
+    def windows(
+        prob: Any,
+        unc: Any,
+        uavs: Any,
+        xy: Any,
+        cos: Any,
+        sin: Any,
+        rotate: bool,
+        dx: float,
+        dy: float,
+        nx: int,
+        ny: int,
+        out: Any,
+    ) -> None:  # pragma: no cover - compiled
+        w = out.shape[2]
+        h = w // 2
+        for u in range(uavs.shape[0]):
+            x, y = xy[u, 0], xy[u, 1]
+            c, s = cos[u], sin[u]
+            col0 = np.int64(np.floor(x / dx)) - h
+            row0 = np.int64(np.floor(y / dy)) - h
+            pu, uu = prob[uavs[u]], unc[uavs[u]]
+            for a in range(w):
+                for b in range(w):
+                    if rotate:
+                        # sample (a, b): a cells along the heading, b to its right
+                        fwd = (a - h) * dx
+                        left = -((b - h) * dy)
+                        ix = np.int64(np.floor((x + c * fwd - s * left) / dx))
+                        iy = np.int64(np.floor((y + s * fwd + c * left) / dy))
+                    else:
+                        ix, iy = col0 + b, row0 + a
+                    if 0 <= ix < nx and 0 <= iy < ny:
+                        m = iy * nx + ix
+                        out[u, 0, a, b] = pu[m]
+                        out[u, 1, a, b] = uu[m]
+                    else:
+                        out[u, 0, a, b] = 0.0
+                        out[u, 1, a, b] = 0.0
+
+    # the first call loads (or compiles) the machine code: here, not in an env step
+    one, ids = np.zeros((1, 1)), np.zeros(1, dtype=np.int64)
+    out = np.empty((1, 2, 1, 1), dtype=np.float32)
+    windows(one, one, ids, np.zeros((1, 2)), one[0], one[0], True, 1.0, 1.0, 1, 1, out)
+    return windows
+
+
 def neighbour_features(
-    know: Knowledge, comm_radius: float, slots: int
+    know: Knowledge, comm_radius: float, slots: int, *, kernel: bool = False
 ) -> tuple[F32, NDArray[np.int8]]:
     """Relative poses ``(n, K, 4)`` of each UAV's neighbours (nearest first) and the mask.
+
+    ``kernel``: order the neighbours and compute the positions by the compiled
+    :func:`neighbour_kernel` (the same values; the cosines and sines stay in numpy).
 
     Returns:
         Features (forward / R_comm, left / R_comm, cos dpsi, sin dpsi) in each UAV's frame
@@ -124,6 +213,29 @@ def neighbour_features(
         return feats, mask
     d = p[None, :, :2] - p[:, None, :2]  # (i, j, 2): j relative to i, world frame
     dist = np.hypot(d[..., 0], d[..., 1])
+    if kernel:
+        k = min(slots, n)
+        order = np.empty((n, k), dtype=np.int64)
+        used = np.empty((n, k), dtype=np.bool_)
+        psi = np.ascontiguousarray(p[:, 2])
+        neighbour_kernel()(
+            dist,
+            np.ascontiguousarray(know.neighbours),
+            np.ascontiguousarray(d),
+            np.cos(psi),
+            np.sin(psi),
+            float(comm_radius),
+            order,
+            used,
+            feats,
+        )
+        dpsi = p[order, 2] - p[:, None, 2]
+        slot = feats[:, :k]
+        slot[..., 2] = np.cos(dpsi)
+        slot[..., 3] = np.sin(dpsi)
+        slot[~used, 2:] = 0.0
+        mask[:, :k] = used
+        return feats, mask
     dist = np.where(know.neighbours, dist, np.inf)
     order = np.argsort(dist, axis=1, kind="stable")[:, :slots]
     rows = np.arange(n)[:, None]
@@ -140,3 +252,66 @@ def neighbour_features(
     slot[~used] = 0.0  # unused slots read zeros
     mask[:, :k] = used
     return feats, mask
+
+
+@functools.cache
+def neighbour_kernel() -> Callable[..., Any]:
+    """The compiled part of :func:`neighbour_features`: ``(dist, neighbours, d, cos psi,
+    sin psi, R_comm, order, used, feats)`` fills ``order`` ``(n, k)`` (each row's neighbours
+    by distance, ties by index, then the others by index: a stable argsort of the distances
+    with non-neighbours at infinity), ``used`` and the two position features of ``feats``
+    (zeros in unused slots), by the numpy path's operations. numba is imported, and the
+    kernel loaded or compiled, on first use.
+    """
+    import numba
+
+    @numba.njit(cache=True, nogil=True)
+    def neighbours(
+        dist: Any,
+        nbrs: Any,
+        d: Any,
+        cos: Any,
+        sin: Any,
+        radius: float,
+        order: Any,
+        used: Any,
+        feats: Any,
+    ) -> None:  # pragma: no cover - compiled
+        n = dist.shape[0]
+        k = order.shape[1]
+        key = np.empty(n)
+        idx = np.empty(n, dtype=np.int64)
+        for i in range(n):
+            for j in range(n):
+                key[j] = dist[i, j] if nbrs[i, j] else np.inf
+                idx[j] = j
+            # stable insertion sort of (key, index)
+            for a in range(1, n):
+                kv, iv = key[a], idx[a]
+                b = a - 1
+                while b >= 0 and key[b] > kv:
+                    key[b + 1] = key[b]
+                    idx[b + 1] = idx[b]
+                    b -= 1
+                key[b + 1] = kv
+                idx[b + 1] = iv
+            c, s = cos[i], sin[i]
+            for t in range(k):
+                j = idx[t]
+                order[i, t] = j
+                ok = np.isfinite(key[t])
+                used[i, t] = ok
+                if ok:
+                    dx, dy = d[i, j, 0], d[i, j, 1]
+                    feats[i, t, 0] = (c * dx + s * dy) / radius
+                    feats[i, t, 1] = (-s * dx + c * dy) / radius
+                else:
+                    feats[i, t, 0] = 0.0
+                    feats[i, t, 1] = 0.0
+
+    # the first call loads (or compiles) the machine code: here, not in an env step
+    z = np.zeros((2, 2))
+    order, used = np.empty((2, 1), dtype=np.int64), np.empty((2, 1), dtype=np.bool_)
+    out = np.zeros((2, 1, 4), dtype=np.float32)
+    neighbours(z, np.eye(2, dtype=np.bool_), np.zeros((2, 2, 2)), z[0], z[0], 1.0, order, used, out)
+    return neighbours

@@ -159,7 +159,8 @@ def segment_origin_distance(a: F64, b: F64) -> F64:
     uu = np.einsum("...k,...k->...", u, u)
     t = -np.einsum("...k,...k->...", a, u) / np.where(uu > 0.0, uu, 1.0)
     t = np.clip(t, 0.0, 1.0)
-    return np.asarray(np.linalg.norm(a + t[..., None] * u, axis=-1))
+    p = a + t[..., None] * u
+    return np.asarray(np.sqrt(np.add.reduce(p * p, axis=-1)))  # np.linalg.norm's computation
 
 
 class SeparationRound:
@@ -178,7 +179,8 @@ class SeparationRound:
         self.poses = poses
         self.active = active
         n = poses.shape[0]
-        dist = np.linalg.norm(poses[:, None, :2] - poses[None, :, :2], axis=-1)
+        r = poses[:, None, :2] - poses[None, :, :2]
+        dist = np.sqrt(np.add.reduce(r * r, axis=-1))  # np.linalg.norm's computation
         pair = neighbours & active[:, None] & active[None, :] & ~np.eye(n, dtype=bool)
         self.near = pair & (dist <= guard.conflict_range)
         self.notify = pair & (dist <= guard.notify_range)
@@ -194,6 +196,10 @@ class SeparationRound:
         """The last candidates :meth:`margins` sampled: UAV, commands, paths, centres."""
         self._primed: dict[int, tuple[float, F64, F64]] = {}
         """Per UAV, a single command's paths sampled ahead by :meth:`prime`."""
+        self._to_prime: tuple[NDArray[np.intp], F64] | None = None
+        """The commands :meth:`prime` was given, until their plans are first needed."""
+        self._free: list[int] = []
+        """UAVs :meth:`commit_unhindered` committed (their plans written once sampled)."""
         self._zone: ZoneGuard | None = None
         self._zone_near: NDArray[np.bool_] | None = None
 
@@ -224,6 +230,7 @@ class SeparationRound:
     @property
     def step(self) -> F64:
         """``(n, S + 1, 2)`` the committed steps (fallback until a UAV commits)."""
+        self._sample_primed()
         if self._step is None:
             self._fallback_plans()
         assert self._step is not None
@@ -232,6 +239,7 @@ class SeparationRound:
     @property
     def centre(self) -> F64:
         """``(n, 2)`` the committed loiter centres after the step."""
+        self._sample_primed()
         if self._centre is None:
             self._fallback_plans()
         assert self._centre is not None
@@ -242,8 +250,20 @@ class SeparationRound:
 
         A row of a batch of paths equals the path computed alone (elementwise operations),
         so priming changes no result, only the number of array calls. Before any plan is
-        sampled, the fleet's fallback plans are sampled in the same batch.
+        sampled, the fleet's fallback plans are sampled in the same batch. The batch is
+        sampled when a plan is first needed: a round whose UAVs are all unhindered
+        (:meth:`commit_unhindered`) reads none and samples none.
         """
+        self._to_prime = (uavs, commands)
+        self._primed = {}
+
+    def _sample_primed(self) -> None:
+        """Sample the primed batch (:meth:`prime`) if it is pending, and write the plans of
+        the UAVs committed unhindered."""
+        if self._to_prime is None:
+            return
+        uavs, commands = self._to_prime
+        self._to_prime = None
         n = self.poses.shape[0]
         if self._step is None:
             step, centres = self._fallback_plans(self.poses[uavs], commands)
@@ -254,6 +274,11 @@ class SeparationRound:
             i: (float(commands[r]), path[r : r + 1], centres[:, r : r + 1])
             for r, i in enumerate(uavs.tolist())
         }
+        assert self._step is not None and self._centre is not None
+        for i in self._free:
+            _, p, c = self._primed[i]
+            self._step[i] = p[0]
+            self._centre[i] = c[0, 0]
 
     def commit_unhindered(self, zone: ZoneGuard, uavs: NDArray[np.intp]) -> NDArray[np.bool_]:
         """Commit at once the primed commands of the UAVs nothing can hinder.
@@ -270,10 +295,9 @@ class SeparationRound:
         free &= ~self.near[:, uavs].any(axis=0)
         if not self._all_delivered:
             free &= ~(self.notify[uavs] & ~self.delivered[uavs]).any(axis=1)
+        assert self._to_prime is not None, "commit_unhindered needs primed commands"
         for i in uavs[free].tolist():
-            _, path, centres = self._primed[i]
-            self.step[i] = path[0]
-            self.centre[i] = centres[0, 0]
+            self._free.append(i)  # its plan, the primed one, is written once sampled
             g.direction[i] = 0
         return free
 
@@ -314,6 +338,7 @@ class SeparationRound:
         self._tried = None
         if others.size == 0:
             return np.full((2, m), np.inf), np.full(m, np.inf)
+        self._sample_primed()
         primed = self._primed.get(i)
         if m == 1 and primed is not None and primed[0] == commands[0]:
             path, centres = primed[1], primed[2]
@@ -324,7 +349,8 @@ class SeparationRound:
         rel = path[:, None, :, :] - self.step[others][None]  # (m, J, S + 1, 2)
         steps = segment_origin_distance(rel[:, :, :-1], rel[:, :, 1:]).min(axis=(1, 2))
         steps -= 2.0 * g.sagitta + g.distance
-        gap = np.linalg.norm(centres[:, :, None, :] - self.centre[others][None, None], axis=-1)
+        r = centres[:, :, None, :] - self.centre[others][None, None]
+        gap = np.sqrt(np.add.reduce(r * r, axis=-1))  # np.linalg.norm's computation
         circles = gap.min(axis=-1) - 2.0 * g.circle - g.distance  # (2, m)
         return np.asarray(np.minimum(steps[None, :], circles)), np.asarray(steps)
 
@@ -341,6 +367,7 @@ class SeparationRound:
         g = self.guard
         assert g.direction is not None
         tried = self._tried
+        self._sample_primed()
         primed = self._primed.get(i)
         if tried is not None and tried[0] == i and tried[1] is commands:
             path, centres = tried[2][c], tried[3][direction, c]

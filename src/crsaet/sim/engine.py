@@ -20,6 +20,7 @@ from __future__ import annotations
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
+from functools import partial
 
 import numpy as np
 from numpy.typing import NDArray
@@ -42,6 +43,7 @@ from crsaet.config import (
 )
 from crsaet.errors import InvariantError
 from crsaet.planning.problem import PlanningContext, PlanningResult
+from crsaet.sim import kernels as compiled
 from crsaet.sim.methods import Stages, build_stages
 from crsaet.sim.metrics import (
     MetricsAccumulator,
@@ -128,13 +130,20 @@ class Mission:
         record: bool = True,
         max_steps: int | None = None,
         snapshot_steps: tuple[int, ...] = (10, 30, 50),
+        kernels: bool = False,
     ) -> None:
         self.scenario = scenario
+        self.kernels = kernels
+        """Sensing, fusion, the separation metric and the detection check by their compiled
+        kernels (:mod:`crsaet.sim.kernels`): the same values, bit for bit, for the cost of
+        importing numba once per process (the environments use them)."""
+        if kernels:
+            compiled.load()
         self.method = method.with_overrides(scenario.method)
         self.seed = int(seed)
         self.max_steps = int(max_steps if max_steps is not None else scenario.max_steps)
         self.rng = rng_streams(self.seed)
-        self.world = World(scenario)
+        self.world = World(scenario, kernels=kernels)
         self.grid = grid = scenario.grid
         background = scenario.prior.background
         self.beliefs = BeliefMaps.uniform(scenario.n_uavs, grid.n_cells, background)
@@ -150,6 +159,10 @@ class Mission:
         """True once every target is found, ``max_steps`` is reached or no UAV is left."""
         self.metrics: MetricsAccumulator | None = None
         self._open: tuple[Knowledge, Tracks, NDArray[np.float64]] | None = None
+        self._links: NDArray[np.bool_] | None = None
+        """The communication graph of the last exchange, at the UAVs' current poses: the
+        next step's graph is it without the UAVs failed since (poses move only in
+        ``advance``), so it is computed once per step."""
         self._predict_ms = 0.0
         self._all_appeared_at = last_appearance(scenario)
         self._failure_steps = {u.fails_at for u in scenario.uavs if u.fails_at is not None}
@@ -164,7 +177,11 @@ class Mission:
     def knowledge(self, step: int) -> Knowledge:
         """What the fleet knows now (built from its own poses, never from the targets)."""
         w = self.world
-        nbrs = neighbour_graph(w.uav_poses[:, :2], w.uav_active, self.scenario.uav.comm_radius)
+        if self._links is None:
+            nbrs = neighbour_graph(w.uav_poses[:, :2], w.uav_active, self.scenario.uav.comm_radius)
+        else:  # the graph of the last exchange (same poses), without the UAVs failed since
+            act = w.uav_active
+            nbrs = self._links & act[:, None] & act[None, :]
         return Knowledge(
             step=step,
             poses=w.uav_poses.copy(),
@@ -343,15 +360,20 @@ class Mission:
         acc.path_length[ws.flew] += sc.step_distance
         closest = np.full(sc.n_uavs, np.inf)
         if ws.flew.sum() >= 2:
-            sep = separation_stats(paths[ws.flew][:, :, :2], fleet.safe_distance)
+            if self.kernels:
+                sep = compiled.separation_stats(paths, np.flatnonzero(ws.flew), fleet.safe_distance)
+            else:
+                sep = separation_stats(paths[ws.flew][:, :, :2], fleet.safe_distance)
             acc.min_sep = min(acc.min_sep, sep.min_distance)
             acc.separation_violations += sep.below
             closest[ws.flew] = sep.closest
         if obs:
             self.covered[np.concatenate([o.cells for o in obs])] = True
         nbrs = neighbour_graph(w.uav_poses[:, :2], w.uav_active, fleet.comm_radius)
+        self._links = nbrs
         received = self.exchange.deliver(obs, nbrs, w.uav_active, k, self.rng["comms"])
-        self.beliefs.fuse(
+        fuse = partial(compiled.fuse, self.beliefs) if self.kernels else self.beliefs.fuse
+        fuse(
             received,
             w.uav_active,
             fleet.detection_prob,
@@ -464,6 +486,15 @@ class Mission:
         newly = np.zeros(sc.n_targets, dtype=bool)
         if not candidates.any() or not w.uav_active.any():
             return newly
+        if self.kernels:
+            return compiled.confirmed(
+                self.beliefs.prob,
+                w.uav_active,
+                candidates,
+                w.targets.position,
+                self.grid,
+                sc.uav.confirm_threshold,
+            )
         cells = self.grid.cell_at(w.targets.position)
         prob = self.beliefs.prob[np.ix_(np.flatnonzero(w.uav_active), cells)]
         newly = candidates & np.any(prob >= sc.uav.confirm_threshold, axis=0)
