@@ -161,7 +161,24 @@ class CoverageWindow:
             self._buffers[(p, n)] = ws
         return ws
 
-    def _layout(self, uav: NDArray[np.intp]) -> tuple[F64, F64, NDArray[np.int64]]:
+    @property
+    def prefix(self) -> F64:
+        """The row prefix sums, flat: window row ``r`` (``uav * 2 height + row``) starts at
+        ``r * (width + 1)``; rows past a window's height are zero."""
+        return self._prefix
+
+    @property
+    def padded(self) -> F64:
+        """``(n * 2 height, width)`` the weights, each window followed by ``height`` zero rows."""
+        return self._padded.reshape(-1, self.width)
+
+    @property
+    def scan_constants(self) -> tuple[float, float, float, int]:
+        """``(rho_y, rho^2, s^2, words)``: the disc radius in rows, its square in columns,
+        the squared row-to-column aspect and the bit-mask words per row."""
+        return self._rho_y, self._rho2, self._aspect2, self._words
+
+    def layout(self, uav: NDArray[np.intp]) -> tuple[F64, F64, NDArray[np.int64]]:
         """Per-candidate constants (cached): the ``(N,)`` offsets [cells] from grid to window
         coordinates and the ``(N,)`` first padded prefix row of each candidate's window."""
         key = uav.tobytes()
@@ -192,7 +209,7 @@ class CoverageWindow:
         g = self.grid
         p, n = x.shape
         wc = self.width
-        off_x, off_y, first = self._layout(uav)
+        off_x, off_y, first = self.layout(uav)
         xs = (x * (1.0 / g.dx) - off_x).reshape(-1)  # window columns
         ys = y * (1.0 / g.dy) - off_y  # window rows, (P, N)
         # Each candidate scans the window rows its discs can reach, from its own first row;

@@ -46,6 +46,11 @@ class PlanningMotion:
     NODES = 8193
     """Nodes of the step model's uniform table the look-ups use (~2e-5 m from it)."""
 
+    def lookup_constants(self) -> tuple[F64, float, float]:
+        """The table, scale and offset :meth:`local` uses: the node of a command ``c`` is
+        ``c * scale + offset`` (for compiled look-ups that must round as it does)."""
+        return self._table, self._scale, self.max_turn * self._scale
+
     def local(self, dpsi: F64) -> tuple[F64, F64, F64]:
         """Step outcomes ``(dx [m], dy [m], dheading [rad])`` of commands (clamped)."""
         s = np.multiply(dpsi, self._scale)

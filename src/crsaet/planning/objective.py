@@ -53,6 +53,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from crsaet.planning import kernel as K
 from crsaet.planning.coverage import CoverageWindow, ReachWindow, information_gain, target_gain
 from crsaet.planning.motion import Loiter
 from crsaet.planning.problem import ObjectiveTerms, PlanningProblem
@@ -266,8 +267,9 @@ def assignment_progress(
 # --------------------------------------------------------------------------- total
 @dataclass(frozen=True)
 class _Batch:
-    """Per-batch constants: each candidate's UAV, start pose, goal, and which candidates
-    can have non-zero C2, C3 and border costs."""
+    """Per-batch constants: each candidate's UAV, start pose, goal, which candidates can
+    have non-zero C2, C3 and border costs, and the compiled kernel's ``consts`` and ``ipar``
+    (:mod:`crsaet.planning.kernel`)."""
 
     cand: NDArray[np.intp]
     poses: F64
@@ -278,6 +280,8 @@ class _Batch:
     pairs: NDArray[np.bool_]
     near_zone: NDArray[np.intp]
     near_border: NDArray[np.intp]
+    consts: F64
+    ipar: NDArray[np.int64]
 
 
 class PlanningObjective:
@@ -345,6 +349,7 @@ class PlanningObjective:
         )
         self._near_border = edge <= extent
         self._batches: dict[tuple[bytes, int], _Batch] = {}
+        self._kernel = K.StepConstants.of(pb, self.coverage, self.others_x, self.others_y)
 
     # ------------------------------------------------------------------ evaluation
     def _batch(self, rows: NDArray[np.intp] | None, k: int) -> _Batch:
@@ -354,6 +359,17 @@ class PlanningObjective:
         batch = self._batches.get(key)
         if batch is None:
             cand = np.repeat(uav, k)
+            near = np.flatnonzero(self._near_uav[cand])
+            near_zone = np.flatnonzero(self._near_zone[cand])
+            near_border = np.flatnonzero(self._near_border[cand])
+            off_x, off_y, first = self.coverage.layout(cand)
+            ipar = self._kernel.ipar.copy()
+            ipar[[K.I_NEAR_UAV, K.I_NEAR_ZONE, K.I_NEAR_BORDER]] = (
+                near.size > 0,
+                near_zone.size > 0,
+                near_border.size > 0,
+            )
+            consts = np.empty((K.N_CONSTS, cand.size))
             batch = _Batch(
                 cand=cand,
                 poses=np.ascontiguousarray(self.poses[cand]),
@@ -363,19 +379,26 @@ class PlanningObjective:
                     self.poses[cand, 0] - np.nan_to_num(self.goals[cand, 0]),
                     self.poses[cand, 1] - np.nan_to_num(self.goals[cand, 1]),
                 ),
-                near_uav=(near := np.flatnonzero(self._near_uav[cand])),
-                pairs=self.pairs[cand[near]],
-                near_zone=np.flatnonzero(self._near_zone[cand]),
-                near_border=np.flatnonzero(self._near_border[cand]),
+                near_uav=near,
+                pairs=np.ascontiguousarray(self.pairs[cand[near]]),
+                near_zone=near_zone,
+                near_border=near_border,
+                consts=consts,
+                ipar=ipar,
+            )
+            consts[[K.POSE_X, K.POSE_Y, K.POSE_PSI]] = batch.poses.T
+            consts[[K.OFF_X, K.OFF_Y, K.FIRST]] = off_x, off_y, first
+            consts[[K.GOAL_X, K.GOAL_Y, K.START]] = (
+                batch.goal_x,
+                batch.goal_y,
+                batch.start_distance,
             )
             if len(self._batches) > 8:
                 self._batches.clear()
             self._batches[key] = batch
         return batch
 
-    def _states(
-        self, dpsi: F64, rows: NDArray[np.intp] | None
-    ) -> tuple[F64, F64, F64, F64, _Batch]:
+    def _checked_batch(self, dpsi: F64, rows: NDArray[np.intp] | None) -> _Batch:
         n, k, p = dpsi.shape
         if p != self.horizon:
             raise ValueError(
@@ -384,14 +407,37 @@ class PlanningObjective:
         batch = self._batch(rows, k)
         if batch.cand.size != n * k:
             raise ValueError(f"{n} candidate rows for {batch.cand.size // k} UAVs")
+        return batch
+
+    def _states(
+        self, dpsi: F64, rows: NDArray[np.intp] | None
+    ) -> tuple[F64, F64, F64, F64, _Batch]:
+        n, k, p = dpsi.shape
+        batch = self._checked_batch(dpsi, rows)
         flat = np.ascontiguousarray(dpsi.reshape(n * k, p).T)  # (P, N)
         x, y, psi = self.motion.rollout_steps(batch.poses, flat)
         return flat, x, y, psi, batch
 
+    def _collision(self, x: F64, y: F64, psi: F64, batch: _Batch) -> F64:
+        """C2 of every candidate (zero but for the few UAVs with a neighbour within reach)."""
+        c2 = np.zeros(batch.cand.size)
+        if batch.near_uav.size:
+            i = batch.near_uav
+            c2[i] = collision_cost(
+                x[:, i],
+                y[:, i],
+                psi[:, i],
+                self.others_x,
+                self.others_y,
+                batch.pairs,
+                self.safe_distance,
+                *self.repulsion,
+            )
+        return c2
+
     def _parts(
         self, flat: F64, x: F64, y: F64, psi: F64, batch: _Batch
     ) -> tuple[F64, F64, F64, F64, F64]:
-        gain, decay, sector = self.repulsion
         n = batch.cand.size
 
         def on(idx: NDArray[np.intp], fn: Callable[[F64, F64, F64], F64]) -> F64:
@@ -403,21 +449,7 @@ class PlanningObjective:
             return fn(x, y, psi) if idx.size else np.zeros(n)
 
         c1 = turn_cost(flat.T)
-        c2 = np.zeros(n)
-        if batch.near_uav.size:  # only the few UAVs with a neighbour within reach
-            i = batch.near_uav
-            c2[i] = collision_cost(
-                x[:, i],
-                y[:, i],
-                psi[:, i],
-                self.others_x,
-                self.others_y,
-                batch.pairs,
-                self.safe_distance,
-                gain,
-                decay,
-                sector,
-            )
+        c2 = self._collision(x, y, psi, batch)
         c3 = on(
             batch.near_zone,
             lambda xs, ys, ps: zone_cost(xs, ys, self.zone_centers, self.zone_cost_radius),
@@ -430,19 +462,11 @@ class PlanningObjective:
         )
         return c1, c2, c3, bord, ja
 
-    def __call__(self, dpsi: F64, rows: NDArray[np.intp] | None = None) -> F64:
-        """Objective values ``(n, K)`` of candidates ``dpsi`` ``(n, K, P)``.
-
-        Args:
-            dpsi: heading-change sequences [rad] (clamped to +-dpsi_max by the motion).
-            rows: which planning UAVs the n candidate rows belong to (default: all, in
-                order).
-        """
-        n, k, _ = dpsi.shape
-        flat, x, y, psi, batch = self._states(dpsi, rows)
+    def _combine(
+        self, total: F64, c1: F64, c2: F64, c3: F64, bord: F64, ja: F64, batch: _Batch
+    ) -> F64:
+        """Eq. 18 from the union sums ``total`` (updated in place) and the other terms."""
         w = self.weights
-        total = self.coverage.union_sum(x[1:], y[1:], batch.cand)
-        c1, c2, c3, bord, ja = self._parts(flat, x, y, psi, batch)
         total -= w.w3 * c1
         if batch.near_uav.size:
             total -= w.w4 * c2
@@ -451,7 +475,59 @@ class PlanningObjective:
         if batch.near_border.size:
             total -= w.w_border * bord
         total += w.w_assign * ja
-        return np.asarray(total.reshape(n, k))
+        return total
+
+    def __call__(self, dpsi: F64, rows: NDArray[np.intp] | None = None) -> F64:
+        """Objective values ``(n, K)`` of candidates ``dpsi`` ``(n, K, P)``.
+
+        Computed by the compiled kernel (:mod:`crsaet.planning.kernel`), which gives the
+        values of :meth:`reference` bit for bit; batches of one candidate, NaN commands and
+        machines whose BLAS rounds neither way the kernel knows go to the reference.
+
+        Args:
+            dpsi: heading-change sequences [rad] (clamped to +-dpsi_max by the motion).
+            rows: which planning UAVs the n candidate rows belong to (default: all, in
+                order).
+        """
+        n, k, p = dpsi.shape
+        batch = self._checked_batch(dpsi, rows)
+        evaluate = K.objective_kernel()
+        if evaluate is None or n * k < 2:
+            return self.reference(dpsi, rows)
+        flat = np.ascontiguousarray(dpsi.reshape(n * k, p), dtype=np.float64)
+        out = np.empty((K.N_OUT, n * k))
+        states = np.empty((3, p + 1, n * k))
+        hits = evaluate(
+            flat,
+            batch.consts,
+            self._kernel.table,
+            self._kernel.fpar,
+            batch.ipar,
+            self.coverage.prefix,
+            self.coverage.padded,
+            self._kernel.others,
+            batch.pairs,
+            batch.near_uav,
+            self._kernel.zones,
+            self._kernel.loiter,
+            out,
+            states,
+        )
+        if hits < 0:
+            return self.reference(dpsi, rows)
+        if hits > 0:  # a neighbour within D_safe: C2 by numpy (its exp and expm1)
+            c2 = self._collision(states[0], states[1], states[2], batch)
+            out[K.TOTAL] = out[K.UNION]
+            self._combine(out[K.TOTAL], out[K.C1], c2, out[K.C3], out[K.BORDER], out[K.JA], batch)
+        return out[K.TOTAL].reshape(n, k)
+
+    def reference(self, dpsi: F64, rows: NDArray[np.intp] | None = None) -> F64:
+        """:meth:`__call__` in numpy alone: the reference the kernel is held to."""
+        n, k, _ = dpsi.shape
+        flat, x, y, psi, batch = self._states(dpsi, rows)
+        total = self.coverage.union_sum(x[1:], y[1:], batch.cand)
+        c1, c2, c3, bord, ja = self._parts(flat, x, y, psi, batch)
+        return np.asarray(self._combine(total, c1, c2, c3, bord, ja, batch).reshape(n, k))
 
     def terms(self, dpsi: F64, rows: NDArray[np.intp] | None = None) -> ObjectiveTerms:
         """Every term separately (diagnostics and tests; slower than :meth:`__call__`)."""

@@ -1,0 +1,196 @@
+"""The DC-RTO objective in one compiled pass: a numba kernel equal, bit for bit, to numpy.
+
+:meth:`PlanningObjective.reference <crsaet.planning.objective.PlanningObjective.reference>`
+evaluates Eq. 18 with whole-array numpy operations (the motion look-up and rollout, the
+union-of-footprints sums of :class:`~crsaet.planning.coverage.CoverageWindow`, the cost
+terms). :func:`evaluate` does the same floating-point operations in the same order for every
+candidate in one pass, without the temporaries, so the values are the same bits. Doing so
+takes care over how numpy rounds:
+
+* **Sums.** numpy adds a reduction over a non-contiguous axis (every ``sum(axis=0)`` of a
+  ``(P, N)`` array with ``N >= 2``) one row at a time from 0.0, and a reduction over a
+  contiguous axis (the bitwise sums of gapped rows) pairwise with eight accumulators
+  (:func:`_pairwise`). The kernel adds in those orders; a batch of one candidate (where
+  numpy's reductions become pairwise) is left to the reference.
+* **The chord products.** ``CoverageWindow`` computes ``rho^2 - s^2 (k - y)^2`` as a
+  ``matmul`` of ``[1, k, k^2]`` with three coefficients, which the BLAS evaluates as a chain
+  of fused multiply-adds on this machine's kernels and as separate products and sums on
+  others. :func:`chord_rounding` finds out which, once per process, by comparing the BLAS
+  with both; the kernel uses the one found, and is not used at all if neither matches.
+* **Functions.** ``cos``, ``sin``, ``sqrt`` and ``hypot`` are the C library's in numpy and
+  in numba alike; numpy's ``exp`` and ``expm1`` are its own SIMD code, so the repulsion
+  force (C2) is left to the numpy reference: the kernel only finds out whether any
+  candidate has a neighbour within D_safe (rare), and the caller then computes C2 with
+  :func:`~crsaet.planning.objective.collision_cost` on the kernel's states.
+* **No fast-math, no contraction.** numba's default: ``a * b + c`` stays two roundings.
+  Truncating casts, NaN propagation of ``np.maximum`` / ``np.minimum`` and NaN skipping of
+  ``np.fmax`` / ``np.fmin`` are written out explicitly.
+
+``tests/planning/test_objective_kernel.py`` checks equality with ``np.array_equal`` on random
+candidates (many UAVs, windows at the map border, zones, neighbours, horizons 1 to 5). The
+kernel is compiled on first use and cached on disk (``cache=True``), like
+:mod:`crsaet.prediction.stencil`.
+"""
+
+from __future__ import annotations
+
+import functools
+from collections.abc import Callable
+from typing import NamedTuple
+
+import numpy as np
+from numpy.typing import NDArray
+
+from crsaet.planning.coverage import CoverageWindow
+from crsaet.planning.problem import PlanningProblem
+
+F64 = NDArray[np.float64]
+
+# Layout of the per-batch constants ``consts`` ``(9, N)``.
+POSE_X, POSE_Y, POSE_PSI, OFF_X, OFF_Y, FIRST, GOAL_X, GOAL_Y, START = range(9)
+N_CONSTS = 9
+
+# Layout of the float parameters ``fpar``.
+(
+    F_SCALE,
+    F_SHIFT,
+    F_TOP_NODE,
+    F_INV_DX,
+    F_INV_DY,
+    F_RHO_Y,
+    F_RHO2,
+    F_NEG_ASPECT2,
+    F_TWO_ASPECT2,
+    F_W3,
+    F_W4,
+    F_W5,
+    F_WB,
+    F_WA,
+    F_SAFE2,
+    F_SIZE_X,
+    F_SIZE_Y,
+    F_HALF_X,
+    F_HALF_Y,
+    F_INNER_X,
+    F_INNER_Y,
+    F_INV_STEP,
+) = range(22)
+N_FPAR = 22
+
+# Layout of the integer parameters ``ipar``.
+I_LAST_NODE, I_HEIGHT, I_WIDTH, I_WORDS, I_FUSED, I_NEAR_UAV, I_NEAR_ZONE, I_NEAR_BORDER = range(8)
+I_LOITER = 8
+N_IPAR = 9
+
+# Rows of the output ``out`` ``(6, N)``.
+TOTAL, UNION, C1, C3, BORDER, JA = range(6)
+N_OUT = 6
+
+WORD = 62
+"""Columns per bit-mask word, as in :mod:`crsaet.planning.coverage`."""
+
+
+class StepConstants(NamedTuple):
+    """What the kernel reads that is fixed over a step: the motion table, the parameters
+    ``fpar`` and ``ipar`` (layouts above; the per-batch flags are set by the caller), the
+    neighbours' predictions ``(2, P + 1, J)``, the zones ``(Z, 3)`` (centre, R_all) and the
+    loiter centres ``(2, 2)`` (UAV frame)."""
+
+    table: F64
+    fpar: F64
+    ipar: NDArray[np.int64]
+    others: F64
+    zones: F64
+    loiter: F64
+
+    @classmethod
+    def of(
+        cls, pb: PlanningProblem, coverage: CoverageWindow, others_x: F64, others_y: F64
+    ) -> StepConstants:
+        """The constants of a step's problem, its coverage window and the neighbours kept."""
+        motion, w, size, loiter = pb.motion, pb.weights, pb.size, pb.loiter
+        table, scale, offset = motion.lookup_constants()
+        rho_y, rho2, aspect2, words = coverage.scan_constants
+        hx, hy = 0.5 * size[0], 0.5 * size[1]
+        radius = 0.0 if loiter is None else loiter.radius
+        f = np.empty(N_FPAR)
+        f[[F_SCALE, F_SHIFT, F_TOP_NODE]] = scale, offset, motion.NODES - 1
+        f[[F_INV_DX, F_INV_DY]] = 1.0 / pb.grid.dx, 1.0 / pb.grid.dy
+        f[[F_RHO_Y, F_RHO2, F_NEG_ASPECT2, F_TWO_ASPECT2]] = rho_y, rho2, -aspect2, 2.0 * aspect2
+        f[[F_W3, F_W4, F_W5, F_WB, F_WA]] = w.w3, w.w4, w.w5, w.w_border, w.w_assign
+        f[F_SAFE2] = pb.safe_distance * pb.safe_distance
+        f[[F_SIZE_X, F_SIZE_Y, F_HALF_X, F_HALF_Y]] = size[0], size[1], hx, hy
+        f[[F_INNER_X, F_INNER_Y]] = hx - radius, hy - radius
+        f[F_INV_STEP] = 1.0 / motion.step_distance
+        ipar = np.zeros(N_IPAR, dtype=np.int64)
+        ipar[[I_LAST_NODE, I_HEIGHT, I_WIDTH, I_WORDS]] = (
+            motion.NODES - 2,
+            coverage.height,
+            coverage.width,
+            words,
+        )
+        ipar[I_LOITER] = loiter is not None
+        ipar[I_FUSED] = chord_rounding() == 1
+        zones = np.column_stack([pb.zone_centers, pb.zone_cost_radius]).reshape(-1, 3)
+        return cls(
+            table=np.ascontiguousarray(table),
+            fpar=f,
+            ipar=ipar,
+            others=np.ascontiguousarray(np.stack([others_x, others_y])),
+            zones=np.ascontiguousarray(zones, dtype=np.float64),
+            loiter=np.zeros((2, 2)) if loiter is None else np.ascontiguousarray(loiter.centers),
+        )
+
+
+class Kernels(NamedTuple):
+    """The compiled functions: the objective pass and the chord products alone."""
+
+    evaluate: Callable[..., int]
+    chords: Callable[..., None]
+
+
+@functools.cache
+def kernels() -> Kernels:
+    """The compiled kernels (numba imported, the kernels loaded or compiled, on first use)."""
+    from crsaet.planning import objective_jit
+
+    return Kernels(objective_jit.evaluate, objective_jit.chords)
+
+
+@functools.cache
+def chord_rounding() -> int:
+    """How this machine's BLAS rounds ``CoverageWindow``'s chord products: 1 as a chain of
+    fused multiply-adds, 0 as separate products and sums, -1 neither (the kernel is not used).
+
+    Compares ``np.matmul`` of ``[1, k, k^2]`` (41 rows) with random coefficients of the form
+    the window uses, on batches of 2, 7 and 64 candidates, against both roundings; every
+    batch must match the same one.
+    """
+    rng = np.random.default_rng(20261217)
+    kern = kernels()
+    rows, p = 41, 3
+    k = np.arange(rows, dtype=np.float64)
+    powers = np.column_stack([np.ones(rows), k, k * k])
+    found = set()
+    for n in (2, 7, 64):
+        y = rng.uniform(-2.0, 45.0, (p, n))
+        aspect2 = rng.uniform(0.5, 2.0)
+        coef = np.empty((p, 3, n))
+        coef[:, 0] = y * y * -aspect2 + rng.uniform(50.0, 300.0)
+        coef[:, 1] = y * (2.0 * aspect2)
+        coef[:, 2] = -aspect2
+        blas = np.matmul(powers, coef)
+        match = -1
+        for fused in (1, 0):
+            mine = np.empty((p, rows, n))
+            kern.chords(coef, rows, fused == 1, mine)
+            if np.array_equal(mine, blas):
+                match = fused
+                break
+        found.add(match)
+    return found.pop() if len(found) == 1 else -1
+
+
+def objective_kernel() -> Callable[..., int] | None:
+    """The compiled objective pass, or None where the BLAS rounds neither way it knows."""
+    return kernels().evaluate if chord_rounding() >= 0 else None

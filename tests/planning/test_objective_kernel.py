@@ -1,0 +1,189 @@
+"""The compiled DC-RTO objective (crsaet.planning.kernel) against its numpy reference.
+
+The kernel must give the reference's values bit for bit (``np.array_equal``, not a
+tolerance): the planners' choices, and so every mission result, depend on them.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+import pytest
+
+from crsaet.config import PlannerConfig, Scenario
+from crsaet.planning import kernel as K
+from crsaet.planning.dmpc import DcRto
+from crsaet.planning.objective import PlanningObjective
+from crsaet.planning.problem import PlanningContext
+from crsaet.scenarios import resolve
+from crsaet.sim.engine import Mission
+from crsaet.sim.methods import get_method
+from crsaet.world.uav import StepModel
+
+needs_kernel = pytest.mark.skipif(
+    K.objective_kernel() is None,
+    reason="this machine's BLAS rounds the chord products neither way the kernel knows",
+)
+
+
+def _objective(
+    model: StepModel,
+    make_scenario: Callable[..., Scenario],
+    make_context: Callable[..., PlanningContext],
+    *,
+    horizon: int,
+    seed: int,
+    cells: tuple[int, int] = (100, 100),
+    size: tuple[float, float] = (6000.0, 6000.0),
+) -> tuple[PlanningObjective, np.random.Generator]:
+    """Eight UAVs: some crossing each other's predicted paths within D_safe (C2),
+    some at the map corners and edges (windows clipped, border cost), two near zones,
+    random maps with confirmed cells, goals for some."""
+    rng = np.random.default_rng(seed)
+    lx, ly = size
+    xy = [
+        (lx / 2, ly / 2),
+        (lx / 2 + 250.0, ly / 2 + 60.0),
+        (60.0, 80.0),
+        (lx - 50.0, 200.0),
+        (lx - 150.0, 260.0),
+        (300.0, ly - 40.0),
+        (0.3 * lx, 0.4 * ly),
+        (0.3 * lx + 90.0, 0.4 * ly - 80.0),
+    ]
+    headings = rng.uniform(-np.pi, np.pi, len(xy))
+    headings[:2] = 0.0, np.pi  # UAV 1 crosses just ahead of UAV 0: C2 hits
+    uavs = [(x, y, h) for (x, y), h in zip(xy, headings, strict=True)]
+    zones = [(0.3 * lx + 260.0, 0.4 * ly, 150.0), (lx - 500.0, 500.0, 120.0)]
+    sc = make_scenario(uavs, zones=zones, size=size, cells=cells)
+    n = len(uavs)
+    poses = np.array(uavs)
+    m = sc.grid.n_cells
+    prob = rng.uniform(0.0, 1.0, (n, m))
+    prob[rng.random((n, m)) < 0.05] = 0.95  # confirmed cells earn nothing
+    unc = rng.uniform(0.0, 1.0, (n, m))
+    goals = rng.uniform(0.0, lx, (n, 2))
+    goals[rng.random(n) < 0.4] = np.nan
+    nbrs = ~np.eye(n, dtype=bool)
+    ctx = make_context(sc, poses, prob, unc, goals, nbrs)
+    planner = DcRto(PlannerConfig(horizon=horizon), sc, model)
+    planner.last[:] = rng.uniform(-model.max_turn, model.max_turn, planner.last.shape)
+    planner.last[1] = 0.0
+    return PlanningObjective(planner.problem(ctx, np.arange(n))), rng
+
+
+def _no_reference(*args: Any, **kwargs: Any) -> Any:
+    raise AssertionError("the compiled kernel fell back to the numpy reference")
+
+
+@needs_kernel
+@pytest.mark.parametrize("horizon", [1, 2, 3, 5])
+@pytest.mark.parametrize(
+    ("cells", "size"),
+    [
+        ((100, 100), (6000.0, 6000.0)),  # the paper's grid: one mask word per row
+        ((80, 120), (6000.0, 6000.0)),  # 75 x 50 m cells: discs are ellipses in cells
+        ((300, 250), (6000.0, 5000.0)),  # 20 m cells: windows of two mask words
+    ],
+)
+def test_kernel_equals_the_reference_bit_for_bit(
+    model: StepModel,
+    make_scenario: Callable[..., Scenario],
+    make_context: Callable[..., PlanningContext],
+    monkeypatch: pytest.MonkeyPatch,
+    horizon: int,
+    cells: tuple[int, int],
+    size: tuple[float, float],
+) -> None:
+    obj, rng = _objective(
+        model, make_scenario, make_context, horizon=horizon, seed=horizon, cells=cells, size=size
+    )
+    n = obj.n_uav
+    mt = model.max_turn
+    batches = [
+        rng.uniform(-mt, mt, (n, 20, horizon)),
+        rng.uniform(-1.3 * mt, 1.3 * mt, (n, 7, horizon)),  # beyond the bounds: clamped
+        np.concatenate(  # straight, full-rate turns and the bounds exactly
+            [
+                np.zeros((n, 1, horizon)),
+                np.full((n, 1, horizon), mt),
+                np.full((n, 1, horizon), -mt),
+            ],
+            axis=1,
+        ),
+    ]
+    subset = np.array([6, 0, 7])
+    reference = {id(b): obj.reference(b) for b in batches}
+    sub_ref = obj.reference(batches[0][: subset.size], rows=subset)
+    one_ref = obj.reference(batches[0][:1, :2], rows=np.array([3]))
+    terms = obj.terms(batches[0])
+    monkeypatch.setattr(obj, "reference", _no_reference)  # the kernel must do every batch
+    for b in batches:
+        assert np.array_equal(obj(b), reference[id(b)])
+    assert np.array_equal(obj(batches[0][: subset.size], rows=subset), sub_ref)
+    assert np.array_equal(obj(batches[0][:1, :2], rows=np.array([3])), one_ref)
+    # The cases the kernel must get right are all present.
+    assert (terms.collision > 0.0).any() or horizon == 1  # C2 reads steps 0..P-1
+    assert (terms.zone > 0.0).any()
+    assert (terms.border > 0.0).any()
+    assert (terms.assignment != 0.0).any() and (terms.assignment == 0.0).any()
+
+
+@needs_kernel
+def test_a_batch_of_one_candidate_goes_to_the_reference(
+    model: StepModel,
+    make_scenario: Callable[..., Scenario],
+    make_context: Callable[..., PlanningContext],
+) -> None:
+    """numpy sums a one-candidate batch pairwise, so the reference computes it."""
+    obj, rng = _objective(model, make_scenario, make_context, horizon=3, seed=9)
+    dpsi = rng.uniform(-model.max_turn, model.max_turn, (1, 1, 3))
+    calls: list[int] = []
+    real = obj.reference
+
+    def counted(d: np.ndarray, rows: Any = None) -> np.ndarray:
+        calls.append(1)
+        return real(d, rows)
+
+    obj.reference = counted  # type: ignore[method-assign]
+    value = obj(dpsi, rows=np.array([4]))
+    assert calls == [1]
+    assert np.array_equal(value, real(dpsi, rows=np.array([4])))
+
+
+def test_the_chord_products_round_as_the_blas_does() -> None:
+    """The rounding :func:`chord_rounding` found reproduces ``np.matmul`` on every batch
+    shape the window uses (2 or more scan rows and candidates)."""
+    fused = K.chord_rounding()
+    if fused < 0:
+        pytest.skip("this machine's BLAS rounds the chord products neither way")
+    rng = np.random.default_rng(4)
+    for rows in (2, 3, 8, 17, 41, 64):
+        k = np.arange(rows, dtype=np.float64)
+        powers = np.column_stack([np.ones(rows), k, k * k])
+        for p in (1, 3, 5):
+            for n in (2, 3, 5, 8, 9, 33, 140):
+                aspect2 = rng.uniform(0.3, 3.0)
+                y = rng.uniform(-2.0, rows + 2.0, (p, n))
+                coef = np.empty((p, 3, n))
+                coef[:, 0] = y * y * -aspect2 + rng.uniform(1.0, 400.0)
+                coef[:, 1] = y * (2.0 * aspect2)
+                coef[:, 2] = -aspect2
+                mine = np.empty((p, rows, n))
+                K.kernels().chords(coef, rows, fused == 1, mine)
+                assert np.array_equal(mine, np.matmul(powers, coef)), (rows, p, n)
+
+
+@needs_kernel
+@pytest.mark.parametrize("method", ["crs-aet+", "greedy"])
+def test_missions_are_the_same_with_the_reference(
+    monkeypatch: pytest.MonkeyPatch, method: str
+) -> None:
+    """A mission planned with the kernel equals the one planned with the numpy reference."""
+    sc = resolve("scenario1")
+    fast = Mission(sc, get_method(method), 0, record=False, max_steps=12).run()
+    monkeypatch.setattr(PlanningObjective, "__call__", PlanningObjective.reference)
+    slow = Mission(sc, get_method(method), 0, record=False, max_steps=12).run()
+    assert fast.deterministic_dict() == slow.deterministic_dict()
