@@ -115,3 +115,69 @@ def test_bad_seed_shape_is_rejected() -> None:
             particles=2,
             seeds=np.zeros((1, 3, 3)),
         )
+
+
+def _numpy_maximise(objective, n_uav, dim, bound, rng, particles, iterations, seeds):  # type: ignore[no-untyped-def]
+    """The swarm in whole-array numpy (inertia 0.72, c1 = c2 = 1.49, v_max 0.25 of the box):
+    the reference the compiled update and selection are held to, bit for bit."""
+    shape = (n_uav, particles, dim)
+    vmax = 0.25 * 2.0 * bound
+    x = rng.uniform(-bound, bound, shape)
+    v = rng.uniform(-vmax, vmax, shape)
+    use = ~np.isnan(seeds).any(axis=2)
+    head = x[:, : seeds.shape[1]]
+    head[use] = np.clip(seeds[use], -bound, bound)
+
+    def values(x: np.ndarray) -> np.ndarray:
+        f = np.asarray(objective(x), dtype=np.float64)
+        return np.where(np.isnan(f), -np.inf, f)
+
+    f = values(x)
+    pbest, pval = x.copy(), f.copy()
+    arange = np.arange(n_uav)
+    g = np.argmax(pval, axis=1)
+    gbest, history = pbest[arange, g], [pval[arange, g]]
+    for _ in range(1, iterations):
+        r = rng.random((2, *shape))
+        v *= 0.72
+        v += 1.49 * r[0] * (pbest - x)
+        v += 1.49 * r[1] * (gbest[:, None, :] - x)
+        np.maximum(v, -vmax, out=v)
+        np.minimum(v, vmax, out=v)
+        x += v
+        v *= np.abs(x) < bound
+        np.maximum(x, -bound, out=x)
+        np.minimum(x, bound, out=x)
+        f = values(x)
+        np.copyto(pbest, x, where=(f > pval)[..., None])
+        np.maximum(pval, f, out=pval)
+        g = np.argmax(pval, axis=1)
+        gbest = pbest[arange, g]
+        history.append(pval[arange, g])
+    return gbest, np.array(history)
+
+
+@pytest.mark.parametrize("dim", [1, 3, 5])
+def test_the_compiled_swarm_equals_the_numpy_swarm_bit_for_bit(dim: int) -> None:
+    """Ties, NaN values, plateaus at -inf, seeds on and beyond the bounds: the same bits."""
+    targets = np.random.default_rng(dim).uniform(-1.0, 1.0, (4, dim))
+    quad = shifted_quadratic(targets)
+
+    def objective(x: np.ndarray) -> np.ndarray:
+        f = np.round(quad(x), 2)  # ties between particles
+        f[0, ::3] = np.nan  # NaN counts as -inf
+        f[3] = -np.inf  # a swarm with nothing better than -inf
+        return f
+
+    seeds = np.full((4, 3, dim), np.nan)
+    seeds[:, 0] = BOUND
+    seeds[:, 1] = -2.0 * BOUND
+    seeds[1, 2] = 0.1
+    kwargs = dict(n_uav=4, dim=dim, bound=BOUND, particles=12, iterations=30)
+    ref_best, ref_history = _numpy_maximise(
+        objective, rng=np.random.default_rng(7), seeds=seeds, **kwargs
+    )
+    r = maximise(objective, rng=np.random.default_rng(7), seeds=seeds, **kwargs)
+    assert np.array_equal(r.best, ref_best)
+    assert np.array_equal(r.history, ref_history)
+    assert np.array_equal(r.value, ref_history[-1])

@@ -46,9 +46,9 @@ from crsaet.planning.problem import PlanningProblem
 
 F64 = NDArray[np.float64]
 
-# Layout of the per-batch constants ``consts`` ``(9, N)``.
-POSE_X, POSE_Y, POSE_PSI, OFF_X, OFF_Y, FIRST, GOAL_X, GOAL_Y, START = range(9)
-N_CONSTS = 9
+# Layout of the per-batch constants ``consts`` ``(11, N)``.
+POSE_X, POSE_Y, POSE_PSI, COS0, SIN0, OFF_X, OFF_Y, FIRST, GOAL_X, GOAL_Y, START = range(11)
+N_CONSTS = 11
 
 # Layout of the float parameters ``fpar``.
 (
@@ -152,9 +152,9 @@ class Kernels(NamedTuple):
 @functools.cache
 def kernels() -> Kernels:
     """The compiled kernels (numba imported, the kernels loaded or compiled, on first use)."""
-    from crsaet.planning import objective_jit
+    from crsaet.planning import compiled
 
-    return Kernels(objective_jit.evaluate, objective_jit.chords)
+    return Kernels(compiled.evaluate, compiled.chords)
 
 
 @functools.cache

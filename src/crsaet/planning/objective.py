@@ -387,6 +387,8 @@ class PlanningObjective:
                 ipar=ipar,
             )
             consts[[K.POSE_X, K.POSE_Y, K.POSE_PSI]] = batch.poses.T
+            consts[K.COS0] = np.cos(batch.poses[:, 2])
+            consts[K.SIN0] = np.sin(batch.poses[:, 2])
             consts[[K.OFF_X, K.OFF_Y, K.FIRST]] = off_x, off_y, first
             consts[[K.GOAL_X, K.GOAL_Y, K.START]] = (
                 batch.goal_x,

@@ -13,6 +13,11 @@ Bounds are enforced by clamping (never by penalty); a coordinate that hits a bou
 velocity (an absorbing wall), so particles can settle on a bound, where optimal turns often
 are. Seeds (the paper's redesigned initialisation) replace the first particles of a swarm.
 
+The update and the choice of the best particles run compiled
+(:mod:`crsaet.planning.compiled`), with the floating-point operations of the whole-array numpy
+form in its order (``v = w v``, ``v += (c1 r1) (pbest - x)``, ...; the tests hold them to
+it bit for bit); the random numbers come from ``rng``.
+
 Example:
     >>> import numpy as np
     >>> target = np.array([0.3, -0.2])
@@ -25,6 +30,7 @@ Example:
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -112,33 +118,19 @@ def maximise(
         use = ~np.isnan(s).any(axis=2)
         head = x[:, : s.shape[1]]
         head[use] = np.clip(s[use], -bound, bound)
-    f = _values(objective, x)
+    move, select = _compiled()
+    coefs = (float(inertia), float(cognitive), float(social), float(vmax), float(bound))
     pbest = x.copy()
-    pval = f.copy()
-    arange = np.arange(n_uav)
-    g = np.argmax(pval, axis=1)
-    gbest = pbest[arange, g]
-    gval = pval[arange, g]
+    pval = np.full(shape[:2], -np.inf)
+    gbest = np.empty((n_uav, dim))
+    gval = np.empty(n_uav)
     history = np.empty((iterations, n_uav))
+    select(_values(objective, x), x, pbest, pval, gbest, gval)
     history[0] = gval
     for it in range(1, iterations):
         r = rng.random((2, *shape))
-        v *= inertia
-        v += cognitive * r[0] * (pbest - x)
-        v += social * r[1] * (gbest[:, None, :] - x)
-        np.maximum(v, -vmax, out=v)  # ufuncs: cheaper than np.clip on small arrays
-        np.minimum(v, vmax, out=v)
-        x += v
-        v *= np.abs(x) < bound  # a coordinate that reaches a bound stops there
-        np.maximum(x, -bound, out=x)
-        np.minimum(x, bound, out=x)
-        f = _values(objective, x)
-        better = f > pval
-        np.copyto(pbest, x, where=better[..., None])
-        np.maximum(pval, f, out=pval)
-        g = np.argmax(pval, axis=1)
-        gbest = pbest[arange, g]
-        gval = pval[arange, g]
+        move(x, v, r, pbest, gbest, *coefs)
+        select(_values(objective, x), x, pbest, pval, gbest, gval)
         history[it] = gval
     return PsoResult(
         best=gbest.copy(),
@@ -150,7 +142,16 @@ def maximise(
 
 
 def _values(objective: Objective, x: F64) -> F64:
-    f = np.asarray(objective(x), dtype=np.float64)
+    """The objective's values ``(n_uav, particles)`` (NaN is taken as -inf by the selection)."""
+    f = np.ascontiguousarray(objective(x), dtype=np.float64)
     if f.shape != x.shape[:2]:
         raise ValueError(f"objective returned shape {f.shape}, expected {x.shape[:2]}")
-    return np.where(np.isnan(f), -np.inf, f)
+    return f
+
+
+@functools.cache
+def _compiled() -> tuple[Callable[..., None], Callable[..., None]]:
+    """The compiled update and selection (:mod:`crsaet.planning.compiled`, loaded on first use)."""
+    from crsaet.planning import compiled
+
+    return compiled.swarm_move, compiled.swarm_select
