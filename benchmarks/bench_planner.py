@@ -10,10 +10,10 @@ Cases, all on the paper's 100 x 100 grid with 20 particles x 50 iterations and P
 - ``mission``: the planning contexts a scenario1 CRS-AET mission actually produces at steps
   5..40 (UAVs near each other, near zones and near the border, as they are in a mission).
 
-It also times the parts of one swarm evaluation (the union-of-footprints sum, the
-whole-horizon motion, the full objective), the greedy planner, the planners' phases
-(``PlanningResult.timings``: problem, solve, guard, terms) and the whole decision step
-(prediction + allocation + planning) of a scenario1 mission.
+It also times one swarm evaluation (the compiled objective, and its numpy reference with
+two of its parts: the union-of-footprints sum and the whole-horizon motion), the greedy
+planner, the planners' phases (``PlanningResult.timings``: problem, solve, guard, terms) and
+the whole decision step (prediction + allocation + planning) of a scenario1 mission.
 """
 
 from __future__ import annotations
@@ -132,11 +132,12 @@ def main() -> None:
     reps = 50 * args.repeat
     for name, fn in [
         ("  one swarm evaluation (Eq. 18, 140 cand.)", lambda: obj(x0)),
+        ("  the same in numpy (.reference)", lambda: obj.reference(x0)),
         (
-            "    union-of-footprints sums (J_T + J_F)",
+            "    numpy union-of-footprints sums (J_T + J_F)",
             lambda: obj.coverage.union_sum(x[1:], y[1:], cand),
         ),
-        ("    whole-horizon motion", lambda: planner.motion.rollout_steps(poses, flat)),
+        ("    numpy whole-horizon motion", lambda: planner.motion.rollout_steps(poses, flat)),
         ("  objective set-up per step", lambda: PlanningObjective(planner.problem(ctx, act))),
     ]:
         t = _times(fn, reps)

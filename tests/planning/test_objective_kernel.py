@@ -136,6 +136,7 @@ def test_a_batch_of_one_candidate_goes_to_the_reference(
     model: StepModel,
     make_scenario: Callable[..., Scenario],
     make_context: Callable[..., PlanningContext],
+    monkeypatch: pytest.MonkeyPatch,
 ) -> None:
     """numpy sums a one-candidate batch pairwise, so the reference computes it."""
     obj, rng = _objective(model, make_scenario, make_context, horizon=3, seed=9)
@@ -147,7 +148,7 @@ def test_a_batch_of_one_candidate_goes_to_the_reference(
         calls.append(1)
         return real(d, rows)
 
-    obj.reference = counted  # type: ignore[method-assign]
+    monkeypatch.setattr(obj, "reference", counted)
     value = obj(dpsi, rows=np.array([4]))
     assert calls == [1]
     assert np.array_equal(value, real(dpsi, rows=np.array([4])))

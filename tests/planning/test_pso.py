@@ -117,7 +117,7 @@ def test_bad_seed_shape_is_rejected() -> None:
         )
 
 
-def _numpy_maximise(objective, n_uav, dim, bound, rng, particles, iterations, seeds):  # type: ignore[no-untyped-def]
+def _numpy_maximise(objective, n_uav, dim, bound, rng, particles, iterations, seeds):
     """The swarm in whole-array numpy (inertia 0.72, c1 = c2 = 1.49, v_max 0.25 of the box):
     the reference the compiled update and selection are held to, bit for bit."""
     shape = (n_uav, particles, dim)
@@ -173,11 +173,19 @@ def test_the_compiled_swarm_equals_the_numpy_swarm_bit_for_bit(dim: int) -> None
     seeds[:, 0] = BOUND
     seeds[:, 1] = -2.0 * BOUND
     seeds[1, 2] = 0.1
-    kwargs = dict(n_uav=4, dim=dim, bound=BOUND, particles=12, iterations=30)
     ref_best, ref_history = _numpy_maximise(
-        objective, rng=np.random.default_rng(7), seeds=seeds, **kwargs
+        objective, 4, dim, BOUND, np.random.default_rng(7), 12, 30, seeds
     )
-    r = maximise(objective, rng=np.random.default_rng(7), seeds=seeds, **kwargs)
+    r = maximise(
+        objective,
+        n_uav=4,
+        dim=dim,
+        bound=BOUND,
+        rng=np.random.default_rng(7),
+        particles=12,
+        iterations=30,
+        seeds=seeds,
+    )
     assert np.array_equal(r.best, ref_best)
     assert np.array_equal(r.history, ref_history)
     assert np.array_equal(r.value, ref_history[-1])

@@ -71,7 +71,7 @@ from crsaet.planning.kernel import (
 
 
 @intrinsic
-def fma(typingctx: Any, a: Any, b: Any, c: Any) -> Any:  # pragma: no cover - compiled
+def _fma(typingctx: Any, a: Any, b: Any, c: Any) -> Any:  # pragma: no cover - compiled
     """``a * b + c`` with one rounding (LLVM's ``llvm.fma.f64``)."""
     sig = types.float64(types.float64, types.float64, types.float64)
 
@@ -79,6 +79,9 @@ def fma(typingctx: Any, a: Any, b: Any, c: Any) -> Any:  # pragma: no cover - co
         return builder.fma(*args)
 
     return sig, codegen
+
+
+fma: Any = _fma
 
 
 @numba.njit(cache=True, nogil=True)
