@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 
 from crsaet.config import PlannerConfig, Scenario
+from crsaet.config.method import PlannerWeights
 from crsaet.planning import kernel as K
 from crsaet.planning.dmpc import DcRto
 from crsaet.planning.objective import PlanningObjective
@@ -79,7 +80,7 @@ def _no_reference(*args: Any, **kwargs: Any) -> Any:
 
 
 @needs_kernel
-@pytest.mark.parametrize("horizon", [1, 2, 3, 5])
+@pytest.mark.parametrize("horizon", [1, 2, 3, 5, 9])
 @pytest.mark.parametrize(
     ("cells", "size"),
     [
@@ -118,17 +119,23 @@ def test_kernel_equals_the_reference_bit_for_bit(
     reference = {id(b): obj.reference(b) for b in batches}
     sub_ref = obj.reference(batches[0][: subset.size], rows=subset)
     one_ref = obj.reference(batches[0][:1, :2], rows=np.array([3]))
+    pair = np.array([0, 2])  # one candidate near a neighbour: its C2 sum is numpy's pairwise
+    straight = np.zeros((2, 1, horizon))  # UAV 0 flies into UAV 1's path
+    pair_ref = obj.reference(straight, rows=pair)
+    pair_c2 = obj.terms(straight, rows=pair).collision[:, 0]
     terms = obj.terms(batches[0])
     monkeypatch.setattr(obj, "reference", _no_reference)  # the kernel must do every batch
     for b in batches:
         assert np.array_equal(obj(b), reference[id(b)])
     assert np.array_equal(obj(batches[0][: subset.size], rows=subset), sub_ref)
     assert np.array_equal(obj(batches[0][:1, :2], rows=np.array([3])), one_ref)
+    assert np.array_equal(obj(straight, rows=pair), pair_ref)
     # The cases the kernel must get right are all present.
     assert (terms.collision > 0.0).any() or horizon == 1  # C2 reads steps 0..P-1
     assert (terms.zone > 0.0).any()
     assert (terms.border > 0.0).any()
     assert (terms.assignment != 0.0).any() and (terms.assignment == 0.0).any()
+    assert (pair_c2[0] > 0.0 or horizon == 1) and pair_c2[1] == 0.0
 
 
 @needs_kernel
@@ -188,3 +195,26 @@ def test_missions_are_the_same_with_the_reference(
     monkeypatch.setattr(PlanningObjective, "__call__", PlanningObjective.reference)
     slow = Mission(sc, get_method(method), 0, record=False, max_steps=12).run()
     assert fast.deterministic_dict() == slow.deterministic_dict()
+
+
+@needs_kernel
+def test_one_candidate_alongside_a_neighbour_over_a_long_horizon(
+    model: StepModel,
+    make_scenario: Callable[..., Scenario],
+    make_context: Callable[..., PlanningContext],
+) -> None:
+    """One near candidate, whose C2 numpy sums pairwise over P = 9 steps (eight
+    accumulators), drifting towards a neighbour flying alongside (a force at most steps).
+    Only C2 is weighted, so the order of that sum shows in the values."""
+    uavs = [(3000.0, 3000.0, 0.0), (3000.0, 3101.0, 0.0), (600.0, 600.0, 1.0)]
+    sc = make_scenario(uavs)
+    ctx = make_context(sc, np.array(uavs), neighbours=~np.eye(3, dtype=bool))
+    zero = dict.fromkeys(("w1", "w2", "w3", "w5", "w_assign", "w_border"), 0.0)
+    cfg = PlannerConfig(horizon=9, weights=PlannerWeights(**zero))
+    obj = PlanningObjective(DcRto(cfg, sc, model).problem(ctx, np.arange(3)))
+    rows = np.array([0, 2])
+    rng = np.random.default_rng(12)
+    for _ in range(40):
+        dpsi = rng.uniform(-0.01, 0.03, (2, 1, 9))
+        assert np.array_equal(obj(dpsi, rows=rows), obj.reference(dpsi, rows=rows))
+    assert obj.terms(dpsi, rows=rows).collision[0, 0] > 0.0

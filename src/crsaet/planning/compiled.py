@@ -474,3 +474,109 @@ def swarm_select(
         for d in range(dim):
             gbest[u, d] = pbest[u, g, d]
         gval[u] = pval[u, g]
+
+
+# --------------------------------------------------------------------------- C2 pieces
+@numba.njit(cache=True, nogil=True)
+def repulsion_hits(
+    states: Any, others: Any, pairs: Any, near: Any, safe2: float, count: int
+) -> Any:  # pragma: no cover - compiled
+    """The (step, near candidate, neighbour) triples within D_safe, in C order, as
+    ``collision_cost`` finds them: their cells ``q m + c``, ``r = p_i - p_j`` and ``|r|``."""
+    p = states.shape[1] - 1
+    m = near.shape[0]
+    nj = others.shape[2]
+    cell = np.empty(count, dtype=np.int64)
+    rx = np.empty(count)
+    ry = np.empty(count)
+    dist = np.empty(count)
+    h = 0
+    for q in range(p):
+        for ci in range(m):
+            j = near[ci]
+            for o in range(nj):
+                if pairs[ci, o]:
+                    dx = states[0, q, j] - others[0, q, o]
+                    dy = states[1, q, j] - others[1, q, o]
+                    d2 = dx * dx + dy * dy
+                    if d2 <= safe2 and d2 > 0.0:
+                        cell[h] = q * m + ci
+                        rx[h] = dx
+                        ry[h] = dy
+                        dist[h] = np.sqrt(d2)
+                        h += 1
+    return cell, rx, ry, dist
+
+
+@numba.njit(cache=True, nogil=True)
+def repulsion_forces(
+    states: Any,
+    near: Any,
+    cell: Any,
+    rx: Any,
+    ry: Any,
+    dist: Any,
+    decayed: Any,
+    gain: float,
+    cos_sector: float,
+) -> Any:  # pragma: no cover - compiled
+    """``F_q`` ``(P, m)`` of the near candidates from the hits and ``exp(-omega D / D_safe)``
+    (numpy's, passed in): the sector test, the weights and ``np.bincount``'s sums."""
+    p = states.shape[1] - 1
+    m = near.shape[0]
+    fx = np.zeros((p, m))
+    fy = np.zeros((p, m))
+    for h in range(cell.shape[0]):
+        q = cell[h] // m
+        psi = states[2, q, near[cell[h] % m]]
+        ahead = -(rx[h] * np.cos(psi) + ry[h] * np.sin(psi)) >= cos_sector * dist[h]
+        w = gain * decayed[h] / dist[h] if ahead else 0.0
+        fx[q, cell[h] % m] += rx[h] * w
+        fy[q, cell[h] % m] += ry[h] * w
+    return fx, fy
+
+
+@numba.njit(cache=True, nogil=True)
+def repulsion_total(
+    states: Any,
+    near: Any,
+    fx: Any,
+    fy: Any,
+    fmag: Any,
+    grown: Any,
+    fpar: Any,
+    ipar: Any,
+    out: Any,
+) -> None:  # pragma: no cover - compiled
+    """C2 of the near candidates from ``|F_q|`` and ``expm1(|F_q|)`` (numpy's, passed in),
+    then every candidate's total with C2 (``PlanningObjective._combine``'s order)."""
+    p = states.shape[1] - 1
+    m = near.shape[0]
+    n = out.shape[1]
+    c2 = np.zeros(n)
+    terms = np.empty(p)
+    for ci in range(m):
+        j = near[ci]
+        for q in range(p):
+            ux = states[0, q + 1, j] - states[0, q, j]
+            uy = states[1, q + 1, j] - states[1, q, j]
+            denom = fmag[q, ci] * np.hypot(ux, uy)
+            cos = (ux * fx[q, ci] + uy * fy[q, ci]) / denom if denom > 0.0 else 1.0
+            terms[q] = grown[q, ci] * (1.0 - cos) * 0.5
+        if m == 1:  # numpy sums one column pairwise
+            c2[j] = 0.0 + pairwise(terms, p)
+        else:
+            s = 0.0
+            for q in range(p):
+                s += terms[q]
+            c2[j] = s
+    for j in range(n):
+        total = out[UNION, j]
+        total -= fpar[F_W3] * out[C1, j]
+        total -= fpar[F_W4] * c2[j]
+        if ipar[I_NEAR_ZONE] != 0:
+            total -= fpar[F_W5] * out[C3, j]
+        if ipar[I_NEAR_BORDER] != 0:
+            total -= fpar[F_WB] * out[BORDER, j]
+        total += fpar[F_WA] * out[JA, j]
+        out[TOTAL, j] = total

@@ -35,6 +35,7 @@ kernel is compiled on first use and cached on disk (``cache=True``), like
 from __future__ import annotations
 
 import functools
+import math
 from collections.abc import Callable
 from typing import NamedTuple
 
@@ -143,10 +144,13 @@ class StepConstants(NamedTuple):
 
 
 class Kernels(NamedTuple):
-    """The compiled functions: the objective pass and the chord products alone."""
+    """The compiled functions: the objective pass, the chord products alone, C2's pieces."""
 
     evaluate: Callable[..., int]
     chords: Callable[..., None]
+    repulsion_hits: Callable[..., tuple[NDArray[np.int64], F64, F64, F64]]
+    repulsion_forces: Callable[..., tuple[F64, F64]]
+    repulsion_total: Callable[..., None]
 
 
 @functools.cache
@@ -154,7 +158,13 @@ def kernels() -> Kernels:
     """The compiled kernels (numba imported, the kernels loaded or compiled, on first use)."""
     from crsaet.planning import compiled
 
-    return Kernels(compiled.evaluate, compiled.chords)
+    return Kernels(
+        compiled.evaluate,
+        compiled.chords,
+        compiled.repulsion_hits,
+        compiled.repulsion_forces,
+        compiled.repulsion_total,
+    )
 
 
 @functools.cache
@@ -194,3 +204,37 @@ def chord_rounding() -> int:
 def objective_kernel() -> Callable[..., int] | None:
     """The compiled objective pass, or None where the BLAS rounds neither way it knows."""
     return kernels().evaluate if chord_rounding() >= 0 else None
+
+
+def add_repulsion(
+    states: F64,
+    near: NDArray[np.intp],
+    pairs: NDArray[np.bool_],
+    step: StepConstants,
+    ipar: NDArray[np.int64],
+    hits: int,
+    repulsion: tuple[float, float, float, float],
+    out: F64,
+) -> None:
+    """Add C2 to the totals ``out`` of a batch in which :func:`evaluate` found ``hits``
+    candidates within D_safe of a neighbour, as
+    :func:`~crsaet.planning.objective.collision_cost` computes it.
+
+    The compiled pieces do its arithmetic; its two exponentials are numpy's, computed on
+    arrays made as ``collision_cost`` makes them (numpy's ``exp`` and ``expm1`` are its own
+    SIMD code, not the C library's).
+
+    Args:
+        states: ``(3, P + 1, N)`` the kernel's x, y, psi; near, pairs: the batch's near
+            candidates and their neighbour pairs; step, ipar: the kernel's constants.
+        repulsion: ``(D_safe, k_f, omega_f, phi_max)``.
+    """
+    safe, gain, decay, sector = repulsion
+    kern = kernels()
+    cell, rx, ry, dist = kern.repulsion_hits(states, step.others, pairs, near, safe * safe, hits)
+    decayed = np.exp(-decay * dist / safe)
+    fx, fy = kern.repulsion_forces(
+        states, near, cell, rx, ry, dist, decayed, gain, math.cos(sector)
+    )
+    fmag = np.hypot(fx, fy)
+    kern.repulsion_total(states, near, fx, fy, fmag, np.expm1(fmag), step.fpar, ipar, out)

@@ -517,10 +517,17 @@ class PlanningObjective:
         )
         if hits < 0:
             return self.reference(dpsi, rows)
-        if hits > 0:  # a neighbour within D_safe: C2 by numpy (its exp and expm1)
-            c2 = self._collision(states[0], states[1], states[2], batch)
-            out[K.TOTAL] = out[K.UNION]
-            self._combine(out[K.TOTAL], out[K.C1], c2, out[K.C3], out[K.BORDER], out[K.JA], batch)
+        if hits > 0:  # a neighbour within D_safe: C2, with numpy's exp and expm1
+            K.add_repulsion(
+                states,
+                batch.near_uav,
+                batch.pairs,
+                self._kernel,
+                batch.ipar,
+                hits,
+                (self.safe_distance, *self.repulsion),
+                out,
+            )
         return out[K.TOTAL].reshape(n, k)
 
     def reference(self, dpsi: F64, rows: NDArray[np.intp] | None = None) -> F64:
