@@ -3,31 +3,33 @@
 :meth:`PlanningObjective.reference <crsaet.planning.objective.PlanningObjective.reference>`
 evaluates Eq. 18 with whole-array numpy operations (the motion look-up and rollout, the
 union-of-footprints sums of :class:`~crsaet.planning.coverage.CoverageWindow`, the cost
-terms). :func:`evaluate` does the same floating-point operations in the same order for every
-candidate in one pass, without the temporaries, so the values are the same bits. Doing so
+terms). ``compiled.evaluate`` does the same floating-point operations in the same order for
+every candidate in one pass, without the temporaries, so the values are the same bits. Doing so
 takes care over how numpy rounds:
 
 * **Sums.** numpy adds a reduction over a non-contiguous axis (every ``sum(axis=0)`` of a
   ``(P, N)`` array with ``N >= 2``) one row at a time from 0.0, and a reduction over a
   contiguous axis (the bitwise sums of gapped rows) pairwise with eight accumulators
-  (:func:`_pairwise`). The kernel adds in those orders; a batch of one candidate (where
-  numpy's reductions become pairwise) is left to the reference.
+  (``compiled.pairwise``). The kernel adds in those orders; a batch of one candidate (where
+  numpy's reductions become pairwise) is left to the reference, and C2's step sums of a
+  single near candidate are added pairwise.
 * **The chord products.** ``CoverageWindow`` computes ``rho^2 - s^2 (k - y)^2`` as a
   ``matmul`` of ``[1, k, k^2]`` with three coefficients, which the BLAS evaluates as a chain
   of fused multiply-adds on this machine's kernels and as separate products and sums on
   others. :func:`chord_rounding` finds out which, once per process, by comparing the BLAS
   with both; the kernel uses the one found, and is not used at all if neither matches.
 * **Functions.** ``cos``, ``sin``, ``sqrt`` and ``hypot`` are the C library's in numpy and
-  in numba alike; numpy's ``exp`` and ``expm1`` are its own SIMD code, so the repulsion
-  force (C2) is left to the numpy reference: the kernel only finds out whether any
-  candidate has a neighbour within D_safe (rare), and the caller then computes C2 with
-  :func:`~crsaet.planning.objective.collision_cost` on the kernel's states.
+  in numba alike; numpy's ``exp`` and ``expm1`` are its own SIMD code. So the pass only
+  counts the candidates within D_safe of a neighbour, and when there are any (about a third
+  of scenario1's evaluations), :func:`add_repulsion` computes C2 in compiled pieces around
+  numpy's two exponentials, applied to arrays made as
+  :func:`~crsaet.planning.objective.collision_cost` makes them.
 * **No fast-math, no contraction.** numba's default: ``a * b + c`` stays two roundings.
   Truncating casts, NaN propagation of ``np.maximum`` / ``np.minimum`` and NaN skipping of
   ``np.fmax`` / ``np.fmin`` are written out explicitly.
 
 ``tests/planning/test_objective_kernel.py`` checks equality with ``np.array_equal`` on random
-candidates (many UAVs, windows at the map border, zones, neighbours, horizons 1 to 5). The
+candidates (many UAVs, windows at the map border, zones, neighbours, horizons 1 to 9). The
 kernel is compiled on first use and cached on disk (``cache=True``), like
 :mod:`crsaet.prediction.stencil`.
 """
@@ -216,7 +218,7 @@ def add_repulsion(
     repulsion: tuple[float, float, float, float],
     out: F64,
 ) -> None:
-    """Add C2 to the totals ``out`` of a batch in which :func:`evaluate` found ``hits``
+    """Add C2 to the totals ``out`` of a batch in which ``compiled.evaluate`` found ``hits``
     candidates within D_safe of a neighbour, as
     :func:`~crsaet.planning.objective.collision_cost` computes it.
 
