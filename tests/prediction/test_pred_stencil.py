@@ -77,6 +77,66 @@ def test_kernel_equals_ndimage_reference(
         assert np.array_equal(a, b)
 
 
+def patchy(rng: np.random.Generator, shape: tuple[int, ...], tile: tuple[int, int]) -> np.ndarray:
+    """Maps uniform but for a few rectangles, some at tile edges and grid borders, some
+    uniform at another value (so tiles of several backgrounds are filled)."""
+    b, ny, nx = shape
+    p = np.full(shape, 0.5)
+    p[:, : ny // 3] = 0.25  # a second background
+    for _ in range(int(rng.integers(0, 6))):
+        y = int(rng.choice([0, tile[0], tile[0] + 1, int(rng.integers(0, ny))])) % ny
+        x = int(rng.choice([0, tile[1] - 1, tile[1] + 1, nx - 1, int(rng.integers(0, nx))])) % nx
+        h, w = rng.integers(1, 12, 2)
+        patch = rng.random((h, w))[: ny - y, : nx - x]
+        p[int(rng.integers(0, b)), y : y + h, x : x + w] = patch
+    return p
+
+
+TILES = [(1, 1), (2, 3), (3, 7), (8, 64), (16, 16), (64, 5), (10**6, 10**6)]
+
+
+@pytest.mark.parametrize("tile", TILES)
+@pytest.mark.parametrize("connectivity", [4, 8])
+@pytest.mark.parametrize("form", list(DiffusionForm))
+def test_tiled_kernel_equals_reference_bit_for_bit(
+    tile: tuple[int, int], connectivity: int, form: DiffusionForm
+) -> None:
+    """Uniform tiles are filled, the others computed: every cell has the reference's bits."""
+    rng = np.random.default_rng(tile[0] * 7 + tile[1] + connectivity)
+    o = offsets(connectivity)
+    w = edge_weights(GRID, connectivity, 100.0)
+    ang = edge_angles(GRID, connectivity)
+    for wk in (w, w * kernel(ang, 0.3, math.pi / 36)):
+        for shape in [(3, 70, 100), (2, 17, 130), (1, 3, 3), (2, 40, 2)]:
+            p = patchy(rng, shape, tile)
+            for c in (0.1, 0.03, -0.2):
+                a = uniform_stencil(p, c, o, wk, form, tile=tile)
+                b = uniform_stencil_reference(p, c, o, wk, form)
+                assert np.array_equal(a.view(np.uint64), b.view(np.uint64))
+
+
+def test_tiled_kernel_on_signed_zeros_and_non_finite_values() -> None:
+    """Tiles of -0.0 next to +0.0, of NaN and of infinities: compared bit for bit (NaN
+    anywhere in the neighbourhood makes the cell NaN both ways)."""
+    o = offsets(8)
+    w = edge_weights(GRID, 8, 100.0)
+    p = np.zeros((4, 40, 140))
+    p[0, :, 70:] = -0.0
+    p[1, 10:30, 20:90] = np.nan
+    p[2, 5:25, 30:100] = np.inf
+    p[3] = -0.0
+    for c in (0.1, -0.1):
+        for tile in [(8, 64), (4, 4)]:
+            a = uniform_stencil(p, c, o, w, DiffusionForm.ROW_SUM, tile=tile)
+            with np.errstate(invalid="ignore"):  # inf - inf in the reference's numpy passes
+                b = uniform_stencil_reference(p, c, o, w, DiffusionForm.ROW_SUM)
+            assert np.array_equal(a, b, equal_nan=True)
+            fin = np.isfinite(b)
+            assert np.array_equal(a[fin].view(np.uint64), b[fin].view(np.uint64))
+    with pytest.raises(ValueError, match="tile"):
+        uniform_stencil(p, 0.1, o, w, DiffusionForm.ROW_SUM, tile=(0, 4))
+
+
 @settings(max_examples=25, deadline=None)
 @given(
     seed=st.integers(0, 2**32 - 1),
