@@ -1,0 +1,174 @@
+"""The numba kernels of the prediction stage, compiled on first use and cached on disk.
+
+This module imports numba; :mod:`crsaet.prediction.stencil` and
+:mod:`crsaet.prediction.directional` import it only when a kernel is first needed. Every
+kernel does the floating-point operations of its numpy reference in the same order (no
+``fastmath``, so no reassociation or fused multiply-add): the results are the same bits.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numba
+import numpy as np
+
+# Taps are the 9 weights of the 3 x 3 correlation in C order (source rows y-1, y, y+1;
+# columns x-1, x, x+1); `on` marks those ndimage keeps. Every cell sums, from 0.0,
+# ``w_t p_t`` over its kept taps in that order, then ``s - D p``, ``* c``, ``+ p``.
+
+
+@numba.njit(cache=True, nogil=True)
+def uniform_value(v: float, w: Any, on: Any, d: float, c: float) -> float:  # pragma: no cover
+    # one cell whose sources all hold v
+    s = 0.0
+    for t in range(9):
+        if on[t]:
+            s += w[t] * v
+    s = s - d * v
+    s *= c
+    return s + v
+
+
+@numba.njit(cache=True, nogil=True)
+def ring_rows(
+    p: Any, w: Any, deg: Any, c: float, y0: int, y1: int, x0: int, x1: int, out: Any
+) -> None:  # pragma: no cover - compiled
+    # `inner_rows` when the 8 neighbours are kept and the centre is not (the isotropic
+    # 8-connected graph, DG-Prediction's stencil): written out, twice as fast
+    w0, w1, w2, w3, w5, w6, w7, w8 = w[0], w[1], w[2], w[3], w[5], w[6], w[7], w[8]
+    n = x1 - x0
+    for y in range(y0, y1):
+        # row slices indexed from 0 (about twice as fast as indexing the rows at x)
+        a, m, z = p[y - 1, x0 - 1 : x1 + 1], p[y, x0 - 1 : x1 + 1], p[y + 1, x0 - 1 : x1 + 1]
+        d, o = deg[y, x0:x1], out[y, x0:x1]
+        for k in range(n):
+            pm = m[k + 1]
+            s = 0.0
+            s += w0 * a[k]
+            s += w1 * a[k + 1]
+            s += w2 * a[k + 2]
+            s += w3 * m[k]
+            s += w5 * m[k + 2]
+            s += w6 * z[k]
+            s += w7 * z[k + 1]
+            s += w8 * z[k + 2]
+            s = s - d[k] * pm
+            s *= c
+            o[k] = s + pm
+
+
+@numba.njit(cache=True, nogil=True)
+def inner_rows(
+    p: Any, w: Any, on: Any, deg: Any, c: float, y0: int, y1: int, x0: int, x1: int, out: Any
+) -> None:  # pragma: no cover - compiled
+    # cells with every tap inside the grid: the sum in registers, the kept taps by
+    # selects on loop-invariant flags (so the loop vectorises across cells)
+    w0, w1, w2, w3, w4, w5, w6, w7, w8 = w[0], w[1], w[2], w[3], w[4], w[5], w[6], w[7], w[8]
+    f0, f1, f2, f3, f4, f5, f6, f7, f8 = (
+        on[0], on[1], on[2], on[3], on[4], on[5], on[6], on[7], on[8]
+    )  # fmt: skip
+    n = x1 - x0
+    for y in range(y0, y1):
+        a, m, z = p[y - 1, x0 - 1 : x1 + 1], p[y, x0 - 1 : x1 + 1], p[y + 1, x0 - 1 : x1 + 1]
+        d, o = deg[y, x0:x1], out[y, x0:x1]
+        for k in range(n):
+            a0, a1, a2 = a[k], a[k + 1], a[k + 2]
+            m0, pm, m2 = m[k], m[k + 1], m[k + 2]
+            z0, z1, z2 = z[k], z[k + 1], z[k + 2]
+            s = 0.0
+            s = s + w0 * a0 if f0 else s
+            s = s + w1 * a1 if f1 else s
+            s = s + w2 * a2 if f2 else s
+            s = s + w3 * m0 if f3 else s
+            s = s + w4 * pm if f4 else s
+            s = s + w5 * m2 if f5 else s
+            s = s + w6 * z0 if f6 else s
+            s = s + w7 * z1 if f7 else s
+            s = s + w8 * z2 if f8 else s
+            s = s - d[k] * pm
+            s *= c
+            o[k] = s + pm
+
+
+@numba.njit(cache=True, nogil=True)
+def border_rows(
+    p: Any, w: Any, on: Any, deg: Any, c: float, y0: int, y1: int, x0: int, x1: int, out: Any
+) -> None:  # pragma: no cover - compiled
+    # any cells: a source outside the grid adds nothing (ndimage adds w * 0.0)
+    ny, nx = p.shape
+    for y in range(y0, y1):
+        for x in range(x0, x1):
+            s = 0.0
+            for t in range(9):
+                yy, xx = y + t // 3 - 1, x + t % 3 - 1
+                if on[t] and 0 <= yy < ny and 0 <= xx < nx:
+                    s += w[t] * p[yy, xx]
+            pm = p[y, x]
+            s = s - deg[y, x] * pm
+            s *= c
+            out[y, x] = s + pm
+
+
+@numba.njit(cache=True, nogil=True)
+def flat_degree(deg: Any, ey: Any, ex: Any) -> Any:  # pragma: no cover - compiled
+    # per tile away from the border: do its cells share one degree?
+    ny, nx = deg.shape
+    ok = np.zeros((ey.size - 1, ex.size - 1), dtype=np.bool_)
+    for i in range(ey.size - 1):
+        y0, y1 = ey[i], ey[i + 1]
+        if y0 < 1 or y1 > ny - 1:
+            continue
+        for j in range(ex.size - 1):
+            x0, x1 = ex[j], ex[j + 1]
+            if x0 < 1 or x1 > nx - 1:
+                continue
+            same = True
+            for y in range(y0, y1):
+                for x in range(x0, x1):
+                    same &= deg[y, x] == deg[y0, x0]
+            ok[i, j] = same
+    return ok
+
+
+@numba.njit(cache=True, nogil=True)
+def stencil(
+    p: Any, bits: Any, w: Any, on: Any, deg: Any, c: float, ey: Any, ex: Any, out: Any
+) -> None:  # pragma: no cover - compiled
+    n, ny, nx = p.shape
+    flat = flat_degree(deg, ey, ex)
+    ring = on.sum() == 8 and not on[4]
+    for b in range(n):
+        pb, bb, ob = p[b], bits[b], out[b]
+        known = False  # the bits of the last background value met, and its new value
+        last_b = np.uint64(0)
+        last_f = 0.0
+        for i in range(ey.size - 1):
+            y0, y1 = ey[i], ey[i + 1]
+            for j in range(ex.size - 1):
+                x0, x1 = ex[j], ex[j + 1]
+                if not (y0 >= 1 and y1 <= ny - 1 and x0 >= 1 and x1 <= nx - 1):
+                    border_rows(pb, w, on, deg, c, y0, y1, x0, x1, ob)
+                    continue
+                if flat[i, j]:
+                    # do the sources all hold the bits of v? (an OR of XORs, which
+                    # vectorises; a float sum in IEEE order would not)
+                    vb = bb[y0 - 1, x0 - 1]
+                    diff = np.uint64(0)
+                    for y in range(y0 - 1, y1 + 1):
+                        row = bb[y]
+                        for x in range(x0 - 1, x1 + 1):
+                            diff |= row[x] ^ vb
+                        if diff:
+                            break
+                    if not diff:
+                        if not (known and vb == last_b):
+                            last_b = vb
+                            last_f = uniform_value(pb[y0, x0], w, on, deg[y0, x0], c)
+                            known = True
+                        ob[y0:y1, x0:x1] = last_f
+                        continue
+                if ring:
+                    ring_rows(pb, w, deg, c, y0, y1, x0, x1, ob)
+                else:
+                    inner_rows(pb, w, on, deg, c, y0, y1, x0, x1, ob)
