@@ -3,6 +3,7 @@ bit for bit (the fast path changes no result)."""
 
 from __future__ import annotations
 
+import functools
 import json
 import math
 import subprocess
@@ -18,7 +19,7 @@ from crsaet.belief.knowledge import Knowledge
 from crsaet.belief.tracks import Tracks
 from crsaet.config import DiffusionForm, PredictionConfig, Scenario
 from crsaet.geometry.grid import Grid
-from crsaet.prediction import DirectionalPredictor, stencil
+from crsaet.prediction import DirectionalPredictor
 from crsaet.prediction.directional import stretch
 from crsaet.prediction.graph import (
     HeadingField,
@@ -147,9 +148,7 @@ def test_tiled_kernel_on_signed_zeros_and_non_finite_values() -> None:
 def test_diffusion_fast_path_equals_reference(
     seed: int, frac: float, form: DiffusionForm, per_cell_sigma: bool
 ) -> None:
-    with pytest.MonkeyPatch.context() as mp:
-        mp.setattr(stencil, "KERNEL_MIN_CELLS", 0)  # the kernel on these small maps too
-        check_fast_path(seed, frac, form, per_cell_sigma)
+    check_fast_path(seed, frac, form, per_cell_sigma)
 
 
 def check_fast_path(seed: int, frac: float, form: DiffusionForm, per_cell_sigma: bool) -> None:
@@ -230,21 +229,21 @@ def test_substeps_accept_a_heading_field() -> None:
 def test_cli_run_equals_a_run_on_the_reference_implementations(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
-    """`crsaet run` (numba kernel, bumps on their support) against an in-process mission on
-    the ndimage stencil and whole-map report bumps: the same result.json."""
+    """`crsaet run` (numba kernels, bumps on their support) against an in-process mission on
+    the ndimage stencil, the numpy correction and whole-map report bumps: the same
+    result.json."""
     import crsaet.prediction.graph as graph
+    import crsaet.prediction.isotropic as isotropic
     import crsaet.sim.engine as engine
     from crsaet.belief.reports import Bump
     from crsaet.config import dump_scenario
-    from crsaet.prediction.stencil import uniform_stencil_reference
     from crsaet.scenarios import resolve
     from crsaet.sim.methods import get_method
 
-    # the prediction scenario on 30 m cells: a batch of maps large enough for the kernel
+    # the prediction scenario on 30 m cells: large uniform regions (filled tiles)
     data = resolve("prediction").model_dump(mode="json")
     data["area"]["cells"] = [200, 200]
     big = Scenario.model_validate(data)
-    assert big.n_uavs * big.grid.n_cells >= stencil.KERNEL_MIN_CELLS
     path = tmp_path / "big.toml"
     path.write_text(dump_scenario(big))
     out = tmp_path / "run"
@@ -265,7 +264,8 @@ def test_cli_run_equals_a_run_on_the_reference_implementations(
         for b in bumps:
             prob[sel] = 1.0 - (1.0 - prob[sel]) * (1.0 - b.dense())
 
-    monkeypatch.setattr(graph, "uniform_stencil", uniform_stencil_reference)
+    # diffusion by the ndimage stencil and the numpy correction
+    monkeypatch.setattr(isotropic, "diffuse", functools.partial(graph.diffuse, method="numpy"))
     monkeypatch.setattr(engine, "apply_reports", whole_map_reports)
     ref = engine.Mission(resolve(path), get_method("crs-aet+"), 1, record=False, max_steps=12).run()
     want = json.loads(json.dumps(ref.to_dict()))

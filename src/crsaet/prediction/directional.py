@@ -114,64 +114,47 @@ def directional_fields(
     """
     n = position.shape[0]
     ny, nx = grid.shape
-    m_cells = ny * nx
-    head = np.full((ny, nx), np.nan)
-    gain = np.zeros((ny, nx))
-    sector = np.zeros((ny, nx), dtype=bool)
-    best = np.full((ny, nx), np.inf)
     r = float(influence_radius)
-    half = 3.0 * sigma_theta
-    parts: list[tuple[NDArray[np.int64], ...]] = []
-    for i in range(n):
-        boxes: list[tuple[slice, slice]] = []
-        for j in np.flatnonzero(valid[i]).tolist():
-            px, py = position[i, j]
-            if not (np.isfinite(px) and np.isfinite(py)):
-                continue
-            x0 = max(int(np.floor((px - r) / grid.dx - 0.5)), 0)
-            x1 = min(int(np.ceil((px + r) / grid.dx - 0.5)), nx - 1)
-            y0 = max(int(np.floor((py - r) / grid.dy - 0.5)), 0)
-            y1 = min(int(np.ceil((py + r) / grid.dy - 0.5)), ny - 1)
-            if x1 < x0 or y1 < y0:
-                continue
-            ddx = (np.arange(x0, x1 + 1) + 0.5) * grid.dx - px
-            ddy = (np.arange(y0, y1 + 1) + 0.5) * grid.dy - py
-            d2 = ddx[None, :] ** 2 + ddy[:, None] ** 2
-            box = (slice(y0, y1 + 1), slice(x0, x1 + 1))
-            closer = (d2 <= r * r) & (d2 < best[box])
-            if not closer.any():
-                continue
-            phi = float(heading[i, j])
-            theta = np.arctan2(
-                np.broadcast_to(ddy[:, None], d2.shape), np.broadcast_to(ddx[None, :], d2.shape)
-            )
-            insec = (np.abs(wrap(theta - phi)) <= half) | (d2 == 0.0)
-            vbar = float(speed[i, j]) * step_seconds / grid.dx  # [cells / step]
-            g = np.minimum(lambda_d * np.where(insec, w_o * vbar, vbar), 1.0)
-            best[box] = np.where(closer, d2, best[box])
-            head[box] = np.where(closer, phi, head[box])
-            gain[box] = np.where(closer, g, gain[box])
-            sector[box] = np.where(closer, insec, sector[box])
-            boxes.append(box)
-        if not boxes:
-            continue
-        flat = np.arange(m_cells).reshape(ny, nx)
-        cells = np.unique(np.concatenate([flat[b][np.isfinite(best[b])] for b in boxes]))
-        parts.append(
-            (
-                cells + i * m_cells,
-                head.reshape(-1)[cells],
-                gain.reshape(-1)[cells],
-                sector.reshape(-1)[cells],
-            )
-        )
-        for b in boxes:  # reset the scratch maps for the next UAV
-            best[b], head[b], gain[b], sector[b] = np.inf, np.nan, 0.0, False
-    if not parts:
+    # the box of every valid track with a finite peak, in (UAV, track) order
+    ii, jj = np.nonzero(valid)
+    px, py = position[ii, jj, 0], position[ii, jj, 1]
+    fin = np.isfinite(px) & np.isfinite(py)
+    ii, jj, px, py = ii[fin], jj[fin], px[fin], py[fin]
+    x0 = np.maximum(_cell_bound(np.floor((px - r) / grid.dx - 0.5), nx), 0)
+    x1 = np.minimum(_cell_bound(np.ceil((px + r) / grid.dx - 0.5), nx), nx - 1)
+    y0 = np.maximum(_cell_bound(np.floor((py - r) / grid.dy - 0.5), ny), 0)
+    y1 = np.minimum(_cell_bound(np.ceil((py + r) / grid.dy - 0.5), ny), ny - 1)
+    keep = (x1 >= x0) & (y1 >= y0)
+    if not keep.any():
         return DirectionalFields(
             (n, ny, nx), np.zeros(0, np.int64), np.zeros(0), np.zeros(0), np.zeros(0, bool)
         )
-    return DirectionalFields((n, ny, nx), *(np.concatenate(a) for a in zip(*parts, strict=True)))
+    ii, jj, px, py = ii[keep], jj[keep], px[keep], py[keep]
+    x0, x1, y0, y1 = x0[keep], x1[keep], y0[keep], y1[keep]
+    # every box cell, row by row, box after box: distances, angles, sector and gain
+    wide = x1 - x0 + 1
+    count = wide * (y1 - y0 + 1)
+    start = np.zeros(count.size + 1, dtype=np.int64)
+    np.cumsum(count, out=start[1:])
+    box = np.repeat(np.arange(count.size), count)
+    local = np.arange(int(start[-1])) - start[box]
+    ddx = (x0[box] + local % wide[box] + 0.5) * grid.dx - px[box]
+    ddy = (y0[box] + local // wide[box] + 0.5) * grid.dy - py[box]
+    d2 = ddx**2 + ddy**2
+    phi = heading[ii, jj]
+    theta = np.arctan2(ddy, ddx)
+    insec = (np.abs(wrap(theta - phi[box])) <= 3.0 * sigma_theta) | (d2 == 0.0)
+    vbar = speed[ii, jj] * step_seconds / grid.dx  # [cells / step]
+    g = np.minimum(lambda_d * np.where(insec, w_o * vbar[box], vbar[box]), 1.0)
+    from crsaet.prediction import kernels  # numba, on first use
+
+    out = kernels.disc_fields(ny * nx, nx, ii, x0, x1, y0, y1, start, d2, r * r, phi, g, insec)
+    return DirectionalFields((n, ny, nx), *out)
+
+
+def _cell_bound(v: NDArray[np.float64], n: int) -> NDArray[np.int64]:
+    """Cell indices of box bounds, clipped to [-1, n] first (which changes no clipped box)."""
+    return np.clip(v, -1, n).astype(np.int64)
 
 
 def stretch(p: NDArray[np.float64], gain: NDArray[np.float64], grid: Grid) -> NDArray[np.float64]:

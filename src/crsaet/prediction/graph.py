@@ -55,9 +55,7 @@ from crsaet.config import DiffusionForm
 from crsaet.errors import MethodError
 from crsaet.geometry.angles import wrap
 from crsaet.geometry.grid import Grid
-from crsaet.prediction import stencil
 from crsaet.prediction.stencil import (
-    UniformStencil,
     degree_map,
     slices,
     uniform_stencil,
@@ -78,10 +76,10 @@ class DiffusionMethod(StrEnum):
     """Implementation of :func:`diffuse`."""
 
     STENCIL = "stencil"
-    """The 3 x 3 stencil, the default: by a numba kernel (:mod:`crsaet.prediction.stencil`)
-    on batches of at least ``KERNEL_MIN_CELLS`` cells, by its reference on smaller ones."""
+    """The 3 x 3 stencil, the default: by numba kernels (:mod:`crsaet.prediction.stencil`,
+    :mod:`crsaet.prediction.kernels`)."""
     NUMPY = "numpy"
-    """The same stencil by ``scipy.ndimage`` and numpy: the kernel's bit-exact reference."""
+    """The same stencil by ``scipy.ndimage`` and numpy: the kernels' bit-exact reference."""
     SPARSE = "sparse"
     """A ``scipy.sparse`` Laplacian: the reference of the discretisation (equal to rounding)."""
 
@@ -319,10 +317,10 @@ def diffuse(
             phi = phi.dense(b3.shape)
         out = _diffuse_sparse(b3, grid, gamma * dt, phi, sig, connectivity, sigma_s, form)
     else:
-        kernel_pays = b3.size >= stencil.KERNEL_MIN_CELLS  # else numba's import would not
-        fast = method is DiffusionMethod.STENCIL and kernel_pays
-        uniform = uniform_stencil if fast else reference_stencil
-        out = _diffuse_stencil(b3, grid, gamma * dt, phi, sig, connectivity, sigma_s, form, uniform)
+        compiled = method is DiffusionMethod.STENCIL
+        out = _diffuse_stencil(
+            b3, grid, gamma * dt, phi, sig, connectivity, sigma_s, form, compiled
+        )
     return out.reshape(shape)
 
 
@@ -357,7 +355,7 @@ def _diffuse_stencil(
     connectivity: int,
     sigma_s: float,
     form: DiffusionForm,
-    uniform: UniformStencil,
+    compiled: bool,
 ) -> NDArray[np.float64]:
     """Uniform-weight stencil for the whole map, plus a correction on directional cells.
 
@@ -365,8 +363,10 @@ def _diffuse_stencil(
     3 x 3 correlation. With a heading field, the isotropic step is taken everywhere and the
     difference ``w_o (kappa_o - 1)`` is applied on the cells with a finite heading only,
     gathered into compact arrays, so the cost of the kernel grows with the number of
-    directional cells rather than with M.
+    directional cells rather than with M. ``compiled``: the numba kernels, else their numpy
+    references (the same values).
     """
+    uniform = uniform_stencil if compiled else reference_stencil
     o = offsets(connectivity)
     w = edge_weights(grid, connectivity, sigma_s)
     ang = edge_angles(grid, connectivity)
@@ -404,6 +404,7 @@ def _diffuse_stencil(
                 w,
                 ang,
                 form,
+                compiled,
             ),
         )
     check_stability(c, degree)
@@ -421,8 +422,54 @@ def _directional_correction(
     w: NDArray[np.float64],
     ang: NDArray[np.float64],
     form: DiffusionForm,
+    compiled: bool = True,
 ) -> float:
-    """Add ``w_o (kappa_o - 1)`` terms at the directional cells ``idx``; return their max degree."""
+    """Add ``w_o (kappa_o - 1)`` terms at the directional cells ``idx``; return their max degree.
+
+    The kernel values are computed here (numpy's ``exp``); the sums by
+    :func:`crsaet.prediction.kernels.directional_correction` when ``compiled``, else by
+    numpy, one pass per offset, in the same order (the same values).
+    """
+    sign = 1 if form is DiffusionForm.FLUX else -1  # flux: n -> n + o; row-sum: m <- m - o
+    if isinstance(sig, float):
+        # The cells of one track share its heading: the kernel is evaluated once per
+        # distinct heading and gathered (the same values, elementwise).
+        heads, which = np.unique(phi, return_inverse=True)
+        kap = kernel(ang[:, None], heads[None, :], sig)[:, which]
+    else:
+        kap = kernel(ang[:, None], phi[None, :], sig[None, :])
+    _, ny, nx = p.shape
+    if not compiled:
+        return _correction_numpy(p, out, idx, kap, sign * o, c, w, form)
+    from crsaet.prediction import kernels  # numba, on first use
+
+    return float(
+        kernels.directional_correction(
+            p.reshape(-1),
+            out.reshape(-1),
+            idx,
+            np.ascontiguousarray(kap),
+            ny,
+            nx,
+            np.ascontiguousarray(sign * o),
+            w,
+            float(c),
+            form is DiffusionForm.FLUX,
+        )
+    )
+
+
+def _correction_numpy(
+    p: NDArray[np.float64],
+    out: NDArray[np.float64],
+    idx: NDArray[np.int64],
+    kap: NDArray[np.float64],
+    o: NDArray[np.int64],
+    c: float,
+    w: NDArray[np.float64],
+    form: DiffusionForm,
+) -> float:
+    """The numpy reference of the correction sums; ``o`` signed as in the kernel."""
     _, ny, nx = p.shape
     pf = p.reshape(-1)
     of = out.reshape(-1)
@@ -431,25 +478,17 @@ def _directional_correction(
     pm = pf[idx]
     deg = np.zeros(idx.size)
     corr = np.zeros(idx.size)
-    sign = 1 if form is DiffusionForm.FLUX else -1  # flux: n -> n + o; row-sum: m <- m - o
-    if isinstance(sig, float):
-        # The cells of one track share its heading: the kernel is evaluated once per
-        # distinct heading and gathered (the same values, elementwise).
-        heads, which = np.unique(phi, return_inverse=True)
     for k in range(o.shape[0]):
-        ox, oy = sign * int(o[k, 0]), sign * int(o[k, 1])
+        ox, oy = int(o[k, 0]), int(o[k, 1])
         ok = (x + ox >= 0) & (x + ox < nx) & (y + oy >= 0) & (y + oy < ny)
-        if isinstance(sig, float):
-            kap = kernel(ang[k], heads, sig)[which if np.all(ok) else which[ok]]
-        else:
-            kap = kernel(ang[k], phi if np.all(ok) else phi[ok], sig if np.all(ok) else sig[ok])
         sel = slice(None) if np.all(ok) else ok
+        kp = kap[k, sel]
         other = idx[sel] + oy * nx + ox
-        deg[sel] += w[k] * kap
+        deg[sel] += w[k] * kp
         if form is DiffusionForm.ROW_SUM:
-            corr[sel] += (c * w[k]) * (kap - 1.0) * (pf[other] - pm[sel])
+            corr[sel] += (c * w[k]) * (kp - 1.0) * (pf[other] - pm[sel])
         else:
-            delta = (c * w[k]) * (kap - 1.0) * pm[sel]
+            delta = (c * w[k]) * (kp - 1.0) * pm[sel]
             of[other] += delta
             corr[sel] -= delta
     of[idx] += corr
@@ -500,19 +539,15 @@ def neighbour_mean(p: ArrayLike, grid: Grid) -> NDArray[np.float64]:
 def neighbour_mean_at(
     p: NDArray[np.float64], idx: NDArray[np.int64], grid: Grid
 ) -> NDArray[np.float64]:
-    """:func:`neighbour_mean` at the flat indices ``idx`` of ``p`` (``(B, N_y, N_x)``) only."""
+    """:func:`neighbour_mean` at the flat indices ``idx`` of ``p`` (``(B, N_y, N_x)``) only.
+
+    Sums the existing neighbours in the order of ``_OFFSETS_8`` (a numba kernel).
+    """
+    from crsaet.prediction import kernels  # numba, on first use
+
     ny, nx = grid.shape
-    pf = np.asarray(p, dtype=np.float64).reshape(-1)
-    x = idx % nx
-    y = (idx // nx) % ny
-    total = np.zeros(idx.size)
-    count = np.zeros(idx.size)
-    for ox, oy in _OFFSETS_8:
-        ok = (x + ox >= 0) & (x + ox < nx) & (y + oy >= 0) & (y + oy < ny)
-        nb = np.where(ok, idx + oy * nx + ox, idx)
-        total += np.where(ok, pf[nb], 0.0)
-        count += ok
-    return total / np.maximum(count, 1.0)
+    pf = np.ascontiguousarray(p, dtype=np.float64).reshape(-1)
+    return kernels.neighbour_mean_at(pf, np.asarray(idx, dtype=np.int64), ny, nx)  # type: ignore[no-any-return]
 
 
 def _neighbour_count(ny: int, nx: int) -> NDArray[np.float64]:

@@ -172,3 +172,137 @@ def stencil(
                     ring_rows(pb, w, deg, c, y0, y1, x0, x1, ob)
                 else:
                     inner_rows(pb, w, on, deg, c, y0, y1, x0, x1, ob)
+
+
+@numba.njit(cache=True, nogil=True)
+def disc_fields(
+    m_cells: int,
+    nx: int,
+    uav: Any,
+    x0: Any,
+    x1: Any,
+    y0: Any,
+    y1: Any,
+    start: Any,
+    d2: Any,
+    r2: float,
+    phi: Any,
+    gain: Any,
+    sector: Any,
+) -> tuple[Any, Any, Any, Any]:  # pragma: no cover - compiled
+    """Each disc cell's nearest peak within R_inf: DG-Prediction's fields (Eq. 19-20).
+
+    Boxes ``k`` (one per track, sorted by UAV then track) cover ``x0[k]..x1[k]`` x
+    ``y0[k]..y1[k]``; their cells, row by row, are ``start[k]:start[k + 1]`` of the per-cell
+    ``d2`` (squared distance to the peak), ``gain`` and ``sector``. A cell takes the values of
+    the first box in order with the smallest ``d2 <= r2``. Returns the flat cells into the
+    batch (sorted) and their heading, gain and sector.
+    """
+    nb = uav.size
+    best = np.full(m_cells, np.inf)
+    head_m = np.empty(m_cells)
+    gain_m = np.empty(m_cells)
+    sec_m = np.zeros(m_cells, dtype=np.bool_)
+    total = start[nb]
+    cells = np.empty(total, dtype=np.int64)
+    head = np.empty(total)
+    g_out = np.empty(total)
+    s_out = np.zeros(total, dtype=np.bool_)
+    n_out = 0
+    k0 = 0
+    while k0 < nb:
+        k1 = k0
+        while k1 < nb and uav[k1] == uav[k0]:
+            k1 += 1
+        for k in range(k0, k1):  # the nearest peak, first track first on ties
+            c = start[k]
+            for y in range(y0[k], y1[k] + 1):
+                for x in range(x0[k], x1[k] + 1):
+                    f = y * nx + x
+                    if d2[c] <= r2 and d2[c] < best[f]:
+                        best[f] = d2[c]
+                        head_m[f] = phi[k]
+                        gain_m[f] = gain[c]
+                        sec_m[f] = sector[c]
+                    c += 1
+        first = n_out
+        base = uav[k0] * m_cells
+        for k in range(k0, k1):  # collect each cell once, resetting the scratch map
+            for y in range(y0[k], y1[k] + 1):
+                for x in range(x0[k], x1[k] + 1):
+                    f = y * nx + x
+                    if best[f] < np.inf:
+                        cells[n_out] = base + f
+                        head[n_out] = head_m[f]
+                        g_out[n_out] = gain_m[f]
+                        s_out[n_out] = sec_m[f]
+                        n_out += 1
+                        best[f] = np.inf
+        order = np.argsort(cells[first:n_out]) + first
+        cells[first:n_out] = cells[order]
+        head[first:n_out] = head[order]
+        g_out[first:n_out] = g_out[order]
+        s_out[first:n_out] = s_out[order]
+        k0 = k1
+    return cells[:n_out], head[:n_out], g_out[:n_out], s_out[:n_out]
+
+
+OFFSETS_8 = ((1, 0), (1, 1), (0, 1), (-1, 1), (-1, 0), (-1, -1), (0, -1), (1, -1))
+"""The 8 neighbours in the order of :func:`crsaet.prediction.graph.neighbour_mean_at`."""
+
+
+@numba.njit(cache=True, nogil=True)
+def neighbour_mean_at(pf: Any, idx: Any, ny: int, nx: int) -> Any:  # pragma: no cover
+    """Mean of the existing 8 neighbours at the flat indices ``idx`` of the maps ``pf``."""
+    out = np.empty(idx.size)
+    for q in range(idx.size):
+        i = idx[q]
+        x = i % nx
+        y = (i // nx) % ny
+        total = 0.0  # a neighbour outside adds 0.0 in the reference: the same sum
+        count = 0.0
+        for ox, oy in OFFSETS_8:
+            if 0 <= x + ox < nx and 0 <= y + oy < ny:
+                total += pf[i + oy * nx + ox]
+                count += 1.0
+        out[q] = total / max(count, 1.0)
+    return out
+
+
+@numba.njit(cache=True, nogil=True)
+def directional_correction(
+    pf: Any, of: Any, idx: Any, kap: Any, ny: int, nx: int, o: Any, w: Any, c: float, flux: bool
+) -> float:  # pragma: no cover - compiled
+    """The ``w_o (kappa_o - 1)`` terms of directional diffusion at the cells ``idx``.
+
+    ``kap[k, q]`` is the kernel of offset ``o[k]`` (already signed: the source of a row-sum
+    step, the destination of a flux step) at cell ``idx[q]``. Offsets outer, cells inner, as
+    in the numpy reference (a flux step adds to the neighbours in that order). Returns the
+    largest directional degree.
+    """
+    n = idx.size
+    deg = np.zeros(n)
+    corr = np.zeros(n)
+    xs = idx % nx
+    ys = (idx // nx) % ny
+    for k in range(o.shape[0]):
+        ox, oy = o[k, 0], o[k, 1]
+        wk = w[k]
+        cw = c * wk
+        for q in range(n):
+            i = idx[q]
+            x = xs[q]
+            y = ys[q]
+            if 0 <= x + ox < nx and 0 <= y + oy < ny:
+                kp = kap[k, q]
+                other = i + oy * nx + ox
+                deg[q] += wk * kp
+                if flux:
+                    delta = cw * (kp - 1.0) * pf[i]
+                    of[other] += delta
+                    corr[q] -= delta
+                else:
+                    corr[q] += cw * (kp - 1.0) * (pf[other] - pf[i])
+    for q in range(n):
+        of[idx[q]] += corr[q]
+    return deg.max() if n else 0.0

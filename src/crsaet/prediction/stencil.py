@@ -15,8 +15,9 @@ for every cell, in one pass over the maps:
 No reassociation or fused multiply-add is allowed (numba's default, no ``fastmath``), so the
 two are equal bit for bit (``tests/prediction/test_pred_stencil.py`` checks it). The kernel is
 compiled on first use and cached on disk (``cache=True``); ``benchmarks/`` report the compile
-time of a first call apart. ``diffuse`` uses it for batches of at least
-:data:`KERNEL_MIN_CELLS` cells.
+time of a first call apart: importing numba and loading the cached kernels costs about 0.4 s
+of CPU once per process. ``diffuse`` uses it by default (``method="stencil"``), the
+reference with ``method="numpy"``.
 
 **What differs from the background.** A cell's new value depends only on the 3 x 3 source
 values around it, its degree, ``c`` and the weights. The kernel walks each map in tiles of
@@ -42,18 +43,6 @@ from numpy.typing import NDArray
 from scipy import ndimage
 
 from crsaet.config import DiffusionForm
-
-UniformStencil = Callable[
-    [NDArray[np.float64], float, NDArray[np.int64], NDArray[np.float64], DiffusionForm],
-    NDArray[np.float64],
-]
-"""The signature of :func:`uniform_stencil` and of its reference."""
-
-KERNEL_MIN_CELLS = 1 << 18
-"""Batches of fewer cells (maps x cells) use the numpy reference in ``diffuse``'s default
-method: importing numba and loading the kernel costs about 0.4 s of CPU once per process,
-more than the kernel saves over a whole mission on small grids (7 maps of 100 x 100: about
-1 ms per step). Both give the same values, so the choice changes no result."""
 
 DBL_EPSILON = float(np.finfo(np.float64).eps)
 """``ndimage.correlate`` drops the weights whose magnitude is at most this."""

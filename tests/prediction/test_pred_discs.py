@@ -1,0 +1,223 @@
+"""The compiled disc work of DG-Prediction (fields, directional correction, neighbour mean)
+equals numpy implementations bit for bit.
+
+The ``*_reference`` functions below are the numpy implementations the kernels replaced, kept
+as they were: one box of numpy calls per track for the fields, one pass per offset for the
+neighbour mean. The correction's numpy reference is ``diffuse(method="numpy")``'s.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from numpy.typing import NDArray
+
+from crsaet.config import DiffusionForm
+from crsaet.geometry.angles import wrap
+from crsaet.geometry.grid import Grid
+from crsaet.prediction import graph
+from crsaet.prediction.directional import directional_fields
+from crsaet.prediction.graph import edge_angles, edge_weights, offsets
+
+OFFSETS_8 = ((1, 0), (1, 1), (0, 1), (-1, 1), (-1, 0), (-1, -1), (0, -1), (1, -1))
+
+
+def fields_reference(
+    grid: Grid,
+    position: NDArray[np.float64],
+    heading: NDArray[np.float64],
+    speed: NDArray[np.float64],
+    valid: NDArray[np.bool_],
+    influence_radius: float,
+    sigma_theta: float,
+    w_o: float,
+    lambda_d: float,
+    step_seconds: float,
+) -> tuple[np.ndarray, ...]:
+    """The per-track implementation of the fields (scratch maps, one box at a time)."""
+    n = position.shape[0]
+    ny, nx = grid.shape
+    m_cells = ny * nx
+    head = np.full((ny, nx), np.nan)
+    gain = np.zeros((ny, nx))
+    sector = np.zeros((ny, nx), dtype=bool)
+    best = np.full((ny, nx), np.inf)
+    r = float(influence_radius)
+    half = 3.0 * sigma_theta
+    parts: list[tuple[NDArray[np.int64], ...]] = []
+    for i in range(n):
+        boxes: list[tuple[slice, slice]] = []
+        for j in np.flatnonzero(valid[i]).tolist():
+            px, py = position[i, j]
+            if not (np.isfinite(px) and np.isfinite(py)):
+                continue
+            x0 = max(int(np.floor((px - r) / grid.dx - 0.5)), 0)
+            x1 = min(int(np.ceil((px + r) / grid.dx - 0.5)), nx - 1)
+            y0 = max(int(np.floor((py - r) / grid.dy - 0.5)), 0)
+            y1 = min(int(np.ceil((py + r) / grid.dy - 0.5)), ny - 1)
+            if x1 < x0 or y1 < y0:
+                continue
+            ddx = (np.arange(x0, x1 + 1) + 0.5) * grid.dx - px
+            ddy = (np.arange(y0, y1 + 1) + 0.5) * grid.dy - py
+            d2 = ddx[None, :] ** 2 + ddy[:, None] ** 2
+            box = (slice(y0, y1 + 1), slice(x0, x1 + 1))
+            closer = (d2 <= r * r) & (d2 < best[box])
+            if not closer.any():
+                continue
+            phi = float(heading[i, j])
+            theta = np.arctan2(
+                np.broadcast_to(ddy[:, None], d2.shape), np.broadcast_to(ddx[None, :], d2.shape)
+            )
+            insec = (np.abs(wrap(theta - phi)) <= half) | (d2 == 0.0)
+            vbar = float(speed[i, j]) * step_seconds / grid.dx  # [cells / step]
+            g = np.minimum(lambda_d * np.where(insec, w_o * vbar, vbar), 1.0)
+            best[box] = np.where(closer, d2, best[box])
+            head[box] = np.where(closer, phi, head[box])
+            gain[box] = np.where(closer, g, gain[box])
+            sector[box] = np.where(closer, insec, sector[box])
+            boxes.append(box)
+        if not boxes:
+            continue
+        flat = np.arange(m_cells).reshape(ny, nx)
+        cells = np.unique(np.concatenate([flat[b][np.isfinite(best[b])] for b in boxes]))
+        parts.append(
+            (
+                cells + i * m_cells,
+                head.reshape(-1)[cells],
+                gain.reshape(-1)[cells],
+                sector.reshape(-1)[cells],
+            )
+        )
+        for b in boxes:  # reset the scratch maps for the next UAV
+            best[b], head[b], gain[b], sector[b] = np.inf, np.nan, 0.0, False
+    if not parts:
+        return (np.zeros(0, np.int64), np.zeros(0), np.zeros(0), np.zeros(0, bool))
+    return tuple(np.concatenate(a) for a in zip(*parts, strict=True))
+
+
+def neighbour_mean_reference(
+    p: NDArray[np.float64], idx: NDArray[np.int64], grid: Grid
+) -> NDArray[np.float64]:
+    """:func:`neighbour_mean` at the flat indices ``idx`` of ``p`` (``(B, N_y, N_x)``) only."""
+    ny, nx = grid.shape
+    pf = np.asarray(p, dtype=np.float64).reshape(-1)
+    x = idx % nx
+    y = (idx // nx) % ny
+    total = np.zeros(idx.size)
+    count = np.zeros(idx.size)
+    for ox, oy in OFFSETS_8:
+        ok = (x + ox >= 0) & (x + ox < nx) & (y + oy >= 0) & (y + oy < ny)
+        nb = np.where(ok, idx + oy * nx + ox, idx)
+        total += np.where(ok, pf[nb], 0.0)
+        count += ok
+    return total / np.maximum(count, 1.0)
+
+
+def random_tracks(
+    rng: np.random.Generator, grid: Grid, n: int, t: int
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Peaks inside, on and beyond the borders, close enough for discs to overlap, some
+    exactly on a cell centre, some invalid or not finite."""
+    w, h = grid.nx * grid.dx, grid.ny * grid.dy
+    pos = np.stack(
+        [rng.uniform(-700.0, w + 700.0, (n, t)), rng.uniform(-700.0, h + 700.0, (n, t))], -1
+    )
+    pos[:, 1::3] = pos[:, ::3][:, : pos[:, 1::3].shape[1]] + rng.normal(
+        0.0, 200.0, pos[:, 1::3].shape
+    )
+    pos[0, 0] = (grid.dx * 10.5, grid.dy * 7.5)  # a cell centre: d2 == 0
+    pos[-1, -1, 0] = np.nan
+    heading = rng.uniform(-4.0, 4.0, (n, t))
+    heading[:, 2::4] = heading[:, :1]  # repeated headings (one kernel evaluation each)
+    speed = rng.uniform(0.0, 20.0, (n, t))
+    valid = rng.random((n, t)) < 0.8
+    # two peaks of one UAV symmetric about a column of cells: equal distances there, where
+    # the first track wins
+    pos[1, 0] = (grid.dx * 8.5, grid.dy * 20.5)
+    pos[1, 1] = (grid.dx * 12.5, grid.dy * 20.5)
+    valid[1, :2] = True
+    return pos, heading, speed, valid
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_fields_equal_the_per_track_reference(seed: int) -> None:
+    rng = np.random.default_rng(seed)
+    grid = Grid(size=(60.0 * 90, 40.0 * 70), cells=(90, 70))
+    pos, heading, speed, valid = random_tracks(rng, grid, 4, 9)
+    args = (
+        grid,
+        pos,
+        heading,
+        speed,
+        valid,
+        float(rng.uniform(200.0, 900.0)),
+        math.pi / 6,
+        2.0,
+        0.5,
+        5.0,
+    )
+    f = directional_fields(*args)
+    ref = fields_reference(*args)
+    for got, want in zip((f.cells, f.heading_at, f.gain_at, f.sector_at), ref, strict=True):
+        assert got.dtype == want.dtype
+        assert np.array_equal(got, want)
+    assert f.cells.size > 0
+
+
+def test_fields_of_no_track_and_of_peaks_far_outside() -> None:
+    grid = Grid(size=(600.0, 600.0), cells=(10, 10))
+    pos = np.array([[[-5000.0, 300.0], [300.0, 9000.0]]])
+    args = (
+        grid,
+        pos,
+        np.zeros((1, 2)),
+        np.ones((1, 2)),
+        np.ones((1, 2), bool),
+        300.0,
+        0.5,
+        2.0,
+        0.5,
+        5.0,
+    )
+    for valid in (np.ones((1, 2), bool), np.zeros((1, 2), bool)):
+        f = directional_fields(*args[:4], valid, *args[5:])
+        assert f.cells.size == 0 and f.cells.dtype == np.int64 and f.sector_at.dtype == bool
+        assert fields_reference(*args[:4], valid, *args[5:])[0].size == 0
+
+
+@pytest.mark.parametrize("form", list(DiffusionForm))
+@pytest.mark.parametrize("per_cell_sigma", [False, True])
+@pytest.mark.parametrize("connectivity", [4, 8])
+def test_correction_equals_the_per_offset_reference(
+    form: DiffusionForm, per_cell_sigma: bool, connectivity: int
+) -> None:
+    rng = np.random.default_rng(connectivity + 2 * per_cell_sigma)
+    grid = Grid(size=(60.0 * 50, 60.0 * 30), cells=(50, 30))
+    p = rng.random((3, *grid.shape))
+    out = rng.random(p.shape)
+    idx = np.flatnonzero(rng.random(p.size) < 0.3)
+    idx = np.union1d(idx, [0, 49, p.size - 1])  # corners
+    phi = rng.choice(rng.uniform(-4.0, 4.0, 7), idx.size)
+    sig = rng.uniform(0.2, 0.8, idx.size) if per_cell_sigma else math.pi / 6
+    o = offsets(connectivity)
+    w = edge_weights(grid, connectivity, 100.0)
+    ang = edge_angles(grid, connectivity)
+    want_out = out.copy()
+    want = graph._directional_correction(p, want_out, idx, phi, sig, 0.1, o, w, ang, form, False)
+    got = graph._directional_correction(p, out, idx, phi, sig, 0.1, o, w, ang, form, True)
+    assert got == want
+    assert np.array_equal(out, want_out)
+
+
+def test_neighbour_mean_equals_the_per_offset_reference() -> None:
+    rng = np.random.default_rng(3)
+    grid = Grid(size=(60.0 * 40, 60.0 * 25), cells=(40, 25))
+    p = rng.random((2, *grid.shape))
+    p[0, :5] = -0.0
+    idx = np.union1d(np.flatnonzero(rng.random(p.size) < 0.4), [0, p.size - 1])
+    got = graph.neighbour_mean_at(p, idx, grid)
+    assert np.array_equal(
+        got.view(np.uint64), neighbour_mean_reference(p, idx, grid).view(np.uint64)
+    )
