@@ -435,7 +435,7 @@ def _directional_correction(
         # The cells of one track share its heading: the kernel is evaluated once per
         # distinct heading and gathered (the same values, elementwise).
         heads, which = np.unique(phi, return_inverse=True)
-        kap = kernel(ang[:, None], heads[None, :], sig)[:, which]
+        kap = np.take(kernel(ang[:, None], heads[None, :], sig), which, axis=1)
     else:
         kap = kernel(ang[:, None], phi[None, :], sig[None, :])
     _, ny, nx = p.shape
