@@ -547,7 +547,7 @@ def neighbour_mean_at(
 
     ny, nx = grid.shape
     pf = np.ascontiguousarray(p, dtype=np.float64).reshape(-1)
-    return kernels.neighbour_mean_at(pf, np.asarray(idx, dtype=np.int64), ny, nx)  # type: ignore[no-any-return]
+    return kernels.neighbour_mean_at(pf, np.asarray(idx, dtype=np.int64), ny, nx)
 
 
 def _neighbour_count(ny: int, nx: int) -> NDArray[np.float64]:

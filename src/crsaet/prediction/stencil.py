@@ -159,4 +159,4 @@ def _kernel() -> Callable[..., Any]:
     """The compiled kernel (numba is imported, and the kernel loaded or compiled, on first use)."""
     from crsaet.prediction import kernels
 
-    return kernels.stencil  # type: ignore[no-any-return]
+    return kernels.stencil
