@@ -17,7 +17,7 @@ from numpy.typing import NDArray
 from crsaet.config import DiffusionForm
 from crsaet.geometry.angles import wrap
 from crsaet.geometry.grid import Grid
-from crsaet.prediction import graph
+from crsaet.prediction import graph, stencil
 from crsaet.prediction.directional import directional_fields
 from crsaet.prediction.graph import edge_angles, edge_weights, offsets
 
@@ -141,8 +141,15 @@ def random_tracks(
     return pos, heading, speed, valid
 
 
+@pytest.fixture(params=["kernels", "numpy"])
+def path(request: pytest.FixtureRequest, monkeypatch: pytest.MonkeyPatch) -> str:
+    """Both implementations: the numba kernels, and numpy (taken below KERNEL_MIN_CELLS)."""
+    monkeypatch.setattr(stencil, "KERNEL_MIN_CELLS", 0 if request.param == "kernels" else 2**62)
+    return str(request.param)
+
+
 @pytest.mark.parametrize("seed", range(6))
-def test_fields_equal_the_per_track_reference(seed: int) -> None:
+def test_fields_equal_the_per_track_reference(seed: int, path: str) -> None:
     rng = np.random.default_rng(seed)
     grid = Grid(size=(60.0 * 90, 40.0 * 70), cells=(90, 70))
     pos, heading, speed, valid = random_tracks(rng, grid, 4, 9)
@@ -166,7 +173,7 @@ def test_fields_equal_the_per_track_reference(seed: int) -> None:
     assert f.cells.size > 0
 
 
-def test_fields_of_no_track_and_of_peaks_far_outside() -> None:
+def test_fields_of_no_track_and_of_peaks_far_outside(path: str) -> None:
     grid = Grid(size=(600.0, 600.0), cells=(10, 10))
     pos = np.array([[[-5000.0, 300.0], [300.0, 9000.0]]])
     args = (
@@ -211,7 +218,7 @@ def test_correction_equals_the_per_offset_reference(
     assert np.array_equal(out, want_out)
 
 
-def test_neighbour_mean_equals_the_per_offset_reference() -> None:
+def test_neighbour_mean_equals_the_per_offset_reference(path: str) -> None:
     rng = np.random.default_rng(3)
     grid = Grid(size=(60.0 * 40, 60.0 * 25), cells=(40, 25))
     p = rng.random((2, *grid.shape))

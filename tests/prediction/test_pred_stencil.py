@@ -19,7 +19,7 @@ from crsaet.belief.knowledge import Knowledge
 from crsaet.belief.tracks import Tracks
 from crsaet.config import DiffusionForm, PredictionConfig, Scenario
 from crsaet.geometry.grid import Grid
-from crsaet.prediction import DirectionalPredictor
+from crsaet.prediction import DirectionalPredictor, stencil
 from crsaet.prediction.directional import stretch
 from crsaet.prediction.graph import (
     HeadingField,
@@ -148,7 +148,9 @@ def test_tiled_kernel_on_signed_zeros_and_non_finite_values() -> None:
 def test_diffusion_fast_path_equals_reference(
     seed: int, frac: float, form: DiffusionForm, per_cell_sigma: bool
 ) -> None:
-    check_fast_path(seed, frac, form, per_cell_sigma)
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(stencil, "KERNEL_MIN_CELLS", 0)  # the kernels on these small maps too
+        check_fast_path(seed, frac, form, per_cell_sigma)
 
 
 def check_fast_path(seed: int, frac: float, form: DiffusionForm, per_cell_sigma: bool) -> None:
@@ -240,10 +242,12 @@ def test_cli_run_equals_a_run_on_the_reference_implementations(
     from crsaet.scenarios import resolve
     from crsaet.sim.methods import get_method
 
-    # the prediction scenario on 30 m cells: large uniform regions (filled tiles)
+    # the prediction scenario on 30 m cells: a batch of maps large enough for the kernels,
+    # with large uniform regions (filled tiles)
     data = resolve("prediction").model_dump(mode="json")
     data["area"]["cells"] = [200, 200]
     big = Scenario.model_validate(data)
+    assert stencil.compiled_pays(big.n_uavs * big.grid.n_cells)
     path = tmp_path / "big.toml"
     path.write_text(dump_scenario(big))
     out = tmp_path / "run"

@@ -30,6 +30,7 @@ from crsaet.geometry.grid import Grid
 from crsaet.prediction.base import map_active_rows
 from crsaet.prediction.graph import HeadingField, max_degree, neighbour_mean_at
 from crsaet.prediction.isotropic import diffuse_substeps, euler_substeps
+from crsaet.prediction.stencil import compiled_pays
 
 
 @dataclass(frozen=True)
@@ -146,10 +147,49 @@ def directional_fields(
     insec = (np.abs(wrap(theta - phi[box])) <= 3.0 * sigma_theta) | (d2 == 0.0)
     vbar = speed[ii, jj] * step_seconds / grid.dx  # [cells / step]
     g = np.minimum(lambda_d * np.where(insec, w_o * vbar[box], vbar[box]), 1.0)
-    from crsaet.prediction import kernels  # numba, on first use
+    args = (ii, x0, x1, y0, y1, start, d2, r * r, phi, g, insec)
+    if compiled_pays(n * ny * nx):
+        from crsaet.prediction import kernels  # numba, on first use
 
-    out = kernels.disc_fields(ny * nx, nx, ii, x0, x1, y0, y1, start, d2, r * r, phi, g, insec)
-    return DirectionalFields((n, ny, nx), *out)
+        return DirectionalFields((n, ny, nx), *kernels.disc_fields(ny * nx, nx, *args))
+    return DirectionalFields((n, ny, nx), *_nearest_peaks(n, ny, nx, *args))
+
+
+def _nearest_peaks(
+    n: int,
+    ny: int,
+    nx: int,
+    uav: NDArray[np.int64],
+    x0: NDArray[np.int64],
+    x1: NDArray[np.int64],
+    y0: NDArray[np.int64],
+    y1: NDArray[np.int64],
+    start: NDArray[np.int64],
+    d2: NDArray[np.float64],
+    r2: float,
+    phi: NDArray[np.float64],
+    gain: NDArray[np.float64],
+    sector: NDArray[np.bool_],
+) -> tuple[NDArray[np.int64], NDArray[np.float64], NDArray[np.float64], NDArray[np.bool_]]:
+    """:func:`crsaet.prediction.kernels.disc_fields` in numpy, one box at a time, on scratch
+    maps of the whole batch (for small batches only: ``KERNEL_MIN_CELLS``)."""
+    m = ny * nx
+    best = np.full(n * m, np.inf)
+    head = np.full(n * m, np.nan)
+    g = np.zeros(n * m)
+    sec = np.zeros(n * m, dtype=bool)
+    for k in range(uav.size):
+        ys, xs = np.mgrid[y0[k] : y1[k] + 1, x0[k] : x1[k] + 1]
+        f = (ys * nx + xs).ravel() + int(uav[k]) * m
+        part = slice(int(start[k]), int(start[k + 1]))
+        closer = (d2[part] <= r2) & (d2[part] < best[f])
+        f = f[closer]
+        best[f] = d2[part][closer]
+        head[f] = phi[k]
+        g[f] = gain[part][closer]
+        sec[f] = sector[part][closer]
+    cells = np.flatnonzero(np.isfinite(best))
+    return cells, head[cells], g[cells], sec[cells]
 
 
 def _cell_bound(v: NDArray[np.float64], n: int) -> NDArray[np.int64]:

@@ -55,6 +55,7 @@ from crsaet.config import DiffusionForm
 from crsaet.errors import MethodError
 from crsaet.geometry.angles import wrap
 from crsaet.geometry.grid import Grid
+from crsaet.prediction import stencil
 from crsaet.prediction.stencil import (
     degree_map,
     slices,
@@ -77,7 +78,8 @@ class DiffusionMethod(StrEnum):
 
     STENCIL = "stencil"
     """The 3 x 3 stencil, the default: by numba kernels (:mod:`crsaet.prediction.stencil`,
-    :mod:`crsaet.prediction.kernels`)."""
+    :mod:`crsaet.prediction.kernels`) on batches of at least ``KERNEL_MIN_CELLS`` cells, by
+    their references on smaller ones."""
     NUMPY = "numpy"
     """The same stencil by ``scipy.ndimage`` and numpy: the kernels' bit-exact reference."""
     SPARSE = "sparse"
@@ -317,7 +319,7 @@ def diffuse(
             phi = phi.dense(b3.shape)
         out = _diffuse_sparse(b3, grid, gamma * dt, phi, sig, connectivity, sigma_s, form)
     else:
-        compiled = method is DiffusionMethod.STENCIL
+        compiled = method is DiffusionMethod.STENCIL and stencil.compiled_pays(b3.size)
         out = _diffuse_stencil(
             b3, grid, gamma * dt, phi, sig, connectivity, sigma_s, form, compiled
         )
@@ -541,13 +543,26 @@ def neighbour_mean_at(
 ) -> NDArray[np.float64]:
     """:func:`neighbour_mean` at the flat indices ``idx`` of ``p`` (``(B, N_y, N_x)``) only.
 
-    Sums the existing neighbours in the order of ``_OFFSETS_8`` (a numba kernel).
+    Sums the existing neighbours in the order of ``_OFFSETS_8``: by a numba kernel on batches
+    of at least ``KERNEL_MIN_CELLS`` cells, else one numpy pass per offset (the same values).
     """
-    from crsaet.prediction import kernels  # numba, on first use
-
     ny, nx = grid.shape
     pf = np.ascontiguousarray(p, dtype=np.float64).reshape(-1)
-    return kernels.neighbour_mean_at(pf, np.asarray(idx, dtype=np.int64), ny, nx)
+    idx = np.asarray(idx, dtype=np.int64)
+    if stencil.compiled_pays(pf.size):
+        from crsaet.prediction import kernels  # numba, on first use
+
+        return kernels.neighbour_mean_at(pf, idx, ny, nx)
+    x = idx % nx
+    y = (idx // nx) % ny
+    total = np.zeros(idx.size)
+    count = np.zeros(idx.size)
+    for ox, oy in _OFFSETS_8:
+        ok = (x + ox >= 0) & (x + ox < nx) & (y + oy >= 0) & (y + oy < ny)
+        nb = np.where(ok, idx + oy * nx + ox, idx)
+        total += np.where(ok, pf[nb], 0.0)
+        count += ok
+    return total / np.maximum(count, 1.0)
 
 
 def _neighbour_count(ny: int, nx: int) -> NDArray[np.float64]:

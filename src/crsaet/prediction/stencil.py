@@ -15,9 +15,9 @@ for every cell, in one pass over the maps:
 No reassociation or fused multiply-add is allowed (numba's default, no ``fastmath``), so the
 two are equal bit for bit (``tests/prediction/test_pred_stencil.py`` checks it). The kernel is
 compiled on first use and cached on disk (``cache=True``); ``benchmarks/`` report the compile
-time of a first call apart: importing numba and loading the cached kernels costs about 0.4 s
-of CPU once per process. ``diffuse`` uses it by default (``method="stencil"``), the
-reference with ``method="numpy"``.
+time of a first call apart. ``diffuse`` uses it for batches of at least
+:data:`KERNEL_MIN_CELLS` cells (``method="stencil"``, the default), the reference otherwise
+and with ``method="numpy"``.
 
 **What differs from the background.** A cell's new value depends only on the 3 x 3 source
 values around it, its degree, ``c`` and the weights. The kernel walks each map in tiles of
@@ -43,6 +43,19 @@ from numpy.typing import NDArray
 from scipy import ndimage
 
 from crsaet.config import DiffusionForm
+
+KERNEL_MIN_CELLS = 1 << 18
+"""Batches of fewer cells (maps x cells) take the numpy references of the kernels (the
+stencil, the directional correction, the neighbour mean, the nearest peak of the DG fields):
+importing numba and loading the kernels costs about 0.4 s of CPU once per process, more than
+they save over a short mission on small grids (scenario 1: 7 maps of 100 x 100, 35 steps,
+about 3 ms per step). Both give the same values, so the choice changes no result."""
+
+
+def compiled_pays(cells: int) -> bool:
+    """Whether a batch of ``cells`` cells (maps x cells) takes the numba kernels."""
+    return cells >= KERNEL_MIN_CELLS
+
 
 DBL_EPSILON = float(np.finfo(np.float64).eps)
 """``ndimage.correlate`` drops the weights whose magnitude is at most this."""
