@@ -16,7 +16,20 @@ No reassociation or fused multiply-add is allowed (numba's default, no ``fastmat
 two are equal bit for bit (``tests/prediction/test_pred_stencil.py`` checks it). The kernel is
 compiled on first use and cached on disk (``cache=True``); ``benchmarks/`` report the compile
 time of a first call apart. ``diffuse`` uses it for batches of at least
-:data:`KERNEL_MIN_CELLS` cells.
+:data:`KERNEL_MIN_CELLS` cells (``method="stencil"``, the default), the reference otherwise
+and with ``method="numpy"``.
+
+**What differs from the background.** A cell's new value depends only on the 3 x 3 source
+values around it, its degree, ``c`` and the weights. The kernel walks each map in tiles of
+:data:`TILE` x :data:`TILE` cells (the border rows and columns apart, :func:`tile_edges`); a
+tile away from the grid border (every tap of every cell
+inside the grid) whose cells share one degree and whose sources (the tile and a one-cell
+halo) all hold the same 64 bits ``v`` gets, in every cell, the value the per-cell arithmetic
+gives for ``v``: it is computed once, by the same operations in the same order (sum from 0.0
+of ``w_t v`` tap by tap, ``- D v``, ``* c``, ``+ v``), and filled. Every other tile is computed
+cell by cell. So a map that equals its uniform background (1/2) except near targets and swept
+ground costs one read of the background and one write, and the arithmetic only where it
+differs, with the same bits.
 """
 
 from __future__ import annotations
@@ -31,17 +44,18 @@ from scipy import ndimage
 
 from crsaet.config import DiffusionForm
 
-UniformStencil = Callable[
-    [NDArray[np.float64], float, NDArray[np.int64], NDArray[np.float64], DiffusionForm],
-    NDArray[np.float64],
-]
-"""The signature of :func:`uniform_stencil` and of its reference."""
-
 KERNEL_MIN_CELLS = 1 << 18
-"""Batches of fewer cells (maps x cells) use the numpy reference in ``diffuse``'s default
-method: importing numba and loading the kernel costs about 0.4 s of CPU once per process,
-more than the kernel saves over a whole mission on small grids (7 maps of 100 x 100: about
-1 ms per step). Both give the same values, so the choice changes no result."""
+"""Batches of fewer cells (maps x cells) take the numpy references of the kernels (the
+stencil, the directional correction, the neighbour mean, the nearest peak of the DG fields):
+importing numba and loading the kernels costs about 0.4 s of CPU once per process, more than
+they save over a short mission on small grids (scenario 1: 7 maps of 100 x 100, 35 steps,
+about 3 ms per step). Both give the same values, so the choice changes no result."""
+
+
+def compiled_pays(cells: int) -> bool:
+    """Whether a batch of ``cells`` cells (maps x cells) takes the numba kernels."""
+    return cells >= KERNEL_MIN_CELLS
+
 
 DBL_EPSILON = float(np.finfo(np.float64).eps)
 """``ndimage.correlate`` drops the weights whose magnitude is at most this."""
@@ -106,62 +120,56 @@ def uniform_stencil_reference(
     return s
 
 
+TILE = (8, 64)
+"""Rows and columns of the kernel's tiles (module docstring): small enough that the ground a
+few targets and UAVs touch covers few tiles, large enough that the halo (the tile's border
+of one cell, read twice) and the per-tile test cost little. On 50 maps of 1000 x 1000 cells
+8 x 64 and 16 x 16 are the fastest shapes measured; 32 x 32 takes about twice as long (more
+rows streamed at once)."""
+
+
 def uniform_stencil(
     p: NDArray[np.float64],
     c: float,
     o: NDArray[np.int64],
     wk: NDArray[np.float64],
     form: DiffusionForm,
+    tile: tuple[int, int] = TILE,
 ) -> NDArray[np.float64]:
-    """:func:`uniform_stencil_reference` by the numba kernel: the same values, one pass."""
+    """:func:`uniform_stencil_reference` by the numba kernel: the same values, one pass.
+
+    ``tile`` is the (rows, columns) shape of the tiles on which a uniform neighbourhood is
+    filled rather than computed cell by cell (module docstring); every shape gives the same
+    values.
+    """
+    if min(tile) < 1:
+        raise ValueError(f"tile sides must be >= 1, got {tile}")
     kern = stencil_weights(o, wk)
-    taps = [(i - 1, j - 1, kern[i, j]) for i in range(3) for j in range(3)]
-    taps = [t for t in taps if abs(t[2]) > DBL_EPSILON]
-    dy = np.array([t[0] for t in taps], dtype=np.int64)
-    dx = np.array([t[1] for t in taps], dtype=np.int64)
-    w = np.array([t[2] for t in taps], dtype=np.float64)
+    present = np.abs(kern) > DBL_EPSILON  # ndimage skips the other weights
     src = np.ascontiguousarray(p, dtype=np.float64)
     out = np.empty_like(src)
     deg = np.ascontiguousarray(_degree(src, o, wk, form))
-    _kernel()(src, dy, dx, w, deg, float(c), out)
+    _, ny, nx = src.shape
+    ey, ex = tile_edges(ny, int(tile[0])), tile_edges(nx, int(tile[1]))
+    bits = src.view(np.uint64)  # the same memory, compared bit for bit
+    _kernel()(src, bits, kern.ravel(), present.ravel(), deg, float(c), ey, ex, out)
     return out
+
+
+def tile_edges(n: int, tile: int) -> NDArray[np.int64]:
+    """Tile boundaries along an axis of ``n`` cells: the border cells alone, tiles between.
+
+    Example:
+        >>> tile_edges(10, 4).tolist()
+        [0, 1, 5, 9, 10]
+    """
+    inner = range(1, n - 1, tile) if n > 2 else range(0)
+    return np.array(sorted({0, n, *inner, max(n - 1, 0)}), dtype=np.int64)
 
 
 @functools.cache
 def _kernel() -> Callable[..., Any]:
     """The compiled kernel (numba is imported, and the kernel loaded or compiled, on first use)."""
-    import numba
+    from crsaet.prediction import kernels
 
-    @numba.njit(cache=True, nogil=True)
-    def stencil(
-        p: Any, dy: Any, dx: Any, w: Any, deg: Any, c: float, out: Any
-    ) -> None:  # pragma: no cover - compiled
-        n, ny, nx = p.shape
-        acc = np.empty(nx)
-        for b in range(n):
-            for y in range(ny):
-                # one output row: its sums, tap by tap in ndimage's order, over slices (no
-                # negative indices, so the inner loops vectorise across cells)
-                acc[:] = 0.0
-                for t in range(w.shape[0]):
-                    yy = y + dy[t]
-                    if yy < 0 or yy >= ny:
-                        continue
-                    ox = dx[t]
-                    x0 = max(0, -ox)
-                    x1 = min(nx, nx - ox)
-                    wt = w[t]
-                    src = p[b, yy, x0 + ox : x1 + ox]
-                    dst = acc[x0:x1]
-                    for k in range(x1 - x0):
-                        dst[k] += wt * src[k]
-                row = p[b, y]
-                d = deg[y]
-                o = out[b, y]
-                for x in range(nx):
-                    pm = row[x]
-                    s = acc[x] - d[x] * pm
-                    s *= c
-                    o[x] = s + pm
-
-    return stencil
+    return kernels.stencil
