@@ -211,6 +211,6 @@ def test_the_communication_graph_is_the_fresh_one_at_every_step() -> None:
 )
 def test_a_mission_with_kernels_gives_the_same_result(scenario: str, method: str) -> None:
     sc = resolve(scenario)
-    a = Mission(sc, fast(method), seed=2, record=False, max_steps=45).run()  # type: ignore[arg-type]
-    b = Mission(sc, fast(method), seed=2, record=False, max_steps=45, kernels=True).run()  # type: ignore[arg-type]
+    a = Mission(sc, fast(method), seed=2, record=False, max_steps=45, kernels=False).run()  # type: ignore[arg-type]
+    b = Mission(sc, fast(method), seed=2, record=False, max_steps=45).run()  # type: ignore[arg-type]
     assert a.deterministic_dict() == b.deterministic_dict()

@@ -128,7 +128,6 @@ class SearchCore:
             seed,
             record=record,
             max_steps=self.max_steps,
-            kernels=True,
         )
         self.mission.begin()
         planner_guard = getattr(self.mission.stages.planner, "separation", None)

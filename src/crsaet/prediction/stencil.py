@@ -44,12 +44,13 @@ from scipy import ndimage
 
 from crsaet.config import DiffusionForm
 
-KERNEL_MIN_CELLS = 1 << 18
+KERNEL_MIN_CELLS = 0
 """Batches of fewer cells (maps x cells) take the numpy references of the kernels (the
-stencil, the directional correction, the neighbour mean, the nearest peak of the DG fields):
-importing numba and loading the kernels costs about 0.4 s of CPU once per process, more than
-they save over a short mission on small grids (scenario 1: 7 maps of 100 x 100, 35 steps,
-about 3 ms per step). Both give the same values, so the choice changes no result."""
+stencil, the directional correction, the neighbour mean, the nearest peak of the DG fields);
+both give the same values, so the choice changes no result. 0: the kernels on every batch
+(the engine and the planner import numba anyway, so a small grid pays only the kernels'
+loading; scenario 1's median step is about 2 ms cheaper with them, docs/performance.md);
+the tests raise it to run the references."""
 
 
 def compiled_pays(cells: int) -> bool:

@@ -130,13 +130,13 @@ class Mission:
         record: bool = True,
         max_steps: int | None = None,
         snapshot_steps: tuple[int, ...] = (10, 30, 50),
-        kernels: bool = False,
+        kernels: bool = True,
     ) -> None:
         self.scenario = scenario
         self.kernels = kernels
         """Sensing, fusion, the separation metric and the detection check by their compiled
-        kernels (:mod:`crsaet.sim.kernels`): the same values, bit for bit, for the cost of
-        importing numba once per process (the environments use them)."""
+        kernels (:mod:`crsaet.sim.kernels`, the default), or by their numpy references
+        (``kernels=False``): the same values, bit for bit (tests/sim/test_kernels.py)."""
         if kernels:
             compiled.load()
         self.method = method.with_overrides(scenario.method)

@@ -43,7 +43,7 @@ class WorldStep:
 class World:
     """Ground-truth state and its step functions."""
 
-    def __init__(self, scenario: Scenario, *, kernels: bool = False) -> None:
+    def __init__(self, scenario: Scenario, *, kernels: bool = True) -> None:
         self.scenario = scenario
         self.kernels = kernels
         """Sense by the compiled footprint kernel (the same readings; ``observe``)."""
