@@ -60,6 +60,25 @@ def log_likelihood_ratio(detection_prob: float, false_alarm_prob: float, reading
     return float(np.log1p(-detection_prob) - np.log1p(-false_alarm_prob))
 
 
+def distinct_received(
+    received: Sequence[Sequence[Observation]], rows: NDArray[np.intp]
+) -> tuple[list[Observation], list[int], list[int]]:
+    """The distinct observations the UAVs ``rows`` received (in order of first receipt), and
+    per (UAV, observation) pair in the order received: the UAV and the observation's index."""
+    index: dict[int, int] = {}
+    distinct: list[Observation] = []
+    pair_row: list[int] = []
+    pair_obs: list[int] = []
+    for i in rows.tolist():
+        for o in received[i]:
+            j = index.setdefault(id(o), len(distinct))
+            if j == len(distinct):
+                distinct.append(o)
+            pair_row.append(i)
+            pair_obs.append(j)
+    return distinct, pair_row, pair_obs
+
+
 def received_pairs(
     received: Sequence[Sequence[Observation]],
     rows: NDArray[np.intp],
@@ -73,17 +92,7 @@ def received_pairs(
     Each distinct observation is converted once (one shared by several receivers is
     gathered for each of them), in as many array calls for the fleet as for one UAV.
     """
-    index: dict[int, int] = {}
-    distinct: list[Observation] = []
-    pair_row: list[int] = []
-    pair_obs: list[int] = []
-    for i in rows.tolist():
-        for o in received[i]:
-            j = index.setdefault(id(o), len(distinct))
-            if j == len(distinct):
-                distinct.append(o)
-            pair_row.append(i)
-            pair_obs.append(j)
+    distinct, pair_row, pair_obs = distinct_received(received, rows)
     if not distinct:
         return np.empty(0, dtype=np.int64), np.empty(0)
     sizes = np.array([o.cells.size for o in distinct], dtype=np.int64)

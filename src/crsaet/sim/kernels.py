@@ -34,7 +34,15 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from crsaet.belief.maps import P_MAX, P_MIN, BeliefMaps, log_likelihood_ratio, logit, sigmoid
+from crsaet.belief.maps import (
+    P_MAX,
+    P_MIN,
+    BeliefMaps,
+    distinct_received,
+    log_likelihood_ratio,
+    logit,
+    sigmoid,
+)
 from crsaet.geometry.grid import Grid
 from crsaet.sim.metrics import StepSeparation
 from crsaet.world.sensor import Observation, footprint_kernel
@@ -65,17 +73,7 @@ def fuse(
         maps.unc = np.ascontiguousarray(maps.unc)
     n_cells = maps.prob.shape[1]
     rows = np.flatnonzero(active)
-    index: dict[int, int] = {}
-    distinct: list[Observation] = []
-    pair_row: list[int] = []
-    pair_obs: list[int] = []
-    for i in rows.tolist():
-        for o in received[i]:
-            j = index.setdefault(id(o), len(distinct))
-            if j == len(distinct):
-                distinct.append(o)
-            pair_row.append(i)
-            pair_obs.append(j)
+    distinct, pair_row, pair_obs = distinct_received(received, rows)
     if distinct:
         sizes = np.array([o.cells.size for o in distinct], dtype=np.int64)
         cells = np.concatenate([o.cells for o in distinct]).astype(np.int64, copy=False)
