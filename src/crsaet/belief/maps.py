@@ -143,19 +143,33 @@ class BeliefMaps:
         """
         l1 = log_likelihood_ratio(detection_prob, false_alarm_prob, True)
         l0 = log_likelihood_ratio(detection_prob, false_alarm_prob, False)
-        keep = 1.0 - eta
-        if not (self.prob.flags.c_contiguous and self.unc.flags.c_contiguous):
-            self.prob = np.ascontiguousarray(self.prob)  # flat views below write through
-            self.unc = np.ascontiguousarray(self.unc)
-        n_cells = self.prob.shape[1]
         rows = np.flatnonzero(active)
-        keys, llrs = received_pairs(received, rows, n_cells, l1, l0)
+        keys, llrs = received_pairs(received, rows, self.prob.shape[1], l1, l0)
         # Touch only the observed (UAV, cell) pairs, all UAVs at once: their sorted set, and
         # the log-likelihood ratios summed per pair in the order received (exactly as a
         # full-map bincount per UAV would sum them).
         if keys.size:
             idx, inverse = np.unique(keys, return_inverse=True)
-            delta = np.bincount(inverse, weights=llrs, minlength=idx.size)
+            delta = np.asarray(np.bincount(inverse, weights=llrs, minlength=idx.size), np.float64)
+        else:
+            idx, delta = np.empty(0, dtype=np.int64), np.empty(0)
+        self.apply_sums(idx, delta, rows, eta)
+
+    def apply_sums(
+        self,
+        idx: NDArray[np.int64],
+        delta: NDArray[np.float64],
+        rows: NDArray[np.intp],
+        eta: float,
+    ) -> None:
+        """The Bayes update of the sorted flat (UAV, cell) keys ``idx`` by their summed
+        log-likelihood ratios ``delta``, and the decay of chi of the UAVs ``rows`` (the end
+        of :meth:`fuse`, shared with its compiled form ``crsaet.sim.kernels.fuse``)."""
+        keep = 1.0 - eta
+        if not (self.prob.flags.c_contiguous and self.unc.flags.c_contiguous):
+            self.prob = np.ascontiguousarray(self.prob)  # flat views below write through
+            self.unc = np.ascontiguousarray(self.unc)
+        if idx.size:
             prob = self.prob.reshape(-1)
             p = np.minimum(np.maximum(prob[idx], P_MIN), P_MAX)  # np.clip, cheaper
             prob[idx] = np.minimum(np.maximum(sigmoid(logit(p) + delta), P_MIN), P_MAX)
@@ -166,5 +180,5 @@ class BeliefMaps:
         else:
             for i in rows.tolist():
                 self.unc[i] *= keep
-        if keys.size:
+        if idx.size:
             unc[idx] = seen

@@ -35,13 +35,9 @@ import numpy as np
 from numpy.typing import NDArray
 
 from crsaet.belief.maps import (
-    P_MAX,
-    P_MIN,
     BeliefMaps,
     distinct_received,
     log_likelihood_ratio,
-    logit,
-    sigmoid,
 )
 from crsaet.geometry.grid import Grid
 from crsaet.sim.metrics import StepSeparation
@@ -67,11 +63,6 @@ def fuse(
     """:meth:`BeliefMaps.fuse` of ``maps`` (same arguments, same values), by the kernel."""
     l1 = log_likelihood_ratio(detection_prob, false_alarm_prob, True)
     l0 = log_likelihood_ratio(detection_prob, false_alarm_prob, False)
-    keep = 1.0 - eta
-    if not (maps.prob.flags.c_contiguous and maps.unc.flags.c_contiguous):
-        maps.prob = np.ascontiguousarray(maps.prob)
-        maps.unc = np.ascontiguousarray(maps.unc)
-    n_cells = maps.prob.shape[1]
     rows = np.flatnonzero(active)
     distinct, pair_row, pair_obs = distinct_received(received, rows)
     if distinct:
@@ -85,26 +76,14 @@ def fuse(
             sizes,
             np.asarray(pair_row, dtype=np.int64),
             np.asarray(pair_obs, dtype=np.int64),
-            n_cells,
+            maps.prob.shape[1],
             l1,
             l0,
         )
     else:
-        idx = np.empty(0, dtype=np.int64)
+        idx, delta = np.empty(0, dtype=np.int64), np.empty(0)
     # from here on, the reference's operations on the same keys and sums
-    if idx.size:
-        prob = maps.prob.reshape(-1)
-        p = np.minimum(np.maximum(prob[idx], P_MIN), P_MAX)
-        prob[idx] = np.minimum(np.maximum(sigmoid(logit(p) + delta), P_MIN), P_MAX)
-        unc = maps.unc.reshape(-1)
-        seen = unc[idx] * eta
-    if rows.size == maps.unc.shape[0]:
-        maps.unc *= keep
-    else:
-        for i in rows.tolist():
-            maps.unc[i] *= keep
-    if idx.size:
-        unc[idx] = seen
+    maps.apply_sums(idx, delta, rows, eta)
 
 
 @functools.cache
