@@ -238,7 +238,9 @@ def disc_fields(
                         s_out[n_out] = sec_m[f]
                         n_out += 1
                         best[f] = np.inf
-        order = np.argsort(cells[first:n_out]) + first
+        # the cells are distinct, so every sort gives this order; mergesort, because a cached
+        # quicksort argsort can run another cached kernel's np.sort (docs/performance.md)
+        order = np.argsort(cells[first:n_out], kind="mergesort") + first
         cells[first:n_out] = cells[order]
         head[first:n_out] = head[order]
         g_out[first:n_out] = g_out[order]
