@@ -43,6 +43,7 @@ from numpy.typing import NDArray
 from scipy import ndimage
 
 from crsaet.config import DiffusionForm
+from crsaet.prediction import buffers
 
 KERNEL_MIN_CELLS = 0
 """Batches of fewer cells (maps x cells) take the numpy references of the kernels (the
@@ -148,7 +149,7 @@ def uniform_stencil(
     kern = stencil_weights(o, wk)
     present = np.abs(kern) > DBL_EPSILON  # ndimage skips the other weights
     src = np.ascontiguousarray(p, dtype=np.float64)
-    out = np.empty_like(src)
+    out = buffers.empty(src.shape)  # the kernel writes every cell
     deg = np.ascontiguousarray(_degree(src, o, wk, form))
     _, ny, nx = src.shape
     ey, ex = tile_edges(ny, int(tile[0])), tile_edges(nx, int(tile[1]))

@@ -43,6 +43,7 @@ from crsaet.config import (
 )
 from crsaet.errors import InvariantError
 from crsaet.planning.problem import PlanningContext, PlanningResult
+from crsaet.prediction.buffers import BufferPool
 from crsaet.sim import kernels as compiled
 from crsaet.sim.methods import Stages, build_stages
 from crsaet.sim.metrics import (
@@ -147,6 +148,7 @@ class Mission:
         self.grid = grid = scenario.grid
         background = scenario.prior.background
         self.beliefs = BeliefMaps.uniform(scenario.n_uavs, grid.n_cells, background)
+        self._buffers = BufferPool()  # output memory of the prediction, reused across steps
         self.stages: Stages = build_stages(self.method, scenario, self.world)
         self.exchange = Exchange(scenario.n_uavs, scenario.comms)
         self.reports: list[Report] = []
@@ -224,27 +226,31 @@ class Mission:
             prior = self.beliefs.prob.view()
             prior.flags.writeable = False
             return tracks, prior
-        prior = st.predictor.predict(self.beliefs.prob, know, tracks)
+        with self._buffers.active():  # the stencil writes into the maps dropped last step
+            prior = st.predictor.predict(self.beliefs.prob, know, tracks)
         return tracks, prior
 
     def _adopt_prior(self, prior: NDArray[np.float64]) -> None:
         """The active UAVs' maps become their priors.
 
         With every UAV active, a fresh float64 prior array replaces the maps (no copy of
-        ``n_uav x M`` values); otherwise the active rows are copied.
+        ``n_uav x M`` values), and the maps it replaces, when nothing else holds them, are
+        kept for the next prediction's output (:mod:`crsaet.prediction.buffers`); otherwise
+        the active rows are copied.
         """
-        prob, act = self.beliefs.prob, self.world.uav_active
+        act = self.world.uav_active
         if (
             act.all()
-            and prior.shape == prob.shape
+            and prior.shape == self.beliefs.prob.shape
             and prior.dtype == np.float64
             and prior.flags.c_contiguous
             and prior.flags.writeable
-            and not np.shares_memory(prior, prob)
+            and not np.shares_memory(prior, self.beliefs.prob)
         ):
-            self.beliefs.prob = prior
+            old, self.beliefs.prob = self.beliefs.prob, prior
+            self._buffers.reclaim(old, held=1)
         else:
-            prob[act] = prior[act]
+            self.beliefs.prob[act] = prior[act]
 
     def _decide(
         self, know: Knowledge, tracks: Tracks, prior: NDArray[np.float64]
