@@ -18,6 +18,7 @@ from crsaet.planning import kernel as K
 from crsaet.planning.dmpc import DcRto
 from crsaet.planning.objective import PlanningObjective
 from crsaet.planning.problem import PlanningContext
+from crsaet.planning.pso import maximise
 from crsaet.scenarios import resolve
 from crsaet.sim.engine import Mission
 from crsaet.sim.methods import get_method
@@ -218,3 +219,61 @@ def test_one_candidate_alongside_a_neighbour_over_a_long_horizon(
         dpsi = rng.uniform(-0.01, 0.03, (2, 1, 9))
         assert np.array_equal(obj(dpsi, rows=rows), obj.reference(dpsi, rows=rows))
     assert obj.terms(dpsi, rows=rows).collision[0, 0] > 0.0
+
+
+def _apart(
+    model: StepModel,
+    make_scenario: Callable[..., Scenario],
+    make_context: Callable[..., PlanningContext],
+) -> PlanningObjective:
+    """Three neighbours too far apart for C2 to arise."""
+    uavs = [(1000.0, 1000.0, 0.0), (3000.0, 1000.0, 3.0), (1000.0, 4000.0, 1.0)]
+    sc = make_scenario(uavs)
+    prob = np.random.default_rng(3).uniform(0.0, 1.0, (3, sc.grid.n_cells))
+    ctx = make_context(sc, np.array(uavs), prob, None, None, ~np.eye(3, dtype=bool))
+    return PlanningObjective(DcRto(PlannerConfig(), sc, model).problem(ctx, np.arange(3)))
+
+
+@needs_kernel
+@pytest.mark.parametrize("case", ["crossing", "apart"])
+def test_the_compiled_swarm_loop_equals_the_python_loop(
+    model: StepModel,
+    make_scenario: Callable[..., Scenario],
+    make_context: Callable[..., PlanningContext],
+    monkeypatch: pytest.MonkeyPatch,
+    case: str,
+) -> None:
+    """maximise over the DC-RTO objective: its compiled loop (returning to Python for C2)
+    gives the best, values and history of the loop that calls the objective each
+    iteration, and leaves the random stream where that loop leaves it."""
+    if case == "crossing":  # C2 hits in every iteration: each pass comes back to Python
+        obj, _ = _objective(model, make_scenario, make_context, horizon=3, seed=0)
+    else:  # none: every iteration stays in the compiled loop
+        obj = _apart(model, make_scenario, make_context)
+    finished: list[int] = []
+    finish = obj.finish
+
+    def counted(*args: Any) -> Any:
+        finished.append(args[2])
+        return finish(*args)
+
+    monkeypatch.setattr(obj, "finish", counted)
+    monkeypatch.setattr(obj, "reference", _no_reference)
+    runs, calls = [], []
+    for fn in (obj, lambda x: obj(x)):  # the objective itself, and a plain callable
+        rng = np.random.default_rng(11)
+        r = maximise(
+            fn, n_uav=obj.n_uav, dim=3, bound=model.max_turn, rng=rng, particles=20, iterations=25
+        )
+        runs.append((r, rng.random(3)))
+        calls.append(list(finished))
+        finished.clear()
+    (fused, after_fused), (plain, after_plain) = runs
+    assert len(calls[1]) == 25  # the plain loop: one pass per iteration
+    # the compiled loop came back to Python for the passes with C2 hits, and only for them
+    assert calls[0] == [h for h in calls[1] if h != 0]
+    assert len(calls[0]) == (25 if case == "crossing" else 0)
+    assert np.array_equal(fused.best, plain.best)
+    assert np.array_equal(fused.value, plain.value)
+    assert np.array_equal(fused.history, plain.history)
+    assert np.array_equal(after_fused, after_plain)

@@ -3,9 +3,9 @@
 Importing this module imports numba and loads the functions from numba's on-disk cache (or
 compiles them, on a first run on the machine): the DC-RTO objective pass of
 :mod:`crsaet.planning.kernel` (where the layouts of the arrays it reads and the rules it follows
-to round like numpy are documented) and the particle swarm's update and selection of
-:mod:`crsaet.planning.pso`. Each does numpy's floating-point operations in numpy's order, so
-the results are the same bits.
+to round like numpy are documented), and the pieces of C2 around numpy's exponentials. Each
+does numpy's floating-point operations in numpy's order, so the results are the same bits.
+The particle swarm's compiled loop is :mod:`crsaet.planning.swarm`.
 """
 
 from __future__ import annotations
@@ -420,60 +420,6 @@ def evaluate(
         total += fpar[F_WA] * ja
         out[TOTAL, j] = total
     return hits
-
-
-# --------------------------------------------------------------------------- particle swarm
-@numba.njit(cache=True, nogil=True)
-def swarm_move(
-    x: Any,
-    v: Any,
-    r: Any,
-    pbest: Any,
-    gbest: Any,
-    inertia: float,
-    cognitive: float,
-    social: float,
-    vmax: float,
-    bound: float,
-) -> None:  # pragma: no cover - compiled
-    """One velocity and position update of :func:`crsaet.planning.pso.maximise`, in place."""
-    n_uav, n_p, dim = x.shape
-    for u in range(n_uav):
-        for i in range(n_p):
-            for d in range(dim):
-                xi = x[u, i, d]
-                vi = v[u, i, d] * inertia
-                vi = vi + (cognitive * r[0, u, i, d]) * (pbest[u, i, d] - xi)
-                vi = vi + (social * r[1, u, i, d]) * (gbest[u, d] - xi)
-                vi = minimum(maximum(vi, -vmax), vmax)
-                xi = xi + vi
-                vi = vi * (1.0 if abs(xi) < bound else 0.0)  # absorbed by a bound
-                x[u, i, d] = minimum(maximum(xi, -bound), bound)
-                v[u, i, d] = vi
-
-
-@numba.njit(cache=True, nogil=True)
-def swarm_select(
-    f: Any, x: Any, pbest: Any, pval: Any, gbest: Any, gval: Any
-) -> None:  # pragma: no cover - compiled
-    """Personal and swarm bests after an evaluation ``f`` (NaN counts as -inf), in place."""
-    n_uav, n_p, dim = x.shape
-    for u in range(n_uav):
-        for i in range(n_p):
-            fi = f[u, i]
-            if fi != fi:
-                fi = -np.inf
-            if fi > pval[u, i]:
-                for d in range(dim):
-                    pbest[u, i, d] = x[u, i, d]
-            pval[u, i] = maximum(pval[u, i], fi)
-        g = 0  # np.argmax: the first of the largest
-        for i in range(1, n_p):
-            if pval[u, i] > pval[u, g]:
-                g = i
-        for d in range(dim):
-            gbest[u, d] = pbest[u, g, d]
-        gval[u] = pval[u, g]
 
 
 # --------------------------------------------------------------------------- C2 pieces

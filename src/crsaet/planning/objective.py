@@ -499,25 +499,38 @@ class PlanningObjective:
         flat = np.ascontiguousarray(dpsi.reshape(n * k, p), dtype=np.float64)
         out = np.empty((K.N_OUT, n * k))
         states = np.empty((3, p + 1, n * k))
-        hits = evaluate(
-            flat,
-            batch.consts,
-            self._kernel.table,
-            self._kernel.fpar,
-            batch.ipar,
-            self.coverage.prefix,
-            self.coverage.padded,
-            self._kernel.others,
-            batch.pairs,
-            batch.near_uav,
-            self._kernel.zones,
-            self._kernel.loiter,
-            out,
-            states,
+        hits = evaluate(flat, *self._pass_args(batch), out, states)
+        return self.finish(dpsi, rows, hits, out, states)
+
+    def _pass_args(self, batch: _Batch) -> tuple[NDArray[np.generic], ...]:
+        """The compiled pass's arguments between the commands and the outputs."""
+        kc, cov = self._kernel, self.coverage
+        head = (batch.consts, kc.table, kc.fpar, batch.ipar, cov.prefix, cov.padded, kc.others)
+        return (*head, batch.pairs, batch.near_uav, kc.zones, kc.loiter)
+
+    def swarm_pass(self, k: int) -> tuple[tuple[NDArray[np.generic], ...], F64, F64] | None:
+        """For swarms of ``k`` candidates per planning UAV: the compiled pass's arguments,
+        and its ``out`` and ``states`` buffers; None where the reference evaluates them.
+        :meth:`finish` turns a pass into values (:func:`crsaet.planning.swarm.iterate`)."""
+        n = self.n_uav * k
+        if K.objective_kernel() is None or n < 2:
+            return None
+        return (
+            self._pass_args(self._batch(None, k)),
+            np.empty((K.N_OUT, n)),
+            np.empty((3, self.horizon + 1, n)),
         )
+
+    def finish(
+        self, dpsi: F64, rows: NDArray[np.intp] | None, hits: int, out: F64, states: F64
+    ) -> F64:
+        """The values ``(n, K)`` of the compiled pass over ``dpsi`` that returned ``hits``:
+        with C2 added (``hits`` > 0), or the reference's (``hits`` < 0)."""
+        n, k, _ = dpsi.shape
         if hits < 0:
             return self.reference(dpsi, rows)
         if hits > 0:  # a neighbour within D_safe: C2, with numpy's exp and expm1
+            batch = self._checked_batch(dpsi, rows)
             K.add_repulsion(
                 states,
                 batch.near_uav,

@@ -14,9 +14,12 @@ velocity (an absorbing wall), so particles can settle on a bound, where optimal 
 are. Seeds (the paper's redesigned initialisation) replace the first particles of a swarm.
 
 The update and the choice of the best particles run compiled
-(:mod:`crsaet.planning.compiled`), with the floating-point operations of the whole-array numpy
+(:mod:`crsaet.planning.swarm`), with the floating-point operations of the whole-array numpy
 form in its order (``v = w v``, ``v += (c1 r1) (pbest - x)``, ...; the tests hold them to
-it bit for bit); the random numbers come from ``rng``.
+it bit for bit); the random numbers come from ``rng``. An objective that offers a compiled
+pass (``swarm_pass`` and ``finish``, as the DC-RTO objective does) is evaluated inside one
+compiled loop over the iterations, which returns to Python only for an evaluation that
+needs numpy.
 
 Example:
     >>> import numpy as np
@@ -118,20 +121,40 @@ def maximise(
         use = ~np.isnan(s).any(axis=2)
         head = x[:, : s.shape[1]]
         head[use] = np.clip(s[use], -bound, bound)
-    move, select = _compiled()
+    move, select, iterate = _compiled()
     coefs = (float(inertia), float(cognitive), float(social), float(vmax), float(bound))
     pbest = x.copy()
     pval = np.full(shape[:2], -np.inf)
     gbest = np.empty((n_uav, dim))
     gval = np.empty(n_uav)
     history = np.empty((iterations, n_uav))
-    select(_values(objective, x), x, pbest, pval, gbest, gval)
-    history[0] = gval
-    for it in range(1, iterations):
-        r = rng.random((2, *shape))
-        move(x, v, r, pbest, gbest, *coefs)
+    fused = getattr(objective, "swarm_pass", None)
+    compiled = fused(particles) if fused is not None else None
+    if compiled is None:
         select(_values(objective, x), x, pbest, pval, gbest, gval)
-        history[it] = gval
+        history[0] = gval
+        for it in range(1, iterations):
+            r = rng.random((2, *shape))
+            move(x, v, r, pbest, gbest, *coefs)
+            select(_values(objective, x), x, pbest, pval, gbest, gval)
+            history[it] = gval
+    else:
+        # The iterations in one compiled loop (crsaet.planning.swarm.iterate), back here
+        # only for an evaluation that needs numpy. The random numbers of every iteration
+        # are drawn at once: the same numbers as one draw per iteration.
+        args, out, states = compiled
+        r = rng.random((iterations - 1, 2, *shape))
+        it = 0
+        while True:
+            it, hits = iterate(
+                it, x, v, r, pbest, pval, gbest, gval, history, coefs, *args, out, states
+            )
+            if hits == 0:
+                break
+            finish = objective.finish  # type: ignore[attr-defined]
+            select(_checked(finish(x, None, hits, out, states), x), x, pbest, pval, gbest, gval)
+            history[it] = gval
+            it += 1
     return PsoResult(
         best=gbest.copy(),
         value=gval.copy(),
@@ -143,15 +166,20 @@ def maximise(
 
 def _values(objective: Objective, x: F64) -> F64:
     """The objective's values ``(n_uav, particles)`` (NaN is taken as -inf by the selection)."""
-    f = np.ascontiguousarray(objective(x), dtype=np.float64)
+    return _checked(objective(x), x)
+
+
+def _checked(values: F64, x: F64) -> F64:
+    """``values`` as a contiguous ``(n_uav, particles)`` float array, or ValueError."""
+    f = np.ascontiguousarray(values, dtype=np.float64)
     if f.shape != x.shape[:2]:
         raise ValueError(f"objective returned shape {f.shape}, expected {x.shape[:2]}")
     return f
 
 
 @functools.cache
-def _compiled() -> tuple[Callable[..., None], Callable[..., None]]:
-    """The compiled update and selection (:mod:`crsaet.planning.compiled`, loaded on first use)."""
-    from crsaet.planning import compiled
+def _compiled() -> tuple[Callable[..., None], Callable[..., None], Callable[..., tuple[int, int]]]:
+    """The compiled update, selection and loop (:mod:`crsaet.planning.swarm`, loaded once)."""
+    from crsaet.planning import swarm
 
-    return compiled.swarm_move, compiled.swarm_select
+    return swarm.swarm_move, swarm.swarm_select, swarm.iterate
