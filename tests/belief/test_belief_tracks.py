@@ -13,10 +13,12 @@ from crsaet.belief.tracks import (
     Tracker,
     escape_direction,
     gate_peaks,
+    gate_peaks_reference,
     gate_radius,
     slide_along_border,
 )
 from crsaet.config import PredictionConfig, Scenario
+from crsaet.geometry.grid import Grid
 
 SCEN = Scenario.model_validate(
     {
@@ -219,3 +221,31 @@ def test_lost_track_is_searched_for_where_it_can_have_gone(search: bool) -> None
         assert err == 0.0
     else:  # the gate result: the track coasts north from the report
         assert err > 400.0
+
+
+@pytest.mark.parametrize("seed", range(8))
+def test_gate_kernel_equals_the_reference(seed: int) -> None:
+    """The compiled gate search picks the reference's cells: ties on flat and quantised
+    maps, NaN cells, gates beyond the border and too small to hold a cell centre,
+    preferences, row subsets, rectangular cells."""
+    rng = np.random.default_rng(seed)
+    grid = Grid(size=(1800.0, 1200.0), cells=(30, 24))  # 60 m x 50 m cells
+    n = 6
+    prob = np.round(rng.uniform(0.0, 1.0, (n, grid.n_cells)), 1)  # many ties
+    prob[0] = 0.5  # flat: the nearest cell wins
+    prob[1, rng.integers(0, grid.n_cells, 40)] = np.nan
+    rows = rng.permutation(n)[: 4 + seed % 3]
+    centres = rng.uniform(-300.0, 2100.0, (rows.size, 2))
+    centres[0] = (930.0, 625.0)  # a cell centre
+    centres[1] = (900.0, 600.0)  # a cell corner on a flat map: four cells tie
+    prob[rows[1]] = 0.25
+    for radius in (0.0, 20.0, rng.uniform(50.0, 700.0, rows.size)):
+        for prefer in (None, rng.uniform(0.0, 1800.0, (rows.size, 2))):
+            for r in (rows, None):
+                c = centres if r is not None else rng.uniform(0.0, 1200.0, (n, 2))
+                rad = radius if np.ndim(radius) == 0 or r is not None else 300.0
+                pre = prefer if prefer is None or r is not None else None
+                got = gate_peaks(prob, c, rad, grid, prefer=pre, rows=r)
+                want = gate_peaks_reference(prob, c, rad, grid, prefer=pre, rows=r)
+                assert got.dtype == want.dtype == np.int64
+                assert np.array_equal(got, want)

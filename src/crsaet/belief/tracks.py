@@ -10,8 +10,9 @@ ground truth (the ``oracle`` reference allocates on a truth-fed tracker instead,
 from __future__ import annotations
 
 import copy
+import functools
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -98,7 +99,39 @@ def gate_peaks(
 
     Returns:
         ``(n,)`` flat indices.
+
+    The numba kernel (:mod:`crsaet.belief.kernels`) computes it; gates with a centre or
+    preference that is not finite take :func:`gate_peaks_reference` (the same cells).
     """
+    n = prob.shape[0] if rows is None else len(rows)
+    centres = np.asarray(centres, dtype=np.float64)
+    finite = np.isfinite(centres).all() and (prefer is None or np.isfinite(prefer).all())
+    if n == 0 or not finite or prob.dtype != np.float64:
+        return gate_peaks_reference(prob, centres, radius, grid, prefer, rows)
+    rad = np.broadcast_to(np.asarray(radius, dtype=np.float64), (n,))
+    rmax = float(rad.max())
+    rx = min(int(np.ceil(rmax / grid.dx)) + 1, grid.nx)
+    ry = min(int(np.ceil(rmax / grid.dy)) + 1, grid.ny)
+    scale = max(float(grid.size[0]) ** 2 + float(grid.size[1]) ** 2, 1e-12)
+    use = np.arange(n) if rows is None else np.asarray(rows, dtype=np.int64)
+    out = np.empty(n, dtype=np.int64)
+    pref = centres if prefer is None else np.ascontiguousarray(prefer, dtype=np.float64)
+    _kernels().gate_peaks(
+        prob, use, np.ascontiguousarray(centres), np.ascontiguousarray(rad * rad), pref,
+        prefer is not None, grid.nx, grid.ny, float(grid.dx), float(grid.dy), rx, ry, scale, out,
+    )  # fmt: skip
+    return out
+
+
+def gate_peaks_reference(
+    prob: NDArray[np.float64],
+    centres: NDArray[np.float64],
+    radius: ArrayLike,
+    grid: Grid,
+    prefer: NDArray[np.float64] | None = None,
+    rows: NDArray[np.int64] | None = None,
+) -> NDArray[np.int64]:
+    """:func:`gate_peaks` in numpy: the reference the kernel is held to."""
     n = prob.shape[0] if rows is None else len(rows)
     if n == 0:
         return np.zeros(0, dtype=np.int64)
@@ -130,6 +163,14 @@ def gate_peaks(
     score = np.where(ok, vals - 1e-9 * d2 / scale, -np.inf)
     best = np.argmax(score, axis=1)
     return idx[np.arange(n), best]
+
+
+@functools.cache
+def _kernels() -> Any:
+    """:mod:`crsaet.belief.kernels` (numba is imported, and the kernel loaded, on first use)."""
+    from crsaet.belief import kernels
+
+    return kernels
 
 
 def escape_direction(
