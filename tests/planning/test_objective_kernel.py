@@ -277,3 +277,22 @@ def test_the_compiled_swarm_loop_equals_the_python_loop(
     assert np.array_equal(fused.value, plain.value)
     assert np.array_equal(fused.history, plain.history)
     assert np.array_equal(after_fused, after_plain)
+
+
+@needs_kernel
+@pytest.mark.parametrize(("n_uav", "dim"), [(8, 2), (6, 3)])
+def test_the_swarm_loop_refuses_swarms_of_another_shape(
+    model: StepModel,
+    make_scenario: Callable[..., Scenario],
+    make_context: Callable[..., PlanningContext],
+    n_uav: int,
+    dim: int,
+) -> None:
+    """A swarm that is not one per planning UAV over the horizon gets the objective's own
+    shape error, not a compiled pass over buffers of another shape."""
+    obj, _ = _objective(model, make_scenario, make_context, horizon=3, seed=0)
+    with pytest.raises(ValueError, match=r"steps|rows"):
+        maximise(
+            obj, n_uav=n_uav, dim=dim, bound=model.max_turn, rng=np.random.default_rng(0),
+            particles=5, iterations=3,
+        )  # fmt: skip

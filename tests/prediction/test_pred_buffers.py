@@ -41,26 +41,33 @@ def test_take_drops_an_array_of_another_size() -> None:
         pool.give(np.zeros(10)[2:])
 
 
-def _run(steps: int, hold: bool) -> tuple[Mission, list[tuple[np.ndarray, np.ndarray]]]:
-    """A mission of ``steps`` steps; with ``hold``, every step's maps and a copy of them."""
-    m = Mission(resolve("scenario2"), get_method("crs-aet+"), 3, record=False, max_steps=steps)
-    held: list[tuple[np.ndarray, np.ndarray]] = []
-
-    def keep(_: object) -> None:
-        if hold:
-            held.append((m.beliefs.prob, m.beliefs.prob.copy()))
-
-    m.run(keep)
+def _run(
+    hold: bool, pool: bool, monkeypatch: pytest.MonkeyPatch
+) -> tuple[Mission, list[np.ndarray]]:
+    """34 steps of scenario2 (a UAV fails at step 30), recorded; with ``hold``, every step's
+    maps as the caller sees them; ``pool`` False: the engine never reclaims."""
+    with monkeypatch.context() as mp:
+        if not pool:
+            mp.setattr(BufferPool, "reclaim", lambda self, a, held: False)
+        m = Mission(resolve("scenario2"), get_method("crs-aet+"), 3, record=True, max_steps=34)
+        held: list[np.ndarray] = []
+        m.run((lambda _: held.append(m.beliefs.prob)) if hold else None)
     return m, held
 
 
-def test_mission_recycles_and_never_writes_a_held_map() -> None:
-    free, _ = _run(12, hold=False)
-    assert free._buffers.reused >= 10  # every step after the first writes dropped maps
-    holding, held = _run(12, hold=True)
-    for kept, copy in held:  # the maps a caller kept are never written again
-        assert np.array_equal(kept, copy)
+def test_mission_recycles_and_never_writes_a_held_map(monkeypatch: pytest.MonkeyPatch) -> None:
+    free, _ = _run(False, True, monkeypatch)
+    fresh, _ = _run(False, False, monkeypatch)
+    assert free._buffers.reused >= 25  # the steps with every UAV active write dropped maps
+    assert fresh._buffers.reused == 0
+    assert free.result().deterministic_dict() == fresh.result().deterministic_dict()
+    assert np.array_equal(free.beliefs.prob, fresh.beliefs.prob)
+    assert np.array_equal(free.beliefs.unc, fresh.beliefs.unc)
+    # maps a caller holds are never reused: they hold what they hold without the pool
+    # (the engine still updates the current maps in place, the failure step included)
+    holding, held = _run(True, True, monkeypatch)
+    _, held_fresh = _run(True, False, monkeypatch)
     assert holding._buffers.reused == 1  # only the initial maps, replaced before any was held
-    assert np.array_equal(free.beliefs.prob, holding.beliefs.prob)
-    assert np.array_equal(free.beliefs.unc, holding.beliefs.unc)
-    assert free.result().deterministic_dict() == holding.result().deterministic_dict()
+    assert len(held) == len(held_fresh) == 34
+    for kept, ref in zip(held, held_fresh, strict=True):
+        assert np.array_equal(kept, ref)

@@ -9,8 +9,10 @@ neighbour mean. The correction's numpy reference is ``diffuse(method="numpy")``'
 from __future__ import annotations
 
 import math
+import os
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -232,16 +234,12 @@ def test_neighbour_mean_equals_the_per_offset_reference(path: str) -> None:
     )
 
 
-_AFTER_A_MISSION = """
+_FIELDS = """
 import math, sys
 import numpy as np
 from crsaet.geometry.grid import Grid
 from crsaet.prediction import directional
-from crsaet.scenarios import resolve
-from crsaet.sim.engine import Mission
-from crsaet.sim.methods import get_method
 
-Mission(resolve("scenario2"), get_method("crs-aet+"), 3, record=False, max_steps=4).run()
 grid = Grid(size=(60.0 * 90, 40.0 * 70), cells=(90, 70))
 rng = np.random.default_rng(0)
 n, t = 4, 9
@@ -250,20 +248,39 @@ heading, speed = rng.uniform(-4.0, 4.0, (n, t)), rng.uniform(0.0, 20.0, (n, t))
 valid = rng.random((n, t)) < 0.8
 args = (grid, pos, heading, speed, valid, 800.0, math.pi / 6, 2.0, 0.5, 5.0)
 got = directional.directional_fields(*args)
-directional.compiled_pays = lambda cells: False
-want = directional.directional_fields(*args)
-same = [np.array_equal(a, b) for a, b in
-        zip((got.cells, got.heading_at, got.gain_at), (want.cells, want.heading_at, want.gain_at))]
-sys.exit(0 if all(same) else f"kernel fields differ from numpy after a mission: {same}")
+if sys.argv[-1] == "check":
+    directional.compiled_pays = lambda cells: False
+    want = directional.directional_fields(*args)
+    fields = lambda f: (f.cells, f.heading_at, f.gain_at)
+    pairs = zip(fields(got), fields(want))
+    same = [np.array_equal(a, b) for a, b in pairs]
+    sys.exit(0 if all(same) else f"kernel fields differ from numpy: {same}")
+"""
+
+_MISSION = """
+import sys
+from crsaet.scenarios import resolve
+from crsaet.sim.engine import Mission
+from crsaet.sim.methods import get_method
+
+Mission(resolve("scenario2"), get_method(sys.argv[1]), 3, record=False, max_steps=4).run()
 """
 
 
-def test_the_cached_kernels_of_one_process_do_not_mix() -> None:
-    """A mission loads the engine's cached kernels (one sorts with np.sort) and the
-    prediction's (one sorts cells with argsort); numba can link a cached quicksort of one
-    into the other, which left the fields' cells unsorted. Twice: compiled, then cached."""
-    for _ in range(2):
-        run = subprocess.run(
-            [sys.executable, "-c", _AFTER_A_MISSION], capture_output=True, text=True
+def test_the_cached_kernels_of_one_process_do_not_mix(tmp_path: Path) -> None:
+    """The DG fields' kernel sorts cells with argsort, fusion's kernel sorts with np.sort.
+    Compiled in separate processes and both loaded from numba's cache into one, the cached
+    quicksort argsort ran the other's sort and left the fields' cells unsorted. In a fresh
+    cache: compile the fields alone, then fusion alone (the sweep does not predict), then
+    load both in one process (a mission, then the fields against numpy)."""
+    env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path)}
+
+    def run(script: str, *args: str) -> None:
+        done = subprocess.run(
+            [sys.executable, "-c", script, *args], capture_output=True, text=True, env=env
         )
-        assert run.returncode == 0, run.stderr[-2000:]
+        assert done.returncode == 0, done.stderr[-2000:]
+
+    run(_FIELDS, "compile")
+    run(_MISSION, "sweep")
+    run(_MISSION + _FIELDS, "crs-aet+", "check")

@@ -508,12 +508,16 @@ class PlanningObjective:
         head = (batch.consts, kc.table, kc.fpar, batch.ipar, cov.prefix, cov.padded, kc.others)
         return (*head, batch.pairs, batch.near_uav, kc.zones, kc.loiter)
 
-    def swarm_pass(self, k: int) -> tuple[tuple[NDArray[np.generic], ...], F64, F64] | None:
-        """For swarms of ``k`` candidates per planning UAV: the compiled pass's arguments,
-        and its ``out`` and ``states`` buffers; None where the reference evaluates them.
-        :meth:`finish` turns a pass into values (:func:`crsaet.planning.swarm.iterate`)."""
+    def swarm_pass(
+        self, n_uav: int, k: int, dim: int
+    ) -> tuple[tuple[NDArray[np.generic], ...], F64, F64] | None:
+        """For swarms ``(n_uav, k, dim)``: the compiled pass's arguments and its ``out`` and
+        ``states`` buffers; None where the reference evaluates them, or where the shape is
+        not one swarm of ``k`` for each planning UAV over the horizon (the per-call path
+        then raises). :meth:`finish` turns a pass into values
+        (:func:`crsaet.planning.swarm.iterate`)."""
         n = self.n_uav * k
-        if K.objective_kernel() is None or n < 2:
+        if K.objective_kernel() is None or n < 2 or (n_uav, dim) != (self.n_uav, self.horizon):
             return None
         return (
             self._pass_args(self._batch(None, k)),

@@ -129,7 +129,7 @@ def maximise(
     gval = np.empty(n_uav)
     history = np.empty((iterations, n_uav))
     fused = getattr(objective, "swarm_pass", None)
-    compiled = fused(particles) if fused is not None else None
+    compiled = fused(n_uav, particles, dim) if fused is not None else None
     if compiled is None:
         select(_values(objective, x), x, pbest, pval, gbest, gval)
         history[0] = gval
