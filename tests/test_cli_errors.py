@@ -62,6 +62,7 @@ def test_the_entry_point_runs_this_checkout() -> None:
         [sys.executable, "-m", "crsaet", "methods"], capture_output=True, text=True, timeout=60
     )
     assert r.returncode == 0 and "crs-aet+" in r.stdout
+    assert r.stdout.count("(default)") == 1  # the preset `crsaet run` flies
 
 
 # (arguments, scenario body or None, what the message must name)

@@ -26,7 +26,7 @@ from rich.console import Console
 from rich.markup import escape
 from rich.table import Table
 
-from crsaet.config import MEMORY_LIMIT_ENV, MethodConfig, parse_bytes
+from crsaet.config import DEFAULT_METHOD, MEMORY_LIMIT_ENV, MethodConfig, parse_bytes
 from crsaet.errors import (
     ConfigDeprecationWarning,
     CrsAetError,
@@ -119,7 +119,9 @@ SetOpt = Annotated[
 @app.command()
 def run(
     scenario: ScenarioArg,
-    method: Annotated[str, typer.Option(help="Method preset (see `crsaet methods`)")] = "crs-aet+",
+    method: Annotated[
+        str, typer.Option(help="Method preset (see `crsaet methods`)")
+    ] = DEFAULT_METHOD,
     seed: Annotated[int, typer.Option(min=0, help="Run seed (0 or more)")] = 0,
     out: Annotated[Path, typer.Option(help="Output folder")] = Path("runs/latest"),
     max_steps: Annotated[
@@ -262,7 +264,7 @@ def methods() -> None:
     for name in METHODS.names():
         m = METHODS.get(name)
         table.add_row(
-            name,
+            name + (" (default)" if name == DEFAULT_METHOD else ""),
             m.prediction.kind + (" +peak-hold" if m.prediction.peak_hold else ""),
             m.allocation.kind + (" on the truth" if m.allocation.tracks == "truth" else ""),
             m.planner.kind,

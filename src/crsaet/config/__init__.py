@@ -43,6 +43,7 @@ from crsaet.config.io import (
     start_problems,
 )
 from crsaet.config.method import (
+    DEFAULT_METHOD,
     AllocationConfig,
     AllocatorKind,
     AuctionConfig,
@@ -87,6 +88,7 @@ from crsaet.config.scenario import (
 __all__ = [
     "BYTES_PER_CELL",
     "DEFAULT_MEMORY_LIMIT",
+    "DEFAULT_METHOD",
     "MAPS_PER_UAV",
     "MEMORY_LIMIT_ENV",
     "AllocationConfig",

@@ -386,6 +386,11 @@ class PlannerConfig(Frozen):
     safety: SafetyConfig = SafetyConfig()
 
 
+DEFAULT_METHOD = "crs-aet+"
+"""The preset ``crsaet run`` flies when no method is named; the benchmark suite's paired
+differences are against it (docs/results.md, "The benchmark suite v1")."""
+
+
 class MethodConfig(Frozen):
     """A complete method: prediction + allocation + planning stages."""
 

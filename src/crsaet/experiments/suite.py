@@ -20,7 +20,7 @@ from functools import lru_cache
 
 import numpy as np
 
-from crsaet.config import Scenario
+from crsaet.config import DEFAULT_METHOD, Scenario
 from crsaet.experiments.bound import BoundResult, compute_bound
 from crsaet.experiments.paper import Study, _presets
 from crsaet.experiments.report import censored_steps, current_runs, mean_ci
@@ -32,8 +32,6 @@ GENERATOR_SEEDS = tuple(range(5))
 """Generator seeds of every family (unrelated to the run seeds)."""
 RUN_SEEDS = 10
 """Run seeds 0..9 of the reported suite."""
-DEFAULT_METHOD = "crs-aet+"
-"""The default method (``crsaet run``); every paired difference is against it."""
 SUITE_METHODS = (
     DEFAULT_METHOD,
     "no-allocation+",
