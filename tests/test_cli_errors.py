@@ -469,3 +469,30 @@ def test_interrupted_study_says_what_was_kept_and_how_to_resume(
     assert kept >= 1
     assert f"{kept} of 24 runs are stored in {db}" in err
     assert "run the same command again to resume" in err
+
+
+def test_report_pairs_the_suite_against_a_chosen_baseline(tmp_path: Path) -> None:
+    """`crsaet report --baseline M` pairs the leaderboard against M; a method the reported
+    suite studies do not have is refused with one error line, before anything is written."""
+    from crsaet.experiments.paper import resolve_studies
+    from crsaet.experiments.runner import RunSpec
+    from crsaet.experiments.store import ResultStore
+
+    study = resolve_studies("suite:cluttered")[0]
+    with ResultStore(tmp_path / "r.sqlite") as store:
+        for (label, method), steps in zip(study.methods[:2], (40, 55), strict=True):
+            store.put_ok(
+                RunSpec(study.name, study.scenario, label, method, 0).key,
+                {"found_all": True, "steps_to_all": steps, "steps": steps},
+            )
+    second = study.methods[1][0]
+    args = ("report", "--db", "r.sqlite", "--study", "suite:cluttered", "--no-figures")
+    r = crsaet(*args, "--baseline", "teleport", "--out", "bad", cwd=tmp_path)
+    assert r.returncode == 2 and "Traceback" not in r.stderr
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("error: --baseline teleport"), r.stderr
+    assert second in lines[0] and not (tmp_path / "bad").exists()
+    r = crsaet(*args, "--baseline", second, "--out", "rep", cwd=tmp_path)
+    assert r.returncode == 0, r.stderr
+    text = (tmp_path / "rep" / "report.md").read_text()
+    assert f"vs {second} [95% CI]" in text and f"| {second} | 1 |" in text

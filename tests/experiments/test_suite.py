@@ -77,6 +77,11 @@ def test_leaderboard_pairs_runs_by_scenario_and_seed(tmp_path: Path) -> None:
     assert overall.steps_over_causal == pytest.approx(ratio_c)
     default = rows[("cluttered", DEFAULT_METHOD)]
     assert default.diff_vs_default is None and default.runs == 3 and default.success == 1.0
+    with ResultStore(tmp_path / "r.sqlite") as store:  # paired against another method
+        other = {(r.group, r.method): r for r in leaderboard(studies, store, baseline="sweep")}
+    flipped = other[("overall", DEFAULT_METHOD)]
+    assert flipped.pairs == 3 and flipped.diff_vs_default == pytest.approx(-(10 + 20 + 270) / 3)
+    assert other[("overall", "sweep")].diff_vs_default is None
     with ResultStore(tmp_path / "r.sqlite") as store:
         text = (write_report(studies, store, tmp_path / "rep", figures=False)).read_text()
     assert f"Benchmark suite {SUITE_VERSION}" in text and "### overall" in text

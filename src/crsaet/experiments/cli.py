@@ -10,7 +10,7 @@ from rich.console import Console
 from rich.markup import escape
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
 
-from crsaet.errors import Interrupted, signal_seen
+from crsaet.errors import Interrupted, MethodError, signal_seen
 from crsaet.experiments.runner import ExecutorKind
 
 console = Console(stderr=True)
@@ -26,7 +26,8 @@ def register(app: typer.Typer) -> None:
                 "propagation | connectivity | multi-entry | diffusion-accuracy | suite "
                 "(the benchmark suite) | suite:FAMILY | separation | separation-paper | "
                 "separation-baselines | separation-sensitivity (guarantee on against off) | "
-                "learned | suite-learned (crs-aet-learned+ against crs-aet+)"
+                "learned | suite-learned (crs-aet-learned+ against crs-aet+) | "
+                "suite-candidates (the suite's methods and crs-aet-learned+)"
             ),
         ],
         runs: Annotated[int, typer.Option(min=1, help="Seeds 0..runs-1 (1 or more)")] = 30,
@@ -154,19 +155,23 @@ def register(app: typer.Typer) -> None:
         out: Annotated[Path, typer.Option(help="Output folder")] = Path("report"),
         study: Annotated[str | None, typer.Option(help="Only this study or group")] = None,
         figures: Annotated[bool, typer.Option(help="Draw figures")] = True,
+        baseline: Annotated[
+            str | None,
+            typer.Option(help="Suite leaderboard: pair every method against this one"),
+        ] = None,
     ) -> None:
         """Tables (Markdown, CSV) and figures of the studies stored in a database."""
         from crsaet.errors import StoreError
         from crsaet.experiments.paper import all_studies, resolve_studies
         from crsaet.experiments.report import write_report
         from crsaet.experiments.store import ResultStore
+        from crsaet.experiments.suite import suite_methods
         from crsaet.outputs import prepare_out_dir
 
         if not db.is_file():
             raise StoreError(f"--db {db}: no such results database; run `crsaet experiment` first")
         if study:
             resolve_studies(study)
-        prepare_out_dir(out)
         with ResultStore(db, readonly=True) as store:
             names = store.studies()
             studies = (
@@ -174,5 +179,13 @@ def register(app: typer.Typer) -> None:
                 if study
                 else [s for n, s in all_studies().items() if n in names]
             )
-            path = write_report(studies, store, out, figures=figures, progress=console)
+            if baseline is not None and baseline not in (known := suite_methods(studies)):
+                raise MethodError(
+                    f"--baseline {baseline}: not a method of the suite studies reported "
+                    f"(choose one of: {', '.join(known) or 'none; report a suite group'})"
+                )
+            prepare_out_dir(out)
+            path = write_report(
+                studies, store, out, figures=figures, progress=console, baseline=baseline
+            )
         console.print(escape(f"report: {path}"), highlight=False)

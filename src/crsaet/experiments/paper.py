@@ -325,19 +325,21 @@ GROUPS = {
     ],
 }
 """Named groups of studies (and ``separation-sensitivity``, ``suite``, ``suite:FAMILY``,
-``suite-learned``)."""
+``suite-learned``, ``suite-candidates``)."""
 
 
 def resolve_studies(name: str) -> list[Study]:
     """A study by name, or a group (``paper``, ``learned``, ``suite``, ``suite:FAMILY``,
-    ``suite-learned``)."""
-    from crsaet.experiments.suite import suite_studies
+    ``suite-learned``, ``suite-candidates``)."""
+    from crsaet.experiments.suite import SUITE_CANDIDATES, SUITE_METHODS, suite_studies
     from crsaet.scenarios.generate import FAMILIES
 
     if name == "suite":
         return list(suite_studies().values())
     if name == "suite-learned":
         return list(suite_studies(methods=LEARNED_PAIR).values())
+    if name == "suite-candidates":
+        return list(suite_studies(methods=(*SUITE_METHODS, *SUITE_CANDIDATES)).values())
     if name.startswith("suite:"):
         fam = name.removeprefix("suite:")
         if fam not in FAMILIES:
@@ -357,6 +359,7 @@ def resolve_studies(name: str) -> list[Study]:
     raise CrsAetError(
         f"unknown study {name!r}; choose one of: "
         f"{', '.join([*GROUPS, 'separation-sensitivity', *single])}, "
-        "suite, suite:FAMILY, suite-learned, diffusion-accuracy, or one study of a "
+        "suite, suite:FAMILY, suite-learned, suite-candidates, diffusion-accuracy, or one "
+        "study of a "
         "separation group (separation-SCENARIO-METHOD, separation-STUDY-VARIANT)"
     )

@@ -459,13 +459,17 @@ def write_report(
     *,
     figures: bool = True,
     progress: Any = None,
+    baseline: str | None = None,
 ) -> Path:
     """Write ``report.md``, one CSV per study and the figures into ``out``.
 
+    ``baseline``: the method the suite leaderboard pairs every other against (default: the
+    default method).
     ``progress``: a rich console to show what is being drawn (figures take seconds each).
     Studies of the benchmark suite get one leaderboard instead of one table per scenario;
     separation studies get one table of every guarded/unguarded pair before their own tables.
     """
+    from crsaet.config import DEFAULT_METHOD
     from crsaet.experiments.separation_report import markdown as separation_markdown
     from crsaet.experiments.suite import PREFIX, leaderboard_markdown
 
@@ -480,7 +484,7 @@ def write_report(
                 markup=False,
                 highlight=False,
             )
-        parts.append(leaderboard_markdown(suite, store))
+        parts.append(leaderboard_markdown(suite, store, baseline or DEFAULT_METHOD))
     separation = separation_markdown(studies, store)
     if separation:
         parts.append(separation)

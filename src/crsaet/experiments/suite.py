@@ -41,6 +41,9 @@ SUITE_METHODS = (
     "sweep",
     "oracle",
 )
+SUITE_CANDIDATES = ("crs-aet-learned+",)
+"""Candidates for the default, run on the suite beside :data:`SUITE_METHODS`
+(``suite-candidates``; ``suite-learned`` is the learned one against the default alone)."""
 PREFIX = f"suite-{SUITE_VERSION}/"
 
 
@@ -107,12 +110,14 @@ class BoardRow:
     pairs: int
 
 
-def leaderboard(studies: Sequence[Study], store: ResultStore) -> list[BoardRow]:
+def leaderboard(
+    studies: Sequence[Study], store: ResultStore, baseline: str = DEFAULT_METHOD
+) -> list[BoardRow]:
     """Per family and overall: success, censored mean, steps / bound, paired difference.
 
     The paired difference of a method is the mean over (scenario, run seed) pairs that
-    both it and :data:`DEFAULT_METHOD` have finished, of its censored steps minus the
-    default's, with the 95 % t-interval.
+    both it and ``baseline`` (the default method unless given) have finished, of its
+    censored steps minus the baseline's, with the 95 % t-interval.
     """
     # (group, method) -> list of (scenario, seed, censored, found, ratio)
     runs: dict[tuple[str, str], dict[tuple[str, int], tuple[float, bool, float, float]]] = (
@@ -140,7 +145,7 @@ def leaderboard(studies: Sequence[Study], store: ResultStore) -> list[BoardRow]:
     groups = [*dict.fromkeys(family_of(s) for s in studies), "overall"]
     rows = []
     for group in groups:
-        base = runs.get((group, DEFAULT_METHOD), {})
+        base = runs.get((group, baseline), {})
         for label in methods:
             data = runs.get((group, label))
             if not data:
@@ -148,7 +153,7 @@ def leaderboard(studies: Sequence[Study], store: ResultStore) -> list[BoardRow]:
             cens = [v[0] for v in data.values()]
             m, _, lo, hi = mean_ci(cens)
             paired = [v[0] - base[k][0] for k, v in data.items() if k in base]
-            d = mean_ci(paired) if paired and label != DEFAULT_METHOD else None
+            d = mean_ci(paired) if paired and label != baseline else None
             rows.append(
                 BoardRow(
                     group=group,
@@ -173,9 +178,19 @@ def _f(v: float | None, nd: int = 1) -> str:
     return "-" if v is None or not np.isfinite(v) else f"{v:.{nd}f}"
 
 
-def leaderboard_markdown(studies: Sequence[Study], store: ResultStore) -> str:
-    """The leaderboard as Markdown: one table per family, then the overall table."""
-    rows = leaderboard(studies, store)
+def suite_methods(studies: Sequence[Study]) -> list[str]:
+    """The methods of the suite studies among ``studies``, in order."""
+    return list(
+        dict.fromkeys(m for s in studies if s.name.startswith(PREFIX) for m, _ in s.methods)
+    )
+
+
+def leaderboard_markdown(
+    studies: Sequence[Study], store: ResultStore, baseline: str = DEFAULT_METHOD
+) -> str:
+    """The leaderboard as Markdown: one table per family, then the overall table; paired
+    differences against ``baseline``."""
+    rows = leaderboard(studies, store, baseline)
     if not rows:
         return ""
     bounds: dict[str, list[int]] = defaultdict(list)
@@ -190,7 +205,7 @@ def leaderboard_markdown(studies: Sequence[Study], store: ResultStore) -> str:
         f"the mean over runs of censored steps / the scenario's perfect-information "
         f"reference (`crsaet bound`), steps / causal the same against the causal reference "
         f"(a late target known only when it appears); the paired difference is to "
-        f"{DEFAULT_METHOD} over the "
+        f"{baseline}{' (the default method)' if baseline == DEFAULT_METHOD else ''} over the "
         "same (scenario, seed) pairs, with its 95 % t-interval.\n"
     ]
     for group in dict.fromkeys(r.group for r in rows):
@@ -199,13 +214,13 @@ def leaderboard_markdown(studies: Sequence[Study], store: ResultStore) -> str:
             f"### {group} (mean reference bound {np.mean(b):.1f} steps over {len(b)} "
             "scenarios)\n\n"
             "| method | runs | success | censored mean [95% CI] | steps / bound | "
-            f"steps / causal | vs {DEFAULT_METHOD} [95% CI] |\n|---|---|---|---|---|---|---|\n"
+            f"steps / causal | vs {baseline} [95% CI] |\n|---|---|---|---|---|---|---|\n"
         )
         lines = []
         for r in (r for r in rows if r.group == group):
             diff = (
-                "default"
-                if r.method == DEFAULT_METHOD
+                ("default" if baseline == DEFAULT_METHOD else "baseline")
+                if r.method == baseline
                 else f"{_f(r.diff_vs_default)} [{_f(r.diff_ci95_low)}, {_f(r.diff_ci95_high)}]"
                 f" ({r.pairs} pairs)"
             )
