@@ -35,8 +35,8 @@ def gate_peaks(
     for g in range(rows.shape[0]):
         p = prob[rows[g]]
         zx, zy = centres[g, 0], centres[g, 1]
-        cx = min(max(np.int64(np.floor(zx / dx)), 0), nx - 1)
-        cy = min(max(np.int64(np.floor(zy / dy)), 0), ny - 1)
+        cx = min(max(int(np.floor(zx / dx)), 0), nx - 1)
+        cy = min(max(int(np.floor(zy / dy)), 0), ny - 1)
         best = 0.0
         best_cell = -1
         for oy in range(-ry, ry + 1):

@@ -108,11 +108,7 @@ def gate_peaks(
     finite = np.isfinite(centres).all() and (prefer is None or np.isfinite(prefer).all())
     if n == 0 or not finite or prob.dtype != np.float64:
         return gate_peaks_reference(prob, centres, radius, grid, prefer, rows)
-    rad = np.broadcast_to(np.asarray(radius, dtype=np.float64), (n,))
-    rmax = float(rad.max())
-    rx = min(int(np.ceil(rmax / grid.dx)) + 1, grid.nx)
-    ry = min(int(np.ceil(rmax / grid.dy)) + 1, grid.ny)
-    scale = max(float(grid.size[0]) ** 2 + float(grid.size[1]) ** 2, 1e-12)
+    rad, rx, ry, scale = _gate_extent(radius, n, grid)
     use = np.arange(n) if rows is None else np.asarray(rows, dtype=np.int64)
     out = np.empty(n, dtype=np.int64)
     pref = centres if prefer is None else np.ascontiguousarray(prefer, dtype=np.float64)
@@ -135,10 +131,7 @@ def gate_peaks_reference(
     n = prob.shape[0] if rows is None else len(rows)
     if n == 0:
         return np.zeros(0, dtype=np.int64)
-    rad = np.broadcast_to(np.asarray(radius, dtype=np.float64), (n,))
-    rmax = float(rad.max())
-    rx = min(int(np.ceil(rmax / grid.dx)) + 1, grid.nx)
-    ry = min(int(np.ceil(rmax / grid.dy)) + 1, grid.ny)
+    rad, rx, ry, scale = _gate_extent(radius, n, grid)
     mx, my = np.meshgrid(np.arange(-rx, rx + 1), np.arange(-ry, ry + 1))
     ox, oy = mx.ravel(), my.ravel()
     cx = np.clip(np.floor(centres[:, 0] / grid.dx).astype(np.int64), 0, grid.nx - 1)
@@ -159,10 +152,22 @@ def gate_peaks_reference(
         vals = np.take_along_axis(prob, idx, axis=1)
     else:
         vals = prob[np.asarray(rows)[:, None], idx]
-    scale = max(float(grid.size[0]) ** 2 + float(grid.size[1]) ** 2, 1e-12)
     score = np.where(ok, vals - 1e-9 * d2 / scale, -np.inf)
     best = np.argmax(score, axis=1)
     return idx[np.arange(n), best]
+
+
+def _gate_extent(
+    radius: ArrayLike, n: int, grid: Grid
+) -> tuple[NDArray[np.float64], int, int, float]:
+    """Per-gate radii ``(n,)``, the half-widths in cells of the offsets searched (from the
+    largest radius) and the tie-break scale (the squared map diagonal)."""
+    rad = np.broadcast_to(np.asarray(radius, dtype=np.float64), (n,))
+    rmax = float(rad.max())
+    rx = min(int(np.ceil(rmax / grid.dx)) + 1, grid.nx)
+    ry = min(int(np.ceil(rmax / grid.dy)) + 1, grid.ny)
+    scale = max(float(grid.size[0]) ** 2 + float(grid.size[1]) ** 2, 1e-12)
+    return rad, rx, ry, scale
 
 
 @functools.cache

@@ -147,7 +147,7 @@ def maximise(
         it = 0
         while True:
             it, hits = iterate(
-                it, x, v, r, pbest, pval, gbest, gval, history, coefs, *args, out, states
+                it, x, v, r, pbest, pval, gbest, gval, history, coefs, args, out, states
             )
             if hits == 0:
                 break

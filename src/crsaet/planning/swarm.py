@@ -15,8 +15,11 @@ from typing import Any
 import numba
 import numpy as np
 
-from crsaet.planning.compiled import evaluate, maximum, minimum
+from crsaet.planning.compiled import evaluate as _evaluate
+from crsaet.planning.compiled import maximum, minimum
 from crsaet.planning.kernel import TOTAL
+
+evaluate: Any = _evaluate  # called with its arguments unpacked from a tuple
 
 
 @numba.njit(cache=True, nogil=True)
@@ -84,22 +87,13 @@ def iterate(
     gval: Any,
     history: Any,
     coefs: Any,
-    consts: Any,
-    table: Any,
-    fpar: Any,
-    ipar: Any,
-    prefix: Any,
-    padded: Any,
-    others: Any,
-    pairs: Any,
-    near: Any,
-    zones: Any,
-    loiter: Any,
+    args: Any,
     out: Any,
     states: Any,
 ) -> tuple[int, int]:  # pragma: no cover - compiled
     """Iterations ``it, it + 1, ...`` of the swarm, each a move (after the first), the
-    objective pass on ``x`` into ``out``/``states``, and the selection.
+    objective pass :func:`~crsaet.planning.compiled.evaluate` on ``x`` (with the pass's
+    other arguments ``args``) into ``out``/``states``, and the selection.
 
     Returns ``(it, hits)``: ``hits`` 0 when every iteration is done (``it`` their number);
     otherwise iteration ``it`` is moved and its pass returned ``hits`` (> 0: C2 to add,
@@ -110,25 +104,8 @@ def iterate(
     iterations = history.shape[0]
     while it < iterations:
         if it > 0:
-            swarm_move(
-                x, v, r[it - 1], pbest, gbest, coefs[0], coefs[1], coefs[2], coefs[3], coefs[4]
-            )
-        hits = evaluate(
-            flat,
-            consts,
-            table,
-            fpar,
-            ipar,
-            prefix,
-            padded,
-            others,
-            pairs,
-            near,
-            zones,
-            loiter,
-            out,
-            states,
-        )
+            swarm_move(x, v, r[it - 1], pbest, gbest, *coefs)
+        hits = evaluate(flat, *args, out, states)
         if hits != 0:
             return it, hits
         swarm_select(out[TOTAL].reshape(n_uav, n_p), x, pbest, pval, gbest, gval)

@@ -30,6 +30,7 @@ import sys
 from collections.abc import Iterator
 from contextlib import contextmanager
 from contextvars import ContextVar
+from typing import Any
 
 import numpy as np
 from numpy.typing import DTypeLike, NDArray
@@ -103,7 +104,7 @@ class BufferPool:
             _ACTIVE.reset(token)
 
 
-def empty(shape: tuple[int, ...], dtype: DTypeLike = np.float64) -> NDArray[np.generic]:
+def empty(shape: tuple[int, ...], dtype: DTypeLike = np.float64) -> NDArray[Any]:
     """``np.empty(shape, dtype)``, on the active pool's memory when it has an array that fits."""
     pool = _ACTIVE.get()
     got = pool.take(shape, dtype) if pool is not None else None
