@@ -52,7 +52,7 @@ class BufferPool:
         ``a`` must own its memory and be writeable and C-contiguous; the caller guarantees
         that nothing else refers to it (:meth:`reclaim` checks).
         """
-        if a.base is not None or not (a.flags.c_contiguous and a.flags.writeable):
+        if not _keepable(a):
             raise ValueError(
                 "a buffer pool keeps only writeable contiguous arrays that own their memory"
             )
@@ -66,18 +66,12 @@ class BufferPool:
         """
         if sys.getrefcount(a) != held + 2:  # + this call's argument + getrefcount's own
             return False
-        owner = a.base
-        while isinstance(owner, np.ndarray):
+        owner = a
+        while isinstance(owner.base, np.ndarray):
+            owner = owner.base
             if sys.getrefcount(owner) != 3:  # the view's base, this name, getrefcount's
                 return False
-            if owner.base is None:
-                break
-            owner = owner.base
-        if owner is None:
-            owner = a
-        if not isinstance(owner, np.ndarray) or not (
-            owner.flags.c_contiguous and owner.flags.writeable
-        ):
+        if not _keepable(owner):
             return False
         self.give(owner)
         return True
@@ -102,6 +96,11 @@ class BufferPool:
             yield self
         finally:
             _ACTIVE.reset(token)
+
+
+def _keepable(a: NDArray[np.generic]) -> bool:
+    """Whether ``a`` owns its memory and is writeable and C-contiguous."""
+    return a.base is None and bool(a.flags.c_contiguous and a.flags.writeable)
 
 
 def empty(shape: tuple[int, ...], dtype: DTypeLike = np.float64) -> NDArray[Any]:
