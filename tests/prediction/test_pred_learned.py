@@ -1,10 +1,11 @@
 """The learned predictor: inference equals the torch network and, bit for bit, the plain
-numpy form it was first written in; its guarantees, its features, the shipped weights,
+whole-array numpy form of its arithmetic; its guarantees, its features, the shipped weights,
 deterministic training, and torch kept out of the package."""
 
 from __future__ import annotations
 
 import json
+import math
 import subprocess
 import sys
 from pathlib import Path
@@ -20,10 +21,10 @@ from crsaet.errors import MethodError
 from crsaet.prediction import make_predictor
 from crsaet.prediction.learned import (
     OFFSETS,
+    TILE,
     ChiTracker,
     LearnedPredictor,
     LearnedWeights,
-    Workspace,
     forward,
     geometry_features,
     node_features,
@@ -33,7 +34,7 @@ from crsaet.sim.engine import Mission
 from crsaet.sim.methods import get_method
 from crsaet.sim.metrics import MissionResult
 
-# --- the reference: the plain numpy form of the network, as first written -------------------
+# --- the reference: the kernel's arithmetic (ARITHMETIC) in whole-array numpy ---------------
 
 
 def shift_reference(a: np.ndarray, dr: int, dc: int) -> np.ndarray:
@@ -54,30 +55,46 @@ def valid_offsets_reference(ny: int, nx: int) -> np.ndarray:
     return np.concatenate([shift_reference(ones, dr, dc) for dr, dc in OFFSETS], axis=-1) > 0.5
 
 
+def exp_libm(a: np.ndarray) -> np.ndarray:
+    """The C library's exp element by element (what ``math.exp`` and the kernel call)."""
+    return np.vectorize(math.exp, otypes=[np.float64])(a)
+
+
 def forward_reference(
-    weights: LearnedWeights, features: np.ndarray, prob: np.ndarray, work: object = None
+    weights: LearnedWeights, features: np.ndarray, prob: np.ndarray
 ) -> np.ndarray:
-    """The network on maps in whole-array numpy: shifted zero-padded copies, ``np.where``."""
+    """:data:`ARITHMETIC` in whole-array numpy: zero-padded shifted copies, the sums written
+    out term by term in their order, ``np.where`` for the grid's edges, ``math.exp``."""
     ny, nx = prob.shape[-2], prob.shape[-1]
     valid = valid_offsets_reference(ny, nx)
     deg = valid[..., 1:].sum(axis=-1, keepdims=True).astype(np.float64)
+    dims, wd, wc, bias = weights.packed
     h = features
-    for ws, wm, b in zip(weights.w_self, weights.w_msg, weights.bias, strict=True):
-        f = h.shape[-1]
+    for layer in range(len(weights.w_self)):
+        fin, fout = dims[layer], dims[layer + 1]
         total = np.zeros_like(h)
         for dr, dc in OFFSETS[1:]:
-            total += shift_reference(h, dr, dc)
+            total = total + shift_reference(h, dr, dc)  # + 0.0 outside: the sum is unchanged
         mean = total / deg
-        h = np.maximum(h @ ws + mean @ (wm[:f] + wm[f:]) - h @ wm[f:] + b, 0.0)
-    logits = h @ weights.head_w + weights.head_b
+        z = np.broadcast_to(bias[layer, :fout], (*h.shape[:-1], fout))
+        for k in range(fin):
+            z = z + h[..., k : k + 1] * wd[layer, k, :fout]
+        for k in range(fin):
+            z = z + mean[..., k : k + 1] * wc[layer, k, :fout]
+        h = np.where((z > 0.0) | np.isnan(z), z, 0.0)
+    logits = np.broadcast_to(weights.head_b, (*h.shape[:-1], len(OFFSETS)))
+    for k in range(h.shape[-1]):
+        logits = logits + h[..., k : k + 1] * weights.head_w[k]
     logits = np.where(valid, logits, -np.inf)
-    logits -= logits.max(axis=-1, keepdims=True)
-    a = np.exp(logits)
-    a /= a.sum(axis=-1, keepdims=True)
+    e = np.where(valid, exp_libm(logits - logits.max(axis=-1, keepdims=True)), 0.0)
+    total = e[..., 0]
+    for t in range(1, len(OFFSETS)):
+        total = total + e[..., t]
     p = prob[..., None]
     out = np.zeros(prob.shape)
-    for o, (dr, dc) in enumerate(OFFSETS):
-        out += a[..., o] * shift_reference(p, dr, dc)[..., 0]
+    for t, (dr, dc) in enumerate(OFFSETS):
+        term = (e[..., t] / total) * shift_reference(p, dr, dc)[..., 0]
+        out = out + np.where(valid[..., t], term, 0.0)
     return out
 
 
@@ -178,17 +195,69 @@ def features_of(rng: np.random.Generator, p: np.ndarray) -> np.ndarray:
 @pytest.mark.parametrize("batch", [1, 3, 7])
 def test_forward_equals_the_reference_bit_for_bit(batch: int) -> None:
     rng = np.random.default_rng(batch)
-    work = Workspace()  # one workspace over every shape: reused buffers carry nothing over
     for weights in (LearnedWeights.load(), random_weights(batch)):
         for ny, nx in ((7, 10), (1, 5), (6, 1), (2, 2), (23, 31), (100, 100)):
             p = border_maps(rng, batch, ny, nx)
             x = features_of(rng, p)
             ref = forward_reference(weights, x, p)
-            for w in (work, work, None):
-                got = forward(weights, x, p, w)
+            for tile in (TILE, (1, 1), (3, 5), (200, 200)):
+                got = forward(weights, x, p, tile)
                 assert got.dtype == np.float64 and got.flags.c_contiguous
-                assert np.array_equal(got, ref), (ny, nx)
-            assert not np.shares_memory(forward(weights, x, p, work), forward(weights, x, p, work))
+                assert np.array_equal(got, ref), (ny, nx, tile)
+            assert not np.shares_memory(forward(weights, x, p), forward(weights, x, p))
+
+
+def uniform_ground(
+    rng: np.random.Generator, b: int, ny: int, nx: int
+) -> tuple[np.ndarray, np.ndarray]:
+    """Maps of one background (features and probability) with a few small patches that
+    differ, some in one feature only, at random places (near tile edges included)."""
+    p = np.full((b, ny, nx), 0.37)
+    x = np.empty((b, ny, nx, 4))
+    x[..., 0], x[..., 1], x[..., 2], x[..., 3] = 0.37, 0.61, 1.0, 0.0
+    for m in range(b):
+        for _ in range(rng.integers(0, 6)):
+            r, c = rng.integers(0, ny), rng.integers(0, nx)
+            s = (slice(r, r + rng.integers(1, 3)), slice(c, c + rng.integers(1, 3)))
+            k = rng.integers(0, 5)  # 4: the probability only (the features keep theirs)
+            if k == 4:
+                p[m][s] = rng.random()
+            else:
+                x[m][(*s, k)] = rng.random()
+                if k == 0:
+                    p[m][s] = x[m][(*s, 0)]
+    return x, p
+
+
+def test_uniform_tiles_are_filled_with_the_arithmetics_value() -> None:
+    rng = np.random.default_rng(11)
+    weights = LearnedWeights.load()
+    for trial in range(40):
+        ny, nx = int(rng.integers(8, 60)), int(rng.integers(8, 70))
+        x, p = uniform_ground(rng, 2, ny, nx)
+        ref = forward_reference(weights, x, p)
+        for tile in (TILE, (4, 4), (5, 7), (1, 3)):
+            assert np.array_equal(forward(weights, x, p, tile), ref), (trial, ny, nx, tile)
+    # a background cell's value differs from the background itself (ulps): the fill is the
+    # arithmetic's value, not a copy of the probability
+    x, p = uniform_ground(np.random.default_rng(0), 1, 40, 80)
+    x[:], p[:] = x[0, 0, 0], 0.37
+    out = forward(weights, x, p)
+    assert np.unique(out[0, 2:-2, 2:-2]).size == 1 and out[0, 20, 40] == ref_cell(weights, x, p)
+
+
+def ref_cell(weights: LearnedWeights, x: np.ndarray, p: np.ndarray) -> float:
+    return float(forward_reference(weights, x[:, 15:26, 35:46], p[:, 15:26, 35:46])[0, 5, 5])
+
+
+def test_forward_refuses_mismatched_shapes_and_empty_tiles() -> None:
+    w = LearnedWeights.load()
+    with pytest.raises(ValueError, match="do not match"):
+        forward(w, np.zeros((1, 4, 5, 3)), np.zeros((1, 4, 5)))
+    with pytest.raises(ValueError, match="do not match"):
+        forward(w, np.zeros((1, 4, 5, 4)), np.zeros((1, 5, 4)))
+    with pytest.raises(ValueError, match="tile sides"):
+        forward(w, np.zeros((1, 4, 5, 4)), np.zeros((1, 4, 5)), (0, 4))
 
 
 def test_forward_on_a_single_cell_is_nan_like_the_reference() -> None:

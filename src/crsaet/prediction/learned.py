@@ -22,10 +22,10 @@ Layers (the same in :mod:`crsaet.experiments.train_predictor`, written with PyTo
 
     h' = relu(W_s h_m + mean_{n in N8(m)} W_m [h_n, h_n - h_m] + b)    (twice, 4 -> 16 -> 16)
 
-Inference is numpy (matrix products, ``exp``) and numba (the neighbour sums, the softmax's
-masking and the 9-term prior, in the operation order of the plain numpy form, so the floats
-are the same), from the stored weights (``prediction/weights/learned-v1.npz``); torch is
-needed only to train them (``crsaet train-predictor``, extra ``[learn]``).
+Inference is one numba kernel (:func:`forward`; no linear algebra library, no torch) from
+the stored weights (``prediction/weights/learned-v1.npz``), cell by cell in a fixed order
+(:data:`ARITHMETIC`) and tile by tile, filling the tiles of uniform ground with one value;
+torch is needed only to train the weights (``crsaet train-predictor``, extra ``[learn]``).
 """
 
 from __future__ import annotations
@@ -35,7 +35,6 @@ import json
 from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
-from types import SimpleNamespace
 from typing import Any
 
 import numpy as np
@@ -64,6 +63,25 @@ OFFSETS: tuple[tuple[int, int], ...] = (
 """(row, column) offsets of the head's 9 weights: the cell itself, then its 8 neighbours."""
 N_FEATURES = 4
 """p, chi, border distance, zone nearness."""
+TILE = (16, 32)
+"""Rows and columns of the kernel's tiles (:func:`forward`): a uniform tile costs one cell's
+arithmetic; a tile that is not pays its cells and the first layer again on a halo of one cell
+(the cheap layer: 4 inputs)."""
+ARITHMETIC = """\
+Per cell m, in this order, in float64 without reassociation or fused multiply-add:
+1. per layer, mean_k = (sum over the in-grid neighbours n in the order of OFFSETS, from +0.0,
+   of h_n[k]) / (their count); z_j = b_j, then + h_m[k] (W_s - B)[k, j] for k = 0, 1, ...,
+   then + mean_k (A + B)[k, j] for k = 0, 1, ... (W_m = [A; B], so that
+   W_m [h_n, h_n - h_m] averaged is mean (A + B) - h_m B); h'_j = z_j if z_j > 0 or NaN, else 0;
+2. logits l_t = c_t, then + h_m[k] W_h[k, t] for k = 0, 1, ...;
+3. over the in-grid offsets t (the cell itself always): the maximum M (NaN wins), e_t =
+   exp(l_t - M) (the C library's exp), total = e_0 + e_1 + ... in the order of OFFSETS;
+4. prior = sum over the in-grid t, from +0.0, in the order of OFFSETS, of (e_t / total) p(m + o_t).
+So a cell's prior depends on the features within L cells (L layers) and the probabilities
+within one cell, and on nothing else: not on the grid's size, the tile or the machine's BLAS.
+"""
+"""The floating-point operations of :func:`forward`, which ``tests/prediction/test_pred_learned.py``
+writes again in whole-array numpy as the reference."""
 
 
 @dataclass(frozen=True)
@@ -108,17 +126,30 @@ class LearnedWeights:
                 f"prediction.learned_weights {npz}: not a weights file ({exc})"
             ) from None
 
+    @property
+    def n_features(self) -> int:
+        """The node features the first layer reads."""
+        return int(self.w_self[0].shape[0])
+
     @functools.cached_property
-    def layer_matrices(
+    def packed(
         self,
-    ) -> tuple[tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]], ...]:
-        """Per layer ``(W_s, A + B, B)`` with ``W_m = [A; B]``: what :func:`forward` multiplies
-        by, built once per weights."""
-        out = []
-        for ws, wm in zip(self.w_self, self.w_msg, strict=True):
-            f = ws.shape[0]
-            out.append((ws, wm[:f] + wm[f:], wm[f:]))
-        return tuple(out)
+    ) -> tuple[NDArray[np.int64], NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+        """What the kernel multiplies by, built once per weights: the layer widths ``dims``
+        ``(L + 1,)``, and per layer, zero-padded to the widest, ``W_s - B`` and ``A + B``
+        ``(L, F, F)`` and the bias ``(L, F)``, with ``W_m = [A; B]`` (:data:`ARITHMETIC`)."""
+        dims = np.array(
+            [self.w_self[0].shape[0], *(w.shape[1] for w in self.w_self)], dtype=np.int64
+        )
+        f = int(dims.max())
+        n = len(self.w_self)
+        wd, wc, bias = np.zeros((n, f, f)), np.zeros((n, f, f)), np.zeros((n, f))
+        for i, (ws, wm, b) in enumerate(zip(self.w_self, self.w_msg, self.bias, strict=True)):
+            fin, fout = ws.shape
+            wd[i, :fin, :fout] = ws - wm[fin:]
+            wc[i, :fin, :fout] = wm[:fin] + wm[fin:]
+            bias[i, :fout] = b
+        return dims, wd, wc, bias
 
     def save(self, path: Path) -> None:
         """Write ``path`` (.npz) and the metadata as JSON beside it."""
@@ -136,193 +167,190 @@ class LearnedWeights:
         )
 
 
-@dataclass(frozen=True)
-class _GridPlan:
-    """What :func:`forward` needs of an ``(ny, nx)`` grid, built once per grid size."""
-
-    dr: NDArray[np.int64]
-    """``(9,)`` row offsets of :data:`OFFSETS`."""
-    dc: NDArray[np.int64]
-    """``(9,)`` column offsets of :data:`OFFSETS`."""
-    deg: NDArray[np.float64]
-    """``(ny, nx)``: the number of neighbours inside the grid (read-only)."""
-
-
-@functools.lru_cache(maxsize=16)
-def _grid_plan(ny: int, nx: int) -> _GridPlan:
-    dr = np.array([o[0] for o in OFFSETS], dtype=np.int64)
-    dc = np.array([o[1] for o in OFFSETS], dtype=np.int64)
-    deg = np.zeros((ny, nx))
-    for r, c in OFFSETS[1:]:
-        deg[max(0, -r) : ny - max(0, r), max(0, -c) : nx - max(0, c)] += 1.0
-    for a in (dr, dc, deg):
-        a.setflags(write=False)
-    return _GridPlan(dr, dc, deg)
-
-
-class Workspace:
-    """Reusable buffers of :func:`forward` (and the predictor's features), by name and shape.
-
-    A mission calls the network on maps of one shape every step; writing the intermediate
-    arrays into the same buffers saves allocating and first touching them on every call.
-    """
-
-    def __init__(self) -> None:
-        self._arrays: dict[str, NDArray[np.float64]] = {}
-
-    def get(self, name: str, shape: tuple[int, ...]) -> NDArray[np.float64]:
-        """An uninitialised float64 buffer ``name`` of ``shape`` (kept while the shape is)."""
-        a = self._arrays.get(name)
-        if a is None or a.shape != shape:
-            a = np.empty(shape)
-            self._arrays[name] = a
-        return a
-
-
 def forward(
     weights: LearnedWeights,
     features: NDArray[np.float64],
     prob: NDArray[np.float64],
-    work: Workspace | None = None,
+    tile: tuple[int, int] = TILE,
 ) -> NDArray[np.float64]:
     """The network on maps: ``features (B, ny, nx, 4)``, ``prob (B, ny, nx)`` -> prior.
 
-    Matrix products and ``exp`` are numpy's; the neighbour means, the softmax's masking and
-    shift and the 9-term prior are numba kernels (:func:`_kernels`) that do the operations
-    of the plain numpy form in the same order, so the result is the same bit for bit
-    (``tests/prediction/test_pred_learned.py`` keeps that form as the reference). The maps
-    go through one at a time (the products are the same numpy calls on each map's rows), so
-    the buffers, held by ``work`` between calls (a fresh one if None), are those of one map.
-    The prior returned is a new array.
+    One compiled kernel (:func:`_kernel`) walks each map tile by tile and does, for every
+    cell, the floating-point operations of :data:`ARITHMETIC` in that order, so a cell's
+    value depends only on the values around it, not on the grid's size or on a linear algebra
+    library. A tile whose neighbourhood of ``layers`` cells lies inside the grid and holds one
+    feature vector in every cell (bit for bit; so does the probability one cell around it)
+    gets in every cell the value that arithmetic gives for that vector, computed once and
+    filled: the ground no UAV has seen and no report touched costs one read and one write.
+    ``tile`` (rows, columns) changes no value. The prior returned is a new array.
     """
-    k = _kernels()
-    n, ny, nx = prob.shape
-    plan = _grid_plan(ny, nx)
-    w = work if work is not None else Workspace()
-    cells = (1, ny, nx)
+    if min(tile) < 1:
+        raise ValueError(f"tile sides must be >= 1, got {tile}")
     x = np.ascontiguousarray(features, dtype=np.float64)
     p = np.ascontiguousarray(prob, dtype=np.float64)
-    out = np.empty(prob.shape)
-    for m in range(n):
-        h = x[m : m + 1]
-        for i, ((ws, wc, wb), bias) in enumerate(
-            zip(weights.layer_matrices, weights.bias, strict=True)
-        ):
-            # mean_n W_m [h_n, h_n - h_m] = (mean_n h_n) (A + B) - h_m B, with W_m = [A; B]
-            f = h.shape[-1]
-            mean = w.get(f"mean{i}", h.shape)
-            rows = (1, ny, nx * f)
-            k.neighbour_mean(h.reshape(rows), f, plan.dr, plan.dc, plan.deg, mean.reshape(rows))
-            z = w.get(f"h{i % 2}", (*cells, ws.shape[1]))
-            t = w.get("t", z.shape)
-            np.matmul(h, ws, out=z)
-            z += np.matmul(mean, wc, out=t)
-            z -= np.matmul(h, wb, out=t)
-            z += bias
-            h = np.maximum(z, 0.0, out=z)
-        logits = w.get("logits", (*cells, len(OFFSETS)))
-        np.matmul(h, weights.head_w, out=logits)
-        logits += weights.head_b
-        k.mask_and_shift(logits, plan.dr, plan.dc)  # -inf outside the grid, minus the row max
-        e = np.exp(logits, out=logits)
-        total = np.sum(e, axis=-1, out=w.get("total", cells))
-        k.combine(e, total, p[m : m + 1], plan.dr, plan.dc, out[m : m + 1])
+    if x.shape[:-1] != p.shape or x.shape[-1] != weights.n_features:
+        raise ValueError(
+            f"features {x.shape} and prob {p.shape} do not match "
+            f"(B, ny, nx, {weights.n_features}) and (B, ny, nx)"
+        )
+    out = np.empty(p.shape)
+    if out.size == 0:
+        return out
+    dims, wd, wc, bias = weights.packed
+    _, ny, nx = p.shape
+    band = len(weights.w_self)  # the border bands no uniform tile can reach
+    ey, ex = _tile_edges(ny, int(tile[0]), band), _tile_edges(nx, int(tile[1]), band)
+    _kernel()(
+        x, x.view(np.uint64), p, p.view(np.uint64), dims, wd, wc, bias,
+        weights.head_w, weights.head_b, ey, ex, out,
+    )  # fmt: skip
     return out
 
 
-@functools.cache
-def _kernels() -> Any:
-    """The compiled kernels (numba is imported, and the kernels loaded or compiled, on first
-    use; ``cache=True`` keeps them on disk). No ``fastmath``: no reassociation, no fused
-    multiply-add.
+def _tile_edges(n: int, tile: int, band: int) -> NDArray[np.int64]:
+    """Tile boundaries along an axis of ``n`` cells: a band of ``band`` cells at each end,
+    tiles of ``tile`` cells between (their halo of ``band`` cells then lies inside the grid).
 
-    * Each sum starts from +0.0 and adds the in-grid terms in the order of :data:`OFFSETS`;
-      the numpy form adds a zero for a neighbour outside instead, which changes nothing, as
-      ``x + 0.0 == x`` for every x except -0.0 and a sum started from +0.0 is never -0.0.
-    * The prior's terms are ``(e_o / total) p``: the numpy form's ``a = e / total`` then
-      ``a * p``; an outside term there is ``0 * 0``.
-    * A maximum is exact whatever the order; a row maximum that differs only in the sign of
-      a zero leaves every ``exp(l - max)`` as it is.
+    Example:
+        >>> _tile_edges(12, 4, 2).tolist()
+        [0, 2, 6, 10, 12]
     """
+    inner = range(band, n - band, tile) if n > 2 * band else range(0)
+    return np.array(sorted({0, n, *inner, max(n - band, 0)}), dtype=np.int64)
+
+
+@functools.cache
+def _kernel() -> Any:
+    """The compiled kernel of :func:`forward` (numba is imported, and the kernel loaded or
+    compiled, on first use; ``cache=True`` keeps it on disk). No ``fastmath``: no
+    reassociation, no fused multiply-add, so every cell does :data:`ARITHMETIC` exactly."""
     import numba
 
     jit = numba.njit(cache=True, nogil=True, error_model="numpy")
+    dr = np.array([o[0] for o in OFFSETS], dtype=np.int64)
+    dc = np.array([o[1] for o in OFFSETS], dtype=np.int64)
 
     @jit
-    def neighbour_mean(h, f, dr, dc, deg, out):  # pragma: no cover
-        # h, out: (B, ny, nx * f); out = (sum of the in-grid neighbours of offsets 1..8) / deg
-        n, ny, w = h.shape
-        nx = w // f
-        for b in range(n):
-            for y in range(ny):
-                acc = out[b, y]
-                for j in range(w):
-                    acc[j] = 0.0
-                for t in range(1, dr.shape[0]):
-                    yy = y + dr[t]
-                    if yy < 0 or yy >= ny:
-                        continue
-                    x0 = max(0, -dc[t]) * f
-                    x1 = min(nx, nx - dc[t]) * f
-                    sh = dc[t] * f
-                    src = h[b, yy, x0 + sh : x1 + sh]
-                    dst = acc[x0:x1]
-                    for j in range(x1 - x0):  # slices, so the loop vectorises across cells
-                        dst[j] += src[j]
-                d = deg[y]
-                for x in range(nx):
-                    dv = d[x]
-                    for j in range(x * f, (x + 1) * f):
-                        acc[j] /= dv
-
-    @jit
-    def mask_and_shift(logits, dr, dc):  # pragma: no cover
-        # logits (B, ny, nx, 9): -inf where the neighbour is outside, then minus the row max
-        n, ny, nx, k = logits.shape
-        for b in range(n):
-            for y in range(ny):
-                for x in range(nx):
-                    row = logits[b, y, x]
-                    for t in range(1, k):
-                        yy = y + dr[t]
-                        xx = x + dc[t]
-                        if yy < 0 or yy >= ny or xx < 0 or xx >= nx:
-                            row[t] = -np.inf
-                    m = row[0]
-                    for t in range(1, k):
-                        v = row[t]
-                        if v > m or v != v:  # numpy's max: NaN wins
-                            m = v
+    def cells(  # pragma: no cover
+        x, p, y0, y1, x0, x1, dims, wd, wc, bias, head_w, head_b, buf, vec, out, oy, ox
+    ):
+        # the prior of the cells [y0, y1) x [x0, x1) of one map into out[y - oy, x - ox]; the
+        # layers' values live in buf[0|1] over the cells' neighbourhood of L cells
+        ny, nx, _ = x.shape
+        n_layers = wd.shape[0]
+        by, bx = y0 - n_layers, x0 - n_layers  # buf's origin
+        for y in range(max(0, y0 - n_layers), min(ny, y1 + n_layers)):
+            for xx in range(max(0, x0 - n_layers), min(nx, x1 + n_layers)):
+                for k in range(dims[0]):
+                    buf[0, y - by, xx - bx, k] = x[y, xx, k]
+        for layer in range(n_layers):
+            s, d = layer % 2, (layer + 1) % 2
+            fin, fout = dims[layer], dims[layer + 1]
+            grow = n_layers - 1 - layer  # this layer's values are needed this far out
+            for y in range(max(0, y0 - grow), min(ny, y1 + grow)):
+                for xx in range(max(0, x0 - grow), min(nx, x1 + grow)):
+                    cy, cx = y - by, xx - bx
+                    for k in range(fin):
+                        vec[0, k] = 0.0
+                    deg = 0.0
+                    for t in range(1, dr.shape[0]):
+                        yy, xq = y + dr[t], xx + dc[t]
+                        if 0 <= yy < ny and 0 <= xq < nx:
+                            deg += 1.0
+                            for k in range(fin):
+                                vec[0, k] += buf[s, yy - by, xq - bx, k]
+                    for k in range(fin):
+                        vec[0, k] /= deg
+                    for j in range(fout):
+                        vec[1, j] = bias[layer, j]
+                    for k in range(fin):
+                        hk = buf[s, cy, cx, k]
+                        for j in range(fout):
+                            vec[1, j] += hk * wd[layer, k, j]
+                    for k in range(fin):
+                        mk = vec[0, k]
+                        for j in range(fout):
+                            vec[1, j] += mk * wc[layer, k, j]
+                    for j in range(fout):
+                        v = vec[1, j]
+                        buf[d, cy, cx, j] = v if (v > 0.0 or v != v) else 0.0  # relu; NaN stays
+        last = n_layers % 2
+        fh, nt = dims[n_layers], head_w.shape[1]
+        for y in range(y0, y1):
+            for xx in range(x0, x1):
+                cy, cx = y - by, xx - bx
+                for t in range(nt):
+                    vec[2, t] = head_b[t]
+                for k in range(fh):
+                    hk = buf[last, cy, cx, k]
+                    for t in range(nt):
+                        vec[2, t] += hk * head_w[k, t]
+                m = vec[2, 0]
+                for t in range(1, nt):
+                    yy, xq = y + dr[t], xx + dc[t]
+                    v = vec[2, t]
+                    if 0 <= yy < ny and 0 <= xq < nx and (v > m or v != v):
+                        m = v  # the maximum over the cell and its in-grid neighbours
                         if m != m:
                             break
-                    for t in range(k):
-                        row[t] -= m
+                total = 0.0
+                for t in range(nt):
+                    yy, xq = y + dr[t], xx + dc[t]
+                    if 0 <= yy < ny and 0 <= xq < nx:
+                        vec[2, t] = np.exp(vec[2, t] - m)
+                        total += vec[2, t]
+                acc = 0.0
+                for t in range(nt):
+                    yy, xq = y + dr[t], xx + dc[t]
+                    if 0 <= yy < ny and 0 <= xq < nx:
+                        acc += (vec[2, t] / total) * p[yy, xq]
+                out[y - oy, xx - ox] = acc
 
     @jit
-    def combine(e, total, p, dr, dc, out):  # pragma: no cover
-        # out = sum over in-grid offsets of (e_o / total) p(m + o), in the order of OFFSETS
-        n, ny, nx = p.shape
-        for b in range(n):
-            for y in range(ny):
-                acc = out[b, y]
-                acc[:] = 0.0
-                for t in range(dr.shape[0]):
-                    yy = y + dr[t]
-                    if yy < 0 or yy >= ny:
-                        continue
-                    x0 = max(0, -dc[t])
-                    x1 = min(nx, nx - dc[t])
-                    src = p[b, yy]
-                    et = e[b, y]
-                    s = total[b, y]
-                    for x in range(x0, x1):
-                        acc[x] += (et[x, t] / s[x]) * src[x + dc[t]]
+    def uniform(xbits, pbits, y0, y1, x0, x1, halo):  # pragma: no cover
+        # the tile and its halo inside the grid, with one feature vector and one probability
+        ny, nx, f = xbits.shape
+        if y0 - halo < 0 or y1 + halo > ny or x0 - halo < 0 or x1 + halo > nx:
+            return False
+        ref, pref = xbits[y0, x0], pbits[y0, x0]
+        for y in range(y0 - halo, y1 + halo):
+            for xx in range(x0 - halo, x1 + halo):
+                c = xbits[y, xx]
+                for k in range(f):
+                    if c[k] != ref[k]:
+                        return False
+        for y in range(y0 - 1, y1 + 1):
+            for xx in range(x0 - 1, x1 + 1):
+                if pbits[y, xx] != pref:
+                    return False
+        return True
 
-    return SimpleNamespace(
-        neighbour_mean=neighbour_mean,
-        mask_and_shift=mask_and_shift,
-        combine=combine,
-    )
+    @jit
+    def run(  # pragma: no cover
+        x, xbits, p, pbits, dims, wd, wc, bias, head_w, head_b, ey, ex, out
+    ):
+        n = x.shape[0]
+        n_layers = wd.shape[0]
+        fmax = max(dims.max(), head_w.shape[1])
+        ty = max([ey[i + 1] - ey[i] for i in range(ey.shape[0] - 1)])
+        tx = max([ex[i + 1] - ex[i] for i in range(ex.shape[0] - 1)])
+        buf = np.empty((2, ty + 2 * n_layers, tx + 2 * n_layers, fmax))
+        vec = np.empty((3, fmax))
+        one = np.empty((1, 1))
+        for b in range(n):
+            for i in range(ey.shape[0] - 1):
+                y0, y1 = ey[i], ey[i + 1]
+                for j in range(ex.shape[0] - 1):
+                    x0, x1 = ex[j], ex[j + 1]
+                    if uniform(xbits[b], pbits[b], y0, y1, x0, x1, n_layers):
+                        cells(x[b], p[b], y0, y0 + 1, x0, x0 + 1, dims, wd, wc, bias,
+                              head_w, head_b, buf, vec, one, y0, x0)  # fmt: skip
+                        out[b, y0:y1, x0:x1] = one[0, 0]
+                    else:
+                        cells(x[b], p[b], y0, y1, x0, x1, dims, wd, wc, bias,
+                              head_w, head_b, buf, vec, out[b], 0, 0)  # fmt: skip
+
+    return run
 
 
 def geometry_features(scenario: Scenario) -> NDArray[np.float64]:
@@ -394,7 +422,7 @@ class LearnedPredictor:
         self.chi = ChiTracker(
             self.grid, scenario.n_uavs, scenario.uav.sensor_radius, scenario.uav.uncertainty_decay
         )
-        self.work = Workspace()
+        self._x: NDArray[np.float64] | None = None  # the features' buffer, kept between steps
 
     def predict(
         self, prob: NDArray[np.float64], knowledge: Knowledge, tracks: Tracks
@@ -406,21 +434,23 @@ class LearnedPredictor:
         def fn(p: NDArray[np.float64]) -> NDArray[np.float64]:
             n = p.shape[0]
             c = chi if n == chi.shape[0] else chi[rows]
-            x = node_features(p, c, self.geo, self.work.get("x", (*p.shape, N_FEATURES)))
-            x = x.reshape(n, *shape, N_FEATURES)
-            return forward(self.weights, x, p.reshape(n, *shape), self.work).reshape(p.shape)
+            if self._x is None or self._x.shape != (*p.shape, N_FEATURES):
+                self._x = np.empty((*p.shape, N_FEATURES))
+            x = node_features(p, c, self.geo, self._x).reshape(n, *shape, N_FEATURES)
+            return forward(self.weights, x, p.reshape(n, *shape)).reshape(p.shape)
 
         return map_active_rows(prob, knowledge.active, fn)
 
 
 __all__ = [
+    "ARITHMETIC",
     "N_FEATURES",
     "OFFSETS",
+    "TILE",
     "WEIGHTS_VERSION",
     "ChiTracker",
     "LearnedPredictor",
     "LearnedWeights",
-    "Workspace",
     "forward",
     "geometry_features",
     "node_features",
