@@ -42,22 +42,25 @@ def test_take_drops_an_array_of_another_size() -> None:
 
 
 def _run(
-    hold: bool, pool: bool, monkeypatch: pytest.MonkeyPatch
+    hold: bool, pool: bool, monkeypatch: pytest.MonkeyPatch, method: str
 ) -> tuple[Mission, list[np.ndarray]]:
     """34 steps of scenario2 (a UAV fails at step 30), recorded; with ``hold``, every step's
     maps as the caller sees them; ``pool`` False: the engine never reclaims."""
     with monkeypatch.context() as mp:
         if not pool:
             mp.setattr(BufferPool, "reclaim", lambda self, a, held: False)
-        m = Mission(resolve("scenario2"), get_method("crs-aet+"), 3, record=True, max_steps=34)
+        m = Mission(resolve("scenario2"), get_method(method), 3, record=True, max_steps=34)
         held: list[np.ndarray] = []
         m.run((lambda _: held.append(m.beliefs.prob)) if hold else None)
     return m, held
 
 
-def test_mission_recycles_and_never_writes_a_held_map(monkeypatch: pytest.MonkeyPatch) -> None:
-    free, _ = _run(False, True, monkeypatch)
-    fresh, _ = _run(False, False, monkeypatch)
+@pytest.mark.parametrize("method", ["crs-aet+", "crs-aet-learned+"])  # stencil, learned kernel
+def test_mission_recycles_and_never_writes_a_held_map(
+    monkeypatch: pytest.MonkeyPatch, method: str
+) -> None:
+    free, _ = _run(False, True, monkeypatch, method)
+    fresh, _ = _run(False, False, monkeypatch, method)
     assert free._buffers.reused >= 25  # the steps with every UAV active write dropped maps
     assert fresh._buffers.reused == 0
     assert free.result().deterministic_dict() == fresh.result().deterministic_dict()
@@ -65,8 +68,8 @@ def test_mission_recycles_and_never_writes_a_held_map(monkeypatch: pytest.Monkey
     assert np.array_equal(free.beliefs.unc, fresh.beliefs.unc)
     # maps a caller holds are never reused: they hold what they hold without the pool
     # (the engine still updates the current maps in place, the failure step included)
-    holding, held = _run(True, True, monkeypatch)
-    _, held_fresh = _run(True, False, monkeypatch)
+    holding, held = _run(True, True, monkeypatch, method)
+    _, held_fresh = _run(True, False, monkeypatch, method)
     assert holding._buffers.reused == 1  # only the initial maps, replaced before any was held
     assert len(held) == len(held_fresh) == 34
     for kept, ref in zip(held, held_fresh, strict=True):

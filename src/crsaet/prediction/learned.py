@@ -45,6 +45,7 @@ from crsaet.belief.tracks import Tracks
 from crsaet.config import PredictionConfig, Scenario
 from crsaet.errors import MethodError
 from crsaet.geometry.grid import Grid
+from crsaet.prediction import buffers
 from crsaet.prediction.base import map_active_rows
 
 WEIGHTS_VERSION = "learned-v1"
@@ -193,7 +194,7 @@ def forward(
             f"features {x.shape} and prob {p.shape} do not match "
             f"(B, ny, nx, {weights.n_features}) and (B, ny, nx)"
         )
-    out = np.empty(p.shape)
+    out = buffers.empty(p.shape)  # recycled memory in a mission; the kernel writes every cell
     if out.size == 0:
         return out
     dims, wd, wc, bias = weights.packed
