@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import subprocess
 import sys
 from pathlib import Path
@@ -444,3 +445,29 @@ def test_the_package_does_not_import_torch() -> None:
     )
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
     assert r.returncode == 0, r.stderr
+
+
+def test_a_second_process_loads_the_kernel_from_the_cache(tmp_path: Path) -> None:
+    """``cache=True`` must hold: in a fresh numba cache, the first process compiles the
+    kernel and writes it; a second one loads it and writes nothing (a kernel numba cannot
+    cache, a closure over arrays for example, is compiled again in every process: seconds
+    at every mission's first step)."""
+    env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path)}
+    code = (
+        "import numpy as np\n"
+        "from crsaet.prediction.learned import LearnedWeights, forward\n"
+        "forward(LearnedWeights.load(), np.random.rand(2, 9, 11, 4), np.random.rand(2, 9, 11))\n"
+    )
+
+    def files() -> dict[str, int]:
+        return {str(f.relative_to(tmp_path)): f.stat().st_mtime_ns for f in tmp_path.rglob("*")}
+
+    def run() -> None:
+        r = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True)
+        assert r.returncode == 0, r.stderr
+
+    run()
+    first = files()
+    assert any(name.endswith(".nbc") for name in first)
+    run()
+    assert files() == first

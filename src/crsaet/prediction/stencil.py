@@ -158,15 +158,18 @@ def uniform_stencil(
     return out
 
 
-def tile_edges(n: int, tile: int) -> NDArray[np.int64]:
-    """Tile boundaries along an axis of ``n`` cells: the border cells alone, tiles between.
+def tile_edges(n: int, tile: int, band: int = 1) -> NDArray[np.int64]:
+    """Tile boundaries along an axis of ``n`` cells: a band of ``band`` cells at each end
+    (the border cells alone for the stencil), tiles of ``tile`` cells between.
 
     Example:
         >>> tile_edges(10, 4).tolist()
         [0, 1, 5, 9, 10]
+        >>> tile_edges(12, 4, band=2).tolist()
+        [0, 2, 6, 10, 12]
     """
-    inner = range(1, n - 1, tile) if n > 2 else range(0)
-    return np.array(sorted({0, n, *inner, max(n - 1, 0)}), dtype=np.int64)
+    inner = range(band, n - band, tile) if n > 2 * band else range(0)
+    return np.array(sorted({0, n, *inner, max(n - band, 0)}), dtype=np.int64)
 
 
 @functools.cache
