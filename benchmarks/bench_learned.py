@@ -1,20 +1,24 @@
-"""Inference cost of the learned predictor per map: ns per cell on maps that differ
-everywhere and on uniform ground (a background with a few patches), 100^2 to 1000^2 cells.
+"""Inference cost of the learned predictor: ns per cell on a mission's maps (scenario1,
+the 7 maps of step 20, which differ nearly everywhere), on random maps, and on uniform ground
+(a background with a few patches) of 300^2 and 1000^2 cells.
 
 Run: ``python benchmarks/bench_learned.py [--repeat N]``. Timings are printed, never
-asserted; the first call (numba import and kernel load or compile) is left out.
+asserted; each figure is the fastest of ``--repeat`` calls after a warm-up call.
 """
 
 from __future__ import annotations
 
 import argparse
 import platform
-import statistics
 import time
 
 import numpy as np
 
+import crsaet.prediction.learned as learned
 from crsaet.prediction.learned import LearnedWeights, forward, node_features
+from crsaet.scenarios import resolve
+from crsaet.sim.engine import Mission
+from crsaet.sim.methods import get_method
 
 
 def maps(n: int, uniform: bool, seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
@@ -34,24 +38,52 @@ def maps(n: int, uniform: bool, seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
     return x, p.reshape(1, n, n)
 
 
+def mission_maps(step: int = 20) -> tuple[np.ndarray, np.ndarray]:
+    """The features and maps the predictor runs on at ``step`` of scenario1, seed 0."""
+    calls: list[tuple[np.ndarray, np.ndarray]] = []
+    original = learned.forward
+
+    def keep(w: LearnedWeights, x: np.ndarray, p: np.ndarray) -> np.ndarray:
+        calls.append((x.copy(), p.copy()))
+        return original(w, x, p)
+
+    learned.forward = keep  # type: ignore[assignment]
+    try:
+        method = get_method("crs-aet-learned+")
+        Mission(resolve("scenario1"), method, 0, record=False, max_steps=step + 1).run()
+    finally:
+        learned.forward = original  # type: ignore[assignment]
+    return calls[step - 1]
+
+
+def timed(w: LearnedWeights, x: np.ndarray, p: np.ndarray, repeat: int) -> float:
+    """The fastest of ``repeat`` calls [s] after one warm-up call."""
+    forward(w, x, p)
+    times = []
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        forward(w, x, p)
+        times.append(time.perf_counter() - t0)
+    return min(times)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0] if __doc__ else None)
-    ap.add_argument("--repeat", type=int, default=5)
+    ap.add_argument("--repeat", type=int, default=10)
     args = ap.parse_args()
     print(f"python {platform.python_version()}, numpy {np.__version__}, {platform.machine()}")
     w = LearnedWeights.load()
+    x, p = mission_maps()
+    t = timed(w, x, p, args.repeat)
+    label = f"scenario1 step 20, {p.shape[0]} maps of 100^2"
+    print(f"{label:38s} {t * 1e3:9.2f} ms  {t / p.size * 1e9:7.1f} ns/cell")
     for n in (100, 300, 1000):
         for uniform in (False, True):
             x, p = maps(n, uniform)
-            forward(w, x, p)
-            times = []
-            for _ in range(args.repeat):
-                t0 = time.perf_counter()
-                forward(w, x, p)
-                times.append(time.perf_counter() - t0)
-            t = statistics.median(times)
-            kind = "uniform ground + 8 patches" if uniform else "every cell differs"
-            print(f"{n:5d}^2 {kind:28s} {t * 1e3:9.2f} ms/map {t / n / n * 1e9:7.1f} ns/cell")
+            t = timed(w, x, p, args.repeat)
+            kind = "uniform ground + 8 patches" if uniform else "random, every cell differs"
+            label = f"{n:5d}^2 {kind}"
+            print(f"{label:38s} {t * 1e3:9.2f} ms  {t / n / n * 1e9:7.1f} ns/cell")
 
 
 if __name__ == "__main__":
