@@ -43,9 +43,9 @@ def mission_maps(step: int = 20) -> tuple[np.ndarray, np.ndarray]:
     calls: list[tuple[np.ndarray, np.ndarray]] = []
     original = learned.forward
 
-    def keep(w: LearnedWeights, x: np.ndarray, p: np.ndarray) -> np.ndarray:
+    def keep(w: LearnedWeights, x: np.ndarray, p: np.ndarray, *rest: object) -> np.ndarray:
         calls.append((x.copy(), p.copy()))
-        return original(w, x, p)
+        return original(w, x, p, *rest)  # type: ignore[arg-type]
 
     learned.forward = keep  # type: ignore[assignment]
     try:
