@@ -20,49 +20,25 @@ DC = np.array([o[1] for o in OFFSETS], dtype=np.int64)
 
 
 @numba.njit(inline="always")
-def _layer8(buf, s, cy, cx, mean, wd, wc, bias, layer, j, fin):  # pragma: no cover
-    # z_j .. z_j+7 of one cell in registers: bias, then + h_k (W_s - B)[k], then + mean_k (A + B)[k]
-    z0, z1, z2, z3 = bias[layer, j], bias[layer, j + 1], bias[layer, j + 2], bias[layer, j + 3]
-    z4, z5, z6, z7 = bias[layer, j + 4], bias[layer, j + 5], bias[layer, j + 6], bias[layer, j + 7]
-    for k in range(fin):
-        h = buf[s, cy, cx, k]
-        z0 += h * wd[layer, k, j]
-        z1 += h * wd[layer, k, j + 1]
-        z2 += h * wd[layer, k, j + 2]
-        z3 += h * wd[layer, k, j + 3]
-        z4 += h * wd[layer, k, j + 4]
-        z5 += h * wd[layer, k, j + 5]
-        z6 += h * wd[layer, k, j + 6]
-        z7 += h * wd[layer, k, j + 7]
-    for k in range(fin):
-        h = mean[k]
-        z0 += h * wc[layer, k, j]
-        z1 += h * wc[layer, k, j + 1]
-        z2 += h * wc[layer, k, j + 2]
-        z3 += h * wc[layer, k, j + 3]
-        z4 += h * wc[layer, k, j + 4]
-        z5 += h * wc[layer, k, j + 5]
-        z6 += h * wc[layer, k, j + 6]
-        z7 += h * wc[layer, k, j + 7]
+def _madd8(z, v, w, j, n):  # pragma: no cover
+    # z (8 accumulators, in registers) + v[k] w[k, j .. j+7] for k = 0, 1, ..., n - 1
+    z0, z1, z2, z3, z4, z5, z6, z7 = z
+    for k in range(n):
+        h = v[k]
+        z0 += h * w[k, j]
+        z1 += h * w[k, j + 1]
+        z2 += h * w[k, j + 2]
+        z3 += h * w[k, j + 3]
+        z4 += h * w[k, j + 4]
+        z5 += h * w[k, j + 5]
+        z6 += h * w[k, j + 6]
+        z7 += h * w[k, j + 7]
     return z0, z1, z2, z3, z4, z5, z6, z7
 
 
 @numba.njit(inline="always")
-def _head8(buf, last, cy, cx, head_w, head_b, t, fh):  # pragma: no cover
-    # logits t .. t+7 of one cell in registers: c_t, then + h_k W_h[k]
-    l0, l1, l2, l3 = head_b[t], head_b[t + 1], head_b[t + 2], head_b[t + 3]
-    l4, l5, l6, l7 = head_b[t + 4], head_b[t + 5], head_b[t + 6], head_b[t + 7]
-    for k in range(fh):
-        h = buf[last, cy, cx, k]
-        l0 += h * head_w[k, t]
-        l1 += h * head_w[k, t + 1]
-        l2 += h * head_w[k, t + 2]
-        l3 += h * head_w[k, t + 3]
-        l4 += h * head_w[k, t + 4]
-        l5 += h * head_w[k, t + 5]
-        l6 += h * head_w[k, t + 6]
-        l7 += h * head_w[k, t + 7]
-    return l0, l1, l2, l3, l4, l5, l6, l7
+def _start8(b, j):  # pragma: no cover
+    return b[j], b[j + 1], b[j + 2], b[j + 3], b[j + 4], b[j + 5], b[j + 6], b[j + 7]
 
 
 @numba.njit(cache=True, nogil=True, error_model="numpy")
@@ -98,7 +74,9 @@ def cells(  # pragma: no cover
                     vec[0, k] /= deg
                 j8 = fout - fout % 8  # blocks of 8 outputs in registers, then the rest
                 for j0 in range(0, j8, 8):
-                    zs = _layer8(buf, s, cy, cx, vec[0], wd, wc, bias, layer, j0, fin)
+                    zs = _start8(bias[layer], j0)  # bias, + h_k (W_s - B), + mean_k (A + B)
+                    zs = _madd8(zs, buf[s, cy, cx], wd[layer], j0, fin)
+                    zs = _madd8(zs, vec[0], wc[layer], j0, fin)
                     for r in range(8):
                         vec[1, j0 + r] = zs[r]
                 for j in range(j8, fout):
@@ -121,7 +99,7 @@ def cells(  # pragma: no cover
             cy, cx = y - by, xx - bx
             t8 = nt - nt % 8
             for t0 in range(0, t8, 8):
-                ls = _head8(buf, last, cy, cx, head_w, head_b, t0, fh)
+                ls = _madd8(_start8(head_b, t0), buf[last, cy, cx], head_w, t0, fh)
                 for r in range(8):
                     vec[2, t0 + r] = ls[r]
             for t in range(t8, nt):
