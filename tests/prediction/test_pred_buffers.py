@@ -55,7 +55,7 @@ def _run(
     return m, held
 
 
-@pytest.mark.parametrize("method", ["crs-aet+", "crs-aet-learned+"])  # stencil, learned kernel
+@pytest.mark.parametrize("method", ["crs-aet+", "crs-aet-learned+", "gp-baseline+"])
 def test_mission_recycles_and_never_writes_a_held_map(
     monkeypatch: pytest.MonkeyPatch, method: str
 ) -> None:

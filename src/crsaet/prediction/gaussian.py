@@ -14,6 +14,7 @@ from scipy import ndimage
 from crsaet.belief.knowledge import Knowledge
 from crsaet.belief.tracks import Tracks
 from crsaet.config import Scenario
+from crsaet.prediction import buffers
 from crsaet.prediction.base import map_active_rows
 
 
@@ -43,9 +44,14 @@ class GaussianPredictor:
         shape = self.grid.shape
 
         def step(p: NDArray[np.float64]) -> NDArray[np.float64]:
+            out = buffers.empty(p.shape)  # recycled memory in a mission; every cell written
             if sy == 0.0 and sx == 0.0:
-                return p.copy()
+                np.copyto(out, p)
+                return out
             maps = p.reshape(p.shape[0], *shape)
-            return ndimage.gaussian_filter(maps, sigma=(0.0, sy, sx), mode="reflect")
+            ndimage.gaussian_filter(
+                maps, sigma=(0.0, sy, sx), mode="reflect", output=out.reshape(maps.shape)
+            )
+            return out
 
         return map_active_rows(prob, knowledge.active, step)
