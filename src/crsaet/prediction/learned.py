@@ -276,7 +276,7 @@ def node_features(
 
 
 class LearnedPredictor:
-    """``learned``: the message-passing predictor, inference in numpy and numba (module doc)."""
+    """``learned``: the message-passing predictor, inference by one numba kernel (module doc)."""
 
     name = "learned"
 
