@@ -127,13 +127,14 @@ def small_scenario(zones: bool = False) -> Scenario:
     return Scenario.model_validate(data)
 
 
-def random_weights(seed: int = 0) -> LearnedWeights:
+def random_weights(seed: int = 0, hidden: int = 16, layers: int = 2) -> LearnedWeights:
     rng = np.random.default_rng(seed)
+    dims = [4] + [hidden] * layers
     return LearnedWeights(
-        (rng.normal(0, 0.5, (4, 16)), rng.normal(0, 0.3, (16, 16))),
-        (rng.normal(0, 0.5, (8, 16)), rng.normal(0, 0.3, (32, 16))),
-        (rng.normal(0, 0.1, 16), rng.normal(0, 0.1, 16)),
-        rng.normal(0, 1.0, (16, 9)),
+        tuple(rng.normal(0, 0.5, (dims[i], dims[i + 1])) for i in range(layers)),
+        tuple(rng.normal(0, 0.3, (2 * dims[i], dims[i + 1])) for i in range(layers)),
+        tuple(rng.normal(0, 0.1, dims[i + 1]) for i in range(layers)),
+        rng.normal(0, 1.0, (hidden, 9)),
         rng.normal(0, 0.5, 9),
         {},
     )
@@ -196,7 +197,8 @@ def features_of(rng: np.random.Generator, p: np.ndarray) -> np.ndarray:
 @pytest.mark.parametrize("batch", [1, 3, 7])
 def test_forward_equals_the_reference_bit_for_bit(batch: int) -> None:
     rng = np.random.default_rng(batch)
-    for weights in (LearnedWeights.load(), random_weights(batch)):
+    other = (random_weights(batch), random_weights(batch, 12), random_weights(batch, 5, 3))
+    for weights in (LearnedWeights.load(), *other):  # widths off the kernel's blocks of 8
         for ny, nx in ((7, 10), (1, 5), (6, 1), (2, 2), (23, 31), (100, 100)):
             p = border_maps(rng, batch, ny, nx)
             x = features_of(rng, p)
@@ -232,8 +234,8 @@ def uniform_ground(
 
 def test_uniform_tiles_are_filled_with_the_arithmetics_value() -> None:
     rng = np.random.default_rng(11)
-    weights = LearnedWeights.load()
     for trial in range(40):
+        weights = LearnedWeights.load() if trial % 4 else random_weights(trial, 12, 3)
         ny, nx = int(rng.integers(8, 60)), int(rng.integers(8, 70))
         x, p = uniform_ground(rng, 2, ny, nx)
         ref = forward_reference(weights, x, p)
@@ -243,8 +245,10 @@ def test_uniform_tiles_are_filled_with_the_arithmetics_value() -> None:
     # arithmetic's value, not a copy of the probability
     x, p = uniform_ground(np.random.default_rng(0), 1, 40, 80)
     x[:], p[:] = x[0, 0, 0], 0.37
+    weights = LearnedWeights.load()
     out = forward(weights, x, p)
     assert np.unique(out[0, 2:-2, 2:-2]).size == 1 and out[0, 20, 40] == ref_cell(weights, x, p)
+    assert out[0, 20, 40] != 0.37  # 0.36999999999999994 with the shipped weights
 
 
 def ref_cell(weights: LearnedWeights, x: np.ndarray, p: np.ndarray) -> float:
