@@ -17,6 +17,7 @@ from crsaet.experiments.suite import (
     SUITE_METHODS,
     SUITE_VERSION,
     family_of,
+    last_target_steps,
     leaderboard,
     scenario_bound,
     suite_studies,
@@ -40,7 +41,13 @@ def test_the_suite_is_fixed_and_versioned() -> None:
 
 
 def _result(steps: int, found: bool) -> dict[str, object]:
-    return {"found_all": found, "steps_to_all": steps if found else None, "steps": steps}
+    detections = [steps // 2, steps] if found else [None, steps]
+    return {
+        "found_all": found,
+        "steps_to_all": steps if found else None,
+        "steps": steps,
+        "detection_steps": detections,
+    }
 
 
 def test_leaderboard_pairs_runs_by_scenario_and_seed(tmp_path: Path) -> None:
@@ -75,6 +82,8 @@ def test_leaderboard_pairs_runs_by_scenario_and_seed(tmp_path: Path) -> None:
     assert all(c is not None and c >= r for c, r in zip(causal, refs, strict=True))  # type: ignore[operator]
     ratio_c = np.mean([50 / causal[0], 70 / causal[0], 300 / causal[1], 99 / causal[1]])  # type: ignore[operator]
     assert overall.steps_over_causal == pytest.approx(ratio_c)
+    # the end game: second-to-last detection to the last, over the runs that found all
+    assert overall.last_target == pytest.approx((25 + 35 + 50) / 3)
     default = rows[("cluttered", DEFAULT_METHOD)]
     assert default.diff_vs_default is None and default.runs == 3 and default.success == 1.0
     with ResultStore(tmp_path / "r.sqlite") as store:  # paired against another method
@@ -86,6 +95,8 @@ def test_leaderboard_pairs_runs_by_scenario_and_seed(tmp_path: Path) -> None:
         text = (write_report(studies, store, tmp_path / "rep", figures=False)).read_text()
     assert f"Benchmark suite {SUITE_VERSION}" in text and "### overall" in text
     assert "### cluttered" in text and studies[0].scenario.name not in text
+    tails = [last_target_steps(scenario_bound(s.scenario).target_steps) for s in studies]
+    assert f"its last target {np.mean(tails):.1f}," in text and "| last target |" in text
 
 
 def test_every_study_table_shows_the_computed_bound(tmp_path: Path) -> None:

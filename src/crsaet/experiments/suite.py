@@ -104,10 +104,27 @@ class BoardRow:
     """Mean over runs of censored steps / the scenario's routing reference."""
     steps_over_causal: float
     """The same, divided by the causal reference (late targets known when they appear)."""
+    last_target: float
+    """Mean over the runs that found every target of :func:`last_target_steps`."""
     diff_vs_default: float | None
     diff_ci95_low: float | None
     diff_ci95_high: float | None
     pairs: int
+
+
+def last_target_steps(detections: Sequence[int | None]) -> float:
+    """Steps from the second-to-last first detection to the last: the end game, where the
+    steps over the reference go (docs/results.md). NaN unless every one of at least two
+    targets was detected.
+
+    Example:
+        >>> last_target_steps([12, 40, 31]), last_target_steps([5, None])
+        (9.0, nan)
+    """
+    if len(detections) < 2 or any(d is None for d in detections):
+        return float("nan")
+    last, before = sorted(int(d) for d in detections if d is not None)[-1:-3:-1]
+    return float(last - before)
 
 
 def leaderboard(
@@ -119,8 +136,8 @@ def leaderboard(
     both it and ``baseline`` (the default method unless given) have finished, of its
     censored steps minus the baseline's, with the 95 % t-interval.
     """
-    # (group, method) -> list of (scenario, seed, censored, found, ratio)
-    runs: dict[tuple[str, str], dict[tuple[str, int], tuple[float, bool, float, float]]] = (
+    # (group, method) -> (scenario, seed) -> (censored, found, ratio, causal ratio, last target)
+    runs: dict[tuple[str, str], dict[tuple[str, int], tuple[float, bool, float, float, float]]] = (
         defaultdict(dict)
     )
     methods: list[str] = []
@@ -139,7 +156,9 @@ def leaderboard(
                 c = float(censored_steps(res))
                 ratio = c / ref if ref else float("nan")
                 ratio_c = c / causal if causal else float("nan")
-                item = (c, bool(res["found_all"]), ratio, ratio_c)
+                found = bool(res["found_all"])
+                tail = last_target_steps(res.get("detection_steps", [])) if found else np.nan
+                item = (c, found, ratio, ratio_c, tail)
                 for group in (family_of(study), "overall"):
                     runs[(group, label)][(study.name, seed)] = item
     groups = [*dict.fromkeys(family_of(s) for s in studies), "overall"]
@@ -165,6 +184,7 @@ def leaderboard(
                     ci95_high=hi,
                     steps_over_bound=float(np.nanmean([v[2] for v in data.values()])),
                     steps_over_causal=float(np.nanmean([v[3] for v in data.values()])),
+                    last_target=_nanmean([v[4] for v in data.values()]),
                     diff_vs_default=None if d is None else d[0],
                     diff_ci95_low=None if d is None else d[2],
                     diff_ci95_high=None if d is None else d[3],
@@ -172,6 +192,12 @@ def leaderboard(
                 )
             )
     return rows
+
+
+def _nanmean(values: Sequence[float]) -> float:
+    """The mean of the finite values (NaN if there is none, without numpy's warning)."""
+    a = np.asarray(values, dtype=float)
+    return float(a[np.isfinite(a)].mean()) if np.isfinite(a).any() else float("nan")
 
 
 def _f(v: float | None, nd: int = 1) -> str:
@@ -194,27 +220,33 @@ def leaderboard_markdown(
     if not rows:
         return ""
     bounds: dict[str, list[int]] = defaultdict(list)
+    tails: dict[str, list[float]] = defaultdict(list)
     for s in studies:
-        ref = scenario_bound(s.scenario).bound_steps
-        if ref is not None:
-            bounds[family_of(s)].append(ref)
-            bounds["overall"].append(ref)
+        ref = scenario_bound(s.scenario)
+        if ref.bound_steps is not None:
+            for group in (family_of(s), "overall"):
+                bounds[group].append(ref.bound_steps)
+                tails[group].append(last_target_steps(ref.target_steps))
     parts = [
         f"## Benchmark suite {SUITE_VERSION}\n\n"
         f"Censored steps (a run that misses a target counts as max_steps); steps / bound is "
         f"the mean over runs of censored steps / the scenario's perfect-information "
         f"reference (`crsaet bound`), steps / causal the same against the causal reference "
-        f"(a late target known only when it appears); the paired difference is to "
+        f"(a late target known only when it appears); last target is the mean, over the runs "
+        f"that found every target, of the steps from the second-to-last detection to the "
+        f"last (the reference's: from its second-to-last confirmation to its last); the "
+        f"paired difference is to "
         f"{baseline}{' (the default method)' if baseline == DEFAULT_METHOD else ''} over the "
         "same (scenario, seed) pairs, with its 95 % t-interval.\n"
     ]
     for group in dict.fromkeys(r.group for r in rows):
         b = bounds.get(group, [])
         head = (
-            f"### {group} (mean reference bound {np.mean(b):.1f} steps over {len(b)} "
-            "scenarios)\n\n"
+            f"### {group} (mean reference bound {np.mean(b):.1f} steps, its last target "
+            f"{_f(_nanmean(tails.get(group, [])))}, over {len(b)} scenarios)\n\n"
             "| method | runs | success | censored mean [95% CI] | steps / bound | "
-            f"steps / causal | vs {baseline} [95% CI] |\n|---|---|---|---|---|---|---|\n"
+            f"steps / causal | last target | vs {baseline} [95% CI] |\n"
+            "|---|---|---|---|---|---|---|---|\n"
         )
         lines = []
         for r in (r for r in rows if r.group == group):
@@ -227,7 +259,7 @@ def leaderboard_markdown(
             lines.append(
                 f"| {r.method} | {r.runs} | {100 * r.success:.0f}% | {r.censored_mean:.1f} "
                 f"[{_f(r.ci95_low)}, {_f(r.ci95_high)}] | {r.steps_over_bound:.2f} | "
-                f"{r.steps_over_causal:.2f} | {diff} |"
+                f"{r.steps_over_causal:.2f} | {_f(r.last_target)} | {diff} |"
             )
         parts.append(head + "\n".join(lines) + "\n")
     return "\n".join(parts)
