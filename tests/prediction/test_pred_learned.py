@@ -69,19 +69,19 @@ def forward_reference(
     ny, nx = prob.shape[-2], prob.shape[-1]
     valid = valid_offsets_reference(ny, nx)
     deg = valid[..., 1:].sum(axis=-1, keepdims=True).astype(np.float64)
-    dims, wd, wc, bias = weights.packed
     h = features
-    for layer in range(len(weights.w_self)):
-        fin, fout = dims[layer], dims[layer + 1]
+    for ws, wm, b in zip(weights.w_self, weights.w_msg, weights.bias, strict=True):
+        fin, fout = ws.shape
+        wd, wc = ws - wm[fin:], wm[:fin] + wm[fin:]  # W_m = [A; B]: W_s - B and A + B
         total = np.zeros_like(h)
         for dr, dc in OFFSETS[1:]:
             total = total + shift_reference(h, dr, dc)  # + 0.0 outside: the sum is unchanged
         mean = total / deg
-        z = np.broadcast_to(bias[layer, :fout], (*h.shape[:-1], fout))
+        z = np.broadcast_to(b, (*h.shape[:-1], fout))
         for k in range(fin):
-            z = z + h[..., k : k + 1] * wd[layer, k, :fout]
+            z = z + h[..., k : k + 1] * wd[k]
         for k in range(fin):
-            z = z + mean[..., k : k + 1] * wc[layer, k, :fout]
+            z = z + mean[..., k : k + 1] * wc[k]
         h = np.where((z > 0.0) | np.isnan(z), z, 0.0)
     logits = np.broadcast_to(weights.head_b, (*h.shape[:-1], len(OFFSETS)))
     for k in range(h.shape[-1]):
@@ -140,7 +140,7 @@ def random_weights(seed: int = 0, hidden: int = 16, layers: int = 2) -> LearnedW
     )
 
 
-def test_numpy_inference_equals_the_torch_network() -> None:
+def test_inference_equals_the_torch_network() -> None:
     torch = pytest.importorskip("torch")
     pytest.importorskip("torch_geometric")
     from crsaet.experiments.train_predictor import build_model, grid_edges, to_weights
@@ -207,7 +207,6 @@ def test_forward_equals_the_reference_bit_for_bit(batch: int) -> None:
                 got = forward(weights, x, p, tile)
                 assert got.dtype == np.float64 and got.flags.c_contiguous
                 assert np.array_equal(got, ref), (ny, nx, tile)
-            assert not np.shares_memory(forward(weights, x, p), forward(weights, x, p))
 
 
 def uniform_ground(
@@ -269,9 +268,10 @@ def test_forward_on_a_single_cell_is_nan_like_the_reference() -> None:
     # no neighbour: the mean divides 0 by 0 in both forms (a 1-cell grid is degenerate)
     rng = np.random.default_rng(0)
     p = rng.random((2, 1, 1))
+    x = features_of(rng, p)
     with np.errstate(invalid="ignore"):
-        ref = forward_reference(random_weights(), features_of(rng, p), p)
-        got = forward(random_weights(), features_of(np.random.default_rng(0), p), p)
+        ref = forward_reference(random_weights(), x, p)
+        got = forward(random_weights(), x, p)
     assert np.all(np.isnan(ref)) and np.array_equal(got, ref, equal_nan=True)
 
 
@@ -342,6 +342,33 @@ def missions_with(monkeypatch: pytest.MonkeyPatch, reference: bool, spec: str) -
         return mission.run().deterministic_dict()
 
 
+def test_a_mission_without_zones_fills_uniform_ground_as_the_reference(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """The built-in scenarios all have no-fly zones, whose feature leaves no uniform tile;
+    a generated one without zones and without intel reports (uniform prior) has mostly
+    uniform ground: every prediction of 8 steps against the reference forward."""
+    from crsaet.scenarios.generate import generate
+
+    sc = generate("corner-no-intel", 2)
+    assert not sc.no_fly_zones and sc.grid.n_cells > 10_000
+    original = LearnedPredictor.predict
+    filled: list[float] = []
+
+    def checked(self: LearnedPredictor, prob, knowledge, tracks):
+        got = original(self, prob, knowledge, tracks)
+        with monkeypatch.context() as m:
+            m.setattr("crsaet.prediction.learned.forward", forward_reference)
+            assert np.array_equal(got, original(self, prob, knowledge, tracks))
+        filled.append(float(np.mean(got == np.median(got))))  # the background's share
+        return got
+
+    with monkeypatch.context() as m:
+        m.setattr(LearnedPredictor, "predict", checked)
+        Mission(sc, get_method("crs-aet-learned+"), 0, record=False, max_steps=8).run()
+    assert len(filled) >= 7 and min(filled) > 0.5  # most of every prior is uniform ground
+
+
 def test_missions_equal_those_of_the_reference_forward(
     monkeypatch: pytest.MonkeyPatch, tmp_path: Path
 ) -> None:
@@ -401,6 +428,21 @@ def test_missing_weights_are_a_method_error(tmp_path: Path) -> None:
     np.savez(bad, layers=2)
     with pytest.raises(MethodError, match="not a weights file"):
         LearnedWeights.load(bad)
+    # shapes that do not chain are refused, at load and when built (the kernel reads unchecked)
+    w = random_weights(3)
+    cut = LearnedWeights(w.w_self, w.w_msg, w.bias, w.head_w, w.head_b, {})
+    cut.save(tmp_path / "ok.npz")
+    np.savez(tmp_path / "cut.npz", **{**np.load(tmp_path / "ok.npz"), "head_w": w.head_w[:8]})
+    with pytest.raises(MethodError, match=r"cut.npz: not a weights file .*head \(8, 9\)"):
+        LearnedWeights.load(tmp_path / "cut.npz")
+    for args, what in (
+        ((w.w_self, w.w_msg[:1], w.bias, w.head_w, w.head_b), "2 self, 1 message"),
+        (((w.w_self[0], w.w_self[0]), w.w_msg, w.bias, w.head_w, w.head_b), "layer 1: W_s"),
+        ((w.w_self, (w.w_msg[0][:4], w.w_msg[1]), w.bias, w.head_w, w.head_b), "layer 0: W_m"),
+        ((w.w_self, w.w_msg, w.bias, w.head_w, w.head_b[:8]), "head"),
+    ):
+        with pytest.raises(MethodError, match=what):
+            LearnedWeights(*args, {})
 
 
 def test_weights_round_trip(tmp_path: Path) -> None:

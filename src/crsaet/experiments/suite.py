@@ -113,9 +113,9 @@ class BoardRow:
 
 
 def last_target_steps(detections: Sequence[int | None]) -> float:
-    """Steps from the second-to-last first detection to the last: the end game, where the
-    steps over the reference go (docs/results.md). NaN unless every one of at least two
-    targets was detected.
+    """Steps from the second-to-last first detection to the last: the end game, in four
+    families most of the steps over the reference (docs/results.md). NaN unless every one
+    of at least two targets was detected.
 
     Example:
         >>> last_target_steps([12, 40, 31]), last_target_steps([5, None])

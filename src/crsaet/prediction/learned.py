@@ -63,6 +63,8 @@ OFFSETS: tuple[tuple[int, int], ...] = (
     (1, 1),
 )
 """(row, column) offsets of the head's 9 weights: the cell itself, then its 8 neighbours."""
+_DR = np.array([o[0] for o in OFFSETS], dtype=np.int64)
+_DC = np.array([o[1] for o in OFFSETS], dtype=np.int64)
 N_FEATURES = 4
 """p, chi, border distance, zone nearness."""
 TILE = (16, 32)
@@ -86,6 +88,24 @@ within one cell, and on nothing else: not on the grid's size, the tile or the ma
 writes again in whole-array numpy as the reference."""
 
 
+def _shape_problem(w: LearnedWeights) -> str | None:
+    """What is wrong with the shapes of ``w``'s parameters, or None."""
+    n = len(w.w_self)
+    if n < 1 or len(w.w_msg) != n or len(w.bias) != n:
+        return f"{n} self, {len(w.w_msg)} message and {len(w.bias)} bias layers"
+    width = w.w_self[0].shape[0] if w.w_self[0].ndim == 2 else -1
+    for i, (ws, wm, b) in enumerate(zip(w.w_self, w.w_msg, w.bias, strict=True)):
+        if ws.ndim != 2 or ws.shape[0] != width:
+            return f"layer {i}: W_s {ws.shape} does not take {width} inputs"
+        if wm.shape != (2 * width, ws.shape[1]) or b.shape != (ws.shape[1],):
+            return f"layer {i}: W_m {wm.shape} or bias {b.shape} do not fit W_s {ws.shape}"
+        width = ws.shape[1]
+    k = len(OFFSETS)
+    if w.head_w.shape != (width, k) or w.head_b.shape != (k,):
+        return f"head {w.head_w.shape} and {w.head_b.shape}, expected ({width}, {k}) and ({k},)"
+    return None
+
+
 @dataclass(frozen=True)
 class LearnedWeights:
     """The network's parameters (numpy) and the metadata they were stored with."""
@@ -96,6 +116,12 @@ class LearnedWeights:
     head_w: NDArray[np.float64]
     head_b: NDArray[np.float64]
     meta: dict[str, object]
+
+    def __post_init__(self) -> None:
+        """Refuse parameters whose shapes do not chain (the kernel reads them unchecked)."""
+        problem = _shape_problem(self)
+        if problem:
+            raise MethodError(f"learned predictor weights: {problem}")
 
     @classmethod
     def load(cls, path: str | Path | None = None) -> LearnedWeights:
@@ -123,7 +149,7 @@ class LearnedWeights:
                     np.asarray(z["head_b"], dtype=np.float64),
                     meta,
                 )
-        except (KeyError, ValueError, OSError) as exc:
+        except (KeyError, ValueError, OSError, MethodError) as exc:
             raise MethodError(
                 f"prediction.learned_weights {npz}: not a weights file ({exc})"
             ) from None
@@ -203,7 +229,7 @@ def forward(
     band = len(weights.w_self)  # the border bands no uniform tile can reach
     ey, ex = tile_edges(ny, int(tile[0]), band), tile_edges(nx, int(tile[1]), band)
     _kernel()(
-        x, x.view(np.uint64), p, p.view(np.uint64), dims, wd, wc, bias,
+        x, x.view(np.uint64), p, p.view(np.uint64), _DR, _DC, dims, wd, wc, bias,
         weights.head_w, weights.head_b, ey, ex, out,
     )  # fmt: skip
     return out

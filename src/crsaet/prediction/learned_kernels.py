@@ -11,12 +11,9 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-from crsaet.prediction.learned import OFFSETS
-
-DR = np.array([o[0] for o in OFFSETS], dtype=np.int64)
-"""Row offsets of the cell itself and its 8 neighbours, in the order of ``OFFSETS``."""
-DC = np.array([o[1] for o in OFFSETS], dtype=np.int64)
-"""Column offsets, in the same order."""
+# ``dr``, ``dc``: the row and column offsets of the cell itself and its 8 neighbours, in the
+# order of ``crsaet.prediction.learned.OFFSETS``; passed in, so that no cached kernel keeps
+# a copy of them (numba's cache sees changes to this file only).
 
 
 @numba.njit(inline="always")
@@ -43,7 +40,7 @@ def _start8(b, j):  # pragma: no cover
 
 @numba.njit(cache=True, nogil=True, error_model="numpy")
 def cells(  # pragma: no cover
-    x, p, y0, y1, x0, x1, dims, wd, wc, bias, head_w, head_b, buf, vec, out, oy, ox
+    x, p, dr, dc, y0, y1, x0, x1, dims, wd, wc, bias, head_w, head_b, buf, vec, out, oy, ox
 ):
     # the prior of the cells [y0, y1) x [x0, x1) of one map into out[y - oy, x - ox]; the
     # layers' values live in buf[0|1] over the cells' neighbourhood of L cells
@@ -64,8 +61,8 @@ def cells(  # pragma: no cover
                 for k in range(fin):
                     vec[0, k] = 0.0
                 deg = 0.0
-                for t in range(1, DR.shape[0]):
-                    yy, xq = y + DR[t], xx + DC[t]
+                for t in range(1, dr.shape[0]):
+                    yy, xq = y + dr[t], xx + dc[t]
                     if 0 <= yy < ny and 0 <= xq < nx:
                         deg += 1.0
                         for k in range(fin):
@@ -110,7 +107,7 @@ def cells(  # pragma: no cover
                     vec[2, t] += hk * head_w[k, t]
             m = vec[2, 0]
             for t in range(1, nt):
-                yy, xq = y + DR[t], xx + DC[t]
+                yy, xq = y + dr[t], xx + dc[t]
                 v = vec[2, t]
                 if 0 <= yy < ny and 0 <= xq < nx and (v > m or v != v):
                     m = v  # the maximum over the cell and its in-grid neighbours
@@ -118,13 +115,13 @@ def cells(  # pragma: no cover
                         break
             total = 0.0
             for t in range(nt):
-                yy, xq = y + DR[t], xx + DC[t]
+                yy, xq = y + dr[t], xx + dc[t]
                 if 0 <= yy < ny and 0 <= xq < nx:
                     vec[2, t] = np.exp(vec[2, t] - m)
                     total += vec[2, t]
             acc = 0.0
             for t in range(nt):
-                yy, xq = y + DR[t], xx + DC[t]
+                yy, xq = y + dr[t], xx + dc[t]
                 if 0 <= yy < ny and 0 <= xq < nx:
                     acc += (vec[2, t] / total) * p[yy, xq]
             out[y - oy, xx - ox] = acc
@@ -152,7 +149,7 @@ def uniform(xbits, pbits, y0, y1, x0, x1, halo):  # pragma: no cover
 
 @numba.njit(cache=True, nogil=True, error_model="numpy")
 def run(  # pragma: no cover
-    x, xbits, p, pbits, dims, wd, wc, bias, head_w, head_b, ey, ex, out
+    x, xbits, p, pbits, dr, dc, dims, wd, wc, bias, head_w, head_b, ey, ex, out
 ):
     n = x.shape[0]
     n_layers = wd.shape[0]
@@ -168,9 +165,9 @@ def run(  # pragma: no cover
             for j in range(ex.shape[0] - 1):
                 x0, x1 = ex[j], ex[j + 1]
                 if uniform(xbits[b], pbits[b], y0, y1, x0, x1, n_layers):
-                    cells(x[b], p[b], y0, y0 + 1, x0, x0 + 1, dims, wd, wc, bias,
+                    cells(x[b], p[b], dr, dc, y0, y0 + 1, x0, x0 + 1, dims, wd, wc, bias,
                           head_w, head_b, buf, vec, one, y0, x0)  # fmt: skip
                     out[b, y0:y1, x0:x1] = one[0, 0]
                 else:
-                    cells(x[b], p[b], y0, y1, x0, x1, dims, wd, wc, bias,
+                    cells(x[b], p[b], dr, dc, y0, y1, x0, x1, dims, wd, wc, bias,
                           head_w, head_b, buf, vec, out[b], 0, 0)  # fmt: skip
