@@ -177,6 +177,29 @@ def test_fields_equal_the_per_track_reference(seed: int, path: str) -> None:
     assert f.cells.size > 0
 
 
+@pytest.mark.parametrize("seed", range(3))
+def test_fields_of_tracks_the_uavs_share_equal_the_reference(seed: int, path: str) -> None:
+    """As in a mission, the UAVs hold the same tracks (some in other slots, one with another
+    speed or heading): every box reads the cells of its distinct (peak, heading, speed)."""
+    rng = np.random.default_rng(10 + seed)
+    grid = Grid(size=(60.0 * 80, 60.0 * 60), cells=(80, 60))
+    pos, heading, speed, valid = random_tracks(rng, grid, 5, 8)
+    for i in range(1, 5):
+        pos[i], heading[i], speed[i], valid[i] = pos[0], heading[0], speed[0], valid[0]
+    pos[2] = pos[2, ::-1]  # the same tracks in the other order
+    heading[2], speed[2], valid[2] = heading[2, ::-1], speed[2, ::-1], valid[2, ::-1]
+    speed[3, 1] += 1.0
+    heading[4, 0] = -heading[4, 0]
+    pos[4, 3] = (-0.0, 0.0)  # -0.0 and 0.0 are other keys (the same values)
+    args = (grid, pos, heading, speed, valid, 700.0, math.pi / 6, 2.0, 0.5, 5.0)
+    f = directional_fields(*args)
+    ref = fields_reference(*args)
+    for got, want in zip((f.cells, f.heading_at, f.gain_at, f.sector_at), ref, strict=True):
+        assert got.dtype == want.dtype and np.array_equal(got, want)
+    assert f.cells.size > 0 and np.all(np.diff(f.cells) > 0)
+    assert np.array_equal(f.box_heading[f.box_at], f.heading_at)
+
+
 def test_fields_of_no_track_and_of_peaks_far_outside(path: str) -> None:
     grid = Grid(size=(600.0, 600.0), cells=(10, 10))
     pos = np.array([[[-5000.0, 300.0], [300.0, 9000.0]]])
@@ -217,9 +240,25 @@ def test_correction_equals_the_per_offset_reference(
     ang = edge_angles(grid, connectivity)
     want_out = out.copy()
     want = graph._directional_correction(p, want_out, idx, phi, sig, 0.1, o, w, ang, form, False)
-    got = graph._directional_correction(p, out, idx, phi, sig, 0.1, o, w, ang, form, True)
-    assert got == want
-    assert np.array_equal(out, want_out)
+    for compiled in (True, False):
+        got_out = out.copy()
+        got = graph._directional_correction(
+            p, got_out, idx, phi, sig, 0.1, o, w, ang, form, compiled
+        )
+        assert got == want
+        assert np.array_equal(got_out, want_out)
+    # the headings as a table's entries (more entries than the cells read, repeated ones)
+    table = np.concatenate([np.unique(phi)[::-1], rng.uniform(-4.0, 4.0, 3), [phi[0]]])
+    index = np.searchsorted(np.sort(table[:-4]), phi)
+    index = table[:-4].size - 1 - index  # table[:-4] is the sorted headings reversed
+    assert np.array_equal(table[index], phi)
+    for compiled in (True, False):
+        got_out = out.copy()
+        got = graph._directional_correction(
+            p, got_out, idx, phi, sig, 0.1, o, w, ang, form, compiled, (index, table)
+        )
+        assert got == want
+        assert np.array_equal(got_out, want_out)
 
 
 def test_neighbour_mean_equals_the_per_offset_reference(path: str) -> None:

@@ -43,6 +43,10 @@ class DirectionalFields:
         heading_at: ``(K,)`` escape heading [rad] of the nearest peak within R_inf.
         gain_at: ``(K,)`` stretching gain ``min(lambda_d d(m), 1)``.
         sector_at: ``(K,)`` bool, inside that peak's ``3 sigma_theta`` sector.
+        box_at: ``(K,)`` which track's disc each cell takes: ``heading_at`` is
+            ``box_heading[box_at]``.
+        box_heading: ``(T,)`` the heading of each track with a disc on the grid, in (UAV,
+            track) order.
 
     Every other cell diffuses isotropically and is not stretched. ``heading``, ``gain`` and
     ``sector`` give the dense fields (NaN, 0 and False outside the discs).
@@ -53,6 +57,8 @@ class DirectionalFields:
     heading_at: NDArray[np.float64]
     gain_at: NDArray[np.float64]
     sector_at: NDArray[np.bool_]
+    box_at: NDArray[np.int64]
+    box_heading: NDArray[np.float64]
 
     def _dense(self, values: NDArray[Any], fill: Any) -> NDArray[Any]:
         out = np.full(int(np.prod(self.shape)), fill, dtype=values.dtype)
@@ -78,9 +84,11 @@ class DirectionalFields:
     def heading_field(self) -> HeadingField:
         """The heading field in the form :func:`crsaet.prediction.graph.diffuse` takes."""
         ok = np.isfinite(self.heading_at)
+        # the table's entries the kept cells do not read may be any finite value
+        table = np.where(np.isfinite(self.box_heading), self.box_heading, 0.0)
         if ok.all():
-            return HeadingField(self.cells, self.heading_at)
-        return HeadingField(self.cells[ok], self.heading_at[ok])
+            return HeadingField(self.cells, self.heading_at, self.box_at, table)
+        return HeadingField(self.cells[ok], self.heading_at[ok], self.box_at[ok], table)
 
 
 def directional_fields(
@@ -116,43 +124,64 @@ def directional_fields(
     n = position.shape[0]
     ny, nx = grid.shape
     r = float(influence_radius)
-    # the box of every valid track with a finite peak, in (UAV, track) order
+    # every valid track with a finite peak, in (UAV, track) order
     ii, jj = np.nonzero(valid)
     px, py = position[ii, jj, 0], position[ii, jj, 1]
     fin = np.isfinite(px) & np.isfinite(py)
-    ii, jj, px, py = ii[fin], jj[fin], px[fin], py[fin]
-    x0 = np.maximum(_cell_bound(np.floor((px - r) / grid.dx - 0.5), nx), 0)
-    x1 = np.minimum(_cell_bound(np.ceil((px + r) / grid.dx - 0.5), nx), nx - 1)
-    y0 = np.maximum(_cell_bound(np.floor((py - r) / grid.dy - 0.5), ny), 0)
-    y1 = np.minimum(_cell_bound(np.ceil((py + r) / grid.dy - 0.5), ny), ny - 1)
-    keep = (x1 >= x0) & (y1 >= y0)
+    ii, jj = ii[fin], jj[fin]
+    phi = heading[ii, jj]
+    # The UAVs share most of their tracks (the same reports and messages): the per-cell
+    # values of a box depend on its peak, heading and speed only, so they are computed once
+    # per distinct (bit for bit) quadruple and read by every box that has it.
+    key = np.stack([px[fin], py[fin], phi, speed[ii, jj]], axis=-1)
+    _, first, which = np.unique(
+        np.ascontiguousarray(key).view(np.dtype((np.void, 32))).ravel(),
+        return_index=True,
+        return_inverse=True,
+    )
+    upx, upy, uphi, uspeed = key[first].T
+    x0 = np.maximum(_cell_bound(np.floor((upx - r) / grid.dx - 0.5), nx), 0)
+    x1 = np.minimum(_cell_bound(np.ceil((upx + r) / grid.dx - 0.5), nx), nx - 1)
+    y0 = np.maximum(_cell_bound(np.floor((upy - r) / grid.dy - 0.5), ny), 0)
+    y1 = np.minimum(_cell_bound(np.ceil((upy + r) / grid.dy - 0.5), ny), ny - 1)
+    wide = np.maximum(x1 - x0 + 1, 0)
+    count = wide * np.maximum(y1 - y0 + 1, 0)
+    keep = (count > 0)[which]
     if not keep.any():
         return DirectionalFields(
-            (n, ny, nx), np.zeros(0, np.int64), np.zeros(0), np.zeros(0), np.zeros(0, bool)
+            (n, ny, nx),
+            np.zeros(0, np.int64),
+            np.zeros(0),
+            np.zeros(0),
+            np.zeros(0, bool),
+            np.zeros(0, np.int64),
+            np.zeros(0),
         )
-    ii, jj, px, py = ii[keep], jj[keep], px[keep], py[keep]
-    x0, x1, y0, y1 = x0[keep], x1[keep], y0[keep], y1[keep]
-    # every box cell, row by row, box after box: distances, angles, sector and gain
-    wide = x1 - x0 + 1
-    count = wide * (y1 - y0 + 1)
+    # every distinct box's cells, row by row, box after box: distances, angles, sector, gain
     start = np.zeros(count.size + 1, dtype=np.int64)
     np.cumsum(count, out=start[1:])
     box = np.repeat(np.arange(count.size), count)
     local = np.arange(int(start[-1])) - start[box]
-    ddx = (x0[box] + local % wide[box] + 0.5) * grid.dx - px[box]
-    ddy = (y0[box] + local // wide[box] + 0.5) * grid.dy - py[box]
+    ddx = (x0[box] + local % wide[box] + 0.5) * grid.dx - upx[box]
+    ddy = (y0[box] + local // wide[box] + 0.5) * grid.dy - upy[box]
     d2 = ddx**2 + ddy**2
-    phi = heading[ii, jj]
     theta = np.arctan2(ddy, ddx)
-    insec = (np.abs(wrap(theta - phi[box])) <= 3.0 * sigma_theta) | (d2 == 0.0)
-    vbar = speed[ii, jj] * step_seconds / grid.dx  # [cells / step]
+    insec = (np.abs(wrap(theta - uphi[box])) <= 3.0 * sigma_theta) | (d2 == 0.0)
+    vbar = uspeed * step_seconds / grid.dx  # [cells / step]
     g = np.minimum(lambda_d * np.where(insec, w_o * vbar[box], vbar[box]), 1.0)
-    args = (ii, x0, x1, y0, y1, start, d2, r * r, phi, g, insec)
+    # the boxes in (UAV, track) order, each reading its distinct box's cells from ``src``
+    b = which[keep]
+    args = (ii[keep], x0[b], x1[b], y0[b], y1[b], start[b], d2, r * r, g, insec)
     if compiled_pays(n * ny * nx):
         from crsaet.prediction import kernels  # numba, on first use
 
-        return DirectionalFields((n, ny, nx), *kernels.disc_fields(ny * nx, nx, *args))
-    return DirectionalFields((n, ny, nx), *_nearest_peaks(n, ny, nx, *args))
+        cells, box_at, gain_at, sector_at = kernels.disc_fields(ny * nx, nx, *args)
+    else:
+        cells, box_at, gain_at, sector_at = _nearest_peaks(n, ny, nx, *args)
+    headings = phi[keep]
+    return DirectionalFields(
+        (n, ny, nx), cells, headings[box_at], gain_at, sector_at, box_at, headings
+    )
 
 
 def _nearest_peaks(
@@ -164,32 +193,31 @@ def _nearest_peaks(
     x1: NDArray[np.int64],
     y0: NDArray[np.int64],
     y1: NDArray[np.int64],
-    start: NDArray[np.int64],
+    src: NDArray[np.int64],
     d2: NDArray[np.float64],
     r2: float,
-    phi: NDArray[np.float64],
     gain: NDArray[np.float64],
     sector: NDArray[np.bool_],
-) -> tuple[NDArray[np.int64], NDArray[np.float64], NDArray[np.float64], NDArray[np.bool_]]:
+) -> tuple[NDArray[np.int64], NDArray[np.int64], NDArray[np.float64], NDArray[np.bool_]]:
     """:func:`crsaet.prediction.kernels.disc_fields` in numpy, one box at a time, on scratch
     maps of the whole batch (for small batches only: ``KERNEL_MIN_CELLS``)."""
     m = ny * nx
     best = np.full(n * m, np.inf)
-    head = np.full(n * m, np.nan)
+    which = np.full(n * m, -1, dtype=np.int64)
     g = np.zeros(n * m)
     sec = np.zeros(n * m, dtype=bool)
     for k in range(uav.size):
         ys, xs = np.mgrid[y0[k] : y1[k] + 1, x0[k] : x1[k] + 1]
         f = (ys * nx + xs).ravel() + int(uav[k]) * m
-        part = slice(int(start[k]), int(start[k + 1]))
+        part = slice(int(src[k]), int(src[k]) + f.size)
         closer = (d2[part] <= r2) & (d2[part] < best[f])
         f = f[closer]
         best[f] = d2[part][closer]
-        head[f] = phi[k]
+        which[f] = k
         g[f] = gain[part][closer]
         sec[f] = sector[part][closer]
     cells = np.flatnonzero(np.isfinite(best))
-    return cells, head[cells], g[cells], sec[cells]
+    return cells, which[cells], g[cells], sec[cells]
 
 
 def _cell_bound(v: NDArray[np.float64], n: int) -> NDArray[np.int64]:

@@ -98,6 +98,10 @@ class HeadingField:
     """Sorted flat indices into the batch of maps ``(B * N_y * N_x)``."""
     values: NDArray[np.float64]
     """Finite headings [rad] at ``cells``."""
+    index: NDArray[np.int64] | None = None
+    """Optional: ``values`` is ``table[index]`` (the few headings of the tracks the cells
+    take theirs from), so the kernel is evaluated per distinct entry of ``table``."""
+    table: NDArray[np.float64] | None = None
 
     def dense(self, shape: tuple[int, ...]) -> NDArray[np.float64]:
         """The field as a dense array of ``shape`` (NaN outside ``cells``)."""
@@ -386,8 +390,11 @@ def _diffuse_stencil(
         return out
     assert phi is not None and not isinstance(phi, float)
     _, ny, nx = p.shape
+    lookup: tuple[NDArray[np.int64], NDArray[np.float64]] | None = None
     if isinstance(phi, HeadingField):
         idx, phi_at = phi.cells, phi.values
+        if phi.index is not None and phi.table is not None:
+            lookup = (phi.index, phi.table)
     else:
         idx = np.flatnonzero(np.isfinite(phi))
         phi_at = phi.ravel()[idx]
@@ -407,6 +414,7 @@ def _diffuse_stencil(
                 ang,
                 form,
                 compiled,
+                lookup,
             ),
         )
     check_stability(c, degree)
@@ -425,24 +433,32 @@ def _directional_correction(
     ang: NDArray[np.float64],
     form: DiffusionForm,
     compiled: bool = True,
+    lookup: tuple[NDArray[np.int64], NDArray[np.float64]] | None = None,
 ) -> float:
     """Add ``w_o (kappa_o - 1)`` terms at the directional cells ``idx``; return their max degree.
 
     The kernel values are computed here (numpy's ``exp``); the sums by
     :func:`crsaet.prediction.kernels.directional_correction` when ``compiled``, else by
-    numpy, one pass per offset, in the same order (the same values).
+    numpy, one pass per offset, in the same order (the same values). ``lookup``: ``(index,
+    table)`` with ``phi == table[index]`` (:attr:`HeadingField.index`).
     """
     sign = 1 if form is DiffusionForm.FLUX else -1  # flux: n -> n + o; row-sum: m <- m - o
     if isinstance(sig, float):
         # The cells of one track share its heading: the kernel is evaluated once per
-        # distinct heading and gathered (the same values, elementwise).
-        heads, which = np.unique(phi, return_inverse=True)
-        kap = np.take(kernel(ang[:, None], heads[None, :], sig), which, axis=1)
+        # distinct heading, and each cell reads its heading's column (the same values,
+        # elementwise); the distinct headings are those of the table when there is one.
+        if lookup is None:
+            heads, which = np.unique(phi, return_inverse=True)
+        else:
+            heads, inverse = np.unique(lookup[1], return_inverse=True)
+            which = inverse[lookup[0]]
+        kap = kernel(ang[:, None], heads[None, :], sig)
     else:
         kap = kernel(ang[:, None], phi[None, :], sig[None, :])
+        which = np.arange(idx.size)
     _, ny, nx = p.shape
     if not compiled:
-        return _correction_numpy(p, out, idx, kap, sign * o, c, w, form)
+        return _correction_numpy(p, out, idx, kap[:, which], sign * o, c, w, form)
     from crsaet.prediction import kernels  # numba, on first use
 
     return float(
@@ -451,6 +467,7 @@ def _directional_correction(
             out.reshape(-1),
             idx,
             np.ascontiguousarray(kap),
+            np.ascontiguousarray(which, dtype=np.int64),
             ny,
             nx,
             np.ascontiguousarray(sign * o),

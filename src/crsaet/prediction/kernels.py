@@ -183,29 +183,31 @@ def disc_fields(
     x1: Any,
     y0: Any,
     y1: Any,
-    start: Any,
+    src: Any,
     d2: Any,
     r2: float,
-    phi: Any,
     gain: Any,
     sector: Any,
 ) -> tuple[Any, Any, Any, Any]:  # pragma: no cover - compiled
     """Each disc cell's nearest peak within R_inf: DG-Prediction's fields (Eq. 19-20).
 
     Boxes ``k`` (one per track, sorted by UAV then track) cover ``x0[k]..x1[k]`` x
-    ``y0[k]..y1[k]``; their cells, row by row, are ``start[k]:start[k + 1]`` of the per-cell
-    ``d2`` (squared distance to the peak), ``gain`` and ``sector``. A cell takes the values of
-    the first box in order with the smallest ``d2 <= r2``. Returns the flat cells into the
-    batch (sorted) and their heading, gain and sector.
+    ``y0[k]..y1[k]``; their cells, row by row, are ``src[k]:`` of the per-cell ``d2``
+    (squared distance to the peak), ``gain`` and ``sector`` (boxes with the same peak,
+    heading and speed share them). A cell takes the values of the first box in order with
+    the smallest ``d2 <= r2``. Returns the flat cells into the batch (sorted), the box each
+    takes its values from, and their gain and sector.
     """
     nb = uav.size
+    total = 0
+    for k in range(nb):
+        total += (x1[k] - x0[k] + 1) * (y1[k] - y0[k] + 1)
     best = np.full(m_cells, np.inf)
-    head_m = np.empty(m_cells)
+    box_m = np.empty(m_cells, dtype=np.int64)
     gain_m = np.empty(m_cells)
     sec_m = np.zeros(m_cells, dtype=np.bool_)
-    total = start[nb]
     cells = np.empty(total, dtype=np.int64)
-    head = np.empty(total)
+    box_out = np.empty(total, dtype=np.int64)
     g_out = np.empty(total)
     s_out = np.zeros(total, dtype=np.bool_)
     n_out = 0
@@ -215,38 +217,37 @@ def disc_fields(
         while k1 < nb and uav[k1] == uav[k0]:
             k1 += 1
         for k in range(k0, k1):  # the nearest peak, first track first on ties
-            c = start[k]
+            c = src[k]
             for y in range(y0[k], y1[k] + 1):
                 for x in range(x0[k], x1[k] + 1):
                     f = y * nx + x
                     if d2[c] <= r2 and d2[c] < best[f]:
                         best[f] = d2[c]
-                        head_m[f] = phi[k]
+                        box_m[f] = k
                         gain_m[f] = gain[c]
                         sec_m[f] = sector[c]
                     c += 1
-        first = n_out
+        # collect each cell once in increasing order, resetting the scratch map: row by
+        # row, the boxes that cover the row by their first column, each from the first
+        # column no earlier box covered (so the cells come sorted, with no sort)
+        by_x = np.argsort(x0[k0:k1], kind="mergesort") + k0
         base = uav[k0] * m_cells
-        for k in range(k0, k1):  # collect each cell once, resetting the scratch map
-            for y in range(y0[k], y1[k] + 1):
-                for x in range(x0[k], x1[k] + 1):
-                    f = y * nx + x
-                    if best[f] < np.inf:
-                        cells[n_out] = base + f
-                        head[n_out] = head_m[f]
-                        g_out[n_out] = gain_m[f]
-                        s_out[n_out] = sec_m[f]
-                        n_out += 1
-                        best[f] = np.inf
-        # the cells are distinct, so every sort gives this order; mergesort, because a cached
-        # quicksort argsort can run another cached kernel's np.sort (docs/performance.md)
-        order = np.argsort(cells[first:n_out], kind="mergesort") + first
-        cells[first:n_out] = cells[order]
-        head[first:n_out] = head[order]
-        g_out[first:n_out] = g_out[order]
-        s_out[first:n_out] = s_out[order]
+        for y in range(y0[k0:k1].min(), y1[k0:k1].max() + 1):
+            cursor = 0
+            for k in by_x:
+                if y0[k] <= y <= y1[k]:
+                    for x in range(max(x0[k], cursor), x1[k] + 1):
+                        f = y * nx + x
+                        if best[f] < np.inf:
+                            cells[n_out] = base + f
+                            box_out[n_out] = box_m[f]
+                            g_out[n_out] = gain_m[f]
+                            s_out[n_out] = sec_m[f]
+                            n_out += 1
+                            best[f] = np.inf
+                    cursor = max(cursor, x1[k] + 1)
         k0 = k1
-    return cells[:n_out], head[:n_out], g_out[:n_out], s_out[:n_out]
+    return cells[:n_out], box_out[:n_out], g_out[:n_out], s_out[:n_out]
 
 
 OFFSETS_8 = ((1, 0), (1, 1), (0, 1), (-1, 1), (-1, 0), (-1, -1), (0, -1), (1, -1))
@@ -273,12 +274,22 @@ def neighbour_mean_at(pf: Any, idx: Any, ny: int, nx: int) -> Any:  # pragma: no
 
 @numba.njit(cache=True, nogil=True)
 def directional_correction(
-    pf: Any, of: Any, idx: Any, kap: Any, ny: int, nx: int, o: Any, w: Any, c: float, flux: bool
+    pf: Any,
+    of: Any,
+    idx: Any,
+    kap: Any,
+    which: Any,
+    ny: int,
+    nx: int,
+    o: Any,
+    w: Any,
+    c: float,
+    flux: bool,
 ) -> float:  # pragma: no cover - compiled
     """The ``w_o (kappa_o - 1)`` terms of directional diffusion at the cells ``idx``.
 
-    ``kap[k, q]`` is the kernel of offset ``o[k]`` (already signed: the source of a row-sum
-    step, the destination of a flux step) at cell ``idx[q]``. Offsets outer, cells inner, as
+    ``kap[k, which[q]]`` is the kernel of offset ``o[k]`` (already signed: the source of a
+    row-sum step, the destination of a flux step) at cell ``idx[q]``. Offsets outer, cells inner, as
     in the numpy reference (a flux step adds to the neighbours in that order). Returns the
     largest directional degree.
     """
@@ -296,7 +307,7 @@ def directional_correction(
             x = xs[q]
             y = ys[q]
             if 0 <= x + ox < nx and 0 <= y + oy < ny:
-                kp = kap[k, q]
+                kp = kap[k, which[q]]
                 other = i + oy * nx + ox
                 deg[q] += wk * kp
                 if flux:
