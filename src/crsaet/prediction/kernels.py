@@ -289,12 +289,31 @@ def directional_correction(
     """The ``w_o (kappa_o - 1)`` terms of directional diffusion at the cells ``idx``.
 
     ``kap[k, which[q]]`` is the kernel of offset ``o[k]`` (already signed: the source of a
-    row-sum step, the destination of a flux step) at cell ``idx[q]``. Offsets outer, cells inner, as
-    in the numpy reference (a flux step adds to the neighbours in that order). Returns the
-    largest directional degree.
+    row-sum step, the destination of a flux step) at cell ``idx[q]``. A flux step runs
+    offsets outer, cells inner, as the numpy reference (it adds to the neighbours in that
+    order); a row-sum step writes only each cell's own sum, which takes its offsets in the
+    same order cell by cell, so it runs cells outer (one pass over the cells, the same
+    values). Returns the largest directional degree.
     """
     n = idx.size
     deg = np.zeros(n)
+    if not flux:
+        for q in range(n):
+            i = idx[q]
+            x = i % nx
+            y = (i // nx) % ny
+            h = which[q]
+            d = 0.0
+            sum_q = 0.0
+            for k in range(o.shape[0]):
+                ox, oy = o[k, 0], o[k, 1]
+                if 0 <= x + ox < nx and 0 <= y + oy < ny:
+                    kp = kap[k, h]
+                    d += w[k] * kp
+                    sum_q += (c * w[k]) * (kp - 1.0) * (pf[i + oy * nx + ox] - pf[i])
+            deg[q] = d
+            of[i] += sum_q
+        return deg.max() if n else 0.0
     corr = np.zeros(n)
     xs = idx % nx
     ys = (idx // nx) % ny
@@ -308,14 +327,10 @@ def directional_correction(
             y = ys[q]
             if 0 <= x + ox < nx and 0 <= y + oy < ny:
                 kp = kap[k, which[q]]
-                other = i + oy * nx + ox
+                delta = cw * (kp - 1.0) * pf[i]
                 deg[q] += wk * kp
-                if flux:
-                    delta = cw * (kp - 1.0) * pf[i]
-                    of[other] += delta
-                    corr[q] -= delta
-                else:
-                    corr[q] += cw * (kp - 1.0) * (pf[other] - pf[i])
+                of[i + oy * nx + ox] += delta
+                corr[q] -= delta
     for q in range(n):
         of[idx[q]] += corr[q]
     return deg.max() if n else 0.0
