@@ -180,17 +180,23 @@ def test_fields_equal_the_per_track_reference(seed: int, path: str) -> None:
 @pytest.mark.parametrize("seed", range(3))
 def test_fields_of_tracks_the_uavs_share_equal_the_reference(seed: int, path: str) -> None:
     """As in a mission, the UAVs hold the same tracks (some in other slots, one with another
-    speed or heading): every box reads the cells of its distinct (peak, heading, speed)."""
+    speed or heading): every box reads the cells of its distinct (peak, heading, speed), and
+    ties between shared boxes go to the first track in each UAV's own order."""
     rng = np.random.default_rng(10 + seed)
     grid = Grid(size=(60.0 * 80, 60.0 * 60), cells=(80, 60))
     pos, heading, speed, valid = random_tracks(rng, grid, 5, 8)
+    valid[0, :6] = True
+    pos[0, :4] = np.stack([rng.uniform(600.0, 4200.0, 4), rng.uniform(600.0, 3000.0, 4)], -1)
+    pos[0, 4] = (grid.dx * 30.5, grid.dy * 20.5)  # symmetric about column 32: equal distances
+    pos[0, 5] = (grid.dx * 34.5, grid.dy * 20.5)
     for i in range(1, 5):
         pos[i], heading[i], speed[i], valid[i] = pos[0], heading[0], speed[0], valid[0]
-    pos[2] = pos[2, ::-1]  # the same tracks in the other order
+    pos[2] = pos[2, ::-1]  # the same tracks in the other order: the other one wins the ties
     heading[2], speed[2], valid[2] = heading[2, ::-1], speed[2, ::-1], valid[2, ::-1]
     speed[3, 1] += 1.0
     heading[4, 0] = -heading[4, 0]
-    pos[4, 3] = (-0.0, 0.0)  # -0.0 and 0.0 are other keys (the same values)
+    pos[3, 6], pos[4, 6] = (0.0, 0.0), (-0.0, 0.0)  # two keys, the same values
+    valid[3:, 6] = True
     args = (grid, pos, heading, speed, valid, 700.0, math.pi / 6, 2.0, 0.5, 5.0)
     f = directional_fields(*args)
     ref = fields_reference(*args)
@@ -198,6 +204,35 @@ def test_fields_of_tracks_the_uavs_share_equal_the_reference(seed: int, path: st
         assert got.dtype == want.dtype and np.array_equal(got, want)
     assert f.cells.size > 0 and np.all(np.diff(f.cells) > 0)
     assert np.array_equal(f.box_heading[f.box_at], f.heading_at)
+    m = grid.n_cells
+    tie = 20 * grid.nx + 32  # the cell centre equidistant from tracks 4 and 5
+    first = {i: f.heading_at[np.searchsorted(f.cells, i * m + tie)] for i in (0, 2)}
+    assert first[0] == heading[0, 4] and first[2] == heading[0, 5]
+
+
+@pytest.mark.parametrize("form", list(DiffusionForm))
+def test_the_heading_field_of_the_fields_diffuses_as_the_dense_heading(
+    form: DiffusionForm, path: str
+) -> None:
+    """``DirectionalFields.heading_field`` (cells, headings and their table, tracks with a
+    NaN or infinite heading dropped) against the dense heading map, bit for bit."""
+    rng = np.random.default_rng(7)
+    grid = Grid(size=(60.0 * 60, 60.0 * 50), cells=(60, 50))
+    pos, heading, speed, valid = random_tracks(rng, grid, 3, 8)
+    pos[1], heading[1], speed[1], valid[1] = pos[0], heading[0], speed[0], valid[0]
+    valid[:, :3] = True
+    pos[:, :3] = np.array([[20.5, 25.5], [40.5, 12.5], [9.5, 9.5]]) * (grid.dx, grid.dy)
+    heading[:, 1], heading[2, 2] = np.nan, np.inf
+    with np.errstate(invalid="ignore"):  # the sector of an infinite heading: NaN, outside
+        f = directional_fields(grid, pos, heading, speed, valid, 600.0, math.pi / 6, 2.0, 0.5, 5.0)
+    field = f.heading_field
+    assert field.index is not None and field.table is not None
+    assert np.array_equal(field.table[field.index], field.values)
+    assert np.all(np.isfinite(field.values)) and field.cells.size < f.cells.size
+    p = rng.random((3, *grid.shape))
+    want = graph.diffuse(p, grid, 0.1, heading=f.heading, form=form, method="numpy")
+    got = graph.diffuse(p, grid, 0.1, heading=field, form=form)
+    assert np.array_equal(got, want)
 
 
 def test_fields_of_no_track_and_of_peaks_far_outside(path: str) -> None:
