@@ -45,8 +45,8 @@ class DirectionalFields:
         sector_at: ``(K,)`` bool, inside that peak's ``3 sigma_theta`` sector.
         box_at: ``(K,)`` which track's disc each cell takes: ``heading_at`` is
             ``box_heading[box_at]``.
-        box_heading: ``(T,)`` the heading of each track with a disc on the grid, in (UAV,
-            track) order.
+        box_heading: ``(B,)`` the heading of each kept box (a valid track whose box
+            reaches the grid), in (UAV, track) order.
 
     Every other cell diffuses isotropically and is not stretched. ``heading``, ``gain`` and
     ``sector`` give the dense fields (NaN, 0 and False outside the discs).
