@@ -54,6 +54,25 @@ def test_support_bumps_equal_the_whole_map_formula(
     assert np.array_equal(out[1], p[1])  # rows not asked for are untouched
 
 
+def test_rows_equal_to_the_last_computed_row_take_its_result() -> None:
+    """Rows that repeat the previous computed row bit for bit take its result; a row that
+    differs from it in one cell is computed on its own, and so are the rows after it."""
+    rng = np.random.default_rng(5)
+    base = rng.random(GRID.n_cells) ** 3
+    base[:4] = 0.0
+    p = np.stack([base] * 6)
+    p[2, 4000] += 1e-3  # differs in one cell, inside the first bump
+    reps = [Report(0, 0, (4000.0, 2500.0), 0.0, 8.0), Report(1, 0, (7000.0, 900.0), 0.0, 8.0)]
+    bumps = [report_bump(r, GRID, 600.0, 0.9) for r in reps]
+    ref = p.copy()
+    for b in bumps:
+        ref = 1.0 - (1.0 - ref) * (1.0 - b.dense())
+    out = p.copy()
+    apply_reports(out, bumps)
+    assert np.array_equal(out.view(np.uint64), ref.view(np.uint64))
+    assert not np.array_equal(out[2], out[1]) and np.array_equal(out[3], out[1])
+
+
 def test_bump_is_below_the_floor_outside_its_support() -> None:
     rep = Report(0, 0, (3010.0, 2990.0), 0.0, 8.0)
     full = whole_map_bump(rep, 200.0, 0.5)

@@ -130,6 +130,9 @@ def apply_reports(
         prob: the maps, one row per UAV, updated in place.
         bumps: the bumps of :func:`report_bump`, in the order the reports are fused.
         rows: the rows to update (default all).
+
+    A row that holds, bit for bit, the map the last computed row held (every UAV's at the
+    start of a mission, the same prior) takes that row's result: the same values.
     """
     if not bumps:
         return
@@ -137,8 +140,14 @@ def apply_reports(
         raise ValueError("apply_reports needs C-contiguous maps (it updates them in place)")
     shape = bumps[0].shape
     first = bumps[0]
+    before: NDArray[np.float64] | None = None
+    after: NDArray[np.float64] | None = None
     for i in range(prob.shape[0]) if rows is None else rows.tolist():
         flat = prob[i]
+        if before is not None and np.array_equal(flat.view(np.uint64), before.view(np.uint64)):
+            flat[:] = after
+            continue
+        before, after = flat.copy(), flat
         grid2 = flat.reshape(shape)
         inside = grid2[first.ys, first.xs].copy()
         low = np.flatnonzero(flat < 0.5)
