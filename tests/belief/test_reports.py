@@ -102,3 +102,12 @@ def test_in_place_update_needs_contiguous_maps() -> None:
     p = np.full((GRID.n_cells, 2), 0.5).T
     with pytest.raises(ValueError, match="C-contiguous"):
         apply_reports(p, [report_bump(rep, GRID, 300.0, 0.9)])
+
+
+def test_repeated_rows_are_refused() -> None:
+    """A row given twice would take its own first result instead of a second update."""
+    p = np.full((2, GRID.n_cells), 0.1)
+    bump = report_bump(Report(0, 0, (4000.0, 2500.0), 0.0, 8.0), GRID, 300.0, 0.9)
+    with pytest.raises(ValueError, match="distinct rows"):
+        apply_reports(p, [bump], np.array([1, 0, 1]))
+    assert np.all(p == 0.1)  # nothing written

@@ -17,6 +17,7 @@ cell per step with reports).
 
 from __future__ import annotations
 
+import itertools
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -129,25 +130,27 @@ def apply_reports(
     Args:
         prob: the maps, one row per UAV, updated in place.
         bumps: the bumps of :func:`report_bump`, in the order the reports are fused.
-        rows: the rows to update (default all).
+        rows: the rows to update, distinct (default all).
 
-    A row that holds, bit for bit, the map the last computed row held (every UAV's at the
-    start of a mission, the same prior) takes that row's result: the same values.
+    A row that holds, bit for bit, the map the row before it held (every UAV's at the start
+    of a mission, the same prior) takes that row's result: the same values.
     """
     if not bumps:
         return
     if not prob.flags.c_contiguous:
         raise ValueError("apply_reports needs C-contiguous maps (it updates them in place)")
+    order = list(range(prob.shape[0])) if rows is None else rows.tolist()
+    if len(set(order)) != len(order):
+        raise ValueError("apply_reports needs distinct rows")
+    bits = prob.view(np.uint64)
+    repeats = [False] + [np.array_equal(bits[a], bits[b]) for a, b in itertools.pairwise(order)]
     shape = bumps[0].shape
     first = bumps[0]
-    before: NDArray[np.float64] | None = None
-    after: NDArray[np.float64] | None = None
-    for i in range(prob.shape[0]) if rows is None else rows.tolist():
+    for k, i in enumerate(order):
         flat = prob[i]
-        if before is not None and np.array_equal(flat.view(np.uint64), before.view(np.uint64)):
-            flat[:] = after
+        if repeats[k]:
+            flat[:] = prob[order[k - 1]]
             continue
-        before, after = flat.copy(), flat
         grid2 = flat.reshape(shape)
         inside = grid2[first.ys, first.xs].copy()
         low = np.flatnonzero(flat < 0.5)

@@ -17,6 +17,7 @@ Every UAV predicts on its own map with its own tracks; the fleet is one batched 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 from typing import Any
 
 import numpy as np
@@ -40,13 +41,12 @@ class DirectionalFields:
     Attributes:
         shape: ``(n, N_y, N_x)`` of the batch.
         cells: sorted flat indices into the batch of the cells within R_inf of a peak.
-        heading_at: ``(K,)`` escape heading [rad] of the nearest peak within R_inf.
         gain_at: ``(K,)`` stretching gain ``min(lambda_d d(m), 1)``.
         sector_at: ``(K,)`` bool, inside that peak's ``3 sigma_theta`` sector.
-        box_at: ``(K,)`` which track's disc each cell takes: ``heading_at`` is
-            ``box_heading[box_at]``.
-        box_heading: ``(B,)`` the heading of each kept box (a valid track whose box
-            reaches the grid), in (UAV, track) order.
+        box_at: ``(K,)`` which box (track) each cell takes its values from, the nearest
+            peak within R_inf.
+        box_heading: ``(B,)`` the escape heading [rad] of each kept box (a valid track whose
+            box reaches the grid), in (UAV, track) order.
 
     Every other cell diffuses isotropically and is not stretched. ``heading``, ``gain`` and
     ``sector`` give the dense fields (NaN, 0 and False outside the discs).
@@ -54,11 +54,15 @@ class DirectionalFields:
 
     shape: tuple[int, int, int]
     cells: NDArray[np.int64]
-    heading_at: NDArray[np.float64]
     gain_at: NDArray[np.float64]
     sector_at: NDArray[np.bool_]
     box_at: NDArray[np.int64]
     box_heading: NDArray[np.float64]
+
+    @cached_property
+    def heading_at(self) -> NDArray[np.float64]:
+        """``(K,)`` the escape heading [rad] of each cell's box."""
+        return self.box_heading[self.box_at]
 
     def _dense(self, values: NDArray[Any], fill: Any) -> NDArray[Any]:
         out = np.full(int(np.prod(self.shape)), fill, dtype=values.dtype)
@@ -152,7 +156,6 @@ def directional_fields(
             (n, ny, nx),
             np.zeros(0, np.int64),
             np.zeros(0),
-            np.zeros(0),
             np.zeros(0, bool),
             np.zeros(0, np.int64),
             np.zeros(0),
@@ -178,10 +181,7 @@ def directional_fields(
         cells, box_at, gain_at, sector_at = kernels.disc_fields(ny * nx, nx, *args)
     else:
         cells, box_at, gain_at, sector_at = _nearest_peaks(n, ny, nx, *args)
-    headings = phi[keep]
-    return DirectionalFields(
-        (n, ny, nx), cells, headings[box_at], gain_at, sector_at, box_at, headings
-    )
+    return DirectionalFields((n, ny, nx), cells, gain_at, sector_at, box_at, phi[keep])
 
 
 def _nearest_peaks(
