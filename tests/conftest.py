@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import os
 import subprocess
+from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
@@ -87,3 +88,15 @@ def write_sdd_root(root: Path, videos: int = 2, tracks: int = 6, seconds: float 
 def sdd_root(tmp_path: Path) -> Path:
     """A small SDD-format root written by the test (the dataset itself is not used)."""
     return write_sdd_root(tmp_path / "sdd")
+
+
+@pytest.fixture(params=[1, 2, 3], ids=lambda n: f"{n}-threads")
+def threads(request: pytest.FixtureRequest, monkeypatch: pytest.MonkeyPatch) -> Iterator[int]:
+    """The kernels' batches split over 1, 2 or 3 threads, on maps of any size
+    (:mod:`crsaet.parallel`)."""
+    from crsaet import parallel
+
+    monkeypatch.setattr(parallel, "MIN_CELLS", 0)
+    parallel.set_threads(int(request.param))
+    yield int(request.param)
+    parallel.set_threads(None)

@@ -204,6 +204,8 @@ CLI_PROBES: list[tuple[list[str], list[str]]] = [
     (["bench", "scale", "--uavs", "0"], ["--uavs"]),
     (["report", "--db", "nothere.sqlite"], ["--db", "nothere.sqlite"]),
     (["--memory-limit", "lots", "validate", "scenario1"], ["--memory-limit"]),
+    (["--threads", "0", "validate", "scenario1"], ["--threads"]),
+    (["--threads", "two", "validate", "scenario1"], ["--threads"]),
     (["--memory-limit", "1KiB", "validate", "scenario1"], ["area.cells", "--memory-limit"]),
 ]
 
@@ -238,6 +240,17 @@ def test_validate_takes_builtin_names_and_the_memory_limit_can_be_raised(tmp_pat
     assert r.returncode == 2 and "area.cells" in r.stderr
 
 
+@pytest.mark.parametrize("raw", ["0", "lots"])
+def test_a_bad_thread_count_in_the_environment_is_one_error_line(tmp_path: Path, raw: str) -> None:
+    r = crsaet("run", "scenario1", "--out", str(tmp_path / "r"), env={"CRSAET_THREADS": raw})
+    assert r.returncode == 2 and "Traceback" not in r.stdout + r.stderr
+    lines = r.stderr.strip().splitlines()
+    assert lines == [
+        f"error: $CRSAET_THREADS='{raw}': the threads per mission must be a whole number >= 1"
+    ]
+    assert not list(tmp_path.iterdir())
+
+
 def test_experiment_refuses_jobs_whose_missions_do_not_fit_in_memory(tmp_path: Path) -> None:
     """One scenario1 mission is estimated at 164 MiB: two at once exceed a 200 MiB limit."""
     db = tmp_path / "r.sqlite"
@@ -258,10 +271,11 @@ def test_bench_scale_writes_the_table_and_the_plot(tmp_path: Path) -> None:
     """Two fleets on a 40 x 40 grid, each in its own process; 90 UAVs do not fit the edge."""
     out = tmp_path / "scale"
     r = crsaet(
-        "bench", "scale", "--uavs", "2", "--uavs", "3", "--uavs", "90", "--cells", "40",
-        "--steps", "2", "--out", str(out), cwd=tmp_path,
+        "--threads", "3", "bench", "scale", "--uavs", "2", "--uavs", "3", "--uavs", "90",
+        "--cells", "40", "--steps", "2", "--out", str(out), cwd=tmp_path,
     )  # fmt: skip
     assert r.returncode == 0, r.stderr
+    assert "3 threads per mission" in r.stdout
     import csv
 
     rows = list(csv.DictReader((out / "scale.csv").open(encoding="utf-8")))
@@ -271,7 +285,7 @@ def test_bench_scale_writes_the_table_and_the_plot(tmp_path: Path) -> None:
         ("90", "144000"),
     ]
     for row in rows[:2]:
-        assert row["status"] == "ok" and row["steps"] == "2"
+        assert row["status"] == "ok" and row["steps"] == "2" and row["threads"] == "3"
         assert float(row["wall_s_per_step"]) > 0 and float(row["decision_ms_median"]) > 0
         assert 30 < float(row["peak_rss_mb"]) < 2000  # a whole process: interpreter and imports
     assert "do not fit" in rows[2]["status"] and rows[2]["wall_s_per_step"] == ""

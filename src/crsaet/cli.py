@@ -26,6 +26,7 @@ from rich.console import Console
 from rich.markup import escape
 from rich.table import Table
 
+from crsaet import parallel
 from crsaet.config import DEFAULT_METHOD, MEMORY_LIMIT_ENV, MethodConfig, parse_bytes
 from crsaet.errors import (
     ConfigDeprecationWarning,
@@ -59,11 +60,24 @@ def _options(
             "together (default: the machine's available memory)",
         ),
     ] = None,
+    threads: Annotated[
+        int | None,
+        typer.Option(
+            "--threads",
+            min=1,
+            help=f"Threads per mission for the prediction of large maps (default: the "
+            f"usable cores, shared by a study's --jobs; also ${parallel.THREADS_ENV}); the "
+            "results are the same with any count",
+        ),
+    ] = None,
 ) -> None:
     """Cooperative search for evasive targets by fixed-wing UAV swarms (CRS-AET)."""
     if memory_limit is not None:
         parse_bytes(memory_limit, "--memory-limit")
         os.environ[MEMORY_LIMIT_ENV] = memory_limit  # read by every scenario load and worker
+    if threads is not None:
+        os.environ[parallel.THREADS_ENV] = str(threads)  # read here and by every worker
+    parallel.threads()  # a bad $CRSAET_THREADS is refused before anything runs
 
 
 def parse_overrides(items: list[str] | None) -> dict[str, Any]:

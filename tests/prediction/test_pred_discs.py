@@ -260,7 +260,7 @@ def test_fields_of_no_track_and_of_peaks_far_outside(path: str) -> None:
 @pytest.mark.parametrize("per_cell_sigma", [False, True])
 @pytest.mark.parametrize("connectivity", [4, 8])
 def test_correction_equals_the_per_offset_reference(
-    form: DiffusionForm, per_cell_sigma: bool, connectivity: int
+    form: DiffusionForm, per_cell_sigma: bool, connectivity: int, threads: int
 ) -> None:
     rng = np.random.default_rng(connectivity + 2 * per_cell_sigma)
     grid = Grid(size=(60.0 * 50, 60.0 * 30), cells=(50, 30))
@@ -296,10 +296,10 @@ def test_correction_equals_the_per_offset_reference(
         assert np.array_equal(got_out, want_out)
 
 
-def test_neighbour_mean_equals_the_per_offset_reference(path: str) -> None:
+def test_neighbour_mean_equals_the_per_offset_reference(path: str, threads: int) -> None:
     rng = np.random.default_rng(3)
     grid = Grid(size=(60.0 * 40, 60.0 * 25), cells=(40, 25))
-    p = rng.random((2, *grid.shape))
+    p = rng.random((3, *grid.shape))
     p[0, :5] = -0.0
     idx = np.union1d(np.flatnonzero(rng.random(p.size) < 0.4), [0, p.size - 1])
     got = graph.neighbour_mean_at(p, idx, grid)

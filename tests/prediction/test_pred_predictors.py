@@ -21,8 +21,14 @@ from crsaet.prediction import (
     Tracker,
     Tracks,
     make_predictor,
+    stencil,
 )
-from crsaet.prediction.directional import directional_fields, stretch
+from crsaet.prediction.directional import (
+    directional_fields,
+    stretch,
+    stretched_cells,
+    stretched_in_place,
+)
 from crsaet.prediction.graph import diffuse, neighbour_mean
 
 SCEN = Scenario.model_validate(
@@ -227,3 +233,31 @@ def test_compact_stretch_matches_eq_21_everywhere() -> None:
     gain[:, 0, :] = 0.7  # borders: mean over the existing neighbours
     ref = np.clip(p + gain * (neighbour_mean(p, GRID) - p), 0.0, 1.0)
     assert np.allclose(stretch(p, gain, GRID), ref)
+
+
+@pytest.mark.parametrize("kernels", [True, False])
+def test_stretch_in_place_gives_the_stretched_cells_and_restores_the_maps(
+    kernels: bool, threads: int, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    monkeypatch.setattr(stencil, "KERNEL_MIN_CELLS", 0 if kernels else 2**62)
+    rng = np.random.default_rng(11)
+    p = rng.uniform(-0.5, 1.5, (3, *GRID.shape))  # outside [0, 1]: the clip acts
+    p[0, :3] = -0.0  # zero neighbourhoods: with a negative gain, -0.0 (which np.clip keeps)
+    p[1, 5, 5] = np.nan
+    idx = np.union1d(np.flatnonzero(rng.random(p.size) < 0.4), [0, 1, p.size - 1])
+    gain = rng.uniform(-1.0, 2.0, idx.size)
+    gain[rng.random(idx.size) < 0.2] = 0.0  # cells without a gain stay as they are
+    gain[idx < 2 * GRID.shape[1]] = -0.5
+    before = p.copy()
+    cells, values = stretched_cells(before, idx, gain, GRID)
+    want = before.copy()
+    want.reshape(-1)[cells] = values
+    assert np.signbit(want[0, 1, 1]) and np.isnan(want).any()  # the cases above happen
+    with stretched_in_place(p, idx, gain, GRID):
+        assert np.array_equal(p.view(np.uint64), want.view(np.uint64))
+    assert np.array_equal(p.view(np.uint64), before.view(np.uint64))
+    with (
+        pytest.raises(ValueError, match="in place"),
+        stretched_in_place(before[:, ::2], idx[:0], gain[:0], GRID),
+    ):
+        pass

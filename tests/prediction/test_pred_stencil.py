@@ -15,6 +15,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from crsaet import parallel
 from crsaet.belief.knowledge import Knowledge
 from crsaet.belief.tracks import Tracks
 from crsaet.config import DiffusionForm, PredictionConfig, Scenario
@@ -144,18 +145,24 @@ def test_tiled_kernel_on_signed_zeros_and_non_finite_values() -> None:
     frac=st.floats(0.0, 1.0),
     form=st.sampled_from(list(DiffusionForm)),
     per_cell_sigma=st.booleans(),
+    threads=st.integers(1, 3),
 )
 def test_diffusion_fast_path_equals_reference(
-    seed: int, frac: float, form: DiffusionForm, per_cell_sigma: bool
+    seed: int, frac: float, form: DiffusionForm, per_cell_sigma: bool, threads: int
 ) -> None:
     with pytest.MonkeyPatch.context() as mp:
         mp.setattr(stencil, "KERNEL_MIN_CELLS", 0)  # the kernels on these small maps too
-        check_fast_path(seed, frac, form, per_cell_sigma)
+        mp.setattr(parallel, "MIN_CELLS", 0)  # and the maps split over the threads
+        parallel.set_threads(threads)
+        try:
+            check_fast_path(seed, frac, form, per_cell_sigma)
+        finally:
+            parallel.set_threads(None)
 
 
 def check_fast_path(seed: int, frac: float, form: DiffusionForm, per_cell_sigma: bool) -> None:
     rng = np.random.default_rng(seed)
-    p = maps(rng, (2, *GRID.shape))
+    p = maps(rng, (3, *GRID.shape))
     heading = np.where(rng.random(p.shape) < frac, rng.uniform(-4.0, 4.0, p.shape), np.nan)
     sig = rng.uniform(0.2, 0.8, p.shape) if per_cell_sigma else math.pi / 6
     kw = {"sigma_theta": sig, "form": form}

@@ -214,3 +214,29 @@ def test_a_mission_with_kernels_gives_the_same_result(scenario: str, method: str
     a = Mission(sc, fast(method), seed=2, record=False, max_steps=45, kernels=False).run()  # type: ignore[arg-type]
     b = Mission(sc, fast(method), seed=2, record=False, max_steps=45).run()  # type: ignore[arg-type]
     assert a.deterministic_dict() == b.deterministic_dict()
+
+
+@pytest.mark.parametrize(
+    ("scenario", "method"), [("multi-entry", "crs-aet+"), ("prediction", "crs-aet")]
+)
+def test_a_mission_split_over_threads_gives_the_same_maps_and_result(
+    scenario: str, method: str, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """Every batch of maps split over 1 or 3 threads, whatever its size (crsaet.parallel)."""
+    from crsaet import parallel
+
+    monkeypatch.setattr(parallel, "MIN_CELLS", 0)
+    sc = resolve(scenario)
+    got = []
+    for threads in (1, 3):
+        parallel.set_threads(threads)
+        try:
+            m = Mission(sc, get_method(method), seed=1, record=False, max_steps=25)
+            res = m.run()
+        finally:
+            parallel.set_threads(None)
+        got.append((res.deterministic_dict(), m.beliefs.prob.copy(), m.beliefs.unc.copy()))
+    (a, pa, ua), (b, pb, ub) = got
+    assert a == b
+    assert np.array_equal(pa.view(np.uint64), pb.view(np.uint64))
+    assert np.array_equal(ua.view(np.uint64), ub.view(np.uint64))

@@ -16,6 +16,8 @@ from rich.console import Console
 from rich.markup import escape
 from rich.table import Table
 
+from crsaet import parallel
+
 console = Console()
 
 
@@ -277,7 +279,8 @@ def register(app: typer.Typer) -> None:
                 raise typer.BadParameter(f"{name} {bad[0]}: give 1 or more")
         table = Table(
             title=escape(
-                f"{method}, {steps} steps per configuration "
+                f"{method}, {steps} steps per configuration, "
+                f"{parallel.threads()} threads per mission "
                 f"({platform.processor() or platform.machine()}, {load_average()})"
             )
         )

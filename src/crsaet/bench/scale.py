@@ -20,6 +20,8 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
+from crsaet import parallel
+
 UAVS = (7, 20, 50, 100, 200)
 """Fleet sizes of the full table."""
 CELLS = (100, 300, 1000)
@@ -31,6 +33,7 @@ COLUMNS = (
     "uav_cells",
     "method",
     "steps",
+    "threads",
     "wall_s_per_step",
     "first_step_s",
     "decision_ms_median",
@@ -73,6 +76,7 @@ def measure(n_uavs: int, n_cells: int, method: str, steps: int, seed: int) -> di
     ordered = sorted(decisions)
     return {
         "steps": len(decisions),
+        "threads": parallel.threads(),
         "wall_s_per_step": wall / done,
         "first_step_s": (stamps[0] - t1) if stamps else float("nan"),
         "decision_ms_median": ordered[len(ordered) // 2] if ordered else float("nan"),

@@ -22,7 +22,7 @@ import crsaet
 from crsaet.config import MEMORY_LIMIT_ENV, MethodConfig, Scenario, identity, memory_limit
 from crsaet.errors import CrsAetError
 from crsaet.experiments.store import ResultStore, RunKey, pack_arrays
-from crsaet.parallel import ignore_interrupts, stop_now
+from crsaet.parallel import set_threads, start_worker, stop_now, threads_per_job, usable_cores
 
 
 class ExecutorKind(StrEnum):
@@ -115,6 +115,13 @@ def execute(payload: dict[str, Any]) -> dict[str, Any]:
         return done
     except Exception:
         return {"status": "failed", "traceback": traceback.format_exc()}
+
+
+def execute_on_dask(payload: dict[str, Any]) -> dict[str, Any]:
+    """:func:`execute` in a Dask worker, whose threads already run missions side by side:
+    one thread per mission unless the worker's environment sets ``$CRSAET_THREADS``."""
+    set_threads(threads_per_job(usable_cores()))
+    return execute(payload)
 
 
 @dataclass
@@ -270,7 +277,12 @@ def _run_pool(
     import multiprocessing as mp
 
     ctx = mp.get_context("spawn")
-    pool = ProcessPoolExecutor(max_workers=jobs, mp_context=ctx, initializer=ignore_interrupts)
+    pool = ProcessPoolExecutor(
+        max_workers=jobs,
+        mp_context=ctx,
+        initializer=start_worker,
+        initargs=(threads_per_job(jobs),),  # the workers share the cores
+    )
     try:
         pending: dict[Future[dict[str, Any]], RunSpec] = {}
         queue = list(todo)
@@ -301,7 +313,7 @@ def _run_dask(
         ) from None
     check_dask(address)
     with Client(address, timeout=DASK_CONNECT_TIMEOUT) as client:
-        futures = {client.submit(execute, s.payload(), pure=False): s for s in todo}
+        futures = {client.submit(execute_on_dask, s.payload(), pure=False): s for s in todo}
         for fut in as_completed(futures):
             record(futures[fut], fut.result())
 

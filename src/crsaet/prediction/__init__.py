@@ -20,6 +20,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
+from crsaet import parallel
 from crsaet.belief.knowledge import Knowledge
 from crsaet.belief.tracks import Tracker, Tracks
 from crsaet.config import PredictionConfig, PredictorKind, Scenario
@@ -57,7 +58,7 @@ class PeakHold:
         out = self.inner.predict(prob, knowledge, tracks)
         rows = np.flatnonzero(knowledge.active)
         if rows.size == out.shape[0] and out.flags.writeable:
-            np.maximum(out, prob, out=out)  # the same values, no gather/scatter copies
+            parallel.each_map(np.maximum, out, prob)  # the same values, no gather/scatter
         else:
             out[rows] = np.maximum(out[rows], prob[rows])
         return out

@@ -13,6 +13,7 @@ from typing import Protocol
 import numpy as np
 from numpy.typing import NDArray
 
+from crsaet import parallel
 from crsaet.belief.knowledge import Knowledge
 from crsaet.belief.tracks import Tracks
 from crsaet.config import PredictionConfig, Scenario
@@ -59,7 +60,7 @@ def map_active_rows(
         out = np.asarray(fn(prob), dtype=np.float64).reshape(prob.shape)
         if out is prob or np.shares_memory(out, prob):
             out = out.copy()
-        return np.clip(out, 0.0, 1.0, out=out)
+        return parallel.each_map(np.clip, out, 0.0, 1.0)
     out = prob.copy()
     if rows.size:
         out[rows] = np.clip(np.asarray(fn(prob[rows])).reshape(rows.size, -1), 0.0, 1.0)

@@ -16,6 +16,8 @@ Every UAV predicts on its own map with its own tracks; the fleet is one batched 
 
 from __future__ import annotations
 
+from collections.abc import Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass
 from functools import cached_property
 from typing import Any
@@ -23,6 +25,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from crsaet import parallel
 from crsaet.belief.knowledge import Knowledge
 from crsaet.belief.tracks import Tracks
 from crsaet.config import PredictionConfig, Scenario
@@ -260,6 +263,49 @@ def stretched_cells(
     return idx, np.clip(pm + gain_at * (mean - pm), 0.0, 1.0)
 
 
+@contextmanager
+def stretched_in_place(
+    p: NDArray[np.float64], idx: NDArray[np.int64], gain_at: NDArray[np.float64], grid: Grid
+) -> Iterator[None]:
+    """Within the block the maps ``p`` (writeable, C-contiguous) hold Eq. 21's values at
+    ``idx`` (gains ``gain_at``); after it, the values they held before.
+
+    The stretched values are those of :func:`stretched_cells`, bit for bit: computed by
+    :func:`crsaet.prediction.kernels.stretch_swap` on batches that take the kernels (whole
+    maps split over the threads, :mod:`crsaet.parallel`), else by numpy.
+    """
+    if not (p.flags.writeable and p.flags.c_contiguous):
+        raise ValueError("the maps are changed in place: give a writeable C-contiguous batch")
+    flat = p.reshape(-1)
+    if not compiled_pays(flat.size):
+        cells, values = stretched_cells(p, idx, gain_at, grid)
+        saved = flat[cells]
+        flat[cells] = values
+        try:
+            yield
+        finally:
+            flat[cells] = saved
+        return
+    from crsaet.prediction import kernels  # numba, on first use
+
+    ny, nx = grid.shape
+    held = np.empty(idx.size)
+    gain = np.ascontiguousarray(gain_at, dtype=np.float64)
+    spans = parallel.cell_spans(idx, p.shape[0], ny * nx)
+
+    def swap(compute: bool) -> None:
+        def cells(a: int, b: int) -> None:  # whole maps: a cell reads its own map only
+            kernels.stretch_swap(flat, idx[a:b], gain[a:b], ny, nx, held[a:b], compute)
+
+        parallel.run(cells, spans)
+
+    swap(True)
+    try:
+        yield
+    finally:
+        swap(False)
+
+
 class DirectionalPredictor:
     """DG-Prediction on every active UAV's map with its own tracks."""
 
@@ -310,13 +356,7 @@ class DirectionalPredictor:
             # Stretch in place on the few cells with a gain, diffuse (which writes a new
             # array), then restore those cells: the same values as diffusing a stretched
             # copy, without copying n x M values.
-            cells, values = stretched_cells(maps, f.cells, f.gain_at, self.grid)
-            flat = maps.reshape(-1)
-            saved = flat[cells]
-            flat[cells] = values
-            try:
+            with stretched_in_place(maps, f.cells, f.gain_at, self.grid):
                 return diffuse_substeps(maps, self.grid, c, self.substeps, heading=heading)
-            finally:
-                flat[cells] = saved
 
         return map_active_rows(prob, knowledge.active, step)

@@ -51,6 +51,7 @@ import scipy.sparse as sp
 from numpy.typing import ArrayLike, NDArray
 from scipy import ndimage
 
+from crsaet import parallel
 from crsaet.config import DiffusionForm
 from crsaet.errors import MethodError
 from crsaet.geometry.angles import wrap
@@ -461,21 +462,21 @@ def _directional_correction(
         return _correction_numpy(p, out, idx, kap[:, which], sign * o, c, w, form)
     from crsaet.prediction import kernels  # numba, on first use
 
-    return float(
-        kernels.directional_correction(
-            p.reshape(-1),
-            out.reshape(-1),
-            idx,
-            np.ascontiguousarray(kap),
-            np.ascontiguousarray(which, dtype=np.int64),
-            ny,
-            nx,
-            np.ascontiguousarray(sign * o),
-            w,
-            float(c),
-            form is DiffusionForm.FLUX,
+    pf, of = p.reshape(-1), out.reshape(-1)
+    kap = np.ascontiguousarray(kap)
+    which = np.ascontiguousarray(which, dtype=np.int64)
+    so = np.ascontiguousarray(sign * o)
+    flux = form is DiffusionForm.FLUX
+
+    def cells(a: int, b: int) -> float:  # whole maps: every term a cell adds stays in its map
+        return float(
+            kernels.directional_correction(
+                pf, of, idx[a:b], kap, which[a:b], ny, nx, so, w, float(c), flux
+            )
         )
-    )
+
+    parts = [r for r in parallel.cell_spans(idx, p.shape[0], ny * nx) if r[1] > r[0]]
+    return max(parallel.run(cells, parts), default=0.0)
 
 
 def _correction_numpy(
@@ -569,7 +570,13 @@ def neighbour_mean_at(
     if stencil.compiled_pays(pf.size):
         from crsaet.prediction import kernels  # numba, on first use
 
-        return kernels.neighbour_mean_at(pf, idx, ny, nx)
+        out = np.empty(idx.size)
+
+        def cells(a: int, b: int) -> None:
+            kernels.neighbour_mean_at(pf, idx[a:b], ny, nx, out[a:b])
+
+        parallel.run(cells, parallel.cell_spans(idx, pf.size // (ny * nx), ny * nx))
+        return out
     x = idx % nx
     y = (idx // nx) % ny
     total = np.zeros(idx.size)

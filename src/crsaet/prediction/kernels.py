@@ -255,21 +255,55 @@ OFFSETS_8 = ((1, 0), (1, 1), (0, 1), (-1, 1), (-1, 0), (-1, -1), (0, -1), (1, -1
 
 
 @numba.njit(cache=True, nogil=True)
-def neighbour_mean_at(pf: Any, idx: Any, ny: int, nx: int) -> Any:  # pragma: no cover
-    """Mean of the existing 8 neighbours at the flat indices ``idx`` of the maps ``pf``."""
-    out = np.empty(idx.size)
+def mean_8(pf: Any, i: int, ny: int, nx: int) -> float:  # pragma: no cover - compiled
+    """The mean of the existing 8 neighbours of the flat index ``i`` of the maps ``pf``."""
+    x = i % nx
+    y = (i // nx) % ny
+    total = 0.0  # a neighbour outside adds 0.0 in the reference: the same sum
+    count = 0.0
+    for ox, oy in OFFSETS_8:
+        if 0 <= x + ox < nx and 0 <= y + oy < ny:
+            total += pf[i + oy * nx + ox]
+            count += 1.0
+    return total / max(count, 1.0)
+
+
+@numba.njit(cache=True, nogil=True)
+def neighbour_mean_at(pf: Any, idx: Any, ny: int, nx: int, out: Any) -> None:  # pragma: no cover
+    """``out[q]``: :func:`mean_8` at the flat index ``idx[q]`` of the maps ``pf``."""
     for q in range(idx.size):
-        i = idx[q]
-        x = i % nx
-        y = (i // nx) % ny
-        total = 0.0  # a neighbour outside adds 0.0 in the reference: the same sum
-        count = 0.0
-        for ox, oy in OFFSETS_8:
-            if 0 <= x + ox < nx and 0 <= y + oy < ny:
-                total += pf[i + oy * nx + ox]
-                count += 1.0
-        out[q] = total / max(count, 1.0)
-    return out
+        out[q] = mean_8(pf, idx[q], ny, nx)
+
+
+@numba.njit(cache=True, nogil=True)
+def stretch_swap(
+    pf: Any, idx: Any, gain: Any, ny: int, nx: int, held: Any, compute: bool
+) -> None:  # pragma: no cover - compiled
+    """Eq. 21 in place at the cells ``idx[q]`` whose ``gain[q]`` is not 0.
+
+    With ``compute``, ``held[q]`` first gets ``clip(p + g (mean_8(p) - p), 0, 1)`` from the
+    values before any cell changes (as ``np.clip`` does: a NaN and ``-0.0`` are kept). Then
+    each such ``pf[idx[q]]`` and ``held[q]`` are swapped: the maps hold the stretched values
+    and ``held`` the old ones, which a second call without ``compute`` puts back.
+    """
+    if compute:
+        for q in range(idx.size):
+            g = gain[q]
+            if g != 0.0:
+                i = idx[q]
+                pm = pf[i]
+                v = pm + g * (mean_8(pf, i, ny, nx) - pm)
+                if v < 0.0:  # np.clip: -0.0 and NaN stay as they are
+                    v = 0.0
+                elif v > 1.0:
+                    v = 1.0
+                held[q] = v
+    for q in range(idx.size):
+        if gain[q] != 0.0:
+            i = idx[q]
+            v = pf[i]
+            pf[i] = held[q]
+            held[q] = v
 
 
 @numba.njit(cache=True, nogil=True)

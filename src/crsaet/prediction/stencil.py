@@ -42,6 +42,7 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy import ndimage
 
+from crsaet import parallel
 from crsaet.config import DiffusionForm
 from crsaet.prediction import buffers
 
@@ -154,7 +155,12 @@ def uniform_stencil(
     _, ny, nx = src.shape
     ey, ex = tile_edges(ny, int(tile[0])), tile_edges(nx, int(tile[1]))
     bits = src.view(np.uint64)  # the same memory, compared bit for bit
-    _kernel()(src, bits, kern.ravel(), present.ravel(), deg, float(c), ey, ex, out)
+    run_kernel, w, on = _kernel(), kern.ravel(), present.ravel()
+
+    def maps(a: int, b: int) -> None:  # each map from its own sources: any split, same bits
+        run_kernel(src[a:b], bits[a:b], w, on, deg, float(c), ey, ex, out[a:b])
+
+    parallel.run(maps, parallel.spans(src.shape[0], ny * nx))
     return out
 
 
