@@ -114,19 +114,22 @@ def _from_environment() -> int | None:
     return parse_threads(raw, f"${THREADS_ENV}") if raw.strip() else None
 
 
-def spans(n: int, cells: int) -> list[tuple[int, int]]:
+def spans(n: int, cells: int, minimum: int | None = None) -> list[tuple[int, int]]:
     """Contiguous ranges ``(start, stop)`` covering ``range(n)``, one per thread to use.
 
-    ``cells`` is the size of one item (a map); a batch under :data:`MIN_CELLS` cells, a
-    budget of one thread or a single item give one range.
+    ``cells`` is the size of one item (a map); a batch under ``minimum`` cells (default
+    :data:`MIN_CELLS`), a budget of one thread or a single item give one range.
+
+    The first range, which :func:`run` takes in the calling thread while the others wait
+    for theirs to start, is the largest.
 
     Example:
         >>> set_threads(2); spans(5, MIN_CELLS), spans(5, 10); set_threads(None)
-        ([(0, 2), (2, 5)], [(0, 5)])
+        ([(0, 3), (3, 5)], [(0, 5)])
     """
-    k = min(threads(), n) if n * cells >= MIN_CELLS else 1
+    k = min(threads(), n) if n * cells >= (MIN_CELLS if minimum is None else minimum) else 1
     k = max(k, 1)
-    edges = [n * i // k for i in range(k + 1)]
+    edges = [-(-n * i // k) for i in range(k + 1)]  # the larger ranges first
     return list(itertools.pairwise(edges))
 
 

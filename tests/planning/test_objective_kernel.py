@@ -242,10 +242,12 @@ def test_the_compiled_swarm_loop_equals_the_python_loop(
     make_context: Callable[..., PlanningContext],
     monkeypatch: pytest.MonkeyPatch,
     case: str,
+    threads: int,
 ) -> None:
     """maximise over the DC-RTO objective: its compiled loop (returning to Python for C2)
     gives the best, values and history of the loop that calls the objective each
-    iteration, and leaves the random stream where that loop leaves it."""
+    iteration, and leaves the random stream where that loop leaves it, with the swarms in
+    one pass or split over 2 or 3 threads."""
     if case == "crossing":  # C2 hits in every iteration: each pass comes back to Python
         obj, _ = _objective(model, make_scenario, make_context, horizon=3, seed=0)
     else:  # none: every iteration stays in the compiled loop
@@ -271,8 +273,14 @@ def test_the_compiled_swarm_loop_equals_the_python_loop(
     (fused, after_fused), (plain, after_plain) = runs
     assert len(calls[1]) == 25  # the plain loop: one pass per iteration
     # the compiled loop came back to Python for the passes with C2 hits, and only for them
-    assert calls[0] == [h for h in calls[1] if h != 0]
-    assert len(calls[0]) == (25 if case == "crossing" else 0)
+    # (split: each part for its own hits, which add up to the whole fleet's)
+    if threads == 1:
+        assert calls[0] == [h for h in calls[1] if h != 0]
+    assert 0 not in calls[0] and sum(calls[0]) == sum(calls[1])
+    if case == "crossing":  # the part with UAVs 0 and 1 comes back at every iteration
+        assert len(calls[0]) == 25 if threads == 1 else 25 <= len(calls[0]) <= 25 * threads
+    else:
+        assert calls[0] == []
     assert np.array_equal(fused.best, plain.best)
     assert np.array_equal(fused.value, plain.value)
     assert np.array_equal(fused.history, plain.history)

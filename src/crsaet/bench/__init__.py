@@ -173,9 +173,9 @@ def register(app: typer.Typer) -> None:
                 raise MethodError(f"--method: {exc}") from None
         table = Table(
             title=escape(
-                f"decision time per step on {scenario} "
+                f"decision time per step on {scenario}, {parallel.threads()} threads "
                 f"({platform.processor() or platform.machine()}, "
-                f"python {platform.python_version()})"
+                f"python {platform.python_version()}, {load_average()})"
             )
         )
         cols = ("method", "steps", "first ms", "median ms", "p95 ms", "mean ms", "wall s/step")

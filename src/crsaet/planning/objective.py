@@ -509,18 +509,19 @@ class PlanningObjective:
         return (*head, batch.pairs, batch.near_uav, kc.zones, kc.loiter)
 
     def swarm_pass(
-        self, n_uav: int, k: int, dim: int
+        self, n_uav: int, k: int, dim: int, rows: NDArray[np.intp] | None = None
     ) -> tuple[tuple[NDArray[np.generic], ...], F64, F64] | None:
         """For swarms ``(n_uav, k, dim)``: the compiled pass's arguments and its ``out`` and
         ``states`` buffers; None where the reference evaluates them, or where the shape is
-        not one swarm of ``k`` for each planning UAV over the horizon (the per-call path
-        then raises). :meth:`finish` turns a pass into values
-        (:func:`crsaet.planning.swarm.iterate`)."""
-        n = self.n_uav * k
-        if K.objective_kernel() is None or n < 2 or (n_uav, dim) != (self.n_uav, self.horizon):
+        not one swarm of ``k`` for each planning UAV of ``rows`` (default: all; a value does
+        not depend on the other swarms) over the horizon (the per-call path then raises).
+        :meth:`finish` turns a pass into values (:func:`crsaet.planning.swarm.iterate`)."""
+        size = self.n_uav if rows is None else len(rows)
+        n = size * k
+        if K.objective_kernel() is None or n < 2 or (n_uav, dim) != (size, self.horizon):
             return None
         return (
-            self._pass_args(self._batch(None, k)),
+            self._pass_args(self._batch(rows, k)),
             np.empty((K.N_OUT, n)),
             np.empty((3, self.horizon + 1, n)),
         )

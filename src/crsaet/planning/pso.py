@@ -19,7 +19,8 @@ form in its order (``v = w v``, ``v += (c1 r1) (pbest - x)``, ...; the tests hol
 it bit for bit); the random numbers come from ``rng``. An objective that offers a compiled
 pass (``swarm_pass`` and ``finish``, as the DC-RTO objective does) is evaluated inside one
 compiled loop over the iterations, which returns to Python only for an evaluation that
-needs numpy.
+needs numpy. The swarms of the UAVs are independent, so that loop runs on parts of the fleet
+on the threads of :mod:`crsaet.parallel` (from :data:`SWARM_WORK`), with the same values.
 
 Example:
     >>> import numpy as np
@@ -36,10 +37,12 @@ from __future__ import annotations
 import functools
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
+from crsaet import parallel
 from crsaet.config import PsoConfig
 
 F64 = NDArray[np.float64]
@@ -70,6 +73,10 @@ class PsoResult:
 
 _DEFAULTS = PsoConfig()
 """The PSO defaults live in :class:`~crsaet.config.PsoConfig` only."""
+
+SWARM_WORK = 2 * _DEFAULTS.particles * _DEFAULTS.iterations
+"""Swarms x particles x iterations from which the swarms are split over the threads (two
+swarms of the default size: about 1 ms each, against tens of microseconds for a hand-off)."""
 
 
 def maximise(
@@ -128,9 +135,38 @@ def maximise(
     gbest = np.empty((n_uav, dim))
     gval = np.empty(n_uav)
     history = np.empty((iterations, n_uav))
-    fused = getattr(objective, "swarm_pass", None)
-    compiled = fused(n_uav, particles, dim) if fused is not None else None
-    if compiled is None:
+    parts = _swarm_passes(objective, n_uav, particles, iterations, dim)
+    if parts:
+        # The iterations in one compiled loop (crsaet.planning.swarm.iterate), back here
+        # only for an evaluation that needs numpy. The random numbers of every iteration
+        # are drawn at once: the same numbers as one draw per iteration.
+        r = rng.random((iterations - 1, 2, *shape))
+        finish = objective.finish  # type: ignore[attr-defined]
+
+        def swarms(a: int, b: int) -> None:
+            """The swarms of UAVs ``a:b``, on their slices of the arrays."""
+            rows, (args, out, states) = parts[(a, b)]
+            xs, pb, pv, gb, gv, hist = (
+                x[a:b],
+                pbest[a:b],
+                pval[a:b],
+                gbest[a:b],
+                gval[a:b],
+                history[:, a:b],
+            )
+            it = 0
+            while True:
+                it, hits = iterate(
+                    it, xs, v[a:b], r[:, :, a:b], pb, pv, gb, gv, hist, coefs, args, out, states
+                )
+                if hits == 0:
+                    break
+                select(_checked(finish(xs, rows, hits, out, states), xs), xs, pb, pv, gb, gv)
+                hist[it] = gv
+                it += 1
+
+        parallel.run(swarms, list(parts))
+    else:
         select(_values(objective, x), x, pbest, pval, gbest, gval)
         history[0] = gval
         for it in range(1, iterations):
@@ -138,23 +174,6 @@ def maximise(
             move(x, v, r, pbest, gbest, *coefs)
             select(_values(objective, x), x, pbest, pval, gbest, gval)
             history[it] = gval
-    else:
-        # The iterations in one compiled loop (crsaet.planning.swarm.iterate), back here
-        # only for an evaluation that needs numpy. The random numbers of every iteration
-        # are drawn at once: the same numbers as one draw per iteration.
-        args, out, states = compiled
-        r = rng.random((iterations - 1, 2, *shape))
-        it = 0
-        while True:
-            it, hits = iterate(
-                it, x, v, r, pbest, pval, gbest, gval, history, coefs, args, out, states
-            )
-            if hits == 0:
-                break
-            finish = objective.finish  # type: ignore[attr-defined]
-            select(_checked(finish(x, None, hits, out, states), x), x, pbest, pval, gbest, gval)
-            history[it] = gval
-            it += 1
     return PsoResult(
         best=gbest.copy(),
         value=gval.copy(),
@@ -162,6 +181,31 @@ def maximise(
         evaluations=n_uav * particles * iterations,
         history=history,
     )
+
+
+def _swarm_passes(
+    objective: Objective, n_uav: int, particles: int, iterations: int, dim: int
+) -> dict[tuple[int, int], tuple[NDArray[np.intp] | None, tuple[Any, F64, F64]]]:
+    """The objective's compiled passes (``swarm_pass``) by range of UAVs, {} without one.
+
+    The UAVs' swarms are independent, and a candidate's value does not depend on the other
+    candidates of its pass, so the swarms are split over the threads (:mod:`crsaet.parallel`,
+    from :data:`SWARM_WORK`) with the same values; a part whose pass the objective would
+    not compile keeps the fleet in one pass.
+    """
+    fused = getattr(objective, "swarm_pass", None)
+    if fused is None:
+        return {}
+    ranges = parallel.spans(n_uav, particles * iterations, SWARM_WORK)
+    if len(ranges) > 1:
+        split = {(a, b): np.arange(a, b) for a, b in ranges}
+        parts = {
+            r: (rows, fused(rows.size, particles, dim, rows=rows)) for r, rows in split.items()
+        }
+        if all(p is not None for _, p in parts.values()):
+            return parts  # type: ignore[return-value]
+    whole = fused(n_uav, particles, dim)
+    return {} if whole is None else {(0, n_uav): (None, whole)}
 
 
 def _values(objective: Objective, x: F64) -> F64:
