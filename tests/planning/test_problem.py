@@ -87,7 +87,7 @@ def test_result_terms_recompose_the_chosen_value(
     np.testing.assert_allclose(terms.turn[act], np.abs(res.horizon[act]).sum(axis=1))
     assert terms.assignment[3] != 0.0 and terms.assignment[0] == 0.0  # only UAV 3 has a goal
     assert terms.target[act].min() > 0.0
-    assert res.evaluations > 0 and set(res.timings) >= {"problem", "solve", "guard", "terms"}
+    assert res.evaluations > 0 and set(res.timings) >= {"problem", "solve", "guard"}
     assert min(res.timings.values()) >= 0.0
 
 

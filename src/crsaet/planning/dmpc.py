@@ -27,6 +27,8 @@ loiter circle.
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 from numpy.typing import NDArray
 
@@ -229,13 +231,11 @@ class DcRto(GuardedPlanner):
         self.last[:] = 0.0
         self.last[act] = best
         clock.lap("guard")
-        terms = objective.chosen(best)
-        clock.lap("terms")
         return PlanningResult(
             commands,
             horizon,
             value,
-            terms=terms,
+            terms_of=functools.partial(objective.chosen, best.copy()),
             evaluations=res.evaluations + extra,
             timings=clock.laps,
             unsafe=unsafe,

@@ -14,6 +14,8 @@ the area) are the same as DC-RTO's, and so is the separation guarantee
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 
 from crsaet.config import PlannerConfig, Scenario
@@ -101,13 +103,11 @@ class Greedy(GuardedPlanner):
             value[act] = vals[np.arange(u), pick]
             unsafe[act] = zone_flags
         clock.lap("guard")
-        terms = objective.chosen(commands[act][:, None])
-        clock.lap("terms")
         return PlanningResult(
             commands,
             commands[:, None].copy(),
             value,
-            terms=terms,
+            terms_of=functools.partial(objective.chosen, commands[act][:, None]),
             evaluations=int(vals.size),
             timings=clock.laps,
             unsafe=unsafe,

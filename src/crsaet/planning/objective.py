@@ -288,13 +288,12 @@ class PlanningObjective:
     """Eq. 18 of a :class:`~crsaet.planning.problem.PlanningProblem`, prepared once,
     evaluated on whole swarms.
 
-    Candidate rows belong to the problem's planning UAVs (``problem.uavs``, in that
-    order); only their rows of the maps are read, and only on their reachable windows.
-    """
+    Candidate rows belong to the problem's planning UAVs (``problem.uavs``, in order); only
+    their rows of the maps are read, on their reachable windows, and no map is kept."""
 
     def __init__(self, problem: PlanningProblem) -> None:
         pb = problem
-        self.problem = pb
+        self.uavs, self.n_fleet = pb.uavs, pb.n_fleet
         self.motion = pb.motion
         self.grid = pb.grid
         self.size = size = pb.size
@@ -588,7 +587,7 @@ class PlanningObjective:
         :attr:`~crsaet.planning.problem.PlanningResult.terms`).
         """
         t = self.terms(np.asarray(horizons, dtype=np.float64)[:, None, :])
-        rows, n = self.problem.uavs, self.problem.n_fleet
+        rows, n = self.uavs, self.n_fleet
 
         def scatter(v: F64) -> F64:
             out = np.full(n, np.nan)

@@ -21,8 +21,9 @@ importing each other; the sweep, which has no objective, returns a result too.
 from __future__ import annotations
 
 import time
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
+from functools import cached_property
 
 import numpy as np
 from numpy.typing import NDArray
@@ -184,11 +185,11 @@ class PlanningResult:
             P = 1 for planners without a horizon.
         value: ``(n_uav,)`` objective value of the chosen plan as the planner ranked it
             (NaN if not applicable).
-        terms: every term of the chosen plans, ``(n_uav,)`` each (None without an
-            objective, or when no UAV planned).
+        terms_of: computes :attr:`terms` when it is first read (diagnostics that no
+            mission reads: a step does not pay for them); None without an objective.
         evaluations: objective evaluations spent this step.
         timings: wall-clock time of the planner's phases [ms] (``problem``, ``solve``,
-            ``guard``, ``terms``); diagnostics only, never part of a mission's result.
+            ``guard``); diagnostics only, never part of a mission's result.
         unsafe: ``(n_uav,)`` bool: no candidate kept the UAV out of every no-fly zone's
             radius; the safest turn was taken.
         separation_unsafe: ``(n_uav,)`` bool: the separation guarantee found no plan proven
@@ -200,12 +201,18 @@ class PlanningResult:
     commands: F64
     horizon: F64
     value: F64
-    terms: ObjectiveTerms | None = None
+    terms_of: Callable[[], ObjectiveTerms] | None = field(default=None, repr=False)
     evaluations: int = 0
     timings: Mapping[str, float] = field(default_factory=dict)
     unsafe: NDArray[np.bool_] | None = None
     separation_unsafe: NDArray[np.bool_] | None = None
     gave_way: NDArray[np.bool_] | None = None
+
+    @cached_property
+    def terms(self) -> ObjectiveTerms | None:
+        """Every term of the chosen plans, ``(n_uav,)`` each (None without an objective, or
+        when no UAV planned); computed on first reading, from the step's objective."""
+        return None if self.terms_of is None else self.terms_of()
 
     @classmethod
     def from_commands(
