@@ -92,11 +92,13 @@ def sdd_root(tmp_path: Path) -> Path:
 
 @pytest.fixture(params=[1, 2, 3], ids=lambda n: f"{n}-threads")
 def threads(request: pytest.FixtureRequest, monkeypatch: pytest.MonkeyPatch) -> Iterator[int]:
-    """The kernels' batches split over 1, 2 or 3 threads, on maps of any size
-    (:mod:`crsaet.parallel`)."""
+    """The kernels' batches and DC-RTO's swarms split over 1, 2 or 3 threads, whatever
+    their size (:mod:`crsaet.parallel`)."""
     from crsaet import parallel
+    from crsaet.planning import pso
 
     monkeypatch.setattr(parallel, "MIN_CELLS", 0)
+    monkeypatch.setattr(pso, "SWARM_WORK", 0)
     parallel.set_threads(int(request.param))
     yield int(request.param)
     parallel.set_threads(None)

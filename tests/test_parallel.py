@@ -153,3 +153,40 @@ def test_a_forked_child_gets_threads_of_its_own() -> None:
         child.kill()
     assert not alive, "the forked child hung on its parent's threads"
     assert q.get(timeout=5) == [1, 2]
+
+
+def test_a_split_inside_a_part_runs_there_instead_of_waiting_for_itself() -> None:
+    parallel.set_threads(2)
+
+    def inner(a: int, b: int) -> str:
+        return threading.current_thread().name
+
+    def outer(a: int, b: int) -> list[str]:
+        return parallel.run(inner, [(0, 1), (1, 2)])
+
+    done: list[list[list[str]]] = []
+    t = threading.Thread(target=lambda: done.append(parallel.run(outer, [(0, 1), (1, 2)])))
+    t.start()
+    t.join(timeout=20)
+    assert not t.is_alive(), "a nested split waited for itself"
+    _, second = done[0]
+    assert len(set(second)) == 1  # the pool's part ran its inner ranges in its own thread
+
+
+def test_callers_in_several_threads_share_a_growing_pool() -> None:
+    errors: list[BaseException] = []
+
+    def caller(width: int) -> None:
+        try:
+            for _ in range(300):
+                parallel._pool = None if width == 2 else parallel._pool  # force regrowth
+                assert parallel.run(lambda a, b: b - a, [(0, 1)] * width) == [1] * width
+        except BaseException as exc:  # reported below
+            errors.append(exc)
+
+    threads_ = [threading.Thread(target=caller, args=(w,)) for w in (2, 3, 4, 2)]
+    for t in threads_:
+        t.start()
+    for t in threads_:
+        t.join(timeout=60)
+    assert not errors, errors

@@ -65,9 +65,9 @@ def _options(
         typer.Option(
             "--threads",
             min=1,
-            help=f"Threads per mission for the prediction of large maps (default: the "
-            f"usable cores, shared by a study's --jobs; also ${parallel.THREADS_ENV}); the "
-            "results are the same with any count",
+            help=f"Threads per mission, for the prediction of large maps and DC-RTO's "
+            f"swarms (default: the usable cores, shared by a study's --jobs; also "
+            f"${parallel.THREADS_ENV}); the results are the same with any count",
         ),
     ] = None,
 ) -> None:

@@ -23,6 +23,7 @@ from __future__ import annotations
 import itertools
 import os
 import signal
+import threading
 from collections.abc import Callable, Sequence
 from concurrent.futures import Future, ProcessPoolExecutor, ThreadPoolExecutor
 from typing import Any, TypeVar
@@ -41,6 +42,8 @@ MIN_CELLS = 1 << 20
 
 _threads: int | None = None  # set_threads(); None: $CRSAET_THREADS, else the usable cores
 _pool: tuple[ThreadPoolExecutor, int] | None = None  # the threads of run(), and how many
+_pool_lock = threading.Lock()
+_here = threading.local()  # .pooled: this thread is one of the pool's
 
 
 def ignore_interrupts() -> None:
@@ -155,9 +158,10 @@ def run(fn: Callable[[int, int], T], ranges: Sequence[tuple[int, int]]) -> list[
     """``[fn(start, stop) for start, stop in ranges]``, the ranges after the first on threads.
 
     Every call has finished when this returns or raises (the first error is raised), so no
-    thread still writes to the caller's arrays.
+    thread still writes to the caller's arrays. Called from one of these threads, it runs
+    the ranges there, one after the other (a nested split would wait for itself).
     """
-    if len(ranges) <= 1:
+    if len(ranges) <= 1 or getattr(_here, "pooled", False):
         return [fn(*r) for r in ranges]
     pool = _executor(len(ranges) - 1)
     futures: list[Future[T]] = [pool.submit(fn, *r) for r in ranges[1:]]
@@ -192,19 +196,25 @@ def each_map(
 
 
 def _executor(workers: int) -> ThreadPoolExecutor:
+    """A pool of at least ``workers`` threads. A smaller one is replaced, not shut down: a
+    caller that took it still submits to it, and its threads end once it is dropped."""
     global _pool
-    if _pool is None or _pool[1] < workers:
-        old = _pool
-        _pool = (ThreadPoolExecutor(workers, thread_name_prefix="crsaet"), workers)
-        if old is not None:
-            old[0].shutdown(wait=False)  # what it was given still runs
-    return _pool[0]
+    with _pool_lock:
+        if _pool is None or _pool[1] < workers:
+            pool = ThreadPoolExecutor(workers, "crsaet", initializer=_mark_pooled)
+            _pool = (pool, workers)
+        return _pool[0]
+
+
+def _mark_pooled() -> None:
+    _here.pooled = True
 
 
 def _forget_pool() -> None:
-    """After a fork: the parent's threads do not exist in the child."""
-    global _pool
+    """After a fork: the parent's threads (and any lock they held) do not exist in the child."""
+    global _pool, _pool_lock
     _pool = None
+    _pool_lock = threading.Lock()
 
 
 if hasattr(os, "register_at_fork"):

@@ -6,12 +6,14 @@ tolerance): the planners' choices, and so every mission result, depend on them.
 
 from __future__ import annotations
 
+import sys
 from collections.abc import Callable
 from typing import Any
 
 import numpy as np
 import pytest
 
+from crsaet import parallel
 from crsaet.config import PlannerConfig, Scenario
 from crsaet.config.method import PlannerWeights
 from crsaet.planning import kernel as K
@@ -304,3 +306,53 @@ def test_the_swarm_loop_refuses_swarms_of_another_shape(
             obj, n_uav=n_uav, dim=dim, bound=model.max_turn, rng=np.random.default_rng(0),
             particles=5, iterations=3,
         )  # fmt: skip
+
+
+@needs_kernel
+def test_parts_that_fall_back_to_the_reference_at_once_keep_their_values(
+    model: StepModel,
+    make_scenario: Callable[..., Scenario],
+    make_context: Callable[..., PlanningContext],
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """Sixteen UAVs just outside the grid's edge, over a one-step horizon: every
+    candidate's footprint meets one window row, so every compiled pass leaves its values to
+    the numpy reference, and the parts of a split fleet sum their footprints at the same
+    time (the switch interval made short so their threads interleave often)."""
+    uavs = [(300.0 + 337.5 * i, -786.0, 0.0) for i in range(16)]
+    sc = make_scenario([(x, 1000.0, h) for x, _, h in uavs])
+    rng = np.random.default_rng(0)
+    n, m = len(uavs), sc.grid.n_cells
+    prob, unc = rng.uniform(0.0, 1.0, (n, m)), rng.uniform(0.0, 1.0, (n, m))
+    ctx = make_context(sc, np.array(uavs), prob, unc, None, np.zeros((n, n), bool))
+    obj = PlanningObjective(DcRto(PlannerConfig(horizon=1), sc, model).problem(ctx, np.arange(n)))
+    hits: list[int] = []
+    finish = obj.finish
+
+    def counted(*args: Any) -> Any:
+        hits.append(args[2])
+        return finish(*args)
+
+    monkeypatch.setattr(obj, "finish", counted)
+    switch = sys.getswitchinterval()
+    sys.setswitchinterval(1e-5)
+
+    def solve(threads: int) -> tuple[np.ndarray, np.ndarray]:
+        parallel.set_threads(threads)
+        try:
+            r = maximise(
+                obj, n_uav=n, dim=1, bound=model.max_turn, rng=np.random.default_rng(11),
+                particles=20, iterations=20,
+            )  # fmt: skip
+        finally:
+            parallel.set_threads(None)
+        return r.best, r.value
+
+    try:
+        best, value = solve(1)
+        assert set(hits) == {-1}  # every pass fell back
+        for _ in range(15):
+            b, v = solve(2)
+            assert np.array_equal(b, best) and np.array_equal(v, value)
+    finally:
+        sys.setswitchinterval(switch)

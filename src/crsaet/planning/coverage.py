@@ -12,6 +12,7 @@ definition the tests hold the window to.
 from __future__ import annotations
 
 import math
+import threading
 from dataclasses import dataclass
 
 import numpy as np
@@ -137,7 +138,7 @@ class CoverageWindow:
         self._scan = np.arange(hr, dtype=np.int64)[:, None]
         self._cache: dict[bytes, tuple[F64, F64, NDArray[np.int64]]] = {}
         self._shifts = np.arange(_WORD, dtype=np.int64)
-        self._buffers: dict[tuple[int, int], dict[str, F64]] = {}
+        self._buffers: dict[tuple[int, int, int], dict[str, F64]] = {}
 
     @classmethod
     def on_maps(
@@ -148,7 +149,9 @@ class CoverageWindow:
         return cls(window, window.cut(weights), radius)
 
     def _workspace(self, p: int, n: int) -> dict[str, F64]:
-        ws = self._buffers.get((p, n))
+        # one workspace per thread: the swarms of a fleet's parts may be summed at once
+        key = (p, n, threading.get_ident())
+        ws = self._buffers.get(key)
         if ws is None:
             size = self.height * p * n
             ws = {
@@ -158,7 +161,7 @@ class CoverageWindow:
                 "shift": np.empty(2 * p * n),
                 "coef": np.empty((p, 3, n)),
             }
-            self._buffers[(p, n)] = ws
+            self._buffers[key] = ws
         return ws
 
     @property
