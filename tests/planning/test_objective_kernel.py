@@ -223,6 +223,19 @@ def test_one_candidate_alongside_a_neighbour_over_a_long_horizon(
     assert obj.terms(dpsi, rows=rows).collision[0, 0] > 0.0
 
 
+def _count_finishes(obj: PlanningObjective, monkeypatch: pytest.MonkeyPatch) -> list[int]:
+    """The ``hits`` of every pass the swarm loop hands back to ``obj.finish``, as they come."""
+    hits: list[int] = []
+    finish = obj.finish
+
+    def counted(*args: Any) -> Any:
+        hits.append(args[2])
+        return finish(*args)
+
+    monkeypatch.setattr(obj, "finish", counted)
+    return hits
+
+
 def _apart(
     model: StepModel,
     make_scenario: Callable[..., Scenario],
@@ -254,14 +267,7 @@ def test_the_compiled_swarm_loop_equals_the_python_loop(
         obj, _ = _objective(model, make_scenario, make_context, horizon=3, seed=0)
     else:  # none: every iteration stays in the compiled loop
         obj = _apart(model, make_scenario, make_context)
-    finished: list[int] = []
-    finish = obj.finish
-
-    def counted(*args: Any) -> Any:
-        finished.append(args[2])
-        return finish(*args)
-
-    monkeypatch.setattr(obj, "finish", counted)
+    finished = _count_finishes(obj, monkeypatch)
     monkeypatch.setattr(obj, "reference", _no_reference)
     runs, calls = [], []
     for fn in (obj, lambda x: obj(x)):  # the objective itself, and a plain callable
@@ -326,14 +332,7 @@ def test_parts_that_fall_back_to_the_reference_at_once_keep_their_values(
     prob, unc = rng.uniform(0.0, 1.0, (n, m)), rng.uniform(0.0, 1.0, (n, m))
     ctx = make_context(sc, np.array(uavs), prob, unc, None, np.zeros((n, n), bool))
     obj = PlanningObjective(DcRto(PlannerConfig(horizon=1), sc, model).problem(ctx, np.arange(n)))
-    hits: list[int] = []
-    finish = obj.finish
-
-    def counted(*args: Any) -> Any:
-        hits.append(args[2])
-        return finish(*args)
-
-    monkeypatch.setattr(obj, "finish", counted)
+    hits = _count_finishes(obj, monkeypatch)
     switch = sys.getswitchinterval()
     sys.setswitchinterval(1e-5)
 
