@@ -47,6 +47,7 @@ def _result(steps: int, found: bool) -> dict[str, object]:
         "steps_to_all": steps if found else None,
         "steps": steps,
         "detection_steps": detections,
+        "unread_detections": steps % 4,
     }
 
 
@@ -84,6 +85,7 @@ def test_leaderboard_pairs_runs_by_scenario_and_seed(tmp_path: Path) -> None:
     assert overall.steps_over_causal == pytest.approx(ratio_c)
     # the end game: second-to-last detection to the last, over the runs that found all
     assert overall.last_target == pytest.approx((25 + 35 + 50) / 3)
+    assert overall.unread == pytest.approx(np.mean([50 % 4, 70 % 4, 300 % 4, 99 % 4]))
     default = rows[("cluttered", DEFAULT_METHOD)]
     assert default.diff_vs_default is None and default.runs == 3 and default.success == 1.0
     with ResultStore(tmp_path / "r.sqlite") as store:  # paired against another method
@@ -97,6 +99,7 @@ def test_leaderboard_pairs_runs_by_scenario_and_seed(tmp_path: Path) -> None:
     assert "### cluttered" in text and studies[0].scenario.name not in text
     tails = [last_target_steps(scenario_bound(s.scenario).target_steps) for s in studies]
     assert f"its last target {np.mean(tails):.1f}," in text and "| last target |" in text
+    assert "| unread |" in text
 
 
 def test_every_study_table_shows_the_computed_bound(tmp_path: Path) -> None:

@@ -240,3 +240,21 @@ def test_a_mission_split_over_threads_gives_the_same_maps_and_result(
     assert a == b
     assert np.array_equal(pa.view(np.uint64), pb.view(np.uint64))
     assert np.array_equal(ua.view(np.uint64), ub.view(np.uint64))
+
+
+def test_unread_detections_count_the_targets_found_in_cells_no_uav_read() -> None:
+    """A map held high at a target's cell "detects" it without a reading (SPEC §8's rule);
+    the metric counts such detections, against the step's own observations."""
+    sc = resolve("scenario1")
+    m = Mission(sc, get_method("sweep"), 0, record=False)
+    m.begin()
+    m.start_step()
+    m.beliefs.prob[0, :] = 0.95  # UAV 0 believes every cell is confirmed
+    out = m.advance(np.zeros(sc.n_uavs))
+    read = np.concatenate([o.cells for o in out.observations])
+    cells = m.grid.cell_at(m.world.targets.position)
+    found = np.flatnonzero(out.newly_detected)
+    expected = int(np.sum(~np.isin(cells[found], read)))
+    assert found.size == int(m.world.targets.active.sum())  # every active target at once
+    assert expected >= 1  # some target is far from every footprint at step 0
+    assert m.result().unread_detections == expected

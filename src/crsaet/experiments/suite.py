@@ -106,6 +106,9 @@ class BoardRow:
     """The same, divided by the causal reference (late targets known when they appear)."""
     last_target: float
     """Mean over the runs that found every target of :func:`last_target_steps`."""
+    unread: float
+    """Mean over runs of the detections credited while no UAV read the target's cell
+    (``unread_detections``; NaN when no run stored it)."""
     diff_vs_default: float | None
     diff_ci95_low: float | None
     diff_ci95_high: float | None
@@ -136,10 +139,11 @@ def leaderboard(
     both it and ``baseline`` (the default method unless given) have finished, of its
     censored steps minus the baseline's, with the 95 % t-interval.
     """
-    # (group, method) -> (scenario, seed) -> (censored, found, ratio, causal ratio, last target)
-    runs: dict[tuple[str, str], dict[tuple[str, int], tuple[float, bool, float, float, float]]] = (
-        defaultdict(dict)
-    )
+    # (group, method) -> (scenario, seed) ->
+    #     (censored, found, ratio, causal ratio, last target, unread detections)
+    runs: dict[
+        tuple[str, str], dict[tuple[str, int], tuple[float, bool, float, float, float, float]]
+    ] = defaultdict(dict)
     methods: list[str] = []
     for study in studies:
         stored = current_runs(study, store)
@@ -158,7 +162,8 @@ def leaderboard(
                 ratio_c = c / causal if causal else float("nan")
                 found = bool(res["found_all"])
                 tail = last_target_steps(res.get("detection_steps", [])) if found else np.nan
-                item = (c, found, ratio, ratio_c, tail)
+                unread = float(res.get("unread_detections", np.nan))  # older runs lack it
+                item = (c, found, ratio, ratio_c, tail, unread)
                 for group in (family_of(study), "overall"):
                     runs[(group, label)][(study.name, seed)] = item
     groups = [*dict.fromkeys(family_of(s) for s in studies), "overall"]
@@ -185,6 +190,7 @@ def leaderboard(
                     steps_over_bound=float(np.nanmean([v[2] for v in data.values()])),
                     steps_over_causal=float(np.nanmean([v[3] for v in data.values()])),
                     last_target=_nanmean([v[4] for v in data.values()]),
+                    unread=_nanmean([v[5] for v in data.values()]),
                     diff_vs_default=None if d is None else d[0],
                     diff_ci95_low=None if d is None else d[2],
                     diff_ci95_high=None if d is None else d[3],
@@ -234,7 +240,9 @@ def leaderboard_markdown(
         f"reference (`crsaet bound`), steps / causal the same against the causal reference "
         f"(a late target known only when it appears); last target is the mean, over the runs "
         f"that found every target, of the steps from the second-to-last detection to the "
-        f"last (the reference's: from its second-to-last confirmation to its last); the "
+        f"last (the reference's: from its second-to-last confirmation to its last); unread is "
+        f"the mean per run of the detections credited while no UAV read the target's cell "
+        f"(SPEC §8 credits a map's p >= delta_p, read or not); the "
         f"paired difference is to "
         f"{baseline}{' (the default method)' if baseline == DEFAULT_METHOD else ''} over the "
         "same (scenario, seed) pairs, with its 95 % t-interval.\n"
@@ -245,8 +253,8 @@ def leaderboard_markdown(
             f"### {group} (mean reference bound {np.mean(b):.1f} steps, its last target "
             f"{_f(_nanmean(tails.get(group, [])))}, over {len(b)} scenarios)\n\n"
             "| method | runs | success | censored mean [95% CI] | steps / bound | "
-            f"steps / causal | last target | vs {baseline} [95% CI] |\n"
-            "|---|---|---|---|---|---|---|---|\n"
+            f"steps / causal | last target | unread | vs {baseline} [95% CI] |\n"
+            "|---|---|---|---|---|---|---|---|---|\n"
         )
         lines = []
         for r in (r for r in rows if r.group == group):
@@ -259,7 +267,7 @@ def leaderboard_markdown(
             lines.append(
                 f"| {r.method} | {r.runs} | {100 * r.success:.0f}% | {r.censored_mean:.1f} "
                 f"[{_f(r.ci95_low)}, {_f(r.ci95_high)}] | {r.steps_over_bound:.2f} | "
-                f"{r.steps_over_causal:.2f} | {_f(r.last_target)} | {diff} |"
+                f"{r.steps_over_causal:.2f} | {_f(r.last_target)} | {_f(r.unread, 2)} | {diff} |"
             )
         parts.append(head + "\n".join(lines) + "\n")
     return "\n".join(parts)

@@ -18,7 +18,7 @@ target motion, sensing, intelligence noise, communication and planning.
 from __future__ import annotations
 
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from functools import partial
 
@@ -388,6 +388,8 @@ class Mission:
         )
 
         newly = self._detection_check()
+        if newly.any():
+            acc.unread_detections += unread_count(self.grid.cell_at(w.targets.position[newly]), obs)
         for j in np.flatnonzero(newly):
             self.detection_steps[j] = k + 1
         w.mark_detected(newly)
@@ -461,6 +463,7 @@ class Mission:
             separation_violations=acc.separation_violations,
             separation_unsafe_steps=acc.separation_unsafe,
             separation_interventions=acc.gave_way,
+            unread_detections=acc.unread_detections,
         )
 
     # ------------------------------------------------------------------ loop
@@ -505,6 +508,20 @@ class Mission:
         prob = self.beliefs.prob[np.ix_(np.flatnonzero(w.uav_active), cells)]
         newly = candidates & np.any(prob >= sc.uav.confirm_threshold, axis=0)
         return newly
+
+
+def unread_count(cells: NDArray[np.intp], observations: Sequence[Observation]) -> int:
+    """How many of the detected targets' ``cells`` no observation of the step read.
+
+    Example:
+        >>> obs = [Observation(0, 5, np.array([3, 4]), np.array([True, False]))]
+        >>> unread_count(np.array([4, 7]), obs)
+        1
+    """
+    if not observations:
+        return int(cells.size)
+    read = np.concatenate([o.cells for o in observations])
+    return int(np.count_nonzero(~np.isin(cells, read)))
 
 
 def run_mission(

@@ -20,6 +20,9 @@ Definitions:
 - ``unsafe_steps``: (UAV, step) pairs where the planner found no safe candidate.
 - ``path_length_m``: distance flown by each UAV while active.
 - ``assignment_conflicts``: summed over steps; see ``crsaet.allocation.conflicts``.
+- ``unread_detections``: detections credited at a step at which no active UAV read the
+  target's cell (SPEC §8 counts a map holding p >= delta_p in that cell, read or not: a cell
+  raised by prediction or left high by false alarms "detects" a target that walks into it).
 """
 
 from __future__ import annotations
@@ -121,6 +124,8 @@ class MissionResult:
     separation_violations: int = 0
     separation_unsafe_steps: int = 0
     separation_interventions: int = 0
+    unread_detections: int = 0
+    """Detections credited while no active UAV read the target's cell at that step."""
 
     TIMING_FIELDS = ("step_time_ms",)
 
@@ -155,6 +160,7 @@ class MetricsAccumulator:
         separation_unsafe, gave_way: (UAV, step) pairs where the separation guarantee found
             no safe command, and where a UAV gave way to a higher-priority one.
         path_length: ``(n_uav,)`` distance flown by each UAV while active [m].
+        unread_detections: detections of a target whose cell no UAV read at that step.
     """
 
     path_length: NDArray[np.float64]
@@ -169,6 +175,7 @@ class MetricsAccumulator:
     separation_violations: int = 0
     separation_unsafe: int = 0
     gave_way: int = 0
+    unread_detections: int = 0
 
     @classmethod
     def start(cls, n_uavs: int) -> MetricsAccumulator:
