@@ -258,3 +258,37 @@ def test_unread_detections_count_the_targets_found_in_cells_no_uav_read() -> Non
     assert found.size == int(m.world.targets.active.sum())  # every active target at once
     assert expected >= 1  # some target is far from every footprint at step 0
     assert m.result().unread_detections == expected
+
+
+def test_confirm_by_reading_credits_only_a_uav_that_read_the_cell() -> None:
+    """With ``uav.confirm_by_reading`` the same phantom map detects only the targets whose
+    cell UAV 0 read at that step (its own reading or a received one)."""
+    base = resolve("scenario1")
+    sc = base.model_copy(update={"uav": base.uav.model_copy(update={"confirm_by_reading": True})})
+    assert base.config_hash() != sc.config_hash()
+    m = Mission(sc, get_method("sweep"), 0, record=False)
+    m.begin()
+    m.start_step()
+    m.beliefs.prob[0, :] = 0.95
+    received: list[object] = []
+    deliver = m.exchange.deliver
+
+    def spy(*args: object, **kwargs: object) -> object:
+        out = deliver(*args, **kwargs)  # type: ignore[arg-type]
+        received.append(out)
+        return out
+
+    m.exchange.deliver = spy  # type: ignore[method-assign]
+    out = m.advance(np.zeros(sc.n_uavs))
+    read0 = np.concatenate([o.cells for o in received[0][0]] or [np.empty(0, np.int64)])  # type: ignore[index]
+    cells = m.grid.cell_at(m.world.targets.position)
+    active = np.flatnonzero(m.world.targets.active)
+    assert np.array_equal(np.flatnonzero(out.newly_detected), active[np.isin(cells[active], read0)])
+    assert m.result().unread_detections == 0
+
+
+def test_confirm_by_reading_off_keeps_the_scenario_hash() -> None:
+    """Stored results stay current: the hash scenario1 had before the option existed."""
+    sc = resolve("scenario1")
+    same = sc.model_copy(update={"uav": sc.uav.model_copy(update={"confirm_by_reading": False})})
+    assert same.config_hash() == sc.config_hash() == "f1c5aeaad97d5540"

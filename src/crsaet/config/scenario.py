@@ -62,6 +62,12 @@ class FleetConfig(Frozen):
     """eta of Eq. 9."""
     confirm_threshold: Probability = 0.9
     """delta_p: a cell with p >= delta_p is a confirmed target."""
+    confirm_by_reading: bool = False
+    """Credit a detection only to a UAV that read the target's cell at that step (its own
+    reading or one it received) and whose map then holds p >= delta_p there. False: SPEC §8
+    as written, any active UAV's map holding p >= delta_p in the cell, read or not, so a
+    cell left high by false alarms or raised by prediction "detects" a target that walks
+    into it (docs/model.md, "Detection")."""
 
     @model_validator(mode="after")
     def _check(self) -> Self:
@@ -388,11 +394,14 @@ class Scenario(Frozen):
 
         Name, description and the geo-reference are excluded: none of them changes what a
         mission does, so stored results stay current when a scenario is placed on a map. An
-        unset ``target_model.replay`` is left out too (hashes from before the option hold).
+        unset ``target_model.replay`` and an unset ``uav.confirm_by_reading`` are left out too
+        (hashes from before the options hold).
         """
         data = self.model_dump(mode="json", exclude={"name", "description", "geo"})
         if data["target_model"].get("replay") is None:
             # scenarios without replayed targets keep the hash they had before the option
             data["target_model"].pop("replay", None)
+        if not data["uav"].get("confirm_by_reading"):
+            data["uav"].pop("confirm_by_reading", None)  # the same for the detection rule
         blob = json.dumps(data, sort_keys=True).encode()
         return hashlib.sha256(blob).hexdigest()[:16]

@@ -387,7 +387,7 @@ class Mission:
             fleet.uncertainty_decay,
         )
 
-        newly = self._detection_check()
+        newly = self._detection_check(received if fleet.confirm_by_reading else None)
         if newly.any():
             acc.unread_detections += unread_count(self.grid.cell_at(w.targets.position[newly]), obs)
         for j in np.flatnonzero(newly):
@@ -488,8 +488,29 @@ class Mission:
                 )
         return self.result()
 
-    def _detection_check(self) -> NDArray[np.bool_]:
-        """Targets newly detected: some active UAV's map holds p >= delta_p in their cell."""
+    def _detection_check(
+        self, received: Sequence[Sequence[Observation]] | None = None
+    ) -> NDArray[np.bool_]:
+        """Targets newly detected: some active UAV's map holds p >= delta_p in their cell;
+        with ``received`` (``uav.confirm_by_reading``), a UAV that read the cell this step."""
+        newly = self._map_confirmed()
+        if received is None or not newly.any():
+            return newly
+        w = self.world
+        cells = self.grid.cell_at(w.targets.position)
+        threshold = self.scenario.uav.confirm_threshold
+        for j in np.flatnonzero(newly).tolist():
+            c = int(cells[j])
+            newly[j] = any(
+                self.beliefs.prob[i, c] >= threshold
+                and any(bool(np.any(o.cells == c)) for o in received[i])
+                for i in np.flatnonzero(w.uav_active).tolist()
+            )
+        return newly
+
+    def _map_confirmed(self) -> NDArray[np.bool_]:
+        """Targets newly detected by SPEC §8's rule: some active UAV's map holds p >= delta_p
+        in their cell."""
         w, sc = self.world, self.scenario
         candidates = w.targets.active & ~w.detected
         newly = np.zeros(sc.n_targets, dtype=bool)
