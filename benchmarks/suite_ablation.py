@@ -19,7 +19,8 @@ Variants (the predictors below are registered here, for this script only):
   (a detection needs a reading of the target's cell at that step).
 
 Run: ``python benchmarks/suite_ablation.py [--variants a,b,...] [--seeds 1000,1001]``;
-``--weights`` prints the learned head's weights on uniform ground instead.
+``--weights`` prints the learned head's weights on uniform ground instead. A second table
+gives, per variant and family, the unread detections per run and their share.
 """
 
 from __future__ import annotations
@@ -164,6 +165,28 @@ def report(rows: list[dict[str, Any]], variants: list[str]) -> None:
         )
 
 
+def unread_table(rows: list[dict[str, Any]], variants: list[str]) -> None:
+    """Per variant and family: unread detections per run, their share of the detections of
+    the runs that found every target (one per target), and the share of runs with one."""
+    targets = {(f, g): generate(f, g).n_targets for f in FAMILIES if f != "scale" for g in range(5)}
+    print("\n| variant | family | runs | unread per run | of all detections | runs with one |")
+    print("|---|---|---|---|---|---|")
+    for v in variants:
+        mine = [r for r in rows if r["variant"] == v]
+        for fam in [*(f for f in FAMILIES if f != "scale"), "overall"]:
+            sel = [r for r in mine if fam in ("overall", r["family"])]
+            if not sel:
+                continue
+            done = [r for r in sel if r["found"]]  # their detections: one per target
+            found = sum(targets[(r["family"], r["gen_seed"])] for r in done)
+            share = 100 * sum(r["unread"] for r in done) / found if found else float("nan")
+            print(
+                f"| {v} | {fam} | {len(sel)} | {np.mean([r['unread'] for r in sel]):.2f} | "
+                f"{share:.1f} % | "
+                f"{100 * np.mean([r['unread'] > 0 for r in sel]):.0f} % |"
+            )
+
+
 def weights_table() -> None:
     """The head's softmax weights for a cell in uniform ground (every neighbour alike)."""
     w = LearnedWeights.load()
@@ -225,6 +248,7 @@ def main() -> None:
             fh.flush()
             rows.append(r)
     report(rows, needed)
+    unread_table(rows, [v for v in needed if not v.startswith("read:")])
 
 
 if __name__ == "__main__":
