@@ -5,7 +5,8 @@ at tuning run seeds (1000 and 1001 unless ``--seeds``), two processes, and print
 variant the censored mean, the paired difference to ``crs-aet+`` with its 95 % t-interval,
 the difference per family, and the mean number of detections per run credited while no UAV
 read the target's cell (``unread_detections``). Results are kept in ``--out`` (JSON lines),
-so a rerun only adds what is missing.
+so a rerun only adds what is missing; the file is not keyed by the code's version, so start a
+new one after changing the code.
 
 Variants (the predictors below are registered here, for this script only):
 
@@ -16,7 +17,7 @@ Variants (the predictors below are registered here, for this script only):
   (then peak-hold): swept ground refilled from every side at one cell a step;
 * ``gamma0.3``: DG-Prediction with gamma = 0.3 instead of 0.1;
 * ``read:<variant>``: the same method on scenarios with ``uav.confirm_by_reading = true``
-  (a detection needs a reading of the target's cell at that step).
+  (a detection needs a positive reading of the target's cell taken at that step).
 
 Run: ``python benchmarks/suite_ablation.py [--variants a,b,...] [--seeds 1000,1001]``;
 ``--weights`` prints the learned head's weights on uniform ground instead. A second table

@@ -100,6 +100,9 @@ def test_leaderboard_pairs_runs_by_scenario_and_seed(tmp_path: Path) -> None:
     tails = [last_target_steps(scenario_bound(s.scenario).target_steps) for s in studies]
     assert f"its last target {np.mean(tails):.1f}," in text and "| last target |" in text
     assert "| unread |" in text
+    overall_part = text.split("### overall", 1)[1]
+    sweep_line = next(x for x in overall_part.splitlines() if x.startswith("| sweep |"))
+    assert f"| {np.mean([50 % 4, 70 % 4, 300 % 4, 99 % 4]):.2f} |" in sweep_line
 
 
 def test_every_study_table_shows_the_computed_bound(tmp_path: Path) -> None:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
 import pytest
@@ -13,6 +14,7 @@ from crsaet.geometry.angles import wrap
 from crsaet.scenarios import resolve
 from crsaet.sim.engine import Mission, rng_streams
 from crsaet.sim.methods import get_method, preset_names
+from crsaet.world.sensor import Observation
 
 FAST = {"planner": {"pso": {"particles": 8, "iterations": 6}}}
 
@@ -242,49 +244,130 @@ def test_a_mission_split_over_threads_gives_the_same_maps_and_result(
     assert np.array_equal(ua.view(np.uint64), ub.view(np.uint64))
 
 
-def test_unread_detections_count_the_targets_found_in_cells_no_uav_read() -> None:
-    """A map held high at a target's cell "detects" it without a reading (SPEC §8's rule);
-    the metric counts such detections, against the step's own observations."""
-    sc = resolve("scenario1")
-    m = Mission(sc, get_method("sweep"), 0, record=False)
+def _phantom_step(
+    confirm_by_reading: bool,
+    latency: int = 0,
+    detection_prob: float = 0.999,
+    maps: Any = None,
+    seed: int = 0,
+) -> tuple[Mission, Any, list[list[Observation]]]:
+    """Scenario 1 with target 0 parked under UAV 0 and a near-perfect sensor (p_d 0.999), UAV
+    0's map set to 0.99 everywhere, one step flown; returns the mission, the step's outcome and
+    what each UAV received. Every active target is then above delta_p in UAV 0's map (a miss
+    leaves 0.96), but only target 0's cell is surely read. ``maps(mission)`` may set the maps
+    instead."""
+    base = resolve("scenario1")
+    targets = list(base.targets)
+    targets[0] = targets[0].model_copy(update={"position": base.uavs[0].position, "speed": 0.0})
+    uav = base.uav.model_copy(
+        update={"confirm_by_reading": confirm_by_reading, "detection_prob": detection_prob}
+    )
+    comms = base.comms.model_copy(update={"latency": latency})
+    sc = base.model_copy(update={"targets": targets, "uav": uav, "comms": comms})
+    m = Mission(sc, get_method("sweep"), seed, record=False)
     m.begin()
     m.start_step()
-    m.beliefs.prob[0, :] = 0.95  # UAV 0 believes every cell is confirmed
-    out = m.advance(np.zeros(sc.n_uavs))
+    m.beliefs.prob[0, :] = 0.99
+    if maps is not None:
+        maps(m)
+    received: list[list[Observation]] = []
+    deliver = m.exchange.deliver
+
+    def spy(*args: Any, **kwargs: Any) -> list[list[Observation]]:
+        out = deliver(*args, **kwargs)
+        received.extend(out)
+        return out
+
+    m.exchange.deliver = spy  # type: ignore[method-assign]
+    return m, m.advance(np.zeros(sc.n_uavs)), received
+
+
+def test_unread_detections_count_the_targets_found_in_cells_no_uav_read() -> None:
+    """SPEC §8's rule detects every target in UAV 0's phantom map; the metric counts those
+    whose cell no observation of the step read (target 0's was read)."""
+    m, out, _ = _phantom_step(confirm_by_reading=False)
     read = np.concatenate([o.cells for o in out.observations])
     cells = m.grid.cell_at(m.world.targets.position)
     found = np.flatnonzero(out.newly_detected)
+    assert np.array_equal(found, np.flatnonzero(m.world.targets.active))
+    assert np.isin(cells[0], read) and 0 in found
     expected = int(np.sum(~np.isin(cells[found], read)))
-    assert found.size == int(m.world.targets.active.sum())  # every active target at once
-    assert expected >= 1  # some target is far from every footprint at step 0
+    assert 1 <= expected < found.size
     assert m.result().unread_detections == expected
 
 
 def test_confirm_by_reading_credits_only_a_uav_that_read_the_cell() -> None:
-    """With ``uav.confirm_by_reading`` the same phantom map detects only the targets whose
-    cell UAV 0 read at that step (its own reading or a received one)."""
-    base = resolve("scenario1")
-    sc = base.model_copy(update={"uav": base.uav.model_copy(update={"confirm_by_reading": True})})
-    assert base.config_hash() != sc.config_hash()
-    m = Mission(sc, get_method("sweep"), 0, record=False)
-    m.begin()
-    m.start_step()
-    m.beliefs.prob[0, :] = 0.95
-    received: list[object] = []
-    deliver = m.exchange.deliver
-
-    def spy(*args: object, **kwargs: object) -> object:
-        out = deliver(*args, **kwargs)  # type: ignore[arg-type]
-        received.append(out)
-        return out
-
-    m.exchange.deliver = spy  # type: ignore[method-assign]
-    out = m.advance(np.zeros(sc.n_uavs))
-    read0 = np.concatenate([o.cells for o in received[0][0]] or [np.empty(0, np.int64)])  # type: ignore[index]
+    """The same step with ``uav.confirm_by_reading``: a target is detected when some UAV whose
+    map holds p >= delta_p in its cell applied a positive reading of that cell of this step."""
+    m, out, received = _phantom_step(confirm_by_reading=True)
     cells = m.grid.cell_at(m.world.targets.position)
-    active = np.flatnonzero(m.world.targets.active)
-    assert np.array_equal(np.flatnonzero(out.newly_detected), active[np.isin(cells[active], read0)])
+    threshold = m.scenario.uav.confirm_threshold
+    expected = [
+        j
+        for j in np.flatnonzero(m.world.targets.active)
+        if any(
+            m.beliefs.prob[i, cells[j]] >= threshold
+            and any(o.step == 0 and o.readings[o.cells == cells[j]].any() for o in received[i])
+            for i in np.flatnonzero(m.world.uav_active)
+        )
+    ]
+    assert 0 in expected and len(expected) < int(m.world.targets.active.sum())
+    assert np.flatnonzero(out.newly_detected).tolist() == expected
     assert m.result().unread_detections == 0
+
+
+def test_confirm_by_reading_needs_a_positive_reading() -> None:
+    """A miss in a cell held at 0.99 leaves 0.96 >= delta_p: no confirmation on it."""
+    m, out, received = _phantom_step(confirm_by_reading=True, detection_prob=0.25, seed=1)
+    c0 = int(m.grid.cell_at(m.world.targets.position[:1])[0])
+    mine = [o.readings[o.cells == c0] for o in received[0] if o.step == 0]
+    assert np.concatenate(mine).size and not np.concatenate(mine).any()  # read, a miss
+    assert m.beliefs.prob[0, c0] >= m.scenario.uav.confirm_threshold
+    assert not out.newly_detected[0]
+
+
+def test_confirm_by_reading_needs_the_reader_to_hold_the_cell() -> None:
+    """UAV 0 reads target 0's cell (a hit) but holds it low; a far UAV holds it high but did
+    not read it: no detection, though SPEC §8's rule alone would give one."""
+    far: list[int] = []
+
+    def maps(m: Mission) -> None:
+        xy = m.world.uav_poses[:, :2]
+        k = int(np.argmax(np.hypot(*(xy - xy[0]).T)))
+        c0 = int(m.grid.cell_at(m.world.targets.position[:1])[0])
+        m.beliefs.prob[:, c0] = 0.01
+        m.beliefs.prob[k, c0] = 0.99
+        far.append(k)
+
+    m, out, received = _phantom_step(confirm_by_reading=True, maps=maps)
+    c0 = int(m.grid.cell_at(m.world.targets.position[:1])[0])
+    assert any(o.readings[o.cells == c0].any() for o in received[0])  # UAV 0: a hit
+    assert not any(np.isin(c0, o.cells) for o in received[far[0]])  # the far UAV: no reading
+    assert m.beliefs.prob[far[0], c0] >= m.scenario.uav.confirm_threshold > m.beliefs.prob[0, c0]
+    assert not out.newly_detected[0]
+
+
+def test_confirm_by_reading_ignores_a_delayed_reading() -> None:
+    """With ``comms.latency`` a reading arrives steps after it was taken: it is applied, but a
+    target is not confirmed on it (it may have walked in since)."""
+    m, out, received = _phantom_step(confirm_by_reading=True, latency=2)
+    assert out.newly_detected[0]  # UAV 0 read target 0's cell itself, at this step
+    m.start_step()
+    m.advance(np.zeros(m.scenario.n_uavs))  # step 1
+    m.start_step()
+    t = m.world.targets
+    j = int(np.flatnonzero(t.active & ~m.world.detected & (t.speed > 0))[0])
+    t.speed[j] = 0.0  # stays in its cell
+    c = int(m.grid.cell_at(t.position[j : j + 1])[0])
+    m.beliefs.prob[1, c] = 0.99
+    late = Observation(2, 0, np.array([c]), np.array([True]))  # UAV 2's reading of step 0
+    m.exchange._pending.appendleft((2, 1, late))  # arriving at UAV 1 now (step 2)
+    before = m.step
+    step = m.advance(np.zeros(m.scenario.n_uavs))
+    assert before == 2 and late in received[-m.scenario.n_uavs + 1]
+    read = np.concatenate([o.cells for o in step.observations])
+    assert not np.isin(c, read)  # nobody read it at step 2
+    assert not step.newly_detected[j]
 
 
 def test_confirm_by_reading_off_keeps_the_scenario_hash() -> None:

@@ -63,8 +63,9 @@ class FleetConfig(Frozen):
     confirm_threshold: Probability = 0.9
     """delta_p: a cell with p >= delta_p is a confirmed target."""
     confirm_by_reading: bool = False
-    """Credit a detection only to a UAV that read the target's cell at that step (its own
-    reading or one it received) and whose map then holds p >= delta_p there. False: SPEC §8
+    """Credit a detection only to a UAV that applied a positive reading of the target's cell
+    taken at that step (its own or a neighbour's; a reading delayed by ``comms.latency`` is
+    an older one) and whose map then holds p >= delta_p there. False: SPEC §8
     as written, any active UAV's map holding p >= delta_p in the cell, read or not, so a
     cell left high by false alarms or raised by prediction "detects" a target that walks
     into it (docs/model.md, "Detection")."""

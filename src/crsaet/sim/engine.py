@@ -492,18 +492,19 @@ class Mission:
         self, received: Sequence[Sequence[Observation]] | None = None
     ) -> NDArray[np.bool_]:
         """Targets newly detected: some active UAV's map holds p >= delta_p in their cell;
-        with ``received`` (``uav.confirm_by_reading``), a UAV that read the cell this step."""
+        with ``received`` (``uav.confirm_by_reading``), a UAV that applied a positive reading
+        of the cell taken at this step (its own or a neighbour's; a delayed one is older)."""
         newly = self._map_confirmed()
         if received is None or not newly.any():
             return newly
-        w = self.world
+        w, k = self.world, self.step
         cells = self.grid.cell_at(w.targets.position)
         threshold = self.scenario.uav.confirm_threshold
         for j in np.flatnonzero(newly).tolist():
             c = int(cells[j])
             newly[j] = any(
                 self.beliefs.prob[i, c] >= threshold
-                and any(bool(np.any(o.cells == c)) for o in received[i])
+                and any(o.step == k and bool(np.any(o.readings[o.cells == c])) for o in received[i])
                 for i in np.flatnonzero(w.uav_active).tolist()
             )
         return newly

@@ -20,7 +20,7 @@ in increasing order), then runs the reference's own numpy update on them (``log`
 :func:`crsaet.sim.metrics.separation_stats` (``sqrt(dx^2 + dy^2)``, as ``np.linalg.norm``
 computes it, for every pair and sample).
 
-**Detection check.** :func:`confirmed` is the engine's ``_detection_check``: the cell of
+**Detection check.** :func:`confirmed` is the engine's ``_map_confirmed``: the cell of
 each candidate target (``Grid.cell_at``) and whether some active UAV's map holds
 ``p >= delta_p`` there.
 """
