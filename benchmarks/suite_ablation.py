@@ -16,6 +16,7 @@ Variants (the predictors below are registered here, for this script only):
 * ``dilate95``: no diffusion; the prior is ``0.95 x`` the 3 x 3 maximum of the posterior
   (then peak-hold): swept ground refilled from every side at one cell a step;
 * ``gamma0.3``: DG-Prediction with gamma = 0.3 instead of 0.1;
+* the suite's other methods by their preset names (``no-allocation+``, ``dhba+``, ...);
 * ``read:<variant>``: the same method on scenarios with ``uav.confirm_by_reading = true``
   (a detection needs a positive reading of the target's cell taken at that step).
 
@@ -105,6 +106,9 @@ VARIANTS: dict[str, tuple[str, dict[str, Any]]] = {
     "learned-chi0": ("crs-aet+", {"prediction": {"kind": "learned-chi0"}}),
     "dilate95": ("crs-aet+", {"prediction": {"kind": "dilate95"}}),
     "gamma0.3": ("crs-aet+", {"prediction": {"gamma": 0.3}}),
+    **{
+        m: (m, {}) for m in ("no-allocation+", "dhba+", "gp-baseline+", "greedy", "sweep", "oracle")
+    },
 }
 
 
