@@ -500,12 +500,13 @@ class Mission:
         w, k = self.world, self.step
         cells = self.grid.cell_at(w.targets.position)
         threshold = self.scenario.uav.confirm_threshold
+        active = np.flatnonzero(w.uav_active).tolist()
         for j in np.flatnonzero(newly).tolist():
             c = int(cells[j])
             newly[j] = any(
                 self.beliefs.prob[i, c] >= threshold
                 and any(o.step == k and bool(np.any(o.readings[o.cells == c])) for o in received[i])
-                for i in np.flatnonzero(w.uav_active).tolist()
+                for i in active
             )
         return newly
 
