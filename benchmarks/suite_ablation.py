@@ -6,7 +6,9 @@ variant the censored mean, the paired difference to ``crs-aet+`` with its 95 % t
 the difference per family, and the mean number of detections per run credited while no UAV
 read the target's cell (``unread_detections``). Results are kept in ``--out`` (JSON lines),
 so a rerun only adds what is missing; the file is not keyed by the code's version, so start a
-new one after changing the code.
+new one after changing the code. A third table sets the steps until every target had been
+inside a footprint (``first_read_steps``, the routing reference's own measure) beside the
+censored steps, with the confirmation latency (detection minus first reading).
 
 Variants (the predictors below are registered here, for this script only):
 
@@ -41,6 +43,7 @@ from numpy.typing import NDArray
 from scipy import ndimage
 
 from crsaet.config import PredictionConfig, Scenario
+from crsaet.experiments.suite import all_read_steps, scenario_bound
 from crsaet.prediction import PREDICTORS
 from crsaet.prediction.base import map_active_rows
 from crsaet.prediction.learned import OFFSETS, ChiTracker, LearnedPredictor, LearnedWeights
@@ -134,6 +137,9 @@ def run_one(job: tuple[str, str, int, int]) -> dict[str, Any]:
         "steps": r.steps_to_all if r.found_all else sc.max_steps,
         "found": r.found_all,
         "unread": r.unread_detections,
+        "first_read": r.first_read_steps,
+        "detections": r.detection_steps,
+        "max_steps": sc.max_steps,
     }
 
 
@@ -189,6 +195,48 @@ def unread_table(rows: list[dict[str, Any]], variants: list[str]) -> None:
                 f"| {v} | {fam} | {len(sel)} | {np.mean([r['unread'] for r in sel]):.2f} | "
                 f"{share:.1f} % | "
                 f"{100 * np.mean([r['unread'] > 0 for r in sel]):.0f} % |"
+            )
+
+
+def read_table(rows: list[dict[str, Any]], variants: list[str]) -> None:
+    """Per variant and family: steps until every target was inside a footprint (read) or
+    detected, against the routing reference (its own measure), beside the censored steps;
+    and the confirmation latency, detection minus first reading, of the targets found
+    after a reading (mean over them, and of the mission's last detection)."""
+    bounds = {
+        (f, g): scenario_bound(generate(f, g)).bound_steps
+        for f in FAMILIES
+        if f != "scale"
+        for g in range(5)
+    }
+    print(
+        "\n| variant | family | runs | mean bound | all read | read / bound | censored steps "
+        "| steps / bound | latency per target | latency of the last |"
+    )
+    print("|---|---|---|---|---|---|---|---|---|---|")
+    for v in variants:
+        mine = [r for r in rows if r["variant"] == v and "first_read" in r]
+        for fam in [*(f for f in FAMILIES if f != "scale"), "overall"]:
+            sel = [r for r in mine if fam in ("overall", r["family"])]
+            if not sel:
+                continue
+            b = [bounds[(r["family"], r["gen_seed"])] for r in sel]
+            seen = [all_read_steps({**r, "steps": r["max_steps"]}) for r in sel]
+            lat, last = [], []
+            for r in sel:
+                pairs = [
+                    (d, d - f)
+                    for f, d in zip(r["first_read"], r["detections"], strict=True)
+                    if f is not None and d is not None and f <= d
+                ]
+                lat += [x for _, x in pairs]
+                if r["found"] and pairs:
+                    last.append(max(pairs)[1])
+            print(
+                f"| {v} | {fam} | {len(sel)} | {np.mean(b):.1f} | {np.mean(seen):.1f} "
+                f"| {np.mean(np.divide(seen, b)):.2f} | {np.mean([r['steps'] for r in sel]):.1f} "
+                f"| {np.mean(np.divide([r['steps'] for r in sel], b)):.2f} "
+                f"| {np.mean(lat):.1f} | {np.mean(last):.1f} |"
             )
 
 
@@ -254,6 +302,7 @@ def main() -> None:
             rows.append(r)
     report(rows, needed)
     unread_table(rows, [v for v in needed if not v.startswith("read:")])
+    read_table(rows, needed)
 
 
 if __name__ == "__main__":

@@ -216,6 +216,7 @@ def run(
     table.add_row("found all", str(result.found_all))
     table.add_row("steps to all", str(result.steps_to_all))
     table.add_row("detection steps", ", ".join(str(s) for s in result.detection_steps))
+    table.add_row("first read steps", ", ".join(str(s) for s in result.first_read_steps))
     table.add_row("coverage", f"{100 * result.coverage_final:.2f} %")
     table.add_row(
         "decision time (median / p95)",

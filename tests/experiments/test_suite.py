@@ -48,6 +48,8 @@ def _result(steps: int, found: bool) -> dict[str, object]:
         "steps": steps,
         "detection_steps": detections,
         "unread_detections": steps % 4,
+        # target 0 first read 5 steps before its detection; target 1 read at half the run
+        "first_read_steps": [max(1, steps // 2 - 5), steps // 2 if found else None],
     }
 
 
@@ -86,6 +88,9 @@ def test_leaderboard_pairs_runs_by_scenario_and_seed(tmp_path: Path) -> None:
     # the end game: second-to-last detection to the last, over the runs that found all
     assert overall.last_target == pytest.approx((25 + 35 + 50) / 3)
     assert overall.unread == pytest.approx(np.mean([50 % 4, 70 % 4, 300 % 4, 99 % 4]))
+    # every target read or detected: at half the run, or never (the run's 300 steps)
+    read = np.mean([25 / refs[0], 35 / refs[0], 300 / refs[1], 49 / refs[1]])  # type: ignore[operator]
+    assert overall.read_over_bound == pytest.approx(read)
     default = rows[("cluttered", DEFAULT_METHOD)]
     assert default.diff_vs_default is None and default.runs == 3 and default.success == 1.0
     with ResultStore(tmp_path / "r.sqlite") as store:  # paired against another method
@@ -99,7 +104,7 @@ def test_leaderboard_pairs_runs_by_scenario_and_seed(tmp_path: Path) -> None:
     assert "### cluttered" in text and studies[0].scenario.name not in text
     tails = [last_target_steps(scenario_bound(s.scenario).target_steps) for s in studies]
     assert f"its last target {np.mean(tails):.1f}," in text and "| last target |" in text
-    assert "| unread |" in text
+    assert "| unread |" in text and "| read / bound |" in text
     overall_part = text.split("### overall", 1)[1]
     sweep_line = next(x for x in overall_part.splitlines() if x.startswith("| sweep |"))
     assert f"| {np.mean([50 % 4, 70 % 4, 300 % 4, 99 % 4]):.2f} |" in sweep_line

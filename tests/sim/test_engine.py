@@ -375,3 +375,28 @@ def test_confirm_by_reading_off_keeps_the_scenario_hash() -> None:
     sc = resolve("scenario1")
     same = sc.model_copy(update={"uav": sc.uav.model_copy(update={"confirm_by_reading": False})})
     assert same.config_hash() == sc.config_hash() == "f1c5aeaad97d5540"
+
+
+def test_first_read_steps_are_each_targets_first_footprint_entry() -> None:
+    """The metric against a count of its own: after every step, an active target whose cell
+    centre lies within R_s of an active UAV has been read (SPEC §1's footprint)."""
+    sc = resolve("scenario2")
+    m = Mission(sc, get_method("sweep"), 4, record=False, max_steps=80)
+    m.begin()
+    expected: list[int | None] = [None] * sc.n_targets
+    while m.start_step() is not None:
+        decision = m.decide()
+        m.advance(decision.plan.commands, decision)
+        w = m.world
+        uavs = w.uav_poses[w.uav_active, :2]
+        centres = m.grid.center(m.grid.cell_at(w.targets.position))
+        dist = np.hypot(*(centres[:, None, :] - uavs[None, :, :]).transpose(2, 0, 1))
+        for j in np.flatnonzero(w.targets.active & (dist <= sc.uav.sensor_radius).any(axis=1)):
+            if expected[j] is None:
+                expected[j] = m.step
+    got = m.result().first_read_steps
+    assert got == expected
+    assert sum(s is not None for s in got) >= 3 and len(set(got)) >= 3
+    for read, found in zip(got, m.result().detection_steps, strict=True):
+        if found is not None and read is not None:
+            assert read <= found

@@ -17,6 +17,7 @@ from collections import defaultdict
 from collections.abc import Sequence
 from dataclasses import dataclass
 from functools import lru_cache
+from typing import Any
 
 import numpy as np
 
@@ -109,6 +110,10 @@ class BoardRow:
     unread: float
     """Mean over runs of the detections credited while no UAV read the target's cell
     (``unread_detections``; NaN when no run stored it)."""
+    read_over_bound: float
+    """Mean over runs of :func:`all_read_steps` / the routing reference: how far bringing
+    every target inside a footprint, the reference's own measure, is from it (NaN when no
+    run stored ``first_read_steps``)."""
     diff_vs_default: float | None
     diff_ci95_low: float | None
     diff_ci95_high: float | None
@@ -130,6 +135,31 @@ def last_target_steps(detections: Sequence[int | None]) -> float:
     return float(last - before)
 
 
+def all_read_steps(result: dict[str, Any]) -> float:
+    """Steps until every target had been read or detected: the largest over targets of the
+    earlier of its first reading and its detection; a target with neither counts the run's
+    steps (censored, as :func:`censored_steps`). NaN if the run did not store
+    ``first_read_steps`` (older versions).
+
+    Example:
+        >>> all_read_steps({"steps": 90, "first_read_steps": [12, None, 30],
+        ...                 "detection_steps": [14, 20, None]})
+        30.0
+        >>> all_read_steps({"steps": 90, "first_read_steps": [12, None],
+        ...                 "detection_steps": [14, None]})
+        90.0
+    """
+    reads = result.get("first_read_steps") or []
+    found = result.get("detection_steps") or []
+    if not reads or len(reads) != len(found):
+        return float("nan")
+    first = [
+        min((s for s in (r, d) if s is not None), default=result["steps"])
+        for r, d in zip(reads, found, strict=True)
+    ]
+    return float(max(first))
+
+
 def leaderboard(
     studies: Sequence[Study], store: ResultStore, baseline: str = DEFAULT_METHOD
 ) -> list[BoardRow]:
@@ -140,9 +170,10 @@ def leaderboard(
     censored steps minus the baseline's, with the 95 % t-interval.
     """
     # (group, method) -> (scenario, seed) ->
-    #     (censored, found, ratio, causal ratio, last target, unread detections)
+    #     (censored, found, ratio, causal ratio, last target, unread detections, read ratio)
     runs: dict[
-        tuple[str, str], dict[tuple[str, int], tuple[float, bool, float, float, float, float]]
+        tuple[str, str],
+        dict[tuple[str, int], tuple[float, bool, float, float, float, float, float]],
     ] = defaultdict(dict)
     methods: list[str] = []
     for study in studies:
@@ -163,7 +194,8 @@ def leaderboard(
                 found = bool(res["found_all"])
                 tail = last_target_steps(res.get("detection_steps", [])) if found else np.nan
                 unread = float(res.get("unread_detections", np.nan))  # older runs lack it
-                item = (c, found, ratio, ratio_c, tail, unread)
+                read = all_read_steps(res) / ref if ref else float("nan")
+                item = (c, found, ratio, ratio_c, tail, unread, read)
                 for group in (family_of(study), "overall"):
                     runs[(group, label)][(study.name, seed)] = item
     groups = [*dict.fromkeys(family_of(s) for s in studies), "overall"]
@@ -191,6 +223,7 @@ def leaderboard(
                     steps_over_causal=float(np.nanmean([v[3] for v in data.values()])),
                     last_target=_nanmean([v[4] for v in data.values()]),
                     unread=_nanmean([v[5] for v in data.values()]),
+                    read_over_bound=_nanmean([v[6] for v in data.values()]),
                     diff_vs_default=None if d is None else d[0],
                     diff_ci95_low=None if d is None else d[2],
                     diff_ci95_high=None if d is None else d[3],
@@ -242,7 +275,9 @@ def leaderboard_markdown(
         f"that found every target, of the steps from the second-to-last detection to the "
         f"last (the reference's: from its second-to-last confirmation to its last); unread is "
         f"the mean per run of the detections credited while no UAV read the target's cell "
-        f"(SPEC §8 credits a map's p >= delta_p, read or not); the "
+        f"(SPEC §8 credits a map's p >= delta_p, read or not); read / bound is the mean over "
+        f"runs of the steps until every target had been inside a footprint (read) or "
+        f"detected, over the reference: the reference's own measure; the "
         f"paired difference is to "
         f"{baseline}{' (the default method)' if baseline == DEFAULT_METHOD else ''} over the "
         "same (scenario, seed) pairs, with its 95 % t-interval.\n"
@@ -253,8 +288,8 @@ def leaderboard_markdown(
             f"### {group} (mean reference bound {np.mean(b):.1f} steps, its last target "
             f"{_f(_nanmean(tails.get(group, [])))}, over {len(b)} scenarios)\n\n"
             "| method | runs | success | censored mean [95% CI] | steps / bound | "
-            f"steps / causal | last target | unread | vs {baseline} [95% CI] |\n"
-            "|---|---|---|---|---|---|---|---|---|\n"
+            f"steps / causal | last target | unread | read / bound | vs {baseline} [95% CI] |\n"
+            "|---|---|---|---|---|---|---|---|---|---|\n"
         )
         lines = []
         for r in (r for r in rows if r.group == group):
@@ -267,7 +302,8 @@ def leaderboard_markdown(
             lines.append(
                 f"| {r.method} | {r.runs} | {100 * r.success:.0f}% | {r.censored_mean:.1f} "
                 f"[{_f(r.ci95_low)}, {_f(r.ci95_high)}] | {r.steps_over_bound:.2f} | "
-                f"{r.steps_over_causal:.2f} | {_f(r.last_target)} | {_f(r.unread, 2)} | {diff} |"
+                f"{r.steps_over_causal:.2f} | {_f(r.last_target)} | {_f(r.unread, 2)} | "
+                f"{_f(r.read_over_bound, 2)} | {diff} |"
             )
         parts.append(head + "\n".join(lines) + "\n")
     return "\n".join(parts)

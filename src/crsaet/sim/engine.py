@@ -155,6 +155,7 @@ class Mission:
         self.recorder = Recorder(snapshot_steps) if record else None
         self.covered = np.zeros(grid.n_cells, dtype=bool)
         self.detection_steps: list[int | None] = [None] * scenario.n_targets
+        self.first_read_steps: list[int | None] = [None] * scenario.n_targets
         self.step = 0
         """Steps flown so far; the open (or next) step is ``step``."""
         self.finished = False
@@ -374,7 +375,9 @@ class Mission:
             acc.separation_violations += sep.below
             closest[ws.flew] = sep.closest
         if obs:
-            self.covered[np.concatenate([o.cells for o in obs])] = True
+            read = np.concatenate([o.cells for o in obs])
+            self.covered[read] = True
+            self._note_first_reads(read, k)
         nbrs = neighbour_graph(w.uav_poses[:, :2], w.uav_active, fleet.comm_radius)
         self._links = nbrs
         received = self.exchange.deliver(obs, nbrs, w.uav_active, k, self.rng["comms"])
@@ -422,6 +425,17 @@ class Mission:
             closest=closest,
         )
 
+    def _note_first_reads(self, read: NDArray[np.int64], k: int) -> None:
+        """Record step ``k + 1`` for the active targets whose cell ``read`` holds for the first
+        time (ground truth, for the metric only: nothing here reaches a belief)."""
+        w = self.world
+        todo = [j for j in np.flatnonzero(w.targets.active) if self.first_read_steps[j] is None]
+        if todo:
+            hit = np.isin(self.grid.cell_at(w.targets.position[todo]), read)
+            for j, h in zip(todo, hit.tolist(), strict=True):
+                if h:
+                    self.first_read_steps[j] = k + 1
+
     def covered_fraction(self) -> float:
         """Fraction of cells covered so far (``covered.mean()``, by a count: the same value)."""
         return np.count_nonzero(self.covered) / self.covered.size
@@ -464,6 +478,7 @@ class Mission:
             separation_unsafe_steps=acc.separation_unsafe,
             separation_interventions=acc.gave_way,
             unread_detections=acc.unread_detections,
+            first_read_steps=list(self.first_read_steps),
         )
 
     # ------------------------------------------------------------------ loop

@@ -23,6 +23,11 @@ Definitions:
 - ``unread_detections``: detections credited at a step at which no active UAV read the
   target's cell (SPEC §8 counts a map holding p >= delta_p in that cell, read or not: a cell
   raised by prediction or left high by false alarms "detects" a target that walks into it).
+- ``first_read_steps[j]``: the number of steps flown when target j's cell was first inside
+  an active UAV's footprint (read, whatever the reading), in the convention of
+  ``detection_steps``; None if it never was. A target detected unread may have none. The
+  bound of ``crsaet bound`` is the time to bring every target inside a footprint, so
+  ``max(min(first read, detection))`` over targets is the figure to set beside it.
 """
 
 from __future__ import annotations
@@ -126,6 +131,8 @@ class MissionResult:
     separation_interventions: int = 0
     unread_detections: int = 0
     """Detections credited while no active UAV read the target's cell at that step."""
+    first_read_steps: list[int | None] = field(default_factory=list)
+    """Per target: the step its cell was first inside a footprint (empty in older runs)."""
 
     TIMING_FIELDS = ("step_time_ms",)
 
