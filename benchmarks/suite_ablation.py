@@ -18,6 +18,15 @@ Variants (the predictors below are registered here, for this script only):
 * ``dilate95``: no diffusion; the prior is ``0.95 x`` the 3 x 3 maximum of the posterior
   (then peak-hold): swept ground refilled from every side at one cell a step;
 * ``gamma0.3``: DG-Prediction with gamma = 0.3 instead of 0.1;
+* ``flee15``: ``crs-aet+``'s prediction, then every cell within R_t of a UAV the map's owner
+  knows takes the largest posterior up to 15 m/s x T_s upstream along the escape field;
+* ``bonus100`` / ``bonus1000``: J_T's cell weight raised by 100 / 1000 where one positive
+  reading would reach delta_p;
+* ``noxi`` / ``flee15-noxi``: J_T without Eq. 10's xi (a cell at or above delta_p earns its
+  p too), with ``crs-aet+``'s prediction / with ``flee15``'s;
+* ``routing-oracle``: the oracle with its allocation replaced by the routing reference's
+  target sequences (``crsaet bound``): each UAV pursues, on the true positions, the next
+  target of its sequence not yet found (a perfect-information reference);
 * the suite's other methods by their preset names (``no-allocation+``, ``dhba+``, ...);
 * ``read:<variant>``: the same method on scenarios with ``uav.confirm_by_reading = true``
   (a detection needs a positive reading of the target's cell taken at that step).
@@ -42,6 +51,9 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy import ndimage
 
+from crsaet.allocation.base import ALLOCATORS
+from crsaet.belief.assignment import Assignment
+from crsaet.belief.tracks import escape_direction
 from crsaet.config import PredictionConfig, Scenario
 from crsaet.experiments.suite import all_read_steps, scenario_bound
 from crsaet.prediction import PREDICTORS
@@ -92,14 +104,114 @@ class Dilate:
         return map_active_rows(prob, knowledge.active, fn)
 
 
+class Flee:
+    """crs-aet+'s predictor, then each cell within R_t of a UAV the map's owner knows also
+    takes the largest posterior upstream of it along the escape field (Eq. 6 at the cell),
+    up to ``v_max T_s`` back: where a target fleeing those UAVs could have come from."""
+
+    name = "flee"
+
+    def __init__(self, config: PredictionConfig, scenario: Scenario, v_max: float) -> None:
+        from crsaet.prediction.directional import DirectionalPredictor
+
+        self.inner = DirectionalPredictor(config, scenario)
+        self.grid = scenario.grid
+        self.r_t = 900.0
+        reach = v_max * scenario.step_seconds
+        n = max(1, int(np.ceil(reach / (0.5 * min(self.grid.dx, self.grid.dy)))))
+        self.offsets = np.linspace(reach / n, reach, n)
+
+    def predict(self, prob: F64, knowledge: Any, tracks: Any) -> F64:
+        out = self.inner.predict(prob, knowledge, tracks)
+        g = self.grid
+        for i in np.flatnonzero(knowledge.active):
+            xy = knowledge.poses[knowledge.known_uavs(i), :2]
+            cells, _ = g.footprint_cells(xy, self.r_t)
+            cells = np.unique(cells)
+            c = g.centers[cells]
+            head, ok = escape_direction(c, xy, np.full(cells.size, self.r_t))
+            cells, c, head = cells[ok], c[ok], head[ok]
+            if not cells.size:
+                continue
+            d = np.stack([np.cos(head), np.sin(head)], axis=-1)
+            src = c[:, None, :] - self.offsets[None, :, None] * d[:, None, :]
+            up = prob[i][g.cell_at(src)].max(axis=1)
+            out[i, cells] = np.maximum(out[i, cells], up)
+        return out
+
+
+def confirm_bonus(bonus: float) -> Any:
+    """J_T's cell weight plus ``bonus`` where one positive reading would confirm (the prior
+    odds at least (delta_p / (1 - delta_p)) p_f / p_d = 9 / 4: p >= 0.692), below delta_p."""
+    from crsaet.planning import objective
+
+    plain = objective.target_weights
+
+    def weights(prob: F64, threshold: float) -> F64:
+        one_hit = prob >= 9.0 / 13.0
+        return np.asarray(
+            plain(prob, threshold) + np.where(one_hit & (prob < threshold), bonus, 0.0)
+        )
+
+    return weights
+
+
+BONUS = {"bonus100": 100.0, "bonus1000": 1000.0}
+
+
+def without_xi(prob: F64, threshold: float) -> F64:
+    """J_T's cell weight without Eq. 10's xi: a cell at or above delta_p earns its p too."""
+    return np.asarray(prob, dtype=np.float64)
+
+
+WEIGHTS: dict[str, Any] = {
+    **{name: confirm_bonus(b) for name, b in BONUS.items()},
+    "noxi": without_xi,
+    "flee15-noxi": without_xi,
+}
+"""Variants that replace J_T's cell weight (:func:`crsaet.planning.objective.target_weights`)."""
+
+
+ROUTES: dict[str, Any] = {}
+"""The routing reference's target sequences of the scenario being run (set per job)."""
+
+
+class Routing:
+    """Each UAV pursues, on the truth-fed tracks, the next target not yet found of its
+    sequence in the routing reference (``crsaet bound``); it explores while that target has
+    not appeared, and once its sequence is done."""
+
+    name = "routing"
+
+    def __init__(self, config: Any, scenario: Scenario) -> None:
+        self.sequences: list[list[int]] = ROUTES["sequences"]
+
+    def allocate(self, knowledge: Any, tracks: Any) -> Assignment:
+        n, t = knowledge.n_uavs, tracks.n_targets
+        out = Assignment.unassigned(n, t)
+        found = knowledge.found if knowledge.found.size else np.zeros(t, dtype=bool)
+        for i in np.flatnonzero(knowledge.active):
+            for j in self.sequences[i]:
+                if found[j]:
+                    continue
+                if tracks.valid[i, j]:
+                    out.target[i] = j
+                    out.goal[i] = tracks.position[i, j]
+                break
+        return out
+
+
 def register() -> None:
     for name, factory in (
         ("learned-chi1", learned_fixed_chi(1.0)),
         ("learned-chi0", learned_fixed_chi(0.01)),
         ("dilate95", lambda c, s: Dilate(c, s, 0.95)),
+        ("flee15", lambda c, s: Flee(c, s, 15.0)),
     ):
         if name not in PREDICTORS:
             PREDICTORS.register(name, factory)
+    if "routing" not in ALLOCATORS:
+        ALLOCATORS.register("routing", Routing)
 
 
 VARIANTS: dict[str, tuple[str, dict[str, Any]]] = {
@@ -109,6 +221,11 @@ VARIANTS: dict[str, tuple[str, dict[str, Any]]] = {
     "learned-chi0": ("crs-aet+", {"prediction": {"kind": "learned-chi0"}}),
     "dilate95": ("crs-aet+", {"prediction": {"kind": "dilate95"}}),
     "gamma0.3": ("crs-aet+", {"prediction": {"gamma": 0.3}}),
+    "flee15": ("crs-aet+", {"prediction": {"kind": "flee15"}}),
+    **{name: ("crs-aet+", {}) for name in BONUS},
+    "routing-oracle": ("oracle", {"allocation": {"kind": "routing"}}),
+    "noxi": ("crs-aet+", {}),
+    "flee15-noxi": ("crs-aet+", {"prediction": {"kind": "flee15"}}),
     **{
         m: (m, {}) for m in ("no-allocation+", "dhba+", "gp-baseline+", "greedy", "sweep", "oracle")
     },
@@ -128,7 +245,17 @@ def run_one(job: tuple[str, str, int, int]) -> dict[str, Any]:
     reading = variant.startswith("read:")
     preset, overrides = VARIANTS[variant.removeprefix("read:")]
     sc = scenario(family, gen_seed, reading)
-    r = Mission(sc, get_method(preset, overrides), seed, record=False).run()
+    ROUTES["sequences"] = scenario_bound(sc).sequences
+    from crsaet.planning import objective
+
+    plain = objective.target_weights
+    name = variant.removeprefix("read:")
+    if name in WEIGHTS:
+        objective.target_weights = WEIGHTS[name]
+    try:
+        r = Mission(sc, get_method(preset, overrides), seed, record=False).run()
+    finally:
+        objective.target_weights = plain
     return {
         "variant": variant,
         "family": family,
@@ -221,7 +348,16 @@ def read_table(rows: list[dict[str, Any]], variants: list[str]) -> None:
             if not sel:
                 continue
             b = [bounds[(r["family"], r["gen_seed"])] for r in sel]
-            seen = [all_read_steps({**r, "steps": r["max_steps"]}) for r in sel]
+            seen = [
+                all_read_steps(
+                    {
+                        "steps": r["max_steps"],
+                        "first_read_steps": r["first_read"],
+                        "detection_steps": r["detections"],
+                    }
+                )
+                for r in sel
+            ]
             lat, last = [], []
             for r in sel:
                 pairs = [
