@@ -2,13 +2,14 @@
 
 Runs variants of ``crs-aet+`` on the 40 suite scenarios (8 families x generator seeds 0-4)
 at tuning run seeds (1000 and 1001 unless ``--seeds``), two processes, and prints for each
-variant the censored mean, the paired difference to ``crs-aet+`` with its 95 % t-interval,
-the difference per family, and the mean number of detections per run credited while no UAV
-read the target's cell (``unread_detections``). Results are kept in ``--out`` (JSON lines),
-so a rerun only adds what is missing; the file is not keyed by the code's version, so start a
-new one after changing the code. A third table sets the steps until every target had been
-inside a footprint (``first_read_steps``, the routing reference's own measure) beside the
-censored steps, with the confirmation latency (detection minus first reading).
+variant the censored mean, the paired difference to ``crs-aet+`` with its 95 % interval
+(1.96 standard errors), the difference per family, and the mean number of detections per run
+credited while no UAV read the target's cell (``unread_detections``). Results are kept in
+``--out`` (JSON lines), so a rerun only adds what is missing; the file is not keyed by the
+code's version, so start a new one after changing the code. A third table sets the steps
+until every target had been inside a footprint (``first_read_steps``, the routing
+reference's own measure) beside the censored steps, with the confirmation latency (detection
+minus first reading).
 
 Variants (the predictors below are registered here, for this script only):
 

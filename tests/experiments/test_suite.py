@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from crsaet.errors import CrsAetError
+from crsaet.errors import CrsAetError, StoreError
 from crsaet.experiments.paper import Study, _presets, resolve_studies
 from crsaet.experiments.report import markdown_table, summarise, write_report
 from crsaet.experiments.runner import RunSpec
@@ -16,6 +16,7 @@ from crsaet.experiments.suite import (
     DEFAULT_METHOD,
     SUITE_METHODS,
     SUITE_VERSION,
+    all_read_steps,
     family_of,
     last_target_steps,
     leaderboard,
@@ -108,6 +109,37 @@ def test_leaderboard_pairs_runs_by_scenario_and_seed(tmp_path: Path) -> None:
     overall_part = text.split("### overall", 1)[1]
     sweep_line = next(x for x in overall_part.splitlines() if x.startswith("| sweep |"))
     assert f"| {np.mean([50 % 4, 70 % 4, 300 % 4, 99 % 4]):.2f} |" in sweep_line
+
+
+def test_all_read_steps_takes_each_targets_earlier_of_reading_and_detection() -> None:
+    def run(reads: list[int | None], found: list[int | None]) -> dict[str, object]:
+        return {"steps": 90, "first_read_steps": reads, "detection_steps": found}
+
+    assert all_read_steps(run([12, 30], [14, 40])) == 30.0  # read before detected
+    assert all_read_steps(run([12, 30], [14, 20])) == 20.0  # detected before read (SPEC §8)
+    assert all_read_steps(run([12, None], [14, 25])) == 25.0  # detected, never read
+    assert all_read_steps(run([12, None], [14, None])) == 90.0  # neither: the run's steps
+    assert np.isnan(all_read_steps({"steps": 90, "detection_steps": [3]}))  # older run
+    assert np.isnan(all_read_steps(run([], [3])))
+    with pytest.raises(StoreError, match="corrupt"):
+        all_read_steps(run([1, 2], [3]))
+
+
+def test_read_over_bound_is_blank_unless_every_run_has_its_readings(tmp_path: Path) -> None:
+    st = next(iter(suite_studies(["cluttered"]).values()))
+    st = Study(st.name, st.scenario, _presets([DEFAULT_METHOD]), st.baseline, st.focus)
+    label, method = st.methods[0]
+    ref = scenario_bound(st.scenario).bound_steps
+    assert ref is not None
+    with ResultStore(tmp_path / "r.sqlite") as store:
+        store.put_ok(RunSpec(st.name, st.scenario, label, method, 0).key, _result(40, True))
+        [row] = [r for r in leaderboard([st], store) if r.group == "overall"]
+        assert row.read_over_bound == pytest.approx(20 / ref)
+        old = _result(60, True)
+        del old["first_read_steps"]
+        store.put_ok(RunSpec(st.name, st.scenario, label, method, 1).key, old)
+        [row] = [r for r in leaderboard([st], store) if r.group == "overall"]
+    assert row.runs == 2 and np.isnan(row.read_over_bound)
 
 
 def test_every_study_table_shows_the_computed_bound(tmp_path: Path) -> None:

@@ -379,9 +379,10 @@ def test_confirm_by_reading_off_keeps_the_scenario_hash() -> None:
 
 def test_first_read_steps_are_each_targets_first_footprint_entry() -> None:
     """The metric against a count of its own: after every step, an active target whose cell
-    centre lies within R_s of an active UAV has been read (SPEC §1's footprint)."""
-    sc = resolve("scenario2")
-    m = Mission(sc, get_method("sweep"), 4, record=False, max_steps=80)
+    centre lies within R_s of an active UAV has been read (SPEC §1's footprint). Scenario 3
+    has targets appearing at steps 13, 28 and 52: before that they are not read."""
+    sc = resolve("scenario3")
+    m = Mission(sc, get_method("sweep"), 4, record=False, max_steps=90)
     m.begin()
     expected: list[int | None] = [None] * sc.n_targets
     while m.start_step() is not None:
@@ -396,7 +397,30 @@ def test_first_read_steps_are_each_targets_first_footprint_entry() -> None:
                 expected[j] = m.step
     got = m.result().first_read_steps
     assert got == expected
-    assert sum(s is not None for s in got) >= 3 and len(set(got)) >= 3
-    for read, found in zip(got, m.result().detection_steps, strict=True):
-        if found is not None and read is not None:
-            assert read <= found
+    assert sum(s is not None for s in got) >= 5 and len(set(got)) >= 4
+    late = [t.appears_at for t in sc.targets]
+    assert any(s is not None and a > 0 and s > a for s, a in zip(got, late, strict=True))
+
+
+def test_first_read_steps_count_readings_not_detections() -> None:
+    """A target detected in a cell nobody read (SPEC §8 credits a map at 0.99 there) has no
+    first reading until a footprint reaches it later, after its detection."""
+    base = resolve("scenario1")
+    uavs = np.array([u.position for u in base.uavs])
+    gap = np.array([float(np.min(np.hypot(*(uavs - t.position).T))) for t in base.targets])
+    beyond = gap > base.uav.sensor_radius + 300.0  # not read at step 1
+    beyond[0] = False  # _phantom_step parks target 0 under UAV 0
+    j = int(np.flatnonzero(beyond)[np.argmin(gap[beyond])])  # the nearest of those
+
+    def phantom_at_target(m: Mission) -> None:
+        m.beliefs.prob[0, :] = m.beliefs.prob[1, :]
+        m.beliefs.prob[0, m.grid.cell_at(m.world.targets.position[j])] = 0.99
+
+    m, out, _ = _phantom_step(confirm_by_reading=False, maps=phantom_at_target)
+    assert out.newly_detected[j]  # (target 0, parked under UAV 0, may be found by its reading)
+    assert m.first_read_steps[j] is None and m.first_read_steps[0] == 1
+    while m.start_step() is not None and m.step < 250:
+        decision = m.decide()
+        m.advance(decision.plan.commands, decision)
+    read = m.result().first_read_steps[j]
+    assert read is not None and read > m.result().detection_steps[j] == 1  # type: ignore[operator]

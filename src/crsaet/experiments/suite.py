@@ -22,6 +22,7 @@ from typing import Any
 import numpy as np
 
 from crsaet.config import DEFAULT_METHOD, Scenario
+from crsaet.errors import StoreError
 from crsaet.experiments.bound import BoundResult, compute_bound
 from crsaet.experiments.paper import Study, _presets
 from crsaet.experiments.report import censored_steps, current_runs, mean_ci
@@ -112,8 +113,9 @@ class BoardRow:
     (``unread_detections``; NaN when no run stored it)."""
     read_over_bound: float
     """Mean over runs of :func:`all_read_steps` / the routing reference: how far bringing
-    every target inside a footprint, the reference's own measure, is from it (NaN when no
-    run stored ``first_read_steps``)."""
+    every target inside a footprint (or finding it), the reference's own measure, is from
+    it. NaN unless every run stored ``first_read_steps`` (older versions did not), so the
+    mean is over the same runs as the other columns."""
     diff_vs_default: float | None
     diff_ci95_low: float | None
     diff_ci95_high: float | None
@@ -151,8 +153,13 @@ def all_read_steps(result: dict[str, Any]) -> float:
     """
     reads = result.get("first_read_steps") or []
     found = result.get("detection_steps") or []
-    if not reads or len(reads) != len(found):
+    if not reads:
         return float("nan")
+    if len(reads) != len(found):
+        raise StoreError(
+            f"a stored result has {len(reads)} first readings for {len(found)} targets; "
+            "the store is corrupt: run the study again into a new --db"
+        )
     first = [
         min((s for s in (r, d) if s is not None), default=result["steps"])
         for r, d in zip(reads, found, strict=True)
@@ -170,10 +177,11 @@ def leaderboard(
     censored steps minus the baseline's, with the 95 % t-interval.
     """
     # (group, method) -> (scenario, seed) ->
-    #     (censored, found, ratio, causal ratio, last target, unread detections, read ratio)
+    #     (censored, found, ratio, causal ratio, last target, unread detections, read ratio,
+    #      whether the run stored its readings)
     runs: dict[
         tuple[str, str],
-        dict[tuple[str, int], tuple[float, bool, float, float, float, float, float]],
+        dict[tuple[str, int], tuple[float, bool, float, float, float, float, float, bool]],
     ] = defaultdict(dict)
     methods: list[str] = []
     for study in studies:
@@ -194,8 +202,10 @@ def leaderboard(
                 found = bool(res["found_all"])
                 tail = last_target_steps(res.get("detection_steps", [])) if found else np.nan
                 unread = float(res.get("unread_detections", np.nan))  # older runs lack it
-                read = all_read_steps(res) / ref if ref else float("nan")
-                item = (c, found, ratio, ratio_c, tail, unread, read)
+                seen = all_read_steps(res)
+                read = seen / ref if ref else float("nan")
+                # an older run without the readings blanks the column for its group
+                item = (c, found, ratio, ratio_c, tail, unread, read, bool(np.isfinite(seen)))
                 for group in (family_of(study), "overall"):
                     runs[(group, label)][(study.name, seed)] = item
     groups = [*dict.fromkeys(family_of(s) for s in studies), "overall"]
@@ -223,7 +233,9 @@ def leaderboard(
                     steps_over_causal=float(np.nanmean([v[3] for v in data.values()])),
                     last_target=_nanmean([v[4] for v in data.values()]),
                     unread=_nanmean([v[5] for v in data.values()]),
-                    read_over_bound=_nanmean([v[6] for v in data.values()]),
+                    read_over_bound=_nanmean([v[6] for v in data.values()])
+                    if all(v[7] for v in data.values())
+                    else float("nan"),
                     diff_vs_default=None if d is None else d[0],
                     diff_ci95_low=None if d is None else d[2],
                     diff_ci95_high=None if d is None else d[3],

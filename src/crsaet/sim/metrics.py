@@ -25,9 +25,10 @@ Definitions:
   raised by prediction or left high by false alarms "detects" a target that walks into it).
 - ``first_read_steps[j]``: the number of steps flown when target j's cell was first inside
   an active UAV's footprint (read, whatever the reading), in the convention of
-  ``detection_steps``; None if it never was. A target detected unread may have none. The
-  bound of ``crsaet bound`` is the time to bring every target inside a footprint, so
-  ``max(min(first read, detection))`` over targets is the figure to set beside it.
+  ``detection_steps``; None if it never was. Under SPEC §8 a target may be detected before
+  its cell is read (then it is read later, or never). ``max(min(first read, detection))``
+  over targets is the figure to set beside ``crsaet bound``, the time to bring every
+  target inside a footprint.
 """
 
 from __future__ import annotations
