@@ -19,8 +19,10 @@ Variants (the predictors below are registered here, for this script only):
 * ``dilate95``: no diffusion; the prior is ``0.95 x`` the 3 x 3 maximum of the posterior
   (then peak-hold): swept ground refilled from every side at one cell a step;
 * ``gamma0.3``: DG-Prediction with gamma = 0.3 instead of 0.1;
-* ``flee15``: ``crs-aet+``'s prediction, then every cell within R_t of a UAV the map's owner
-  knows takes the largest posterior up to 15 m/s x T_s upstream along the escape field;
+* ``flee8`` / ``flee15`` / ``flee25``: ``crs-aet+`` with escape-field advection
+  (``prediction.flee_speed`` 8 / 15 / 25 m/s; ``flee15`` is the ``crs-aet-escape+`` preset):
+  every cell within R_t of a UAV the map's owner knows takes the largest posterior up to
+  ``flee_speed x T_s`` upstream along the escape field;
 * ``bonus100`` / ``bonus1000``: J_T's cell weight raised by 100 / 1000 where one positive
   reading would reach delta_p;
 * ``noxi`` / ``flee15-noxi``: J_T without Eq. 10's xi (a cell at or above delta_p earns its
@@ -54,7 +56,6 @@ from scipy import ndimage
 
 from crsaet.allocation.base import ALLOCATORS
 from crsaet.belief.assignment import Assignment
-from crsaet.belief.tracks import escape_direction
 from crsaet.config import PredictionConfig, Scenario
 from crsaet.experiments.suite import all_read_steps, scenario_bound
 from crsaet.prediction import PREDICTORS
@@ -103,42 +104,6 @@ class Dilate:
             return np.asarray(out.reshape(p.shape), dtype=np.float64)
 
         return map_active_rows(prob, knowledge.active, fn)
-
-
-class Flee:
-    """crs-aet+'s predictor, then each cell within R_t of a UAV the map's owner knows also
-    takes the largest posterior upstream of it along the escape field (Eq. 6 at the cell),
-    up to ``v_max T_s`` back: where a target fleeing those UAVs could have come from."""
-
-    name = "flee"
-
-    def __init__(self, config: PredictionConfig, scenario: Scenario, v_max: float) -> None:
-        from crsaet.prediction.directional import DirectionalPredictor
-
-        self.inner = DirectionalPredictor(config, scenario)
-        self.grid = scenario.grid
-        self.r_t = 900.0
-        reach = v_max * scenario.step_seconds
-        n = max(1, int(np.ceil(reach / (0.5 * min(self.grid.dx, self.grid.dy)))))
-        self.offsets = np.linspace(reach / n, reach, n)
-
-    def predict(self, prob: F64, knowledge: Any, tracks: Any) -> F64:
-        out = self.inner.predict(prob, knowledge, tracks)
-        g = self.grid
-        for i in np.flatnonzero(knowledge.active):
-            xy = knowledge.poses[knowledge.known_uavs(i), :2]
-            cells, _ = g.footprint_cells(xy, self.r_t)
-            cells = np.unique(cells)
-            c = g.centers[cells]
-            head, ok = escape_direction(c, xy, np.full(cells.size, self.r_t))
-            cells, c, head = cells[ok], c[ok], head[ok]
-            if not cells.size:
-                continue
-            d = np.stack([np.cos(head), np.sin(head)], axis=-1)
-            src = c[:, None, :] - self.offsets[None, :, None] * d[:, None, :]
-            up = prob[i][g.cell_at(src)].max(axis=1)
-            out[i, cells] = np.maximum(out[i, cells], up)
-        return out
 
 
 def confirm_bonus(bonus: float) -> Any:
@@ -207,7 +172,6 @@ def register() -> None:
         ("learned-chi1", learned_fixed_chi(1.0)),
         ("learned-chi0", learned_fixed_chi(0.01)),
         ("dilate95", lambda c, s: Dilate(c, s, 0.95)),
-        ("flee15", lambda c, s: Flee(c, s, 15.0)),
     ):
         if name not in PREDICTORS:
             PREDICTORS.register(name, factory)
@@ -222,11 +186,11 @@ VARIANTS: dict[str, tuple[str, dict[str, Any]]] = {
     "learned-chi0": ("crs-aet+", {"prediction": {"kind": "learned-chi0"}}),
     "dilate95": ("crs-aet+", {"prediction": {"kind": "dilate95"}}),
     "gamma0.3": ("crs-aet+", {"prediction": {"gamma": 0.3}}),
-    "flee15": ("crs-aet+", {"prediction": {"kind": "flee15"}}),
+    **{f"flee{v}": ("crs-aet+", {"prediction": {"flee_speed": float(v)}}) for v in (8, 15, 25)},
     **{name: ("crs-aet+", {}) for name in BONUS},
     "routing-oracle": ("oracle", {"allocation": {"kind": "routing"}}),
     "noxi": ("crs-aet+", {}),
-    "flee15-noxi": ("crs-aet+", {"prediction": {"kind": "flee15"}}),
+    "flee15-noxi": ("crs-aet+", {"prediction": {"flee_speed": 15.0}}),
     **{
         m: (m, {}) for m in ("no-allocation+", "dhba+", "gp-baseline+", "greedy", "sweep", "oracle")
     },

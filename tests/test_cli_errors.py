@@ -478,10 +478,10 @@ def test_interrupted_study_says_what_was_kept_and_how_to_resume(
     out, err = proc.communicate(timeout=120)
     assert proc.returncode == status, err
     assert "Traceback" not in out + err
-    assert "8 methods x 3 seeds = 24 missions" in err
+    assert "9 methods x 3 seeds = 27 missions" in err
     kept = stored_runs(db)
     assert kept >= 1
-    assert f"{kept} of 24 runs are stored in {db}" in err
+    assert f"{kept} of 27 runs are stored in {db}" in err
     assert "run the same command again to resume" in err
 
 

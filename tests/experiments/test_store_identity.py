@@ -4,7 +4,8 @@
 (paper, sensitivity and separation studies: 255 labels, 114 distinct methods) as the code
 of before the groups computed it, the flat ``planner.separation_guard`` included. A
 database written then resumes without rerunning anything, and no stored run of one
-method is taken for another.
+method is taken for another. The oracle's entries were renewed when it took the default
+method's prediction (escape-field advection): its runs are new runs, as they must be.
 """
 
 from __future__ import annotations

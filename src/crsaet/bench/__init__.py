@@ -17,6 +17,7 @@ from rich.markup import escape
 from rich.table import Table
 
 from crsaet import parallel
+from crsaet.config import DEFAULT_METHOD
 
 console = Console()
 
@@ -154,7 +155,7 @@ def register(app: typer.Typer) -> None:
     def step(
         scenario: Annotated[str, typer.Argument(help="Scenario")] = "scenario1",
         method: Annotated[
-            list[str] | None, typer.Option(help="Method(s); default crs-aet+, as `run`")
+            list[str] | None, typer.Option(help=f"Method(s); default {DEFAULT_METHOD}, as `run`")
         ] = None,
         steps: Annotated[int, typer.Option(min=1, help="Steps per method (1 or more)")] = 60,
         seed: Annotated[int, typer.Option(min=0, help="Seed (0 or more)")] = 0,
@@ -165,7 +166,7 @@ def register(app: typer.Typer) -> None:
         from crsaet.sim.methods import get_method
 
         resolve(scenario)
-        names = method or ["crs-aet+"]
+        names = method or [DEFAULT_METHOD]
         for m in names:
             try:
                 get_method(m)
@@ -257,7 +258,7 @@ def register(app: typer.Typer) -> None:
             typer.Option(help="Cells per side, 60 m each (default 100 300 1000)"),
         ] = None,
         steps: Annotated[int, typer.Option(min=1, help="Steps per configuration")] = 5,
-        method: Annotated[str, typer.Option(help="Method preset")] = "crs-aet+",
+        method: Annotated[str, typer.Option(help="Method preset")] = DEFAULT_METHOD,
         seed: Annotated[int, typer.Option(min=0, help="Scenario and run seed")] = 0,
         out: Annotated[Path, typer.Option(help="Folder for scale.csv and scale.png")] = Path(
             "runs/bench-scale"

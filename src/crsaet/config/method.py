@@ -102,6 +102,11 @@ class PredictionConfig(Frozen):
     """Never let prediction lower a cell: p_s = max(p, predicted p) (an option beyond the
     paper: diffusion then carries probability along with the targets without eroding the
     evidence a confirmation needs; docs/prediction.md)."""
+    flee_speed: PositiveFloat | None = None
+    """[m/s] Escape-field advection, beyond the paper: each cell within R_t of a UAV the map's
+    owner knows also takes the largest posterior up to ``flee_speed * T_s`` upstream along
+    Eq. 6's escape field (where a target fleeing those UAVs at that speed could have come
+    from); None = off (:mod:`crsaet.prediction.escape`, docs/prediction.md)."""
     reacquire: bool = True
     """When no cell of the gate holds a fix (one detection's evidence over the background),
     search the disc the target can have reached since the track's last fix for one (False:
@@ -386,7 +391,7 @@ class PlannerConfig(Frozen):
     safety: SafetyConfig = SafetyConfig()
 
 
-DEFAULT_METHOD = "crs-aet+"
+DEFAULT_METHOD = "crs-aet-escape+"
 """The preset ``crsaet run`` flies when no method is named; the benchmark suite's paired
 differences are against it (docs/results.md, "The benchmark suite v1")."""
 

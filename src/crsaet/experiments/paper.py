@@ -9,7 +9,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
 
-from crsaet.config import MethodConfig, Scenario
+from crsaet.config import DEFAULT_METHOD, MethodConfig, Scenario
 from crsaet.errors import CrsAetError
 from crsaet.experiments.runner import RunSpec, expand
 from crsaet.scenarios import resolve
@@ -19,6 +19,10 @@ REFERENCES = ("sweep", "oracle")
 PLUS_PREDICTION = ("gp-baseline+", "dg-prediction+", "imraa-gaussian+", "crs-aet+")
 PLUS_SCENARIO = ("no-allocation+", "dhba+", "imraa+")
 """The peak-hold variants (beyond the paper), reported beside the paper's presets."""
+BEYOND = (*PLUS_PREDICTION, DEFAULT_METHOD)
+"""The prediction study's methods beyond the paper: the peak-hold variants and the default."""
+BEYOND_SCENARIO = (*PLUS_SCENARIO, DEFAULT_METHOD)
+"""The same in the scenario studies (``imraa+`` is ``crs-aet+`` there)."""
 DRAWN_SEED = 0
 """The seed whose missions a report draws (trajectory panels, maps, animation)."""
 MAX_PANELS = 12
@@ -90,7 +94,7 @@ def main_studies() -> dict[str, Study]:
                     "dg-prediction",
                     "imraa-gaussian",
                     "crs-aet",
-                    *PLUS_PREDICTION,
+                    *BEYOND,
                     *REFERENCES,
                 ]
             ),
@@ -107,7 +111,7 @@ def main_studies() -> dict[str, Study]:
         "scenario1": Study(
             "scenario1",
             resolve("scenario1"),
-            _presets(["no-allocation", "dhba", "imraa", *PLUS_SCENARIO, *REFERENCES]),
+            _presets(["no-allocation", "dhba", "imraa", *BEYOND_SCENARIO, *REFERENCES]),
             baseline="no-allocation",
             focus="imraa",
             title="Scenario 1 (Table 5)",
@@ -116,7 +120,7 @@ def main_studies() -> dict[str, Study]:
         "scenario2": Study(
             "scenario2",
             resolve("scenario2"),
-            _presets(["no-allocation", "dhba", "imraa", *PLUS_SCENARIO, *REFERENCES]),
+            _presets(["no-allocation", "dhba", "imraa", *BEYOND_SCENARIO, *REFERENCES]),
             baseline="no-allocation",
             focus="imraa",
             title="Scenario 2: UAV 4 fails at step 30 (Table 6)",
@@ -129,7 +133,7 @@ def main_studies() -> dict[str, Study]:
         "scenario3": Study(
             "scenario3",
             resolve("scenario3"),
-            _presets(["no-allocation", "dhba", "imraa", *PLUS_SCENARIO, *REFERENCES]),
+            _presets(["no-allocation", "dhba", "imraa", *BEYOND_SCENARIO, *REFERENCES]),
             baseline="no-allocation",
             focus="imraa",
             title="Scenario 3: targets appearing mid-mission (Table 8)",
@@ -179,7 +183,7 @@ def extra_studies() -> dict[str, Study]:
         "multi-entry": Study(
             "multi-entry",
             resolve("multi-entry"),
-            _presets(["no-allocation", "dhba", "imraa", *PLUS_SCENARIO, *REFERENCES]),
+            _presets(["no-allocation", "dhba", "imraa", *BEYOND_SCENARIO, *REFERENCES]),
             baseline="no-allocation",
             focus="imraa",
             title="Multi-entry layout (Supplementary Table S2)",
@@ -189,11 +193,11 @@ def extra_studies() -> dict[str, Study]:
 
 SEPARATION_SCENARIOS = ("prediction", "scenario1", "scenario2", "scenario3", "multi-entry")
 SEPARATION_PLUS = {
-    "prediction": ("crs-aet+", "sweep", "greedy"),
-    "scenario1": ("imraa+", "sweep", "greedy"),
-    "scenario2": ("imraa+", "sweep", "greedy"),
-    "scenario3": ("imraa+", "sweep", "greedy"),
-    "multi-entry": ("imraa+", "sweep", "greedy"),
+    "prediction": (DEFAULT_METHOD, "crs-aet+", "sweep", "greedy"),
+    "scenario1": (DEFAULT_METHOD, "imraa+", "sweep", "greedy"),
+    "scenario2": (DEFAULT_METHOD, "imraa+", "sweep", "greedy"),
+    "scenario3": (DEFAULT_METHOD, "imraa+", "sweep", "greedy"),
+    "multi-entry": (DEFAULT_METHOD, "imraa+", "sweep", "greedy"),
 }
 SEPARATION_PAPER = {
     "prediction": ("crs-aet",),

@@ -36,6 +36,7 @@ RUN_SEEDS = 10
 """Run seeds 0..9 of the reported suite."""
 SUITE_METHODS = (
     DEFAULT_METHOD,
+    "crs-aet+",
     "no-allocation+",
     "dhba+",
     "gp-baseline+",

@@ -3,7 +3,8 @@
 Predictors registered by name in :data:`~crsaet.prediction.base.PREDICTORS`: ``none``,
 ``gaussian`` (GP-Baseline), ``isotropic`` (graph heat diffusion), ``directional``
 (DG-Prediction) and ``learned`` (message passing on the grid graph,
-:mod:`crsaet.prediction.learned`); ``peak_hold`` wraps any of them.
+:mod:`crsaet.prediction.learned`); ``flee_speed`` (escape-field advection,
+:mod:`crsaet.prediction.escape`) and ``peak_hold`` wrap any of them.
 :class:`Tracker` keeps every UAV's track of every target, used by ``directional`` and by
 allocation.
 
@@ -26,6 +27,7 @@ from crsaet.belief.tracks import Tracker, Tracks
 from crsaet.config import PredictionConfig, PredictorKind, Scenario
 from crsaet.prediction.base import PREDICTORS, Predictor, PredictorFactory
 from crsaet.prediction.directional import DirectionalPredictor
+from crsaet.prediction.escape import EscapeAdvection
 from crsaet.prediction.gaussian import GaussianPredictor
 from crsaet.prediction.isotropic import IsotropicPredictor
 from crsaet.prediction.none import NonePredictor
@@ -33,6 +35,7 @@ from crsaet.prediction.none import NonePredictor
 __all__ = [
     "PREDICTORS",
     "DirectionalPredictor",
+    "EscapeAdvection",
     "GaussianPredictor",
     "IsotropicPredictor",
     "NonePredictor",
@@ -82,4 +85,6 @@ PREDICTORS.register(PredictorKind.LEARNED, _learned)
 def make_predictor(config: PredictionConfig, scenario: Scenario) -> Predictor:
     """The predictor registered under ``config.kind``, built for ``scenario``."""
     inner = PREDICTORS.get(config.kind)(config, scenario)
+    if config.flee_speed is not None:
+        inner = EscapeAdvection(inner, scenario, config.flee_speed)
     return PeakHold(inner) if config.peak_hold else inner

@@ -118,13 +118,17 @@ PAPER_WITH_PREDICTION = (
 )
 """Presets of the paper whose prediction erodes evidence (SPEC §5) and get a ``+`` variant."""
 
-# The oracle is a bound: it gets the evidence-preserving prediction too, so that what it
-# measures is the value of knowing where the targets are.
+FLEE_SPEED = 15.0
+"""[m/s] The fastest a target is assumed to flee in the default method's escape-field
+advection (the suite's evaders run at 3-15 m/s)."""
+
+# The oracle is a bound: the default method on the truth (its prediction too), so that what
+# it measures is the value of knowing where the targets are.
 PRESETS["oracle"] = PRESETS["oracle"].with_overrides(
     {
-        "description": "Reference bound: crs-aet+ with IMRAA on ground-truth target "
+        "description": "Reference bound: crs-aet-escape+ with IMRAA on ground-truth target "
         "positions (reads the truth)",
-        "prediction": {"peak_hold": True},
+        "prediction": {"peak_hold": True, "flee_speed": FLEE_SPEED},
     }
 )
 
@@ -146,6 +150,19 @@ PRESETS["crs-aet-learned+"] = PRESETS["crs-aet+"].with_overrides(
         "name": "crs-aet-learned+",
         "description": "crs-aet+ with the learned predictor (message passing on the grid graph)",
         "prediction": {"kind": P.LEARNED},
+    }
+)
+
+
+# The default method: crs-aet+ with escape-field advection (prediction/escape.py) on top of
+# DG-Prediction and peak-hold; everything else as crs-aet+, so that a paired comparison with
+# crs-aet+ on the same seeds measures the advection alone (docs/suite.md).
+PRESETS["crs-aet-escape+"] = PRESETS["crs-aet+"].with_overrides(
+    {
+        "name": "crs-aet-escape+",
+        "description": "crs-aet+ with escape-field advection: evidence carried the way a "
+        "target flees the UAVs (beyond the paper; the default)",
+        "prediction": {"flee_speed": FLEE_SPEED},
     }
 )
 
