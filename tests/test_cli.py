@@ -143,3 +143,24 @@ def test_parse_overrides() -> None:
         "prediction": {"kind": "isotropic"},
         "allocation": {"bearing": {"limit": True}},
     }
+
+
+def test_methods_marks_the_default_and_its_stages() -> None:
+    """`crsaet methods` names the default once, with its prediction options."""
+    import os
+
+    from crsaet.config import DEFAULT_METHOD
+
+    r = subprocess.run(
+        [sys.executable, "-m", "crsaet.cli", "methods"],
+        capture_output=True,
+        text=True,
+        timeout=300,
+        env={**os.environ, "COLUMNS": "250"},
+    )
+    assert r.returncode == 0, r.stderr
+    rows = [line for line in r.stdout.splitlines() if "(default)" in line]
+    assert len(rows) == 1 and f"{DEFAULT_METHOD} (default)" in rows[0]
+    assert "directional +escape +peak-hold" in rows[0]
+    plus = [line for line in r.stdout.splitlines() if line.startswith("│ crs-aet+ ")]
+    assert len(plus) == 1 and "directional +peak-hold" in plus[0] and "+escape" not in plus[0]

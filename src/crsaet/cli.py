@@ -280,7 +280,9 @@ def methods() -> None:
         m = METHODS.get(name)
         table.add_row(
             name + (" (default)" if name == DEFAULT_METHOD else ""),
-            m.prediction.kind + (" +peak-hold" if m.prediction.peak_hold else ""),
+            m.prediction.kind
+            + (" +escape" if m.prediction.flee_speed is not None else "")
+            + (" +peak-hold" if m.prediction.peak_hold else ""),
             m.allocation.kind + (" on the truth" if m.allocation.tracks == "truth" else ""),
             m.planner.kind,
             escape(m.description),
