@@ -43,6 +43,7 @@ def with_message_loss(scenario: str, loss: float) -> Scenario:
         ("scenario1", "crs-aet+", 0),
         ("scenario3", "crs-aet+", 2),
         ("scenario2", "dhba", 0),
+        ("scenario2", "crs-aet-escape+", 1),  # the default: escape-field advection too
     ],
 )
 def test_method_policy_in_the_parallel_env_matches_crsaet_run(

@@ -37,7 +37,7 @@ def knowledge(seed: int) -> Knowledge:
 def reference(prob: np.ndarray, k: Knowledge) -> np.ndarray:
     """Cell by cell: Eq. 6 at the cell centre from the UAVs the row's owner knows, then the
     largest posterior at the points half a cell apart (or closer) that end SPEED * T_s
-    back along it."""
+    back along it, those nearer than the cell's nearest UAV."""
     reach = SPEED * SCEN.step_seconds
     n = math.ceil(reach / (GRID.dx / 2))
     back = reach * np.arange(1, n + 1) / n
@@ -54,8 +54,11 @@ def reference(prob: np.ndarray, k: Knowledge) -> np.ndarray:
             if not ok[0] or math.isnan(head[0]):
                 continue
             u = np.array([math.cos(head[0]), math.sin(head[0])])
-            src = GRID.cell_at(centre[None] - back[:, None] * u[None])
-            out[i, c] = max(prob[i, c], prob[i, src].max())
+            nearest = d[(d <= r_t) & (d > 0)].min()
+            near = back[back < nearest]  # not from beyond the nearest UAV
+            if near.size:
+                src = GRID.cell_at(centre[None] - near[:, None] * u[None])
+                out[i, c] = max(prob[i, c], prob[i, src].max())
     return out
 
 
@@ -136,3 +139,72 @@ def test_uav_on_a_cell_centre() -> None:
         out = EscapeAdvection(NonePredictor(), SCEN, SPEED).predict(prob, k, Tracks.empty(2, 2))
     assert np.all(np.isfinite(out))
     assert out[0, GRID.cell_at(centre)] == 0.9  # fled from UAV 1, across UAV 0's cell
+
+
+class Fixed:
+    """An inner predictor returning a given array (zeros, the input itself, read-only)."""
+
+    name = "fixed"
+
+    def __init__(self, kind: str) -> None:
+        self.kind = kind
+
+    def predict(self, prob: np.ndarray, knowledge: Knowledge, tracks: Tracks) -> np.ndarray:
+        if self.kind == "zeros":
+            return np.zeros_like(prob)
+        if self.kind == "same":
+            return prob
+        out = prob.copy()
+        out.flags.writeable = False
+        return out
+
+
+def test_reads_the_posterior_and_leaves_it_alone() -> None:
+    """The upstream values come from the posterior, not from the inner prediction, and an
+    inner predictor that hands back its input or a read-only map changes nothing of it."""
+    k = knowledge(2)
+    prob = np.full((4, GRID.n_cells), 0.05)
+    peak = GRID.cell_at(k.poses[0, :2] + np.array([400.0, 0.0]))
+    prob[:, peak] = 0.9
+    out = EscapeAdvection(Fixed("zeros"), SCEN, SPEED).predict(prob, k, Tracks.empty(4, 2))
+    assert out[0].max() == 0.9 and np.count_nonzero(out[0] == 0.9) >= 2  # moved, from prob
+    for kind in ("same", "read-only"):
+        before = prob.copy()
+        out = EscapeAdvection(Fixed(kind), SCEN, SPEED).predict(prob, k, Tracks.empty(4, 2))
+        assert np.array_equal(prob, before) and out.flags.writeable
+        assert np.count_nonzero(out[0] > prob[0]) >= 1
+
+
+def test_nothing_from_beyond_the_uav() -> None:
+    """Evidence 42 m from a UAV does not reach the UAV's far side (a fleeing target does not
+    pass through the UAV it flees), and a cell where two UAVs' fields cancel is left alone."""
+    corner = np.array([3000.0, 3000.0])  # a UAV on the corner of four cells
+    k = Knowledge(0, np.array([[*corner, 0.0]]), np.array([True]), np.zeros((1, 1), dtype=bool))
+    prob = np.full((1, GRID.n_cells), 0.05)
+    prob[0, GRID.cell_at(corner - np.array([30.0, 30.0]))] = 0.9  # 42 m south-west of it
+    out = EscapeAdvection(NonePredictor(), SCEN, SPEED).predict(prob, k, Tracks.empty(1, 2))
+    assert out[0, GRID.cell_at(corner + np.array([30.0, 30.0]))] == 0.05  # north-east: not
+    assert out[0, GRID.cell_at(corner - np.array([90.0, 90.0]))] == 0.9  # further south-west
+    centre = GRID.centers[GRID.cell_at([3030.0, 3030.0])]
+    # two UAVs 120 m either side of a cell centre: the field there sums to zero
+    side = np.array([120.0, 0.0])
+    poses = np.array([[*(centre - side), 0.0], [*(centre + side), 0.0]])
+    k = Knowledge(0, poses, np.array([True, True]), ~np.eye(2, dtype=bool))
+    prob = np.full((2, GRID.n_cells), 0.05)
+    prob[:, 0] = 0.9  # cell 0: where a NaN heading would be clamped to
+    with np.errstate(all="raise"):
+        out = EscapeAdvection(NonePredictor(), SCEN, SPEED).predict(prob, k, Tracks.empty(2, 2))
+    assert out[0, GRID.cell_at(centre)] == 0.05
+
+
+def test_a_failed_neighbour_is_not_fled() -> None:
+    """A failed UAV left in the neighbour table moves no evidence."""
+    k = knowledge(2)
+    nb = k.neighbours.copy()
+    nb[0, 3] = nb[3, 0] = True  # UAV 3 failed, still listed
+    k3 = Knowledge(k.step, k.poses, k.active, nb)
+    prob = np.random.default_rng(5).uniform(size=(4, GRID.n_cells)) ** 4
+    a = EscapeAdvection(NonePredictor(), SCEN, SPEED)
+    assert np.array_equal(
+        a.predict(prob, k3, Tracks.empty(4, 2)), a.predict(prob, k, Tracks.empty(4, 2))
+    )

@@ -281,7 +281,7 @@ def separation_studies() -> dict[str, Study]:
 
 LEARNED_SCENARIOS = ("prediction", "scenario1", "scenario2", "scenario3")
 LEARNED_PAIR = ("crs-aet+", "crs-aet-learned+")
-"""The default method against itself with the learned predictor (baseline, focus)."""
+"""``crs-aet+`` against itself with the learned predictor (baseline, focus)."""
 
 
 def learned_studies() -> dict[str, Study]:

@@ -46,7 +46,7 @@ SUITE_METHODS = (
 )
 SUITE_CANDIDATES = ("crs-aet-learned+",)
 """Candidates for the default, run on the suite beside :data:`SUITE_METHODS`
-(``suite-candidates``; ``suite-learned`` is the learned one against the default alone)."""
+(``suite-candidates``; ``suite-learned`` is the learned one against ``crs-aet+`` alone)."""
 PREFIX = f"suite-{SUITE_VERSION}/"
 
 

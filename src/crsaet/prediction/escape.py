@@ -8,7 +8,8 @@ cell a step, so the cell the target reaches holds only part of it (docs/predicti
 :class:`EscapeAdvection` wraps any predictor. Each cell within R_t of a UAV the map's owner
 knows (itself and the UAVs it hears) takes, if larger than its prediction, the largest
 posterior found upstream of it along the escape field at that cell (Eq. 4-6 from those
-UAVs), up to ``v T_s`` back: the probability that a target fleeing them arrives there. Every
+UAVs), up to ``v T_s`` back and nearer than the cell's nearest UAV (a target fleeing a UAV
+did not come from its far side): the probability that a target fleeing them arrives there. Every
 value it writes is a posterior the map already holds, so no evidence is created; cells
 beyond R_t of every known UAV keep the inner predictor's value.
 
@@ -50,7 +51,8 @@ F64 = NDArray[np.float64]
 
 class EscapeAdvection:
     """Wraps a predictor: near the known UAVs, a cell also takes the largest posterior up to
-    ``speed * T_s`` upstream along the escape field (``max`` with the inner prediction).
+    ``speed * T_s`` upstream along the escape field, short of its nearest UAV (``max`` with
+    the inner prediction).
 
     Args:
         inner: the predictor whose output is raised.
@@ -69,9 +71,11 @@ class EscapeAdvection:
         n = max(1, int(np.ceil(reach / (0.5 * min(self.grid.dx, self.grid.dy)))))
         self.offsets = np.linspace(reach / n, reach, n)
 
-    def field(self, uav_xy: F64) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
+    def field(self, uav_xy: F64) -> tuple[NDArray[np.int64], NDArray[np.int64], NDArray[np.bool_]]:
         """The cells within R_t of ``uav_xy`` ``(K, 2)`` where the escape field is defined,
-        and for each the cells upstream of it ``(cells, n_offsets)``.
+        for each the cells upstream of it ``(cells, n_offsets)``, and which of those samples
+        count: only those nearer to the cell than its nearest UAV (a target fleeing a UAV
+        did not come from the UAV's far side).
 
         The field at a cell centre c is Eq. 6: ``normalise(sum r / |r|^2)``, ``r = c - p_u``
         over the UAVs u with ``0 < |r| <= R_t``, summed in the order of ``uav_xy``.
@@ -79,7 +83,8 @@ class EscapeAdvection:
         g = self.grid
         cells, counts = g.footprint_cells(uav_xy, self.sense_radius)
         if not cells.size:
-            return cells, np.empty((0, self.offsets.size), dtype=np.int64)
+            none = np.empty((0, self.offsets.size))
+            return cells, none.astype(np.int64), none.astype(bool)
         owner = np.repeat(np.arange(uav_xy.shape[0]), counts)
         r = g.centers[cells] - uav_xy[owner]
         d2 = np.sum(r * r, axis=-1)
@@ -88,12 +93,15 @@ class EscapeAdvection:
         u, inverse = np.unique(cells, return_inverse=True)
         vx = np.bincount(inverse, weights=r[:, 0] / d2, minlength=u.size)
         vy = np.bincount(inverse, weights=r[:, 1] / d2, minlength=u.size)
+        nearest = np.full(u.size, np.inf)
+        np.minimum.at(nearest, inverse, d2)
         norm = np.hypot(vx, vy)
         ok = norm > 0.0
-        u, vx, vy, norm = u[ok], vx[ok], vy[ok], norm[ok]
+        u, vx, vy, norm, nearest = u[ok], vx[ok], vy[ok], norm[ok], nearest[ok]
         d = np.stack([vx / norm, vy / norm], axis=-1)
         src = g.centers[u][:, None, :] - self.offsets[None, :, None] * d[:, None, :]
-        return u, g.cell_at(src)
+        valid = self.offsets[None, :] ** 2 < nearest[:, None]
+        return u, g.cell_at(src), valid
 
     def predict(self, prob: F64, knowledge: Knowledge, tracks: Tracks) -> F64:
         out = self.inner.predict(prob, knowledge, tracks)
@@ -102,13 +110,14 @@ class EscapeAdvection:
         groups: dict[bytes, list[int]] = {}
         for row in np.flatnonzero(knowledge.active).tolist():
             known = np.sort(knowledge.known_uavs(row))
+            known = known[knowledge.active[known]]  # a failed UAV is nobody's neighbour
             groups.setdefault(known.tobytes(), []).append(row)
         for key, rows in groups.items():
             known = np.frombuffer(key, dtype=np.int64)
-            cells, upstream = self.field(knowledge.poses[known, :2])
+            cells, upstream, valid = self.field(knowledge.poses[known, :2])
             if not cells.size:
                 continue
             for row in rows:
-                up = prob[row][upstream].max(axis=1)
+                up = np.where(valid, prob[row][upstream], -np.inf).max(axis=1)
                 out[row, cells] = np.maximum(out[row, cells], up)
         return out
