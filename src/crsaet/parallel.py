@@ -59,11 +59,19 @@ def start_worker(threads: int) -> None:
 
 
 def stop_now(pool: ProcessPoolExecutor) -> None:
-    """Cancel the pool's pending tasks and terminate its workers without waiting."""
+    """Cancel the pool's pending tasks and terminate its workers without waiting for them.
+
+    Then wait (up to 10 s) for the pool's manager thread, which notices the dead workers and
+    closes its wake-up pipe: if the interpreter exits while it is closing it, the executor's
+    exit hook writes to the closing pipe and prints an ``OSError`` traceback (Python 3.11).
+    """
     processes = list((getattr(pool, "_processes", None) or {}).values())
+    manager = getattr(pool, "_executor_manager_thread", None)
     pool.shutdown(wait=False, cancel_futures=True)
     for proc in processes:
         proc.terminate()
+    if manager is not None:
+        manager.join(timeout=10.0)
 
 
 def usable_cores() -> int:
