@@ -64,5 +64,11 @@ def signal_seen() -> int:
     return _signal_seen or 2
 
 
+class ActionError(CrsAetError, ValueError):
+    """An environment action outside the env's action space (a wrong shape, an unknown
+    agent, a value that is not finite, a turn index out of range). Also a ``ValueError``,
+    as the spaces' own checks are; the episode is left as it was, so it can go on."""
+
+
 class ExportError(CrsAetError):
     """A run folder, geo-reference or output that an export or an animation cannot use."""

@@ -4,6 +4,8 @@ termination when every target is found, the guard in the loop."""
 
 from __future__ import annotations
 
+from typing import Any
+
 import gymnasium
 import numpy as np
 import pytest
@@ -14,7 +16,7 @@ import crsaet.env
 from crsaet.belief.knowledge import Knowledge
 from crsaet.env import ENV_ID, parallel_env
 from crsaet.env.observations import WindowSampler, neighbour_features
-from crsaet.errors import MethodError
+from crsaet.errors import ActionError, MethodError
 from crsaet.geometry.grid import Grid
 
 
@@ -233,3 +235,73 @@ def test_stepping_a_finished_episode_asks_for_a_reset() -> None:
         env.step(np.zeros(7))
     with pytest.raises(RuntimeError, match="reset"):
         env.step(np.zeros(7))
+
+
+def _continue(env: Any, steps: int) -> list[Any]:
+    """``steps`` more steps of a seeded parallel episode with fixed commands (turn indices
+    with discrete actions)."""
+    discrete = env.config.action == "discrete"
+    out = []
+    for k in range(steps):
+        acts = {
+            a: (k + i) % 9 if discrete else np.array([0.3 * np.sin(k + i)])
+            for i, a in enumerate(env.agents)
+        }
+        out.append(env.step(acts))
+    return out
+
+
+@pytest.mark.parametrize(
+    ("options", "action", "needles"),
+    [
+        ({}, {"uav_9": np.zeros(1)}, ["uav_9", "the agents are uav_1"]),
+        ({}, {"uav_2": np.array([np.nan])}, ["uav_2", "nan", "not a finite"]),
+        ({}, {"uav_3": np.array([np.inf])}, ["uav_3", "inf"]),
+        ({}, {"uav_1": np.zeros(2)}, ["uav_1", "one value", "got 2"]),
+        ({}, {"uav_1": "left"}, ["numbers", "text"]),
+        ({"action": "discrete"}, {"uav_4": 9}, ["uav_4", "9", "[0, 8]"]),
+        ({"action": "discrete"}, {"uav_4": -1}, ["uav_4", "-1", "[0, 8]"]),
+        ({"action": "discrete"}, {"uav_5": 2.5}, ["uav_5", "2.5", "whole number"]),
+    ],
+    ids=lambda v: str(v)[:30],
+)
+def test_a_bad_action_is_an_error_that_leaves_the_episode_as_it_was(
+    options: dict[str, object], action: dict[str, object], needles: list[str]
+) -> None:
+    ref = parallel_env("scenario1", **options)
+    ref.reset(seed=3)
+    _continue(ref, 2)
+    env = parallel_env("scenario1", **options)
+    env.reset(seed=3)
+    _continue(env, 2)
+    good = {a: 4 if options.get("action") == "discrete" else np.array([0.1]) for a in env.agents}
+    with pytest.raises(ActionError) as err:
+        env.step({**good, **action})
+    assert isinstance(err.value, ValueError)
+    for n in needles:
+        assert n in str(err.value), (n, str(err.value))
+    # the refused step changed nothing: the episode goes on as one that never saw it
+    for a, b in zip(_continue(ref, 3), _continue(env, 3), strict=True):
+        for x, y in zip(a[:4], b[:4], strict=True):  # observations, rewards, terminations
+            assert x.keys() == y.keys()
+            for k in x:
+                if isinstance(x[k], dict):
+                    for f in x[k]:
+                        np.testing.assert_array_equal(x[k][f], y[k][f])
+                else:
+                    assert x[k] == y[k]
+    assert ref.mission_result.deterministic_dict() == env.mission_result.deterministic_dict()
+
+
+@pytest.mark.parametrize("action", [np.zeros(3), np.zeros(8), np.zeros((2, 7))])
+def test_the_centralised_env_refuses_an_action_of_the_wrong_shape(action: object) -> None:
+    env = gymnasium.make(ENV_ID, scenario="scenario1", max_steps=5).unwrapped
+    env.reset(seed=0)
+    with pytest.raises(ActionError, match=r"one value per UAV, shape \(7,\), got shape"):
+        env.step(action)
+    nan = np.zeros(7)
+    nan[6] = np.nan
+    with pytest.raises(ActionError, match=r"action\[6\] \(uav_7\)"):
+        env.step(nan)
+    env.step(np.zeros((7, 1)))  # one value per UAV in any shape is taken
+    assert env.core.live.step == 1

@@ -96,6 +96,10 @@ def bench_env(scenario: Any, steps: int, seed: int = 0, kind: str = "parallel") 
     from crsaet.env import parallel_env
     from crsaet.env.search import SearchEnv
 
+    if kind not in ENV_KINDS:
+        raise ValueError(f"kind must be one of {ENV_KINDS}, got {kind!r}")
+    if steps < 1:
+        raise ValueError(f"steps must be at least 1, got {steps}")
     rng = np.random.default_rng(seed)
     env: Any = parallel_env(scenario) if kind == "parallel" else SearchEnv(scenario)
     mt = env.core.max_turn
@@ -135,6 +139,9 @@ ENV_SIZES: dict[str, tuple[str | tuple[int, int, int], int]] = {
     "4x40x40": ((4, 40, 1), 3000),
 }
 """The benchmark's sizes: (built-in scenario, or (UAVs, cells per side, targets)), steps."""
+
+ENV_KINDS = ("parallel", "gym")
+"""The envs ``crsaet bench env --kind`` times: PettingZoo's parallel env, Gymnasium's."""
 
 
 def load_average() -> str:
@@ -200,12 +207,24 @@ def register(app: typer.Typer) -> None:
         size: Annotated[
             list[str] | None, typer.Option(help=f"Sizes: {', '.join(ENV_SIZES)} (default all)")
         ] = None,
-        steps: Annotated[int | None, typer.Option(help="Steps per size (default per size)")] = None,
+        steps: Annotated[
+            int | None, typer.Option(min=1, help="Steps per size (default per size)")
+        ] = None,
         kind: Annotated[str, typer.Option(help="parallel (PettingZoo) or gym")] = "parallel",
-        seed: Annotated[int, typer.Option(help="Seed")] = 0,
+        seed: Annotated[int, typer.Option(min=0, help="Seed")] = 0,
     ) -> None:
         """Env steps per second with random actions (world, sensing, fusion, comms,
         observations; no planner)."""
+        if kind not in ENV_KINDS:
+            raise typer.BadParameter(
+                f"{kind!r}: choose {' or '.join(ENV_KINDS)}", param_hint="'--kind'"
+            )
+        for name in size or []:
+            if name not in ENV_SIZES:
+                raise typer.BadParameter(
+                    f"unknown size {name!r}; choose from {', '.join(ENV_SIZES)}",
+                    param_hint="'--size'",
+                )
         table = Table(
             title=f"{kind} env steps/s, random actions "
             f"({platform.processor() or platform.machine()}, "
@@ -223,10 +242,6 @@ def register(app: typer.Typer) -> None:
         ):
             table.add_column(col, justify="right")
         for name in size or list(ENV_SIZES):
-            if name not in ENV_SIZES:
-                raise typer.BadParameter(
-                    f"unknown size {name!r}; choose from {', '.join(ENV_SIZES)}"
-                )
             spec, default_steps = ENV_SIZES[name]
             if isinstance(spec, str):
                 from crsaet.scenarios import resolve

@@ -37,6 +37,7 @@ from crsaet.env.observations import (
     window_kernel,
 )
 from crsaet.env.safety import GuardOutcome, SafetyLayer
+from crsaet.errors import ActionError
 from crsaet.planning.separation import SeparationGuard
 from crsaet.scenarios import resolve
 from crsaet.sim import kernels
@@ -150,11 +151,37 @@ class SearchCore:
             raise RuntimeError("reset() the environment before stepping it")
         return self.mission
 
-    def commands(self, actions: NDArray[np.generic]) -> F64:
-        """Turn commands [rad] ``(n_uav,)`` from per-UAV actions (index or radians)."""
+    def commands(self, actions: NDArray[np.generic], labels: list[str]) -> F64:
+        """Turn commands [rad] from per-UAV actions (turn indices, or radians clamped to
+        ``[-max_turn, max_turn]``), one per entry of ``labels`` (the agents or action
+        entries they come from, named in errors).
+
+        Raises:
+            ActionError: a value that is not a number, not finite, or (discrete) not a
+                whole turn index in ``[0, n_turns)``; nothing is changed.
+        """
         a = np.asarray(actions)
+        if a.dtype.kind not in "biuf":
+            what = "text" if a.dtype.kind in "US" else f"{a.dtype.name} values"
+            raise ActionError(f"actions must be numbers, got {what}")
         if self.config.action is ActionKind.DISCRETE:
+            n = self.turns.size
+            ok = (a >= 0) & (a < n)
+            if a.dtype.kind == "f":
+                ok &= a == np.floor(a)
+            if not ok.all():
+                bad = int(np.flatnonzero(~ok)[0])
+                raise ActionError(
+                    f"action of {labels[bad]}: {a[bad].item()!r} is not a turn index; "
+                    f"give a whole number in [0, {n - 1}] (n_turns = {n})"
+                )
             return np.asarray(self.turns[a.astype(np.int64)], dtype=np.float64)
+        if not np.isfinite(a).all():
+            bad = int(np.flatnonzero(~np.isfinite(a))[0])
+            raise ActionError(
+                f"action of {labels[bad]}: {a[bad].item()!r} is not a finite turn command; "
+                f"give radians in [{-self.max_turn:.4g}, {self.max_turn:.4g}]"
+            )
         return np.minimum(np.maximum(a.astype(np.float64), -self.max_turn), self.max_turn)
 
     def step(self, commands: F64) -> StepOutcome:

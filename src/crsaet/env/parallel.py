@@ -22,6 +22,7 @@ from crsaet.env.config import EnvConfig
 from crsaet.env.core import SearchCore
 from crsaet.env.render import RenderedEpisode, Renderer
 from crsaet.env.spaces import uav_action_space, uav_observation_space
+from crsaet.errors import ActionError
 
 
 class ParallelSearchEnv(RenderedEpisode, ParallelEnv):
@@ -120,11 +121,24 @@ class ParallelSearchEnv(RenderedEpisode, ParallelEnv):
         """Every live agent's turn command; agents without an action fly straight."""
         core = self.core
         n = core.n_uavs
-        given = [a for a in self.agents if a in actions]
         turns = np.zeros(n)
+        given = [a for a in self.agents if a in actions]
+        if len(given) != len(actions):  # names that are not live agents
+            unknown = [str(a) for a in actions if a not in self._index]
+            if unknown:
+                raise ActionError(
+                    f"actions for unknown agent(s) {', '.join(unknown)}; "
+                    f"the agents are {', '.join(self.possible_agents)}"
+                )
         if given:
-            raw = np.array([np.ravel(actions[a])[0] for a in given])
-            turns[[self._index[a] for a in given]] = core.commands(raw)
+            values = [np.ravel(actions[a]) for a in given]
+            for a, v in zip(given, values, strict=True):
+                if v.size != 1:
+                    raise ActionError(
+                        f"action of {a}: expected one value (shape (1,) or a scalar), got {v.size}"
+                    )
+            raw = np.array([v[0] for v in values])
+            turns[[self._index[a] for a in given]] = core.commands(raw, given)
         core.step(turns)
         active = core.active.tolist()
         rewards_all = core.rewards().tolist()

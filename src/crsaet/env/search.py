@@ -18,6 +18,7 @@ from crsaet.env.config import EnvConfig
 from crsaet.env.core import SearchCore
 from crsaet.env.render import RenderedEpisode, Renderer
 from crsaet.env.spaces import fleet_action_space, fleet_observation_space
+from crsaet.errors import ActionError
 
 INFO_ARRAYS = (
     "information",
@@ -66,6 +67,7 @@ class SearchEnv(RenderedEpisode, gym.Env[dict[str, Any], Any]):
             self.config.action, c.max_turn, self.config.n_turns, c.n_uavs
         )
         self._renderer: Renderer | None = None
+        self._labels = [f"action[{i}] (uav_{i + 1})" for i in range(c.n_uavs)]
 
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
@@ -93,8 +95,13 @@ class SearchEnv(RenderedEpisode, gym.Env[dict[str, Any], Any]):
     def step(self, action: Any) -> tuple[dict[str, Any], float, bool, bool, dict[str, Any]]:
         c = self.core
         act = np.asarray(action).reshape(-1)
+        if act.size != c.n_uavs:
+            raise ActionError(
+                f"action: expected one value per UAV, shape ({c.n_uavs},), "
+                f"got shape {np.shape(action)}"
+            )
         active = c.active
-        turns = np.where(active, c.commands(act), 0.0)
+        turns = np.where(active, c.commands(act, self._labels), 0.0)
         c.step(turns)
         reward = float(c.rewards()[active].sum())
         if self.render_mode == "human":
