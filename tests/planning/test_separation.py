@@ -509,3 +509,59 @@ def test_the_fleet_round_equals_deciding_every_uav_in_id_order(
     assert np.array_equal(fleet.step, ref.step)
     assert np.array_equal(fleet.centre, ref.centre)
     assert np.array_equal(fleet_guard.direction, ref_guard.direction)
+
+
+@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(
+    n=st.integers(2, 9),
+    spread=st.sampled_from([150.0, 400.0, 1200.0]),
+    m=st.sampled_from([1, 2, 9]),
+    seed=st.integers(0, 2**31 - 1),
+)
+def test_the_compiled_margins_equal_numpys(n: int, spread: float, m: int, seed: int) -> None:
+    # SeparationGuard(kernels=True) computes the plan margins by a compiled loop; numpy's
+    # array form is the reference: the same bits for every UAV and candidate, against
+    # committed plans that are fallbacks and plans committed this round, and the same
+    # fleet round (choices, plans, circles).
+    rng = np.random.default_rng(seed)
+    poses = poses_around(rng, np.array([3000.0, 3000.0]), spread, n)
+    sc = scenario([(500.0, 500.0, 0.0), (2500.0, 500.0, 0.0)], (1500.0, 1500.0))
+    kin = Kinematics.build(sc, 16)
+    active = rng.random(n) < 0.9
+    links = ~np.eye(n, dtype=bool) & (rng.random((n, n)) < 0.8)
+    kin_c = SeparationGuard(sc, kin.model, kin.loiter, 16, kernels=True)
+    kin_n = SeparationGuard(sc, kin.model, kin.loiter, 16, kernels=False)
+    assert kin_c._margins is not None and kin_n._margins is None
+    fast = kin_c.begin(poses, active, links, None, kin.guard)
+    ref = kin_n.begin(poses, active, links, None, kin.guard)
+    for i in range(n):
+        cands = rng.uniform(-kin.max_turn, kin.max_turn, m)
+        a, b = fast.margins(i, cands), ref.margins(i, cands)
+        for x, y in zip(a, b, strict=True):
+            assert x.shape == y.shape
+            assert np.array_equal(x.view(np.uint64), y.view(np.uint64))
+        if active[i] and rng.random() < 0.5:  # later UAVs check against this plan
+            c, d = float(cands[0]), int(rng.integers(2))
+            fast.commit(i, c, d)
+            ref.commit(i, c, d)
+    uavs = np.flatnonzero(active)
+    preferred = rng.uniform(-kin.max_turn, kin.max_turn, uavs.size)
+    cands = np.linspace(-kin.max_turn, kin.max_turn, 9)
+
+    def values_of(r: int, c: np.ndarray) -> np.ndarray:
+        return np.asarray(-np.abs(c - preferred[r]))
+
+    kin_c.reset()
+    kin_n.reset()
+    got = guard_fleet(
+        kin_c.begin(poses, active, links, None, kin.guard),
+        kin.guard, uavs, preferred, np.zeros(uavs.size), cands, values_of,
+    )  # fmt: skip
+    want = guard_fleet(
+        kin_n.begin(poses, active, links, None, kin.guard),
+        kin.guard, uavs, preferred, np.zeros(uavs.size), cands, values_of,
+    )  # fmt: skip
+    assert np.array_equal(got.commands, want.commands)
+    assert np.array_equal(got.candidate, want.candidate)
+    assert np.array_equal(got.gave_way, want.gave_way)
+    assert np.array_equal(kin_c.direction, kin_n.direction)

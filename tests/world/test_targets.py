@@ -156,6 +156,7 @@ def step_targets_one_by_one(
     return new, evading
 
 
+@pytest.mark.parametrize("kernel", [False, True])
 @settings(max_examples=80, deadline=None)
 @given(
     seed=st.integers(0, 2**31 - 1),
@@ -165,25 +166,26 @@ def step_targets_one_by_one(
     annulus=st.booleans(),
 )
 def test_the_fleet_of_targets_steps_as_each_target_alone(
-    seed: int, n: int, k: int, evade: bool, annulus: bool
+    kernel: bool, seed: int, n: int, k: int, evade: bool, annulus: bool
 ) -> None:
-    # step_targets() moves the targets together; each must end exactly where stepping it
-    # alone puts it (walkers reflecting at borders, evaders sliding, stopped ones).
+    # step_targets() moves the targets together, in numpy or by its compiled kernel; each
+    # must end exactly where stepping it alone puts it (walkers reflecting at borders,
+    # evaders sliding, moves longer than the area clipped, stopped ones).
     rng = np.random.default_rng(seed)
     size = (2000.0, 1500.0)
     state = TargetState(
         position=rng.uniform([0.0, 0.0], size, (n, 2)),
         heading=rng.uniform(-np.pi, np.pi, n),
-        speed=rng.choice([0.0, 5.0, 40.0, 400.0], n),
+        speed=rng.choice([0.0, 5.0, 40.0, 400.0, 2000.0], n),
         active=rng.random(n) < 0.8,
         sense_radius=np.full(n, 500.0),
     )
     uav_xy = rng.uniform([0.0, 0.0], size, (k, 2))
     model = TargetModelConfig(walk_sigma=0.3, evade=evade, annulus=annulus)
     a, b = np.random.default_rng(seed + 1), np.random.default_rng(seed + 1)
-    got, got_ev = step_targets(state, uav_xy, model, 200.0, 2.0, size, a)
+    got, got_ev = step_targets(state, uav_xy, model, 200.0, 2.0, size, a, kernel=kernel)
     want, want_ev = step_targets_one_by_one(state, uav_xy, model, 200.0, 2.0, size, b)
-    assert np.array_equal(got.position, want.position)
-    assert np.array_equal(got.heading, want.heading)
+    assert np.array_equal(got.position.view(np.uint64), want.position.view(np.uint64))
+    assert np.array_equal(got.heading.view(np.uint64), want.heading.view(np.uint64))
     assert np.array_equal(got_ev, want_ev)
     assert a.random() == b.random()

@@ -111,8 +111,9 @@ def report_bump(report: Report, grid: Grid, spread: float, amplitude: float) -> 
     y1 = min(math.ceil((py + r) / grid.dy - 0.5), ny - 1)
     if r == 0.0 or x1 < x0 or y1 < y0:
         return Bump(grid.shape, slice(0, 0), slice(0, 0), np.zeros((0, 0)))
-    cells = grid.index(*np.meshgrid(np.arange(x0, x1 + 1), np.arange(y0, y1 + 1))).reshape(-1)
-    d2 = np.sum((grid.center(cells) - np.asarray(report.position)) ** 2, axis=1)
+    # the support's cells row by row (as a meshgrid would list them) and their centres
+    cells = (np.arange(y0, y1 + 1)[:, None] * nx + np.arange(x0, x1 + 1)[None, :]).reshape(-1)
+    d2 = np.sum((grid.centers[cells] - np.asarray(report.position)) ** 2, axis=1)
     values = amplitude * np.exp(-d2 / (2.0 * spread * spread))
     return Bump(grid.shape, slice(y0, y1 + 1), slice(x0, x1 + 1), values.reshape(y1 - y0 + 1, -1))
 

@@ -54,7 +54,8 @@ def layer_stream(seed: int) -> np.random.Generator:
     ``SeedSequence(seed).spawn`` gives the mission its streams (``crsaet.sim.engine``); the
     child after them is independent of every one.
     """
-    return np.random.default_rng(np.random.SeedSequence(seed).spawn(len(STREAMS) + 1)[-1])
+    # ``SeedSequence(seed).spawn(len(STREAMS) + 1)[-1]``, built alone: the child's spawn key
+    return np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(len(STREAMS),)))
 
 
 @dataclass(frozen=True)

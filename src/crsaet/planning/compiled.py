@@ -526,3 +526,59 @@ def repulsion_total(
             total -= fpar[F_WB] * out[BORDER, j]
         total += fpar[F_WA] * out[JA, j]
         out[TOTAL, j] = total
+
+
+@numba.njit(cache=True, nogil=True)
+def plan_margins(
+    path: Any,
+    centres: Any,
+    step: Any,
+    centre: Any,
+    others: Any,
+    step_offset: float,
+    circle2: float,
+    distance: float,
+) -> tuple[Any, Any]:  # pragma: no cover - compiled
+    """The plan margins of :meth:`crsaet.planning.separation.SeparationRound.margins`:
+    ``(path, centres, step, centre, others, step_offset, circle2, distance) -> (sep (2, m),
+    steps (m,))``.
+
+    The numpy form's operations in its order, without ``fastmath``: per candidate ``c``,
+    the smallest :func:`~crsaet.planning.separation.segment_origin_distance` between its
+    step and each other UAV's committed step (relative positions at equal samples), minus
+    ``step_offset``; per circle ``d``, the smallest distance between its loiter centre and
+    the others' centres, minus ``circle2``, minus ``distance``; then the smaller of the two.
+    """
+    m, samples = path.shape[0], path.shape[1]
+    steps = np.empty(m)
+    sep = np.empty((2, m))
+    for c in range(m):
+        best = np.inf
+        for j in others:
+            a0 = path[c, 0, 0] - step[j, 0, 0]
+            a1 = path[c, 0, 1] - step[j, 0, 1]
+            for q in range(1, samples):
+                b0 = path[c, q, 0] - step[j, q, 0]
+                b1 = path[c, q, 1] - step[j, q, 1]
+                u0 = b0 - a0
+                u1 = b1 - a1
+                uu = u0 * u0 + u1 * u1
+                t = -(a0 * u0 + a1 * u1) / (uu if uu > 0.0 else 1.0)
+                t = min(max(t, 0.0), 1.0)
+                p0 = a0 + t * u0
+                p1 = a1 + t * u1
+                dist = np.sqrt(p0 * p0 + p1 * p1)
+                if dist < best:
+                    best = dist
+                a0, a1 = b0, b1
+        steps[c] = best - step_offset
+        for d in range(2):
+            gap = np.inf
+            for j in others:
+                r0 = centres[d, c, 0] - centre[j, 0]
+                r1 = centres[d, c, 1] - centre[j, 1]
+                g = np.sqrt(r0 * r0 + r1 * r1)
+                if g < gap:
+                    gap = g
+            sep[d, c] = min(steps[c], gap - circle2 - distance)
+    return sep, steps

@@ -9,8 +9,10 @@ applies it to a planner's candidates.
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -72,9 +74,21 @@ class SeparationGuard:
         scenario: fleet parameters (D_safe, R_comm, step distance).
         model: the world's step model; loiter: the fleet's loiter circles.
         samples: path pieces per step in the step-against-step check.
+        kernels: compute the plan margins by the compiled :func:`margins_kernel` (the
+            default) or by numpy (:func:`segment_origin_distance`): the same values.
     """
 
-    def __init__(self, scenario: Scenario, model: StepMotion, loiter: Loiter, samples: int) -> None:
+    def __init__(
+        self,
+        scenario: Scenario,
+        model: StepMotion,
+        loiter: Loiter,
+        samples: int,
+        *,
+        kernels: bool = True,
+    ) -> None:
+        self.kernels = kernels
+        self._margins = margins_kernel() if kernels else None
         self.model = model
         self.loiter = loiter
         self.samples = int(samples)
@@ -161,6 +175,18 @@ def segment_origin_distance(a: F64, b: F64) -> F64:
     t = np.clip(t, 0.0, 1.0)
     p = a + t[..., None] * u
     return np.asarray(np.sqrt(np.add.reduce(p * p, axis=-1)))  # np.linalg.norm's computation
+
+
+@functools.cache
+def margins_kernel() -> Callable[..., Any]:
+    """The compiled plan margins of :meth:`SeparationRound.margins`
+    (:func:`crsaet.planning.compiled.plan_margins`), loaded (or compiled) on first use."""
+    from crsaet.planning.compiled import plan_margins
+
+    # the first call loads (or compiles) the machine code: here, not in a mission's step
+    one = np.zeros((1, 2, 2))
+    plan_margins(one, np.zeros((2, 1, 2)), one, np.zeros((1, 2)), np.zeros(1, np.intp), 0, 0, 0)
+    return plan_margins
 
 
 class SeparationRound:
@@ -346,6 +372,9 @@ class SeparationRound:
             pose = np.repeat(self.poses[i : i + 1], m, axis=0)
             path, centres = g.paths(pose, commands)  # (m, S + 1, 2), (2, m, 2)
         self._tried = (i, commands, path, centres)
+        if g._margins is not None:  # compiled, the same values
+            args = (self.step, self.centre, others, 2.0 * g.sagitta + g.distance)
+            return tuple(g._margins(path, centres, *args, 2.0 * g.circle, g.distance))
         rel = path[:, None, :, :] - self.step[others][None]  # (m, J, S + 1, 2)
         steps = segment_origin_distance(rel[:, :, :-1], rel[:, :, 1:]).min(axis=(1, 2))
         steps -= 2.0 * g.sagitta + g.distance

@@ -46,7 +46,8 @@ class World:
     def __init__(self, scenario: Scenario, *, kernels: bool = True) -> None:
         self.scenario = scenario
         self.kernels = kernels
-        """Sense by the compiled footprint kernel (the same readings; ``observe``)."""
+        """Sense and move the targets by the compiled kernels (``observe``'s footprints,
+        ``step_targets``' moves): the same values."""
         self.grid = scenario.grid
         self.step_model = shared_step_model(
             scenario.step_distance, scenario.uav.min_turn_radius, scenario.uav.max_turn
@@ -156,6 +157,7 @@ class World:
             sc.step_seconds,
             sc.area.size,
             rng,
+            kernel=self.kernels,
         )
 
     def mark_detected(self, found: NDArray[np.bool_]) -> None:
