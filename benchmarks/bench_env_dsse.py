@@ -79,8 +79,7 @@ def main(argv: list[str]) -> None:
     if out.returncode != 0:
         raise SystemExit(f"DSSE run failed:\n{out.stderr}")
     dsse = json.loads(out.stdout.strip().splitlines()[-1])
-    bench_env(env_scenario(4, 40, n_targets=1), 300, seed=10_000)  # warm-up, untimed
-    ours = bench_env(env_scenario(4, 40, n_targets=1), steps)
+    ours = bench_env(env_scenario(4, 40, n_targets=1), steps, warmup=300)  # 300 untimed
     ratio = ours["steps_per_s"] / dsse["steps_per_s"]
     ratio_cpu = ours["steps_per_cpu_s"] / dsse["steps_per_cpu_s"]
     print(

@@ -164,3 +164,29 @@ def test_methods_marks_the_default_and_its_stages() -> None:
     assert "directional +escape +peak-hold" in rows[0]
     plus = [line for line in r.stdout.splitlines() if line.startswith("│ crs-aet+ ")]
     assert len(plus) == 1 and "directional +peak-hold" in plus[0] and "+escape" not in plus[0]
+
+
+@pytest.mark.parametrize("kind", ["parallel", "gym"])
+def test_bench_env_times_the_steps_asked_for(kind: str, crsaet_cmd: list[str]) -> None:
+    r = subprocess.run(
+        [*crsaet_cmd, "bench", "env", "--size", "4x40x40", "--steps", "25", "--kind", kind],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )  # the installed entry point
+    assert r.returncode == 0, r.stderr
+    assert f"{kind} env steps/s" in r.stdout and "untimed" in r.stdout
+    row = next(line for line in r.stdout.splitlines() if "4x40x40" in line)
+    cells = [c.strip() for c in row.strip("│ ").split("│")]
+    assert cells[:4] == ["4x40x40", "4", "2e+03", "25"]
+    assert float(cells[4]) > 0 and float(cells[7]) > 0  # steps/s, reset ms
+
+
+def test_bench_env_counts_steps_and_episodes_after_the_warm_up() -> None:
+    from crsaet.bench import bench_env, env_scenario
+
+    r = bench_env(env_scenario(4, 40, n_targets=1), 40, warmup=10)
+    assert r["steps"] == 40 and r["episodes"] >= 1
+    assert r["steps_per_s_without_resets"] >= r["steps_per_s"] > 0
+    with pytest.raises(ValueError, match="kind"):
+        bench_env("scenario1", 5, kind="vector")

@@ -81,54 +81,66 @@ def env_scenario(n_uavs: int, cells: int, n_targets: int = 5, cell_size: float =
     )
 
 
-def bench_env(scenario: Any, steps: int, seed: int = 0, kind: str = "parallel") -> dict[str, float]:
+def bench_env(
+    scenario: Any, steps: int, seed: int = 0, kind: str = "parallel", warmup: int = 100
+) -> dict[str, float]:
     """Env steps per second with uniformly random turn commands.
 
     The step includes the world step, sensing, fusion, communication and the observations
     (no planner: the actions come from the agent); resets between episodes are included in
-    the totals and also reported on their own.
+    the totals and also reported on their own. ``warmup`` untimed steps come first, on the
+    same env (a process's first steps load more of the compiled kernels from their cache
+    and fill the step model's tables, once).
 
     Args:
         scenario: a name, path or :class:`~crsaet.config.Scenario`.
         steps: env steps to time.
         kind: ``"parallel"`` (PettingZoo, one agent per UAV) or ``"gym"`` (centralised).
+        warmup: untimed steps before the clocks start (episode seeds after the timed ones).
     """
     from crsaet.env import parallel_env
     from crsaet.env.search import SearchEnv
 
     if kind not in ENV_KINDS:
         raise ValueError(f"kind must be one of {ENV_KINDS}, got {kind!r}")
-    if steps < 1:
-        raise ValueError(f"steps must be at least 1, got {steps}")
+    if steps < 1 or warmup < 0:
+        raise ValueError(f"steps must be at least 1 and warmup at least 0, got {steps}, {warmup}")
     rng = np.random.default_rng(seed)
     env: Any = parallel_env(scenario) if kind == "parallel" else SearchEnv(scenario)
     mt = env.core.max_turn
     n = env.core.n_uavs
-    done, episodes, reset_s = 0, 0, 0.0
+
+    def run(total: int, first_seed: int) -> tuple[int, float]:
+        done, episodes, reset_s = 0, 0, 0.0
+        while done < total:
+            t = time.perf_counter()
+            env.reset(seed=first_seed + episodes)
+            reset_s += time.perf_counter() - t
+            episodes += 1
+            if kind == "parallel":
+                while env.agents and done < total:
+                    env.step({a: rng.uniform(-mt, mt, 1) for a in env.agents})
+                    done += 1
+            else:
+                end = False
+                while not end and done < total:
+                    _, _, term, trunc, _ = env.step(rng.uniform(-mt, mt, n))
+                    end = term or trunc
+                    done += 1
+        return episodes, reset_s
+
+    if warmup:
+        run(warmup, seed + 1_000_000)
     t_wall, t_cpu = time.perf_counter(), time.process_time()
-    while done < steps:
-        t = time.perf_counter()
-        env.reset(seed=seed + episodes)
-        reset_s += time.perf_counter() - t
-        episodes += 1
-        if kind == "parallel":
-            while env.agents and done < steps:
-                env.step({a: rng.uniform(-mt, mt, 1) for a in env.agents})
-                done += 1
-        else:
-            end = False
-            while not end and done < steps:
-                _, _, term, trunc, _ = env.step(rng.uniform(-mt, mt, n))
-                end = term or trunc
-                done += 1
+    episodes, reset_s = run(steps, seed)
     wall = time.perf_counter() - t_wall
     cpu = time.process_time() - t_cpu
     return {
-        "steps": float(done),
+        "steps": float(steps),
         "episodes": float(episodes),
-        "steps_per_s": done / wall,
-        "steps_per_cpu_s": done / cpu,
-        "steps_per_s_without_resets": done / max(wall - reset_s, 1e-12),
+        "steps_per_s": steps / wall,
+        "steps_per_cpu_s": steps / cpu,
+        "steps_per_s_without_resets": steps / max(wall - reset_s, 1e-12),
         "reset_ms": reset_s / episodes * 1e3,
     }
 
@@ -226,7 +238,7 @@ def register(app: typer.Typer) -> None:
                     param_hint="'--size'",
                 )
         table = Table(
-            title=f"{kind} env steps/s, random actions "
+            title=f"{kind} env steps/s, random actions after 100 untimed steps "
             f"({platform.processor() or platform.machine()}, "
             f"python {platform.python_version()}, {load_average()})"
         )

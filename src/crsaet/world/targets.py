@@ -206,12 +206,6 @@ def motion_kernel() -> Callable[..., Any]:
     import numba
 
     @numba.njit(cache=True, nogil=True)
-    def clip(v: float, hi: float) -> float:  # pragma: no cover - compiled
-        """``np.clip(v, 0.0, hi)`` as numpy's scalar loop computes it."""
-        v = v if v > 0.0 else 0.0
-        return v if v < hi else hi
-
-    @numba.njit(cache=True, nogil=True)
     def moves(
         position: Any,
         moving: Any,
@@ -259,8 +253,8 @@ def motion_kernel() -> Callable[..., Any]:
                 evades[r] = True
                 qx = px + step * direction[r, 0]
                 qy = py + step * direction[r, 1]
-                position[j, 0] = clip(qx, l_x)
-                position[j, 1] = clip(qy, l_y)
+                position[j, 0] = min(qx if qx > 0.0 else 0.0, l_x)
+                position[j, 1] = min(qy if qy > 0.0 else 0.0, l_y)
                 continue
             qx = px + step * cos[r]
             qy = py + step * sin[r]
@@ -273,8 +267,8 @@ def motion_kernel() -> Callable[..., Any]:
                 qy, h = -qy, -h
             elif qy > l_y:
                 qy, h = 2.0 * l_y - qy, -h
-            position[j, 0] = clip(qx, l_x)
-            position[j, 1] = clip(qy, l_y)
+            position[j, 0] = min(qx if qx > 0.0 else 0.0, l_x)
+            position[j, 1] = min(qy if qy > 0.0 else 0.0, l_y)
             flipped[r] = h
         return direction, evades, flipped
 
