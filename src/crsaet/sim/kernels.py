@@ -42,14 +42,17 @@ from crsaet.belief.maps import (
 from crsaet.geometry.grid import Grid
 from crsaet.sim.metrics import StepSeparation
 from crsaet.world.sensor import Observation, footprint_kernel
+from crsaet.world.targets import motion_kernel
 
 
 def load() -> None:
-    """Load (or compile) the engine's kernels and the world's sensing kernel now."""
+    """Load (or compile) the engine's kernels and the world's sensing and target-motion
+    kernels now."""
     fusion_kernel()
     separation_kernel()
     detection_kernel()
     footprint_kernel()
+    motion_kernel()
 
 
 def fuse(
