@@ -154,6 +154,8 @@ class Mission:
         self.reports: list[Report] = []
         self.recorder = Recorder(snapshot_steps) if record else None
         self.covered = np.zeros(grid.n_cells, dtype=bool)
+        self._read_now = np.zeros(grid.n_cells, dtype=bool)
+        """Scratch: the cells read this step, for the first-read metric (all False between)."""
         self.detection_steps: list[int | None] = [None] * scenario.n_targets
         self.first_read_steps: list[int | None] = [None] * scenario.n_targets
         self.step = 0
@@ -431,7 +433,12 @@ class Mission:
         w = self.world
         todo = [j for j in np.flatnonzero(w.targets.active) if self.first_read_steps[j] is None]
         if todo:
-            hit = np.isin(self.grid.cell_at(w.targets.position[todo]), read)
+            # membership by a scratch mask of the read cells (np.isin's answer, without
+            # its sort), cleared again after
+            mark = self._read_now
+            mark[read] = True
+            hit = mark[self.grid.cell_at(w.targets.position[todo])]
+            mark[read] = False
             for j, h in zip(todo, hit.tolist(), strict=True):
                 if h:
                     self.first_read_steps[j] = k + 1
