@@ -305,3 +305,27 @@ def test_the_centralised_env_refuses_an_action_of_the_wrong_shape(action: object
         env.step(nan)
     env.step(np.zeros((7, 1)))  # one value per UAV in any shape is taken
     assert env.core.live.step == 1
+
+
+def test_a_reset_reuses_the_maps_memory_and_starts_the_episode_afresh() -> None:
+    # the next episode takes over the last one's maps (no fresh memory to page in at
+    # scale); it must be the episode a new env gives, step for step
+    env = parallel_env("scenario2", method="crs-aet+")
+    env.reset(seed=5)
+    _continue(env, 6)
+    old = env.core.live.beliefs
+    env.reset(seed=7)
+    assert np.shares_memory(old.unc, env.core.live.beliefs.unc)  # prob: the prediction swaps
+    fresh = parallel_env("scenario2", method="crs-aet+")
+    fresh.reset(seed=7)
+    for a, b in zip(_continue(env, 8), _continue(fresh, 8), strict=True):
+        for x, y in zip(a[:4], b[:4], strict=True):
+            assert x.keys() == y.keys()
+            for k in x:
+                if isinstance(x[k], dict):
+                    for f in x[k]:
+                        np.testing.assert_array_equal(x[k][f], y[k][f])
+                else:
+                    assert x[k] == y[k]
+    np.testing.assert_array_equal(env.core.live.beliefs.prob, fresh.core.live.beliefs.prob)
+    np.testing.assert_array_equal(env.core.live.beliefs.unc, fresh.core.live.beliefs.unc)

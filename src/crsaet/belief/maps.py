@@ -118,11 +118,23 @@ class BeliefMaps:
     """``(n_uav, M)`` uncertainty."""
 
     @classmethod
-    def uniform(cls, n_uavs: int, n_cells: int, background: float) -> BeliefMaps:
-        return cls(
-            prob=np.full((n_uavs, n_cells), float(background)),
-            unc=np.ones((n_uavs, n_cells)),
-        )
+    def uniform(
+        cls, n_uavs: int, n_cells: int, background: float, reuse: BeliefMaps | None = None
+    ) -> BeliefMaps:
+        """Maps at ``background`` probability and full uncertainty; in the memory of
+        ``reuse`` when its maps have this shape (refilled in place: the same values)."""
+        shape = (n_uavs, n_cells)
+        if (
+            reuse is not None
+            and reuse.prob.shape == reuse.unc.shape == shape
+            and reuse.prob.flags.writeable
+            and reuse.unc.flags.writeable
+            and not np.shares_memory(reuse.prob, reuse.unc)
+        ):
+            reuse.prob.fill(float(background))
+            reuse.unc.fill(1.0)
+            return cls(prob=reuse.prob, unc=reuse.unc)
+        return cls(prob=np.full(shape, float(background)), unc=np.ones(shape))
 
     def fuse(
         self,

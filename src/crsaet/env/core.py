@@ -123,12 +123,15 @@ class SearchCore:
     # ------------------------------------------------------------------ episode
     def reset(self, seed: int, *, record: bool = False) -> Knowledge:
         """Start an episode with ``seed`` (the seed of ``crsaet run``)."""
+        # the last episode's maps are taken over: nothing reads them after a reset
+        old = self.mission.beliefs if self.mission is not None else None
         self.mission = Mission(
             self.scenario,
             self.method,
             seed,
             record=record,
             max_steps=self.max_steps,
+            reuse_maps=old,
         )
         self.mission.begin()
         planner_guard = getattr(self.mission.stages.planner, "separation", None)

@@ -132,7 +132,11 @@ class Mission:
         max_steps: int | None = None,
         snapshot_steps: tuple[int, ...] = (10, 30, 50),
         kernels: bool = True,
+        reuse_maps: BeliefMaps | None = None,
     ) -> None:
+        """``reuse_maps``: the maps of a finished mission of the same fleet and grid, whose
+        memory this mission takes over (refilled with the prior; their owner must not read
+        them again): a new episode without paging in fresh maps (the envs' resets)."""
         self.scenario = scenario
         self.kernels = kernels
         """Sensing, fusion, the separation metric and the detection check by their compiled
@@ -147,7 +151,7 @@ class Mission:
         self.world = World(scenario, kernels=kernels)
         self.grid = grid = scenario.grid
         background = scenario.prior.background
-        self.beliefs = BeliefMaps.uniform(scenario.n_uavs, grid.n_cells, background)
+        self.beliefs = BeliefMaps.uniform(scenario.n_uavs, grid.n_cells, background, reuse_maps)
         self._buffers = BufferPool()  # output memory of the prediction, reused across steps
         self.stages: Stages = build_stages(self.method, scenario, self.world)
         self.exchange = Exchange(scenario.n_uavs, scenario.comms)
