@@ -3,7 +3,7 @@
 Each run is a fresh process with ``PYTHONPATH`` pointing at one tree's ``src``; runs of the
 two trees alternate, so slow minutes of the machine fall on both. A run warms up on
 ``--warmup`` untimed steps (an env of its own), then times ``--steps`` random-action steps
-of ``crsaet.bench.bench_env`` on the size given::
+of ``crsaet.bench.bench_env`` on the size given, the same actions in both trees::
 
     git worktree add /tmp/before <commit>
     python benchmarks/ab_env.py /tmp/before . --size 4x40x40 --runs 4
@@ -22,13 +22,18 @@ import sys
 from pathlib import Path
 
 RUN = """
-import sys
+import inspect, sys
 from crsaet.bench import ENV_SIZES, bench_env, env_scenario
 from crsaet.scenarios import resolve
 spec = ENV_SIZES[sys.argv[1]][0]
 sc = resolve(spec) if isinstance(spec, str) else env_scenario(*spec)
-bench_env(sc, int(sys.argv[3]))  # warm-up, untimed (also for trees without its warmup)
-r = bench_env(sc, int(sys.argv[2]))
+steps, warmup = int(sys.argv[2]), int(sys.argv[3])
+# the same workload in every tree: a warm-up on an env of its own, then no warm-up of
+# bench_env's own (trees that have one), so the timed actions are the same stream
+own = {"warmup": 0} if "warmup" in inspect.signature(bench_env).parameters else {}
+if warmup:
+    bench_env(sc, warmup, seed=10_000, **own)
+r = bench_env(sc, steps, **own)
 print(r["steps_per_cpu_s"], r["steps_per_s_without_resets"])
 """
 
@@ -52,6 +57,11 @@ def main() -> None:
     ap.add_argument("--steps", type=int, default=3000)
     ap.add_argument("--warmup", type=int, default=300)
     args = ap.parse_args()
+    if args.runs < 1 or args.steps < 1 or args.warmup < 0:
+        ap.error("--runs and --steps must be at least 1, --warmup at least 0")
+    for tree in (args.before, args.after):
+        if not (tree / "src" / "crsaet").is_dir():
+            ap.error(f"{tree}: no src/crsaet in it; give a checkout of the project")
     got: dict[str, list[float]] = {"before": [], "after": []}
     for _ in range(args.runs):
         for name in ("before", "after"):

@@ -129,11 +129,15 @@ def main(argv: list[str]) -> None:
         print(f"{len(out)} missions written to {argv[1]}")
     elif what == "compare" and len(argv) == 3:
         a, b = (json.loads(Path(p).read_text()) for p in argv[1:])
-        differ = sorted(k for k in a.keys() | b.keys() if a.get(k) != b.get(k))
+        if not (isinstance(a, dict) and isinstance(b, dict)):
+            raise SystemExit("compare needs two files written by this script (JSON objects)")
+        for k in sorted(a.keys() ^ b.keys()):
+            print(f"only in {argv[1] if k in a else argv[2]}: {k}")
+        differ = sorted(k for k in a.keys() & b.keys() if a[k] != b[k])
         for k in differ:
             print("differs:", k)
         print(f"{len(a.keys() & b.keys())} compared, {len(differ)} differ")
-        raise SystemExit(1 if differ else 0)
+        raise SystemExit(1 if differ or a.keys() != b.keys() else 0)
     else:
         raise SystemExit(__doc__)
 

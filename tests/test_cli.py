@@ -186,7 +186,7 @@ def test_bench_env_counts_steps_and_episodes_after_the_warm_up() -> None:
     from crsaet.bench import bench_env, env_scenario
 
     r = bench_env(env_scenario(4, 40, n_targets=1), 40, warmup=10)
-    assert r["steps"] == 40 and r["episodes"] >= 1
+    assert r["steps"] == 40 and r["episodes"] >= 1  # the steps counted in the timed loop
     assert r["steps_per_s_without_resets"] >= r["steps_per_s"] > 0
-    with pytest.raises(ValueError, match="kind"):
+    with pytest.raises(ValueError, match="vector"):
         bench_env("scenario1", 5, kind="vector")

@@ -258,7 +258,10 @@ def _continue(env: Any, steps: int) -> list[Any]:
         ({}, {"uav_2": np.array([np.nan])}, ["uav_2", "nan", "not a finite"]),
         ({}, {"uav_3": np.array([np.inf])}, ["uav_3", "inf"]),
         ({}, {"uav_1": np.zeros(2)}, ["uav_1", "one value", "got 2"]),
-        ({}, {"uav_1": "left"}, ["numbers", "text"]),
+        ({}, {"uav_1": "left"}, ["uav_1", "'left'", "not a number"]),
+        ({}, {"uav_2": np.array([True])}, ["uav_2", "boolean"]),
+        ({}, {"uav_3": [[0.1], [0.2, 0.3]]}, ["uav_3", "not an array of numbers"]),
+        ({}, {"uav_6": None}, ["uav_6", "not a number"]),
         ({"action": "discrete"}, {"uav_4": 9}, ["uav_4", "9", "[0, 8]"]),
         ({"action": "discrete"}, {"uav_4": -1}, ["uav_4", "-1", "[0, 8]"]),
         ({"action": "discrete"}, {"uav_5": 2.5}, ["uav_5", "2.5", "whole number"]),
@@ -291,6 +294,39 @@ def test_a_bad_action_is_an_error_that_leaves_the_episode_as_it_was(
                 else:
                     assert x[k] == y[k]
     assert ref.mission_result.deterministic_dict() == env.mission_result.deterministic_dict()
+
+
+def test_actions_of_departed_uavs_are_ignored_in_both_envs() -> None:
+    # UAV 4 of scenario 2 fails at step 30: whatever its action holds afterwards is ignored
+    par = parallel_env("scenario2")
+    gym = gymnasium.make(ENV_ID, scenario="scenario2").unwrapped
+    par.reset(seed=0)
+    gym.reset(seed=0)
+    for _ in range(30):
+        par.step({a: np.zeros(1) for a in par.agents})
+        gym.step(np.zeros(7))
+    assert "uav_4" not in par.agents and not gym.core.active[3]
+    par.step({**{a: np.zeros(1) for a in par.agents}, "uav_4": "garbage"})
+    nan = np.zeros(7)
+    nan[3] = np.nan
+    gym.step(nan)
+    assert par.core.live.step == gym.core.live.step == 31
+    np.testing.assert_array_equal(par.core.live.world.uav_poses, gym.core.live.world.uav_poses)
+
+
+def test_numbers_that_are_not_floats_are_taken() -> None:
+    from fractions import Fraction
+
+    env = parallel_env("scenario1", max_steps=5)
+    env.reset(seed=0)
+    env.step({"uav_1": Fraction(1, 10), "uav_2": np.int64(0), "uav_3": 10**30})  # clamped
+    applied = env.core.last.applied
+    assert applied[0] == pytest.approx(0.1) and applied[1] == 0.0
+    assert applied[2] == pytest.approx(env.core.max_turn) or env.core.last.zone_guard[2]
+    disc = parallel_env("scenario1", action="discrete", max_steps=5)
+    disc.reset(seed=0)
+    disc.step({"uav_1": 4.0, "uav_2": np.int32(4)})  # whole-number floats are indices
+    assert disc.core.last.requested[0] == disc.core.last.requested[1] == 0.0
 
 
 @pytest.mark.parametrize("action", [np.zeros(3), np.zeros(8), np.zeros((2, 7))])

@@ -189,3 +189,63 @@ def test_the_fleet_of_targets_steps_as_each_target_alone(
     assert np.array_equal(got.heading.view(np.uint64), want.heading.view(np.uint64))
     assert np.array_equal(got_ev, want_ev)
     assert a.random() == b.random()
+
+
+def _both(
+    state: TargetState,
+    uav_xy: np.ndarray,
+    model: TargetModelConfig,
+    sensor_radius: float = 200.0,
+    size: tuple[float, float] = (2000.0, 1500.0),
+    seed: int = 1,
+) -> None:
+    """step_targets by numpy and by its kernel: the same bits (positions, headings, mask)."""
+    a = step_targets(state, uav_xy, model, sensor_radius, 2.0, size, np.random.default_rng(seed))
+    b = step_targets(
+        state, uav_xy, model, sensor_radius, 2.0, size, np.random.default_rng(seed), kernel=True
+    )
+    assert np.array_equal(a[0].position.view(np.uint64), b[0].position.view(np.uint64))
+    assert np.array_equal(a[0].heading.view(np.uint64), b[0].heading.view(np.uint64))
+    assert np.array_equal(a[1], b[1])
+
+
+def _one(xy: tuple[float, float], heading: float = 0.0) -> TargetState:
+    return TargetState(
+        np.array([xy]), np.array([heading]), np.array([5.0]), np.array([True]), np.array([500.0])
+    )
+
+
+def test_the_motion_kernel_follows_numpy_at_signed_zeros_and_nan() -> None:
+    evade = TargetModelConfig(walk_sigma=0.0, evade=True)
+    # Eq. 6's sum is -0.0 in y (an underflowing term, or a target at y = -0.0): np.sum
+    # starts from +0.0, so the evader heads at +pi, not -pi
+    _both(_one((100.0, 0.0)), np.array([[200.0, 5e-324]]), evade)
+    _both(_one((100.0, -0.0)), np.array([[200.0, 0.0]]), evade)
+    _both(_one((100.0, 100.0), np.nan), np.zeros((0, 2)), evade)  # np.clip keeps NaN
+
+
+def test_the_motion_kernel_moves_crowds_of_uavs_and_targets_as_numpy() -> None:
+    # many UAVs within the targets' radius (the evasion sum over dozens of them, in order),
+    # areas narrower than a move, targets on the border, zero sensor radii, fast walks
+    rng = np.random.default_rng(7)
+    for case in range(400):
+        n, k = int(rng.integers(1, 12)), int(rng.integers(0, 60))
+        size = (float(rng.choice([1.0, 50.0, 2000.0])), float(rng.choice([1.0, 1500.0])))
+        state = TargetState(
+            position=rng.uniform([0.0, 0.0], size, (n, 2)),
+            heading=rng.uniform(-np.pi, np.pi, n),
+            speed=rng.choice([0.0, 5.0, 400.0, 5000.0], n),
+            active=rng.random(n) < 0.8,
+            sense_radius=rng.choice([50.0, 500.0, 1e5], n),
+        )
+        if rng.random() < 0.2:
+            state.position[:, 1] = rng.choice([0.0, size[1]], n)
+        uav_xy = rng.uniform([0.0, 0.0], size, (k, 2))
+        if k and rng.random() < 0.2:
+            uav_xy[0] = state.position[0]  # a UAV right over a target
+        model = TargetModelConfig(
+            walk_sigma=float(rng.choice([0.0, 0.3, 10.0])),
+            evade=bool(rng.random() < 0.8),
+            annulus=bool(rng.random() < 0.5),
+        )
+        _both(state, uav_xy, model, float(rng.choice([0.0, 20.0, 200.0])), size, case)

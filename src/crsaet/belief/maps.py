@@ -127,6 +127,7 @@ class BeliefMaps:
         if (
             reuse is not None
             and reuse.prob.shape == reuse.unc.shape == shape
+            and reuse.prob.dtype == reuse.unc.dtype == np.float64
             and reuse.prob.flags.writeable
             and reuse.unc.flags.writeable
             and not np.shares_memory(reuse.prob, reuse.unc)

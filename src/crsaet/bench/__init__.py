@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import platform
 import time
+from enum import StrEnum
 from pathlib import Path
 from typing import Annotated, Any
 
@@ -81,8 +82,21 @@ def env_scenario(n_uavs: int, cells: int, n_targets: int = 5, cell_size: float =
     )
 
 
+class EnvKind(StrEnum):
+    """The envs ``crsaet bench env --kind`` times."""
+
+    PARALLEL = "parallel"
+    """PettingZoo's parallel env, one agent per UAV."""
+    GYM = "gym"
+    """The centralised Gymnasium env."""
+
+
 def bench_env(
-    scenario: Any, steps: int, seed: int = 0, kind: str = "parallel", warmup: int = 100
+    scenario: Any,
+    steps: int,
+    seed: int = 0,
+    kind: EnvKind | str = EnvKind.PARALLEL,
+    warmup: int = 100,
 ) -> dict[str, float]:
     """Env steps per second with uniformly random turn commands.
 
@@ -95,29 +109,30 @@ def bench_env(
     Args:
         scenario: a name, path or :class:`~crsaet.config.Scenario`.
         steps: env steps to time.
+        seed: seeds the random actions and the first episode (episode ``e`` has seed
+            ``seed + e``).
         kind: ``"parallel"`` (PettingZoo, one agent per UAV) or ``"gym"`` (centralised).
         warmup: untimed steps before the clocks start (episode seeds after the timed ones).
     """
     from crsaet.env import parallel_env
     from crsaet.env.search import SearchEnv
 
-    if kind not in ENV_KINDS:
-        raise ValueError(f"kind must be one of {ENV_KINDS}, got {kind!r}")
+    kind = EnvKind(kind)  # a ValueError names the value
     if steps < 1 or warmup < 0:
         raise ValueError(f"steps must be at least 1 and warmup at least 0, got {steps}, {warmup}")
     rng = np.random.default_rng(seed)
-    env: Any = parallel_env(scenario) if kind == "parallel" else SearchEnv(scenario)
+    env: Any = parallel_env(scenario) if kind is EnvKind.PARALLEL else SearchEnv(scenario)
     mt = env.core.max_turn
     n = env.core.n_uavs
 
-    def run(total: int, first_seed: int) -> tuple[int, float]:
+    def run(total: int, first_seed: int) -> tuple[int, int, float]:
         done, episodes, reset_s = 0, 0, 0.0
         while done < total:
             t = time.perf_counter()
             env.reset(seed=first_seed + episodes)
             reset_s += time.perf_counter() - t
             episodes += 1
-            if kind == "parallel":
+            if kind is EnvKind.PARALLEL:
                 while env.agents and done < total:
                     env.step({a: rng.uniform(-mt, mt, 1) for a in env.agents})
                     done += 1
@@ -127,20 +142,20 @@ def bench_env(
                     _, _, term, trunc, _ = env.step(rng.uniform(-mt, mt, n))
                     end = term or trunc
                     done += 1
-        return episodes, reset_s
+        return done, episodes, reset_s
 
     if warmup:
         run(warmup, seed + 1_000_000)
     t_wall, t_cpu = time.perf_counter(), time.process_time()
-    episodes, reset_s = run(steps, seed)
+    done, episodes, reset_s = run(steps, seed)
     wall = time.perf_counter() - t_wall
     cpu = time.process_time() - t_cpu
     return {
-        "steps": float(steps),
+        "steps": float(done),
         "episodes": float(episodes),
-        "steps_per_s": steps / wall,
-        "steps_per_cpu_s": steps / cpu,
-        "steps_per_s_without_resets": steps / max(wall - reset_s, 1e-12),
+        "steps_per_s": done / wall,
+        "steps_per_cpu_s": done / cpu,
+        "steps_per_s_without_resets": done / max(wall - reset_s, 1e-12),
         "reset_ms": reset_s / episodes * 1e3,
     }
 
@@ -151,9 +166,6 @@ ENV_SIZES: dict[str, tuple[str | tuple[int, int, int], int]] = {
     "4x40x40": ((4, 40, 1), 3000),
 }
 """The benchmark's sizes: (built-in scenario, or (UAVs, cells per side, targets)), steps."""
-
-ENV_KINDS = ("parallel", "gym")
-"""The envs ``crsaet bench env --kind`` times: PettingZoo's parallel env, Gymnasium's."""
 
 
 def load_average() -> str:
@@ -222,15 +234,13 @@ def register(app: typer.Typer) -> None:
         steps: Annotated[
             int | None, typer.Option(min=1, help="Steps per size (default per size)")
         ] = None,
-        kind: Annotated[str, typer.Option(help="parallel (PettingZoo) or gym")] = "parallel",
+        kind: Annotated[
+            EnvKind, typer.Option(help="parallel (PettingZoo) or gym (centralised)")
+        ] = EnvKind.PARALLEL,
         seed: Annotated[int, typer.Option(min=0, help="Seed")] = 0,
     ) -> None:
         """Env steps per second with random actions (world, sensing, fusion, comms,
         observations; no planner)."""
-        if kind not in ENV_KINDS:
-            raise typer.BadParameter(
-                f"{kind!r}: choose {' or '.join(ENV_KINDS)}", param_hint="'--kind'"
-            )
         for name in size or []:
             if name not in ENV_SIZES:
                 raise typer.BadParameter(
@@ -238,7 +248,7 @@ def register(app: typer.Typer) -> None:
                     param_hint="'--size'",
                 )
         table = Table(
-            title=f"{kind} env steps/s, random actions after 100 untimed steps "
+            title=f"{kind.value} env steps/s, random actions after 100 untimed steps "
             f"({platform.processor() or platform.machine()}, "
             f"python {platform.python_version()}, {load_average()})"
         )

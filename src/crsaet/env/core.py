@@ -10,6 +10,7 @@ prediction), and the observations are built from what the UAVs know.
 
 from __future__ import annotations
 
+import numbers
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
@@ -123,8 +124,10 @@ class SearchCore:
     # ------------------------------------------------------------------ episode
     def reset(self, seed: int, *, record: bool = False) -> Knowledge:
         """Start an episode with ``seed`` (the seed of ``crsaet run``)."""
-        # the last episode's maps are taken over: nothing reads them after a reset
+        # the last episode's maps are taken over: nothing reads them after a reset. The
+        # episode is gone first, so a reset that fails leaves no half-wiped episode behind
         old = self.mission.beliefs if self.mission is not None else None
+        self.mission = self.know = None
         self.mission = Mission(
             self.scenario,
             self.method,
@@ -133,6 +136,7 @@ class SearchCore:
             max_steps=self.max_steps,
             reuse_maps=old,
         )
+        del old  # so that the prediction's buffer pool may keep the memory it replaces
         self.mission.begin()
         planner_guard = getattr(self.mission.stages.planner, "separation", None)
         self.safety.reset(
@@ -154,19 +158,34 @@ class SearchCore:
             raise RuntimeError("reset() the environment before stepping it")
         return self.mission
 
-    def commands(self, actions: NDArray[np.generic], labels: list[str]) -> F64:
-        """Turn commands [rad] from per-UAV actions (turn indices, or radians clamped to
-        ``[-max_turn, max_turn]``), one per entry of ``labels`` (the agents or action
-        entries they come from, named in errors).
+    @staticmethod
+    def action_values(value: Any, label: str) -> NDArray[Any]:
+        """``value`` as an array of numbers (integers or floats), or an
+        :class:`ActionError` that names ``label`` (an agent's action, or the fleet's)."""
+        try:
+            a = np.asarray(value)
+        except (TypeError, ValueError) as err:  # ragged nesting
+            raise ActionError(f"{label}: {value!r} is not an array of numbers ({err})") from None
+        if a.dtype.kind == "O":  # Python objects: real numbers (Fraction, a huge int) convert
+            if not all(isinstance(x, numbers.Real) for x in a.flat):
+                raise ActionError(f"{label}: {value!r} holds a value that is not a number")
+            a = a.astype(np.float64)
+        if a.dtype.kind == "b":
+            raise ActionError(f"{label}: {value!r} is a boolean, not a turn command")
+        if a.dtype.kind not in "iuf":
+            raise ActionError(f"{label}: {value!r} is not a number ({a.dtype} values)")
+        return a
+
+    def commands(self, actions: NDArray[Any], labels: list[str]) -> F64:
+        """Turn commands [rad] from per-UAV actions (numbers, :meth:`action_values`): turn
+        indices (whole numbers, also as floats), or radians clamped to ``[-max_turn,
+        max_turn]``; ``labels[i]`` names the action of entry ``i`` in errors.
 
         Raises:
-            ActionError: a value that is not a number, not finite, or (discrete) not a
-                whole turn index in ``[0, n_turns)``; nothing is changed.
+            ActionError: a value that is not finite, or (discrete) not a whole turn index in
+                ``[0, n_turns)``; nothing is changed.
         """
         a = np.asarray(actions)
-        if a.dtype.kind not in "biuf":
-            what = "text" if a.dtype.kind in "US" else f"{a.dtype.name} values"
-            raise ActionError(f"actions must be numbers, got {what}")
         if self.config.action is ActionKind.DISCRETE:
             n = self.turns.size
             ok = (a >= 0) & (a < n)
@@ -175,14 +194,14 @@ class SearchCore:
             if not ok.all():
                 bad = int(np.flatnonzero(~ok)[0])
                 raise ActionError(
-                    f"action of {labels[bad]}: {a[bad].item()!r} is not a turn index; "
+                    f"{labels[bad]}: {a[bad].item()!r} is not a turn index; "
                     f"give a whole number in [0, {n - 1}] (n_turns = {n})"
                 )
             return np.asarray(self.turns[a.astype(np.int64)], dtype=np.float64)
         if not np.isfinite(a).all():
             bad = int(np.flatnonzero(~np.isfinite(a))[0])
             raise ActionError(
-                f"action of {labels[bad]}: {a[bad].item()!r} is not a finite turn command; "
+                f"{labels[bad]}: {a[bad].item()!r} is not a finite turn command; "
                 f"give radians in [{-self.max_turn:.4g}, {self.max_turn:.4g}]"
             )
         return np.minimum(np.maximum(a.astype(np.float64), -self.max_turn), self.max_turn)

@@ -131,14 +131,17 @@ class ParallelSearchEnv(RenderedEpisode, ParallelEnv):
                     f"the agents are {', '.join(self.possible_agents)}"
                 )
         if given:
-            values = [np.ravel(actions[a]) for a in given]
-            for a, v in zip(given, values, strict=True):
+            labels = [f"action of {a}" for a in given]
+            values = [
+                core.action_values(actions[a], name) for a, name in zip(given, labels, strict=True)
+            ]
+            for label, v in zip(labels, values, strict=True):
                 if v.size != 1:
                     raise ActionError(
-                        f"action of {a}: expected one value (shape (1,) or a scalar), got {v.size}"
+                        f"{label}: expected one value (shape (1,) or a scalar), got {v.size}"
                     )
-            raw = np.array([v[0] for v in values])
-            turns[[self._index[a] for a in given]] = core.commands(raw, given)
+            raw = np.array([v.reshape(-1)[0] for v in values])
+            turns[[self._index[a] for a in given]] = core.commands(raw, labels)
         core.step(turns)
         active = core.active.tolist()
         rewards_all = core.rewards().tolist()

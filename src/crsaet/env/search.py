@@ -94,14 +94,16 @@ class SearchEnv(RenderedEpisode, gym.Env[dict[str, Any], Any]):
 
     def step(self, action: Any) -> tuple[dict[str, Any], float, bool, bool, dict[str, Any]]:
         c = self.core
-        act = np.asarray(action).reshape(-1)
+        act = c.action_values(action, "action").reshape(-1)
         if act.size != c.n_uavs:
             raise ActionError(
                 f"action: expected one value per UAV, shape ({c.n_uavs},), "
                 f"got shape {np.shape(action)}"
             )
         active = c.active
-        turns = np.where(active, c.commands(act, self._labels), 0.0)
+        turns = np.zeros(c.n_uavs)  # entries of failed UAVs are ignored, whatever they hold
+        on = np.flatnonzero(active)
+        turns[on] = c.commands(act[on], [self._labels[i] for i in on.tolist()])
         c.step(turns)
         reward = float(c.rewards()[active].sum())
         if self.render_mode == "human":

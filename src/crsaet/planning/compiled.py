@@ -547,7 +547,8 @@ def plan_margins(
     the smallest :func:`~crsaet.planning.separation.segment_origin_distance` between its
     step and each other UAV's committed step (relative positions at equal samples), minus
     ``step_offset``; per circle ``d``, the smallest distance between its loiter centre and
-    the others' centres, minus ``circle2``, minus ``distance``; then the smaller of the two.
+    the others' centres, minus ``circle2``, minus ``distance``; then the smaller of the two
+    (a NaN wins every minimum, as in numpy).
     """
     m, samples = path.shape[0], path.shape[1]
     steps = np.empty(m)
@@ -568,7 +569,7 @@ def plan_margins(
                 p0 = a0 + t * u0
                 p1 = a1 + t * u1
                 dist = np.sqrt(p0 * p0 + p1 * p1)
-                if dist < best:
+                if dist < best or dist != dist:  # a NaN wins, as in numpy's min
                     best = dist
                 a0, a1 = b0, b1
         steps[c] = best - step_offset
@@ -578,7 +579,8 @@ def plan_margins(
                 r0 = centres[d, c, 0] - centre[j, 0]
                 r1 = centres[d, c, 1] - centre[j, 1]
                 g = np.sqrt(r0 * r0 + r1 * r1)
-                if g < gap:
+                if g < gap or g != g:
                     gap = g
-            sep[d, c] = min(steps[c], gap - circle2 - distance)
+            v = gap - circle2 - distance
+            sep[d, c] = steps[c] if steps[c] < v or steps[c] != steps[c] else v
     return sep, steps

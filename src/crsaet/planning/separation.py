@@ -87,7 +87,6 @@ class SeparationGuard:
         *,
         kernels: bool = True,
     ) -> None:
-        self.kernels = kernels
         self._margins = margins_kernel() if kernels else None
         self.model = model
         self.loiter = loiter
@@ -183,9 +182,12 @@ def margins_kernel() -> Callable[..., Any]:
     (:func:`crsaet.planning.compiled.plan_margins`), loaded (or compiled) on first use."""
     from crsaet.planning.compiled import plan_margins
 
-    # the first call loads (or compiles) the machine code: here, not in a mission's step
-    one = np.zeros((1, 2, 2))
-    plan_margins(one, np.zeros((2, 1, 2)), one, np.zeros((1, 2)), np.zeros(1, np.intp), 0, 0, 0)
+    # the first calls load (or compile) the machine code of the layouts a round passes
+    # (plans are views of (x, y, heading) samples; centres a view or a stack), not a step
+    plan = np.zeros((1, 2, 3))[:, :, :2]
+    centre, others = np.zeros((1, 2)), np.zeros(1, np.intp)
+    for centres in (np.zeros((2, 1, 3))[:, :, :2], np.zeros((2, 1, 2))):
+        plan_margins(plan, centres, plan, centre, others, 0.0, 0.0, 0.0)
     return plan_margins
 
 

@@ -439,9 +439,10 @@ class Mission:
         if todo:
             # membership by a scratch mask of the read cells (np.isin's answer, without
             # its sort), cleared again after
+            cells = self.grid.cell_at(w.targets.position[todo])
             mark = self._read_now
             mark[read] = True
-            hit = mark[self.grid.cell_at(w.targets.position[todo])]
+            hit = mark[cells]
             mark[read] = False
             for j, h in zip(todo, hit.tolist(), strict=True):
                 if h:

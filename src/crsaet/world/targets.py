@@ -197,10 +197,11 @@ def motion_kernel() -> Callable[..., Any]:
 
     Per moving target, the numpy form's operations in its order, without ``fastmath``: the
     UAVs it senses (``sqrt`` of the summed squares), Eq. 6's direction as
-    :func:`evasion_direction` sums it (row after row) and normalises it (``hypot``, the C
-    library's, as numpy's); an evader's move clipped to the area; a walker's move along the
-    walk's heading (its cosine and sine given) reflected at the borders as :func:`reflect`
-    does, heading mirrored (``flipped``, before the wrap). Positions are updated in place.
+    :func:`evasion_direction` sums it (from 0.0, UAV after UAV, as ``np.sum`` over rows)
+    and normalises it (``hypot``, the C library's, as numpy's); an evader's move clipped to
+    the area (``np.clip``'s rule: NaN stays NaN); a walker's move along the walk's heading
+    (its cosine and sine given) reflected at the borders as :func:`reflect` does, heading
+    mirrored (``flipped``, before the wrap). Positions are updated in place.
     numba is imported, and the kernel loaded or compiled, on first use.
     """
     import numba
@@ -239,10 +240,7 @@ def motion_kernel() -> Callable[..., Any]:
                         rx, ry = px - uav_xy[i, 0], py - uav_xy[i, 1]
                         d2 = rx * rx + ry * ry
                         d2 = d2 if d2 > 1e-12 else 1e-12
-                        if near == 0:
-                            sx, sy = rx / d2, ry / d2
-                        else:
-                            sx, sy = sx + rx / d2, sy + ry / d2
+                        sx, sy = sx + rx / d2, sy + ry / d2  # from 0.0, as np.sum
                         near += 1
                 if near:
                     norm = np.hypot(sx, sy)
@@ -253,8 +251,12 @@ def motion_kernel() -> Callable[..., Any]:
                 evades[r] = True
                 qx = px + step * direction[r, 0]
                 qy = py + step * direction[r, 1]
-                position[j, 0] = min(qx if qx > 0.0 else 0.0, l_x)
-                position[j, 1] = min(qy if qy > 0.0 else 0.0, l_y)
+                # np.clip(q, 0, L): NaN stays NaN (no nested compiled helper: numba
+                # would miss its cache in every process)
+                qx = qx if qx > 0.0 or qx != qx else 0.0
+                qy = qy if qy > 0.0 or qy != qy else 0.0
+                position[j, 0] = qx if qx < l_x or qx != qx else l_x
+                position[j, 1] = qy if qy < l_y or qy != qy else l_y
                 continue
             qx = px + step * cos[r]
             qy = py + step * sin[r]
@@ -267,8 +269,10 @@ def motion_kernel() -> Callable[..., Any]:
                 qy, h = -qy, -h
             elif qy > l_y:
                 qy, h = 2.0 * l_y - qy, -h
-            position[j, 0] = min(qx if qx > 0.0 else 0.0, l_x)
-            position[j, 1] = min(qy if qy > 0.0 else 0.0, l_y)
+            qx = qx if qx > 0.0 or qx != qx else 0.0
+            qy = qy if qy > 0.0 or qy != qy else 0.0
+            position[j, 0] = qx if qx < l_x or qx != qx else l_x
+            position[j, 1] = qy if qy < l_y or qy != qy else l_y
             flipped[r] = h
         return direction, evades, flipped
 
