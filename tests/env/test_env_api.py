@@ -251,6 +251,21 @@ def _continue(env: Any, steps: int) -> list[Any]:
     return out
 
 
+def _assert_same_steps(a: list[Any], b: list[Any]) -> None:
+    """Two runs of parallel-env steps gave the same observations, rewards, terminations and
+    truncations."""
+    assert len(a) == len(b)
+    for one, two in zip(a, b, strict=True):
+        for x, y in zip(one[:4], two[:4], strict=True):
+            assert x.keys() == y.keys()
+            for k in x:
+                if isinstance(x[k], dict):
+                    for f in x[k]:
+                        np.testing.assert_array_equal(x[k][f], y[k][f])
+                else:
+                    assert x[k] == y[k]
+
+
 @pytest.mark.parametrize(
     ("options", "action", "needles"),
     [
@@ -284,15 +299,7 @@ def test_a_bad_action_is_an_error_that_leaves_the_episode_as_it_was(
     for n in needles:
         assert n in str(err.value), (n, str(err.value))
     # the refused step changed nothing: the episode goes on as one that never saw it
-    for a, b in zip(_continue(ref, 3), _continue(env, 3), strict=True):
-        for x, y in zip(a[:4], b[:4], strict=True):  # observations, rewards, terminations
-            assert x.keys() == y.keys()
-            for k in x:
-                if isinstance(x[k], dict):
-                    for f in x[k]:
-                        np.testing.assert_array_equal(x[k][f], y[k][f])
-                else:
-                    assert x[k] == y[k]
+    _assert_same_steps(_continue(ref, 3), _continue(env, 3))
     assert ref.mission_result.deterministic_dict() == env.mission_result.deterministic_dict()
 
 
@@ -354,14 +361,6 @@ def test_a_reset_reuses_the_maps_memory_and_starts_the_episode_afresh() -> None:
     assert np.shares_memory(old.unc, env.core.live.beliefs.unc)  # prob: the prediction swaps
     fresh = parallel_env("scenario2", method="crs-aet+")
     fresh.reset(seed=7)
-    for a, b in zip(_continue(env, 8), _continue(fresh, 8), strict=True):
-        for x, y in zip(a[:4], b[:4], strict=True):
-            assert x.keys() == y.keys()
-            for k in x:
-                if isinstance(x[k], dict):
-                    for f in x[k]:
-                        np.testing.assert_array_equal(x[k][f], y[k][f])
-                else:
-                    assert x[k] == y[k]
+    _assert_same_steps(_continue(env, 8), _continue(fresh, 8))
     np.testing.assert_array_equal(env.core.live.beliefs.prob, fresh.core.live.beliefs.prob)
     np.testing.assert_array_equal(env.core.live.beliefs.unc, fresh.core.live.beliefs.unc)
