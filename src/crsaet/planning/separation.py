@@ -96,6 +96,8 @@ class SeparationGuard:
         piece = d / self.samples
         self.sagitta = piece * piece / (8.0 * scenario.uav.min_turn_radius)
         self.circle = float(loiter.radius) + SEPARATION_MARGIN
+        self.step_offset = 2.0 * self.sagitta + self.distance
+        """[m] what a step-against-step sample distance must exceed (D_safe, two sagittas)."""
         offset = float(np.max(np.hypot(*loiter.centers.T)))
         self.reach = d + offset + self.circle
         """Every point of a committed plan lies within this distance [m] of its UAV."""
@@ -375,11 +377,11 @@ class SeparationRound:
             path, centres = g.paths(pose, commands)  # (m, S + 1, 2), (2, m, 2)
         self._tried = (i, commands, path, centres)
         if g._margins is not None:  # compiled, the same values
-            args = (self.step, self.centre, others, 2.0 * g.sagitta + g.distance)
-            return tuple(g._margins(path, centres, *args, 2.0 * g.circle, g.distance))
+            args = (self.step, self.centre, others, g.step_offset, 2.0 * g.circle, g.distance)
+            return tuple(g._margins(path, centres, *args))
         rel = path[:, None, :, :] - self.step[others][None]  # (m, J, S + 1, 2)
         steps = segment_origin_distance(rel[:, :, :-1], rel[:, :, 1:]).min(axis=(1, 2))
-        steps -= 2.0 * g.sagitta + g.distance
+        steps -= g.step_offset
         r = centres[:, :, None, :] - self.centre[others][None, None]
         gap = np.sqrt(np.add.reduce(r * r, axis=-1))  # np.linalg.norm's computation
         circles = gap.min(axis=-1) - 2.0 * g.circle - g.distance  # (2, m)
