@@ -79,20 +79,23 @@ def main(argv: list[str]) -> None:
     if out.returncode != 0:
         raise SystemExit(f"DSSE run failed:\n{out.stderr}")
     dsse = json.loads(out.stdout.strip().splitlines()[-1])
-    ours = bench_env(env_scenario(4, 40, n_targets=1), steps, warmup=300)  # 300 untimed
-    ratio = ours["steps_per_s"] / dsse["steps_per_s"]
-    ratio_cpu = ours["steps_per_cpu_s"] / dsse["steps_per_cpu_s"]
     print(
         f"DSSE {DSSE_VERSION}, 4 drones, 40x40: {dsse['steps_per_s']:.0f} steps/s "
         f"({dsse['steps_per_cpu_s']:.0f} per CPU s, {dsse['episodes']} episodes)"
     )
-    print(
-        f"crs-aet parallel_env, 4 UAVs, 40x40: {ours['steps_per_s']:.0f} steps/s "
-        f"({ours['steps_per_cpu_s']:.0f} per CPU s, {ours['episodes']:.0f} episodes, "
-        f"reset {ours['reset_ms']:.1f} ms; "
-        f"{ours['steps_per_s_without_resets']:.0f} steps/s without the resets)"
-    )
-    print(f"ratio crs-aet / DSSE: {ratio:.3f} (wall), {ratio_cpu:.3f} (CPU)")
+    # DSSE has no safety layer; ours is reported with its guards (the default) and without
+    for label, options in (("guards on", {}), ("guards off", {"safety": False})):
+        sc = env_scenario(4, 40, n_targets=1)
+        ours = bench_env(sc, steps, warmup=300, options=options)  # 300 untimed
+        ratio = ours["steps_per_s"] / dsse["steps_per_s"]
+        ratio_cpu = ours["steps_per_cpu_s"] / dsse["steps_per_cpu_s"]
+        print(
+            f"crs-aet parallel_env, 4 UAVs, 40x40, {label}: {ours['steps_per_s']:.0f} steps/s "
+            f"({ours['steps_per_cpu_s']:.0f} per CPU s, {ours['episodes']:.0f} episodes, "
+            f"reset {ours['reset_ms']:.1f} ms; "
+            f"{ours['steps_per_s_without_resets']:.0f} steps/s without the resets)"
+        )
+        print(f"ratio crs-aet ({label}) / DSSE: {ratio:.3f} (wall), {ratio_cpu:.3f} (CPU)")
     print(f"machine: {load_average()}")
 
 

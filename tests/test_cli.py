@@ -190,3 +190,7 @@ def test_bench_env_counts_steps_and_episodes_after_the_warm_up() -> None:
     assert r["steps_per_s_without_resets"] >= r["steps_per_s"] > 0
     with pytest.raises(ValueError, match="vector"):
         bench_env("scenario1", 5, kind="vector")
+    from crsaet.errors import MethodError
+
+    with pytest.raises(MethodError, match="window"):  # the options reach the env
+        bench_env("scenario1", 2, warmup=0, options={"window": -1})

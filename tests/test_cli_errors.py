@@ -450,6 +450,45 @@ def test_a_study_with_failed_runs_writes_its_report_and_exits_1(tmp_path: Path) 
     assert len(tb) == 4 and all("planner exploded" in t[0] for t in tb)
 
 
+def interrupt_in_kernel(at: int) -> str:
+    """Code that makes the ``at``-th mission run raise what numba raises when a
+    KeyboardInterrupt reaches Python code it calls back (seen inside the fusion kernel's
+    unpickling of a constant): a SystemError caused by the KeyboardInterrupt."""
+    return (
+        "import crsaet.sim.engine as e\n"
+        "real, calls = e.Mission.run, []\n"
+        "def run(self, on_step=None):\n"
+        "    calls.append(1)\n"
+        f"    if len(calls) == {at}:\n"
+        "        try:\n"
+        "            raise KeyboardInterrupt\n"
+        "        except KeyboardInterrupt as stop:\n"
+        "            raise SystemError('returned a result with an exception set') from stop\n"
+        "    return real(self, on_step)\n"
+        "e.Mission.run = run\n"
+        "from crsaet.cli import main\n"
+    )
+
+
+def test_a_signal_wrapped_by_compiled_code_stops_the_study_and_is_not_a_failed_run(
+    tmp_path: Path,
+) -> None:
+    """Ctrl-C inside compiled code reaches Python as a SystemError caused by the
+    KeyboardInterrupt: the study stops as interrupted (130), keeps its finished run and
+    stores no failed run; `crsaet run` says it was interrupted, not that it is a bug."""
+    args = "['experiment', 'connectivity', '--runs', '2', '--jobs', '1', '--db', 'r.sqlite']"
+    r = run_python(interrupt_in_kernel(2) + f"main({args})\n", tmp_path)
+    assert r.returncode == 130, r.stderr
+    assert "1 of 4 runs are stored" in r.stderr and "run the same command again" in r.stderr
+    assert "Traceback" not in r.stderr and "bug" not in r.stderr
+    with sqlite3.connect(tmp_path / "r.sqlite") as c:
+        rows = c.execute("SELECT status FROM runs").fetchall()
+    assert rows == [("ok",)]
+    r = run_python(interrupt_in_kernel(1) + "main(['run', 'scenario1', '--out', 'o'])\n", tmp_path)
+    assert r.returncode == 130, r.stderr
+    assert r.stderr.startswith("interrupted:") and "bug" not in r.stderr
+
+
 def stored_runs(db: Path) -> int:
     if not db.exists():
         return 0

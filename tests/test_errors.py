@@ -20,3 +20,34 @@ def test_a_broken_invariant_is_not_a_user_error() -> None:
 
 def test_user_errors_share_one_base() -> None:
     assert issubclass(MethodError, CrsAetError) and issubclass(ScenarioError, CrsAetError)
+
+
+def wrapped(inner: BaseException, *, implicit: bool) -> SystemError:
+    """A SystemError raised while ``inner`` was handled (implicit: ``__context__``) or from
+    it (explicit: ``__cause__``), as a C extension wraps an error of code it called back."""
+    try:
+        try:
+            raise inner
+        except BaseException as exc:
+            if implicit:
+                raise SystemError("returned a result with an exception set")  # noqa: B904
+            raise SystemError("returned a result with an exception set") from exc
+    except SystemError as outer:
+        return outer
+    raise AssertionError("unreachable")
+
+
+def test_an_error_caused_by_a_keyboard_interrupt_is_told_from_a_real_failure() -> None:
+    from crsaet.errors import caused_by_interrupt
+
+    assert caused_by_interrupt(KeyboardInterrupt())
+    assert caused_by_interrupt(wrapped(KeyboardInterrupt(), implicit=False))
+    assert caused_by_interrupt(wrapped(KeyboardInterrupt(), implicit=True))
+    twice = wrapped(wrapped(KeyboardInterrupt(), implicit=False), implicit=True)
+    assert caused_by_interrupt(twice)
+    assert not caused_by_interrupt(wrapped(ValueError("bad"), implicit=False))
+    assert not caused_by_interrupt(RuntimeError("planner exploded"))
+    loop = RuntimeError("a")
+    other = RuntimeError("b")
+    loop.__context__, other.__context__ = other, loop  # a cycle ends the walk
+    assert not caused_by_interrupt(loop)

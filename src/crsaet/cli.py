@@ -19,7 +19,7 @@ import traceback
 import warnings
 from pathlib import Path
 from types import FrameType
-from typing import Annotated, Any
+from typing import Annotated, Any, NoReturn
 
 import typer
 from rich.console import Console
@@ -34,6 +34,7 @@ from crsaet.errors import (
     Interrupted,
     InvariantError,
     MethodError,
+    caused_by_interrupt,
     note_signal,
     signal_seen,
 )
@@ -352,6 +353,15 @@ def _error(message: str) -> None:
     sys.stderr.flush()
 
 
+def _stopped() -> NoReturn:
+    """A command stopped by Ctrl-C or SIGTERM that kept nothing it can name."""
+    sys.stderr.write(
+        "interrupted: the command stopped before it finished, so what it was writing "
+        "may be incomplete; run it again\n"
+    )
+    raise SystemExit(128 + signal_seen()) from None
+
+
 def _bug(exc: BaseException) -> None:
     traceback.print_exception(exc)
     sys.stderr.write(
@@ -401,11 +411,7 @@ def main(argv: list[str] | None = None) -> None:
         _error(str(exc))
         raise SystemExit(2) from None
     except stops:
-        sys.stderr.write(
-            "interrupted: the command stopped before it finished, so what it was writing "
-            "may be incomplete; run it again\n"
-        )
-        raise SystemExit(128 + signal_seen()) from None
+        _stopped()
     except click_exception as exc:
         if type(exc).__name__ == "NoArgsIsHelpError":
             sys.stdout.write(exc.format_message() + "\n")  # type: ignore[attr-defined]
@@ -421,6 +427,8 @@ def main(argv: list[str] | None = None) -> None:
     except BrokenPipeError:
         raise SystemExit(1) from None
     except Exception as exc:
+        if caused_by_interrupt(exc):  # the signal arrived inside compiled code
+            _stopped()
         _bug(exc)
         raise SystemExit(1) from None
     finally:

@@ -64,6 +64,23 @@ def signal_seen() -> int:
     return _signal_seen or 2
 
 
+def caused_by_interrupt(exc: BaseException) -> bool:
+    """``exc`` stems from a Ctrl-C or SIGTERM (a ``KeyboardInterrupt`` in its chain).
+
+    Code called back from compiled code can receive the signal: numba then raises a
+    ``SystemError`` whose cause is the ``KeyboardInterrupt``. Such an error is the user's
+    stop, not a failed run or a bug.
+    """
+    seen: set[int] = set()
+    cur: BaseException | None = exc
+    while cur is not None and id(cur) not in seen:
+        if isinstance(cur, KeyboardInterrupt):
+            return True
+        seen.add(id(cur))
+        cur = cur.__cause__ or cur.__context__
+    return False
+
+
 class ActionError(CrsAetError, ValueError):
     """An environment action outside the env's action space (a wrong shape, an unknown
     agent, a value that is not finite, a turn index out of range). Also a ``ValueError``,

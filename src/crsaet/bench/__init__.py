@@ -97,6 +97,7 @@ def bench_env(
     seed: int = 0,
     kind: EnvKind | str = EnvKind.PARALLEL,
     warmup: int = 100,
+    options: dict[str, Any] | None = None,
 ) -> dict[str, float]:
     """Env steps per second with uniformly random turn commands.
 
@@ -113,6 +114,7 @@ def bench_env(
             ``seed + e``).
         kind: ``"parallel"`` (PettingZoo, one agent per UAV) or ``"gym"`` (centralised).
         warmup: untimed steps before the clocks start (episode seeds after the timed ones).
+        options: the env's options (docs/env.md, "Options"), e.g. ``{"safety": False}``.
     """
     from crsaet.env import parallel_env
     from crsaet.env.search import SearchEnv
@@ -121,7 +123,10 @@ def bench_env(
     if steps < 1 or warmup < 0:
         raise ValueError(f"steps must be at least 1 and warmup at least 0, got {steps}, {warmup}")
     rng = np.random.default_rng(seed)
-    env: Any = parallel_env(scenario) if kind is EnvKind.PARALLEL else SearchEnv(scenario)
+    opts = options or {}
+    env: Any = (
+        parallel_env(scenario, **opts) if kind is EnvKind.PARALLEL else SearchEnv(scenario, **opts)
+    )
     mt = env.core.max_turn
     n = env.core.n_uavs
 

@@ -20,7 +20,7 @@ from typing import Any
 
 import crsaet
 from crsaet.config import MEMORY_LIMIT_ENV, MethodConfig, Scenario, identity, memory_limit
-from crsaet.errors import CrsAetError
+from crsaet.errors import CrsAetError, caused_by_interrupt
 from crsaet.experiments.store import ResultStore, RunKey, pack_arrays
 from crsaet.parallel import set_threads, start_worker, stop_now, threads_per_job, usable_cores
 
@@ -91,7 +91,8 @@ def method_identity(method: MethodConfig) -> dict[str, Any]:
 def execute(payload: dict[str, Any]) -> dict[str, Any]:
     """Run one task (a mission or a prediction-study chase) in a worker; never raises.
 
-    A failure is returned with its traceback.
+    A failure is returned with its traceback; a stop (Ctrl-C, SIGTERM) is raised as
+    ``KeyboardInterrupt``, also when compiled code wrapped it in another error.
     """
     try:
         if payload.get("task", "mission") == "chase":
@@ -113,7 +114,9 @@ def execute(payload: dict[str, Any]) -> dict[str, Any]:
         if mission.recorder is not None:
             done["trajectory"] = pack_arrays(mission.recorder.arrays())
         return done
-    except Exception:
+    except Exception as exc:
+        if caused_by_interrupt(exc):  # the signal arrived inside compiled code
+            raise KeyboardInterrupt from exc
         return {"status": "failed", "traceback": traceback.format_exc()}
 
 
