@@ -46,6 +46,13 @@ def test_an_error_caused_by_a_keyboard_interrupt_is_told_from_a_real_failure() -
     twice = wrapped(wrapped(KeyboardInterrupt(), implicit=False), implicit=True)
     assert caused_by_interrupt(twice)
     assert not caused_by_interrupt(wrapped(ValueError("bad"), implicit=False))
+    try:
+        try:
+            raise KeyboardInterrupt
+        except KeyboardInterrupt:
+            raise ValueError("a deliberate conversion") from None
+    except ValueError as converted:  # the traceback does not show the interrupt: nor here
+        assert not caused_by_interrupt(converted)
     assert not caused_by_interrupt(RuntimeError("planner exploded"))
     loop = RuntimeError("a")
     other = RuntimeError("b")

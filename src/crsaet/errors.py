@@ -69,7 +69,8 @@ def caused_by_interrupt(exc: BaseException) -> bool:
 
     Code called back from compiled code can receive the signal: numba then raises a
     ``SystemError`` whose cause is the ``KeyboardInterrupt``. Such an error is the user's
-    stop, not a failed run or a bug.
+    stop, not a failed run or a bug. The chain is the one a traceback shows: the cause,
+    else the context unless ``raise ... from None`` suppressed it.
     """
     seen: set[int] = set()
     cur: BaseException | None = exc
@@ -77,7 +78,10 @@ def caused_by_interrupt(exc: BaseException) -> bool:
         if isinstance(cur, KeyboardInterrupt):
             return True
         seen.add(id(cur))
-        cur = cur.__cause__ or cur.__context__
+        if cur.__cause__ is not None:
+            cur = cur.__cause__
+        else:
+            cur = None if cur.__suppress_context__ else cur.__context__
     return False
 
 

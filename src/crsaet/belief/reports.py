@@ -111,11 +111,12 @@ def report_bump(report: Report, grid: Grid, spread: float, amplitude: float) -> 
     y1 = min(math.ceil((py + r) / grid.dy - 0.5), ny - 1)
     if r == 0.0 or x1 < x0 or y1 < y0:
         return Bump(grid.shape, slice(0, 0), slice(0, 0), np.zeros((0, 0)))
-    # the support's cells row by row (as a meshgrid would list them) and their centres
-    cells = (np.arange(y0, y1 + 1)[:, None] * nx + np.arange(x0, x1 + 1)[None, :]).reshape(-1)
-    d2 = np.sum((grid.centers[cells] - np.asarray(report.position)) ** 2, axis=1)
+    # the support's cell centres, a view (rows y0..y1, columns x0..x1); the squared
+    # distance is the sum of its two squares, as a sum over the (x, y) axis adds them
+    centres = grid.centers.reshape(ny, nx, 2)[y0 : y1 + 1, x0 : x1 + 1]
+    d2 = (centres[..., 0] - px) ** 2 + (centres[..., 1] - py) ** 2
     values = amplitude * np.exp(-d2 / (2.0 * spread * spread))
-    return Bump(grid.shape, slice(y0, y1 + 1), slice(x0, x1 + 1), values.reshape(y1 - y0 + 1, -1))
+    return Bump(grid.shape, slice(y0, y1 + 1), slice(x0, x1 + 1), values)
 
 
 def apply_reports(
