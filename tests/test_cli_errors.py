@@ -6,6 +6,7 @@ traceback is shown, and that the message names the key path or the option to fix
 
 from __future__ import annotations
 
+import json
 import os
 import shutil
 import signal
@@ -486,7 +487,78 @@ def test_a_signal_wrapped_by_compiled_code_stops_the_study_and_is_not_a_failed_r
     assert rows == [("ok",)]
     r = run_python(interrupt_in_kernel(1) + "main(['run', 'scenario1', '--out', 'o'])\n", tmp_path)
     assert r.returncode == 130, r.stderr
-    assert r.stderr.startswith("interrupted:") and "bug" not in r.stderr
+    assert r.stderr.startswith("interrupted: the mission was stopped") and "bug" not in r.stderr
+    assert "nothing was written to o" in r.stderr
+
+
+@pytest.mark.parametrize(("sig", "status"), [("SIGINT", 130), ("SIGTERM", 143)])
+def test_a_command_without_its_own_handler_says_it_was_interrupted(
+    tmp_path: Path, sig: str, status: int
+) -> None:
+    """typer turns an uncaught KeyboardInterrupt into a silent exit 130: every command
+    still prints the interrupted line, with 143 for SIGTERM (the signal is real here)."""
+    code = (
+        "import os, signal\n"
+        "import crsaet.bench as b\n"
+        "def stopped(*a, **k):\n"
+        f"    os.kill(os.getpid(), signal.{sig})\n"
+        "    raise AssertionError('the signal did not stop the command')\n"
+        "b.bench_env = stopped\n"
+        "from crsaet.cli import main\n"
+        "main(['bench', 'env', '--size', '7x1e4', '--steps', '5'])\n"
+    )
+    r = run_python(code, tmp_path)
+    assert r.returncode == status, r.stderr
+    assert r.stderr.strip().splitlines()[-1].startswith("interrupted: the command stopped")
+    assert "Traceback" not in r.stderr
+
+
+def test_a_user_error_caused_by_a_stop_is_reported_as_the_stop(tmp_path: Path) -> None:
+    """A plugin whose import was stopped is re-raised as a MethodError from the
+    KeyboardInterrupt: the command was interrupted (130), it is not the user's mistake (2)."""
+    code = (
+        "import crsaet.scenarios as s\n"
+        "from crsaet.errors import MethodError\n"
+        "def stopped():\n"
+        "    try:\n"
+        "        raise KeyboardInterrupt\n"
+        "    except KeyboardInterrupt as exc:\n"
+        "        raise MethodError('cannot load predictor fake') from exc\n"
+        "s.builtin_names = stopped\n"
+        "from crsaet.cli import main\n"
+        "main(['scenarios'])\n"
+    )
+    r = run_python(code, tmp_path)
+    assert r.returncode == 130, r.stderr
+    assert r.stderr.startswith("interrupted:") and "error:" not in r.stderr
+
+
+def test_a_run_folder_holds_one_run_even_when_writing_is_stopped(tmp_path: Path) -> None:
+    """A rerun into a folder drops the earlier run's files first: `--no-plot` leaves no
+    stale picture, and a stop while writing names what is missing (nothing mixed)."""
+    r = crsaet("run", "scenario1", "--max-steps", "3", "--out", "o", cwd=tmp_path)
+    assert r.returncode == 0, r.stderr
+    assert (tmp_path / "o" / "trajectories.png").is_file()
+    r = crsaet("run", "scenario1", "--max-steps", "3", "--out", "o", "--no-plot", cwd=tmp_path)
+    assert r.returncode == 0, r.stderr
+    assert sorted(f.name for f in (tmp_path / "o").iterdir()) == [
+        "result.json",
+        "scenario.toml",
+        "trajectory.npz",
+    ]
+    code = (
+        "import crsaet.sim.recorder as rec\n"
+        "def stopped(self, path):\n"
+        "    raise KeyboardInterrupt\n"
+        "rec.Recorder.save = stopped\n"
+        "from crsaet.cli import main\n"
+        "main(['run', 'scenario1', '--max-steps', '2', '--seed', '1', '--out', 'o'])\n"
+    )
+    r = run_python(code, tmp_path)
+    assert r.returncode == 130, r.stderr
+    assert "trajectory.npz, trajectories.png not written" in r.stderr
+    assert sorted(f.name for f in (tmp_path / "o").iterdir()) == ["result.json", "scenario.toml"]
+    assert json.loads((tmp_path / "o" / "result.json").read_text())["seed"] == 1
 
 
 def stored_runs(db: Path) -> int:

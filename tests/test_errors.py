@@ -58,3 +58,12 @@ def test_an_error_caused_by_a_keyboard_interrupt_is_told_from_a_real_failure() -
     other = RuntimeError("b")
     loop.__context__, other.__context__ = other, loop  # a cycle ends the walk
     assert not caused_by_interrupt(loop)
+
+
+def test_unwrapped_interrupts_raise_a_wrapped_stop_as_keyboard_interrupt() -> None:
+    from crsaet.errors import unwrapped_interrupts
+
+    with pytest.raises(KeyboardInterrupt), unwrapped_interrupts():
+        raise wrapped(KeyboardInterrupt(), implicit=False)
+    with pytest.raises(ValueError, match="bad"), unwrapped_interrupts():
+        raise ValueError("bad")  # any other error is left as it is

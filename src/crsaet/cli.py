@@ -37,6 +37,7 @@ from crsaet.errors import (
     caused_by_interrupt,
     note_signal,
     signal_seen,
+    unwrapped_interrupts,
 )
 
 app = typer.Typer(
@@ -131,6 +132,10 @@ SetOpt = Annotated[
 ]
 
 
+RUN_FILES = ("result.json", "scenario.toml", "trajectory.npz", "trajectories.png")
+"""What ``crsaet run`` writes into its folder, in order (the picture unless ``--no-plot``)."""
+
+
 @app.command()
 def run(
     scenario: ScenarioArg,
@@ -186,26 +191,41 @@ def run(
             )
 
         try:
-            result = mission.run(on_step)
+            with unwrapped_interrupts():
+                result = mission.run(on_step)
         except KeyboardInterrupt:
             raise Interrupted(
                 f"the mission was stopped before its end; nothing was written to {out}. "
                 "Run the same command again (a mission always starts from step 0)",
                 signal_seen(),
             ) from None
-    write_json(out / "result.json", result.to_dict())
-    (out / "scenario.toml").write_text(dump_scenario(sc), encoding="utf-8")
-    mission.recorder.save(out / "trajectory.npz")
-    if plot:
-        from crsaet.sim.recorder import load_trajectory
-        from crsaet.viz.trajectories import plot_trajectories
+    # the folder holds one run: an earlier run's files go first, so that a stop while
+    # writing leaves only this run's (and `--no-plot` no stale picture)
+    files = RUN_FILES if plot else RUN_FILES[:3]
+    for name in RUN_FILES:
+        (out / name).unlink(missing_ok=True)
+    try:
+        with unwrapped_interrupts():
+            write_json(out / "result.json", result.to_dict())
+            (out / "scenario.toml").write_text(dump_scenario(sc), encoding="utf-8")
+            mission.recorder.save(out / "trajectory.npz")
+            if plot:
+                from crsaet.sim.recorder import load_trajectory
+                from crsaet.viz.trajectories import plot_trajectories
 
-        plot_trajectories(
-            sc,
-            load_trajectory(out / "trajectory.npz"),
-            out / "trajectories.png",
-            title=f"{sc.name} - {m.name} - seed {seed}",
-        )
+                plot_trajectories(
+                    sc,
+                    load_trajectory(out / "trajectory.npz"),
+                    out / "trajectories.png",
+                    title=f"{sc.name} - {m.name} - seed {seed}",
+                )
+    except KeyboardInterrupt:
+        missing = [f for f in files if not (out / f).is_file()]
+        raise Interrupted(
+            f"stopped while writing {out}: {', '.join(missing)} not written (the files there "
+            "are this run's). Run the same command again",
+            signal_seen(),
+        ) from None
     table = Table(
         title=escape(
             f"{sc.name} / {m.name} / seed {seed}"
@@ -327,8 +347,9 @@ def _register_optional() -> None:
 _register_optional()
 
 
-def _on_sigterm(signum: int, frame: FrameType | None) -> None:
-    """SIGTERM takes the same path as Ctrl-C, so every command can say what it kept."""
+def _on_stop(signum: int, frame: FrameType | None) -> None:
+    """SIGINT and SIGTERM raise ``KeyboardInterrupt`` (SIGTERM takes the path of Ctrl-C, so
+    every command can say what it kept), the signal noted for the exit status."""
     note_signal(signum)
     raise KeyboardInterrupt
 
@@ -351,6 +372,11 @@ def _error(message: str) -> None:
     for line in lines:
         sys.stderr.write(f"error: {line.strip()}\n")
     sys.stderr.flush()
+
+
+TYPER_INTERRUPTED = 130
+"""What typer (0.2x) returns, with ``standalone_mode=False``, for a ``KeyboardInterrupt``
+that no command caught (it turns it into ``Exit(130)``); no command exits with 130 itself."""
 
 
 def _stopped() -> NoReturn:
@@ -395,7 +421,8 @@ def main(argv: list[str] | None = None) -> None:
     """Entry point: every outcome ends in the exit status the policy promises."""
     click_exception, aborts = _click_exceptions()
     stops: tuple[type[BaseException], ...] = (*aborts, KeyboardInterrupt)
-    previous = signal.signal(signal.SIGTERM, _on_sigterm)
+    note_signal(0)
+    previous = {sig: signal.signal(sig, _on_stop) for sig in (signal.SIGINT, signal.SIGTERM)}
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("default", ConfigDeprecationWarning)
@@ -408,6 +435,8 @@ def main(argv: list[str] | None = None) -> None:
         _bug(exc)
         raise SystemExit(1) from None
     except CrsAetError as exc:
+        if caused_by_interrupt(exc):  # e.g. a plugin's import stopped, reported as MethodError
+            _stopped()
         _error(str(exc))
         raise SystemExit(2) from None
     except stops:
@@ -432,7 +461,10 @@ def main(argv: list[str] | None = None) -> None:
         _bug(exc)
         raise SystemExit(1) from None
     finally:
-        signal.signal(signal.SIGTERM, previous)
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
+    if rv == TYPER_INTERRUPTED:
+        _stopped()
     raise SystemExit(rv if isinstance(rv, int) else 0)
 
 

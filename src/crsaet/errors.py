@@ -10,6 +10,9 @@ shows its traceback and exits with status 1 (docs/user-guide.md, "Errors and exi
 
 from __future__ import annotations
 
+from collections.abc import Iterator
+from contextlib import contextmanager
+
 
 class CrsAetError(Exception):
     """Base class of every error raised on purpose by crs-aet."""
@@ -62,6 +65,19 @@ def note_signal(signum: int) -> None:
 def signal_seen() -> int:
     """The signal that interrupted the command: the one noted, else SIGINT (2)."""
     return _signal_seen or 2
+
+
+@contextmanager
+def unwrapped_interrupts() -> Iterator[None]:
+    """Raise a stop that other code wrapped (:func:`caused_by_interrupt`) as the
+    ``KeyboardInterrupt`` it is, so that the caller's ``except KeyboardInterrupt`` says
+    what was kept."""
+    try:
+        yield
+    except Exception as exc:
+        if caused_by_interrupt(exc):
+            raise KeyboardInterrupt from exc
+        raise
 
 
 def caused_by_interrupt(exc: BaseException) -> bool:

@@ -5,13 +5,15 @@ from __future__ import annotations
 import math
 import sqlite3
 from pathlib import Path
+from typing import Any
 
+import numpy as np
 import pytest
 
 from crsaet.errors import StoreError
 from crsaet.experiments import runner
 from crsaet.experiments.runner import ExecutorKind, RunSpec, expand, run_specs
-from crsaet.experiments.store import ResultStore
+from crsaet.experiments.store import ResultStore, RunKey, pack_arrays
 from crsaet.scenarios import resolve
 from crsaet.sim.methods import get_method
 
@@ -199,3 +201,38 @@ def test_job_count_is_refused_when_the_missions_do_not_fit_together(tmp_path: Pa
             run_specs(specs, store, jobs=2)
         monkey.undo()
         assert list(store.rows("t")) == []
+
+
+class _StopsOnTrajectory:
+    """A connection whose trajectory insert is stopped by Ctrl-C (after the run's row)."""
+
+    def __init__(self, conn: sqlite3.Connection) -> None:
+        self.conn = conn
+
+    def __enter__(self) -> sqlite3.Connection:
+        return self.conn.__enter__()
+
+    def __exit__(self, *exc: object) -> bool | None:
+        return self.conn.__exit__(*exc)  # type: ignore[arg-type]
+
+    def execute(self, sql: str, params: Any = ()) -> sqlite3.Cursor:
+        if "trajectories" in sql:
+            raise KeyboardInterrupt
+        return self.conn.execute(sql, params)
+
+
+def test_a_run_is_stored_with_its_trajectory_or_not_at_all(tmp_path: Path) -> None:
+    """A stop between the run's row and its arrays stores neither: the run is done again on
+    resume, with its panels (a run stored alone would be skipped and drawn without them)."""
+    key = RunKey("s", "scenario1", "h", "sweep", "m", 0, "0")
+    with ResultStore(tmp_path / "r.sqlite") as store:
+        real = store._conn
+        store._conn = _StopsOnTrajectory(real)  # type: ignore[assignment]
+        with pytest.raises(KeyboardInterrupt):
+            store.put_ok(key, {"steps": 1}, pack_arrays({"a": np.arange(3)}))
+        store._conn = real
+        assert not store.is_done(key) and store.trajectory(key) is None
+        store.put_ok(key, {"steps": 1}, pack_arrays({"a": np.arange(3)}))
+        assert store.is_done(key)
+        got = store.trajectory(key)
+        assert got is not None and np.array_equal(got["a"], np.arange(3))

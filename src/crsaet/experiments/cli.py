@@ -10,7 +10,7 @@ from rich.console import Console
 from rich.markup import escape
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
 
-from crsaet.errors import Interrupted, MethodError, signal_seen
+from crsaet.errors import Interrupted, MethodError, signal_seen, unwrapped_interrupts
 from crsaet.experiments.runner import ExecutorKind
 
 console = Console(stderr=True)
@@ -56,12 +56,13 @@ def register(app: typer.Typer) -> None:
             from crsaet.experiments.prediction_study import run_prediction_study
 
             try:
-                run_prediction_study(
-                    seeds=range(first_seed, first_seed + runs),
-                    out_dir=out,
-                    figures_dir=out if figures else None,
-                    workers=jobs,
-                )
+                with unwrapped_interrupts():
+                    run_prediction_study(
+                        seeds=range(first_seed, first_seed + runs),
+                        out_dir=out,
+                        figures_dir=out if figures else None,
+                        workers=jobs,
+                    )
             except KeyboardInterrupt:
                 raise Interrupted(
                     "the diffusion-accuracy study keeps no partial results; run the same "
@@ -93,14 +94,17 @@ def register(app: typer.Typer) -> None:
         with ResultStore(db) as store:
             store.check_writable()
             try:
-                with Progress(
-                    TextColumn("[bold]{task.description}"),
-                    BarColumn(),
-                    MofNCompleteColumn(),
-                    TextColumn("{task.fields[info]}"),
-                    TimeRemainingColumn(),
-                    console=console,
-                ) as bar:
+                with (
+                    unwrapped_interrupts(),
+                    Progress(
+                        TextColumn("[bold]{task.description}"),
+                        BarColumn(),
+                        MofNCompleteColumn(),
+                        TextColumn("{task.fields[info]}"),
+                        TimeRemainingColumn(),
+                        console=console,
+                    ) as bar,
+                ):
                     task = bar.add_task(escape(study), total=len(specs), info="")
 
                     def show(p: object) -> None:

@@ -136,7 +136,7 @@ def register(app: typer.Typer) -> None:
     ) -> None:
         """Tables 9, 10 and 11 of the prediction variants on chases simulated with the
         mission's world, sensing and comms: simulated evasive targets or replayed SDD tracks."""
-        from crsaet.errors import CrsAetError, Interrupted, signal_seen
+        from crsaet.errors import CrsAetError, Interrupted, signal_seen, unwrapped_interrupts
         from crsaet.experiments.prediction_study import (
             StudySettings,
             default_variants,
@@ -166,7 +166,7 @@ def register(app: typer.Typer) -> None:
         else:
             settings, variants, name = StudySettings(), default_variants(), "prediction_study"
         try:
-            with console.status(f"running {seeds} chases ..."):
+            with console.status(f"running {seeds} chases ..."), unwrapped_interrupts():
                 result = run_prediction_study(
                     seeds=range(seeds),
                     out_dir=out,

@@ -20,7 +20,7 @@ from typing import Any
 
 import crsaet
 from crsaet.config import MEMORY_LIMIT_ENV, MethodConfig, Scenario, identity, memory_limit
-from crsaet.errors import CrsAetError, caused_by_interrupt
+from crsaet.errors import CrsAetError, unwrapped_interrupts
 from crsaet.experiments.store import ResultStore, RunKey, pack_arrays
 from crsaet.parallel import set_threads, start_worker, stop_now, threads_per_job, usable_cores
 
@@ -95,29 +95,33 @@ def execute(payload: dict[str, Any]) -> dict[str, Any]:
     ``KeyboardInterrupt``, also when compiled code wrapped it in another error.
     """
     try:
-        if payload.get("task", "mission") == "chase":
-            from crsaet.experiments.prediction_scoring import execute_chase
-
-            return {"status": "ok", "result": execute_chase(payload)}
-        from crsaet.sim.engine import Mission
-
-        scenario = Scenario.model_validate(payload["scenario"])
-        method = MethodConfig.model_validate(payload["method"])
-        record = bool(payload.get("record", False))
-        mission = Mission(scenario, method, int(payload["seed"]), record=record)
-        if mission.recorder is not None:
-            mission.recorder.map_every = int(payload.get("map_every", 0))
-        res = mission.run()
-        out = res.to_dict()
-        out["method"] = payload["label"]
-        done: dict[str, Any] = {"status": "ok", "result": out}
-        if mission.recorder is not None:
-            done["trajectory"] = pack_arrays(mission.recorder.arrays())
-        return done
-    except Exception as exc:
-        if caused_by_interrupt(exc):  # the signal arrived inside compiled code
-            raise KeyboardInterrupt from exc
+        with unwrapped_interrupts():  # a stop that compiled code wrapped is not a failure
+            return _execute(payload)
+    except Exception:
         return {"status": "failed", "traceback": traceback.format_exc()}
+
+
+def _execute(payload: dict[str, Any]) -> dict[str, Any]:
+    """The task of :func:`execute` (raises what it raises)."""
+    if payload.get("task", "mission") == "chase":
+        from crsaet.experiments.prediction_scoring import execute_chase
+
+        return {"status": "ok", "result": execute_chase(payload)}
+    from crsaet.sim.engine import Mission
+
+    scenario = Scenario.model_validate(payload["scenario"])
+    method = MethodConfig.model_validate(payload["method"])
+    record = bool(payload.get("record", False))
+    mission = Mission(scenario, method, int(payload["seed"]), record=record)
+    if mission.recorder is not None:
+        mission.recorder.map_every = int(payload.get("map_every", 0))
+    res = mission.run()
+    out = res.to_dict()
+    out["method"] = payload["label"]
+    done: dict[str, Any] = {"status": "ok", "result": out}
+    if mission.recorder is not None:
+        done["trajectory"] = pack_arrays(mission.recorder.arrays())
+    return done
 
 
 def execute_on_dask(payload: dict[str, Any]) -> dict[str, Any]:

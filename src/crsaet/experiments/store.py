@@ -174,9 +174,16 @@ class ResultStore:
         self.close()
 
     # ------------------------------------------------------------------ writes
-    def _put(self, key: RunKey, status: str, result: str | None, tb: str | None) -> None:
+    def _put(
+        self,
+        key: RunKey,
+        status: str,
+        result: str | None,
+        tb: str | None,
+        trajectory: bytes | None = None,
+    ) -> None:
         try:
-            self._insert(key, status, result, tb)
+            self._insert(key, status, result, tb, trajectory)
         except sqlite3.OperationalError as exc:
             raise StoreError(
                 f"--db {self.path}: could not store the run {key.method} seed {key.seed} "
@@ -184,7 +191,16 @@ class ResultStore:
                 "command resumes once the database is writable"
             ) from None
 
-    def _insert(self, key: RunKey, status: str, result: str | None, tb: str | None) -> None:
+    def _insert(
+        self,
+        key: RunKey,
+        status: str,
+        result: str | None,
+        tb: str | None,
+        trajectory: bytes | None,
+    ) -> None:
+        # one transaction: a run is never stored without the arrays it recorded (a stop
+        # between two commits would leave it done, so never rerun, and without its panels)
         with self._conn:
             self._conn.execute(
                 "INSERT OR REPLACE INTO runs VALUES (?,?,?,?,?,?,?,?,?,?,?)",
@@ -202,23 +218,16 @@ class ResultStore:
                     time.time(),
                 ),
             )
+            if trajectory is not None:
+                self._conn.execute(
+                    "INSERT OR REPLACE INTO trajectories VALUES (?,?,?,?,?,?,?)",
+                    (*_key_values(key), trajectory),
+                )
 
     def put_ok(self, key: RunKey, result: dict[str, Any], trajectory: bytes | None = None) -> None:
-        """Store a finished run (committed at once), with its recorded arrays if any
-        (``trajectory``: a compressed ``.npz``, see :func:`pack_arrays`)."""
-        self._put(key, "ok", dumps(result), None)
-        if trajectory is not None:
-            try:
-                with self._conn:
-                    self._conn.execute(
-                        "INSERT OR REPLACE INTO trajectories VALUES (?,?,?,?,?,?,?)",
-                        (*_key_values(key), trajectory),
-                    )
-            except sqlite3.OperationalError as exc:
-                raise StoreError(
-                    f"--db {self.path}: could not store the trajectory of {key.method} seed "
-                    f"{key.seed} ({exc})"
-                ) from None
+        """Store a finished run with its recorded arrays if any (``trajectory``: a
+        compressed ``.npz``, see :func:`pack_arrays`), committed at once and together."""
+        self._put(key, "ok", dumps(result), None, trajectory)
 
     def put_failed(self, key: RunKey, traceback: str) -> None:
         """Store a run that raised, with its traceback."""
