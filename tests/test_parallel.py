@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import itertools
 import multiprocessing as mp
+import signal
 import threading
 import time
 from collections.abc import Iterator
@@ -120,6 +121,32 @@ def test_run_waits_for_every_part_before_raising() -> None:
 
     with pytest.raises(ValueError, match="second"):
         parallel.run(later, [(0, 1), (1, 2)])
+
+
+@pytest.mark.skipif(not hasattr(signal, "setitimer"), reason="needs signal.setitimer")
+def test_run_waits_for_every_part_through_a_ctrl_c_during_the_wait() -> None:
+    """A Ctrl-C that arrives while the caller waits for the other threads reaches it only
+    once they are done: a caller that catches it finds no array still being written."""
+    done = threading.Event()
+
+    def stop(signum: int, frame: object) -> None:
+        raise KeyboardInterrupt
+
+    def part(a: int, b: int) -> None:
+        if a == 0:
+            signal.setitimer(signal.ITIMER_REAL, 0.05)  # fires while the caller waits
+            return
+        time.sleep(0.4)
+        done.set()
+
+    previous = signal.signal(signal.SIGALRM, stop)
+    try:
+        with pytest.raises(KeyboardInterrupt):
+            parallel.run(part, [(0, 1), (1, 2)])
+        assert done.is_set()
+    finally:
+        signal.setitimer(signal.ITIMER_REAL, 0)
+        signal.signal(signal.SIGALRM, previous)
 
 
 def test_each_map_equals_the_whole_array_function() -> None:

@@ -176,9 +176,24 @@ def run(fn: Callable[[int, int], T], ranges: Sequence[tuple[int, int]]) -> list[
     try:
         first = fn(*ranges[0])
     finally:
-        for f in futures:
-            f.exception()  # wait for each, whatever the first did
+        _wait_all(futures)  # whatever the first did
     return [first, *(f.result() for f in futures)]
+
+
+def _wait_all(futures: Sequence[Future[Any]]) -> None:
+    """Wait until every future is done, also through a Ctrl-C (re-raised after the wait):
+    the threads write to the caller's arrays, and a caller that catches the stop and goes
+    on must not find them still being written."""
+    stop: KeyboardInterrupt | None = None
+    for f in futures:
+        while True:
+            try:
+                f.exception()
+                break
+            except KeyboardInterrupt as exc:
+                stop = exc
+    if stop is not None:
+        raise stop
 
 
 def each_map(
