@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import json
 import os
+import shlex
 import shutil
 import signal
 import sqlite3
@@ -401,6 +402,13 @@ def run_python(code: str, tmp_path: Path) -> subprocess.CompletedProcess[str]:
     )
 
 
+def run_main(patch: str, args: str, tmp_path: Path) -> subprocess.CompletedProcess[str]:
+    """``crsaet ARGS`` through ``crsaet.cli.main`` in a fresh interpreter, after the code
+    ``patch`` ran (``args``: a command line, split as a shell would)."""
+    argv = shlex.split(args)
+    return run_python(patch + f"from crsaet.cli import main\nmain({argv!r})\n", tmp_path)
+
+
 def test_a_broken_invariant_is_shown_as_a_bug(tmp_path: Path) -> None:
     code = (
         "import crsaet.scenarios as s\n"
@@ -408,10 +416,8 @@ def test_a_broken_invariant_is_shown_as_a_bug(tmp_path: Path) -> None:
         "def broken():\n"
         "    raise InvariantError('IMRAA assigned a UAV twice')\n"
         "s.builtin_names = broken\n"
-        "from crsaet.cli import main\n"
-        "main(['scenarios'])\n"
     )
-    r = run_python(code, tmp_path)
+    r = run_main(code, "scenarios", tmp_path)
     assert r.returncode == 1
     assert "Traceback" in r.stderr and "InvariantError" in r.stderr
     assert "this is a bug in crs-aet" in r.stderr
@@ -419,14 +425,9 @@ def test_a_broken_invariant_is_shown_as_a_bug(tmp_path: Path) -> None:
 
 def test_an_unexpected_exception_is_shown_as_a_bug(tmp_path: Path) -> None:
     code = (
-        "import crsaet.scenarios as s\n"
-        "def broken():\n"
-        "    return [][1]\n"
-        "s.builtin_names = broken\n"
-        "from crsaet.cli import main\n"
-        "main(['scenarios'])\n"
+        "import crsaet.scenarios as s\ndef broken():\n    return [][1]\ns.builtin_names = broken\n"
     )
-    r = run_python(code, tmp_path)
+    r = run_main(code, "scenarios", tmp_path)
     assert r.returncode == 1
     assert "IndexError" in r.stderr and "this is a bug in crs-aet" in r.stderr
 
@@ -437,11 +438,12 @@ def test_a_study_with_failed_runs_writes_its_report_and_exits_1(tmp_path: Path) 
         "def broken(self, on_step=None):\n"
         "    raise RuntimeError('planner exploded')\n"
         "e.Mission.run = broken\n"
-        "from crsaet.cli import main\n"
-        "main(['experiment', 'connectivity', '--runs', '2', '--jobs', '1', '--db', 'r.sqlite',"
-        " '--out', 'rep', '--no-figures'])\n"
     )
-    r = run_python(code, tmp_path)
+    r = run_main(
+        code,
+        "experiment connectivity --runs 2 --jobs 1 --db r.sqlite --out rep --no-figures",
+        tmp_path,
+    )
     assert r.returncode == 1, r.stderr
     assert "2 methods x 2 seeds = 4 missions" in r.stderr
     assert "4 of 4 runs failed" in r.stderr
@@ -467,7 +469,6 @@ def interrupt_in_kernel(at: int) -> str:
         "            raise SystemError('returned a result with an exception set') from stop\n"
         "    return real(self, on_step)\n"
         "e.Mission.run = run\n"
-        "from crsaet.cli import main\n"
     )
 
 
@@ -477,15 +478,15 @@ def test_a_signal_wrapped_by_compiled_code_stops_the_study_and_is_not_a_failed_r
     """Ctrl-C inside compiled code reaches Python as a SystemError caused by the
     KeyboardInterrupt: the study stops as interrupted (130), keeps its finished run and
     stores no failed run; `crsaet run` says it was interrupted, not that it is a bug."""
-    args = "['experiment', 'connectivity', '--runs', '2', '--jobs', '1', '--db', 'r.sqlite']"
-    r = run_python(interrupt_in_kernel(2) + f"main({args})\n", tmp_path)
+    args = "experiment connectivity --runs 2 --jobs 1 --db r.sqlite"
+    r = run_main(interrupt_in_kernel(2), args, tmp_path)
     assert r.returncode == 130, r.stderr
     assert "1 of 4 runs are stored" in r.stderr and "run the same command again" in r.stderr
     assert "Traceback" not in r.stderr and "bug" not in r.stderr
     with sqlite3.connect(tmp_path / "r.sqlite") as c:
         rows = c.execute("SELECT status FROM runs").fetchall()
     assert rows == [("ok",)]
-    r = run_python(interrupt_in_kernel(1) + "main(['run', 'scenario1', '--out', 'o'])\n", tmp_path)
+    r = run_main(interrupt_in_kernel(1), "run scenario1 --out o", tmp_path)
     assert r.returncode == 130, r.stderr
     assert r.stderr.startswith("interrupted: the mission was stopped") and "bug" not in r.stderr
     assert "nothing was written to o" in r.stderr
@@ -504,10 +505,8 @@ def test_a_command_without_its_own_handler_says_it_was_interrupted(
         f"    os.kill(os.getpid(), signal.{sig})\n"
         "    raise AssertionError('the signal did not stop the command')\n"
         "b.bench_env = stopped\n"
-        "from crsaet.cli import main\n"
-        "main(['bench', 'env', '--size', '7x1e4', '--steps', '5'])\n"
     )
-    r = run_python(code, tmp_path)
+    r = run_main(code, "bench env --size 7x1e4 --steps 5", tmp_path)
     assert r.returncode == status, r.stderr
     assert r.stderr.strip().splitlines()[-1].startswith("interrupted: the command stopped")
     assert "Traceback" not in r.stderr
@@ -525,10 +524,8 @@ def test_a_user_error_caused_by_a_stop_is_reported_as_the_stop(tmp_path: Path) -
         "    except KeyboardInterrupt as exc:\n"
         "        raise MethodError('cannot load predictor fake') from exc\n"
         "s.builtin_names = stopped\n"
-        "from crsaet.cli import main\n"
-        "main(['scenarios'])\n"
     )
-    r = run_python(code, tmp_path)
+    r = run_main(code, "scenarios", tmp_path)
     assert r.returncode == 130, r.stderr
     assert r.stderr.startswith("interrupted:") and "error:" not in r.stderr
 
@@ -551,10 +548,8 @@ def test_a_run_folder_holds_one_run_even_when_writing_is_stopped(tmp_path: Path)
         "def stopped(self, path):\n"
         "    raise KeyboardInterrupt\n"
         "rec.Recorder.save = stopped\n"
-        "from crsaet.cli import main\n"
-        "main(['run', 'scenario1', '--max-steps', '2', '--seed', '1', '--out', 'o'])\n"
     )
-    r = run_python(code, tmp_path)
+    r = run_main(code, "run scenario1 --max-steps 2 --seed 1 --out o", tmp_path)
     assert r.returncode == 130, r.stderr
     assert "trajectory.npz, trajectories.png not written" in r.stderr
     assert sorted(f.name for f in (tmp_path / "o").iterdir()) == ["result.json", "scenario.toml"]
