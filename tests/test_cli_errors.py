@@ -210,6 +210,7 @@ CLI_PROBES: list[tuple[list[str], list[str]]] = [
     (["bench", "env", "--seed", "-1"], ["--seed"]),
     (["bench", "env", "--size", "4x40x40", "--size", "huge"], ["--size", "huge", "7x1e4"]),
     (["report", "--db", "nothere.sqlite"], ["--db", "nothere.sqlite"]),
+    (["export", "nothere"], ["--format", "waypoints, geojson, kml, qgc"]),
     (["--memory-limit", "lots", "validate", "scenario1"], ["--memory-limit"]),
     (["--threads", "0", "validate", "scenario1"], ["--threads"]),
     (["--threads", "two", "validate", "scenario1"], ["--threads"]),

@@ -445,7 +445,8 @@ def main(argv: list[str] | None = None) -> None:
         if type(exc).__name__ == "NoArgsIsHelpError":
             sys.stdout.write(exc.format_message() + "\n")  # type: ignore[attr-defined]
             raise SystemExit(0) from None
-        msg = exc.format_message()  # type: ignore[attr-defined]
+        # one line: click lists a missing option's choices one per line
+        msg = " ".join(exc.format_message().split())  # type: ignore[attr-defined]
         ctx = getattr(exc, "ctx", None)
         if ctx is not None and type(exc).__name__ in ("UsageError", "NoSuchOption"):
             msg += f" (see `{ctx.command_path} --help`)"
