@@ -555,6 +555,37 @@ def test_a_run_folder_holds_one_run_even_when_writing_is_stopped(tmp_path: Path)
     assert "trajectory.npz, trajectories.png not written" in r.stderr
     assert sorted(f.name for f in (tmp_path / "o").iterdir()) == ["result.json", "scenario.toml"]
     assert json.loads((tmp_path / "o" / "result.json").read_text())["seed"] == 1
+    # a stop in the middle of a file's write: the partial bytes are not taken for the file
+    code = (
+        "import numpy as np\n"
+        "def partial(path, **arrays):\n"
+        "    open(path, 'wb').write(b'PK half a zip')\n"
+        "    raise KeyboardInterrupt\n"
+        "np.savez_compressed = partial\n"
+    )
+    r = run_main(code, "run scenario1 --max-steps 2 --seed 2 --out o", tmp_path)
+    assert r.returncode == 130, r.stderr
+    assert "trajectory.npz, trajectories.png not written" in r.stderr
+    assert sorted(f.name for f in (tmp_path / "o").iterdir()) == ["result.json", "scenario.toml"]
+
+
+def test_a_signal_the_caller_ignores_stays_ignored(tmp_path: Path) -> None:
+    """A background job's SIGINT is ignored (a Ctrl-C meant for the foreground): the
+    command line leaves it so, and still handles SIGTERM."""
+    code = (
+        "import signal\n"
+        "signal.signal(signal.SIGINT, signal.SIG_IGN)\n"
+        "import crsaet.scenarios as s\n"
+        "real = s.builtin_names\n"
+        "def names():\n"
+        "    print('SIGINT ignored:', signal.getsignal(signal.SIGINT) is signal.SIG_IGN)\n"
+        "    print('SIGTERM default:', signal.getsignal(signal.SIGTERM) is signal.SIG_DFL)\n"
+        "    return real()\n"
+        "s.builtin_names = names\n"
+    )
+    r = run_main(code, "scenarios", tmp_path)
+    assert r.returncode == 0, r.stderr
+    assert "SIGINT ignored: True" in r.stdout and "SIGTERM default: False" in r.stdout
 
 
 def stored_runs(db: Path) -> int:

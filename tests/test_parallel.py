@@ -149,6 +149,33 @@ def test_run_waits_for_every_part_through_a_ctrl_c_during_the_wait() -> None:
         signal.signal(signal.SIGALRM, previous)
 
 
+@pytest.mark.skipif(not hasattr(signal, "setitimer"), reason="needs signal.setitimer")
+def test_a_second_ctrl_c_during_the_wait_is_raised_at_once() -> None:
+    """A stuck thread must not make the process unstoppable: the second stop escapes."""
+    done = threading.Event()
+
+    def stop(signum: int, frame: object) -> None:
+        raise KeyboardInterrupt
+
+    def part(a: int, b: int) -> None:
+        if a == 0:
+            signal.setitimer(signal.ITIMER_REAL, 0.05, 0.05)  # a stop every 50 ms
+            return
+        time.sleep(1.0)
+        done.set()
+
+    previous = signal.signal(signal.SIGALRM, stop)
+    try:
+        t0 = time.perf_counter()
+        with pytest.raises(KeyboardInterrupt):
+            parallel.run(part, [(0, 1), (1, 2)])
+        assert not done.is_set() and time.perf_counter() - t0 < 0.9
+    finally:
+        signal.setitimer(signal.ITIMER_REAL, 0)
+        signal.signal(signal.SIGALRM, previous)
+        assert done.wait(2.0)  # the thread ends before the next test
+
+
 def test_each_map_equals_the_whole_array_function() -> None:
     parallel.set_threads(3)
     rng = np.random.default_rng(0)

@@ -160,7 +160,7 @@ def run(
     from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
     from crsaet.config import dump_scenario
-    from crsaet.outputs import prepare_out_dir, write_json
+    from crsaet.outputs import prepare_out_dir, replaced, write_json
     from crsaet.scenarios import resolve
     from crsaet.sim.engine import Mission, StepInfo
 
@@ -206,19 +206,23 @@ def run(
         (out / name).unlink(missing_ok=True)
     try:
         with unwrapped_interrupts():
-            write_json(out / "result.json", result.to_dict())
-            (out / "scenario.toml").write_text(dump_scenario(sc), encoding="utf-8")
-            mission.recorder.save(out / "trajectory.npz")
+            with replaced(out / "result.json") as part:
+                write_json(part, result.to_dict())
+            with replaced(out / "scenario.toml") as part:
+                part.write_text(dump_scenario(sc), encoding="utf-8")
+            with replaced(out / "trajectory.npz") as part:
+                mission.recorder.save(part)
             if plot:
                 from crsaet.sim.recorder import load_trajectory
                 from crsaet.viz.trajectories import plot_trajectories
 
-                plot_trajectories(
-                    sc,
-                    load_trajectory(out / "trajectory.npz"),
-                    out / "trajectories.png",
-                    title=f"{sc.name} - {m.name} - seed {seed}",
-                )
+                with replaced(out / "trajectories.png") as part:
+                    plot_trajectories(
+                        sc,
+                        load_trajectory(out / "trajectory.npz"),
+                        part,
+                        title=f"{sc.name} - {m.name} - seed {seed}",
+                    )
     except KeyboardInterrupt:
         missing = [f for f in files if not (out / f).is_file()]
         raise Interrupted(
@@ -422,7 +426,12 @@ def main(argv: list[str] | None = None) -> None:
     click_exception, aborts = _click_exceptions()
     stops: tuple[type[BaseException], ...] = (*aborts, KeyboardInterrupt)
     note_signal(0)
-    previous = {sig: signal.signal(sig, _on_stop) for sig in (signal.SIGINT, signal.SIGTERM)}
+    # a signal the caller ignores (a background job's SIGINT) stays ignored
+    previous = {
+        sig: signal.signal(sig, _on_stop)
+        for sig in (signal.SIGINT, signal.SIGTERM)
+        if signal.getsignal(sig) is not signal.SIG_IGN
+    }
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("default", ConfigDeprecationWarning)

@@ -15,6 +15,8 @@ import json
 import math
 import os
 import tempfile
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
@@ -51,6 +53,19 @@ def dumps(obj: Any, **kwargs: Any) -> str:
 def write_json(path: Path, obj: Any) -> None:
     """Write ``obj`` as indented strict JSON."""
     path.write_text(dumps(obj, indent=2) + "\n", encoding="utf-8")
+
+
+@contextmanager
+def replaced(path: Path) -> Iterator[Path]:
+    """A file written whole or not at all: the body writes the path yielded (a hidden name
+    beside ``path``, with its suffix, so writers that infer the format from it work), which
+    then replaces ``path``; if the body raises (a stop included), the partial file goes."""
+    part = path.with_name(f".{path.stem}.partial{path.suffix}")
+    try:
+        yield part
+        os.replace(part, path)
+    finally:
+        part.unlink(missing_ok=True)
 
 
 def prepare_out_dir(path: Path, option: str = "--out") -> Path:

@@ -181,9 +181,10 @@ def run(fn: Callable[[int, int], T], ranges: Sequence[tuple[int, int]]) -> list[
 
 
 def _wait_all(futures: Sequence[Future[Any]]) -> None:
-    """Wait until every future is done, also through a Ctrl-C (re-raised after the wait):
-    the threads write to the caller's arrays, and a caller that catches the stop and goes
-    on must not find them still being written."""
+    """Wait until every future is done, also through a first Ctrl-C (re-raised after the
+    wait): the threads write to the caller's arrays, and a caller that catches the stop and
+    goes on must not find them still being written. A second stop is raised at once (a
+    stuck thread must not make the process unstoppable)."""
     stop: KeyboardInterrupt | None = None
     for f in futures:
         while True:
@@ -191,6 +192,8 @@ def _wait_all(futures: Sequence[Future[Any]]) -> None:
                 f.exception()
                 break
             except KeyboardInterrupt as exc:
+                if stop is not None:
+                    raise
                 stop = exc
     if stop is not None:
         raise stop
