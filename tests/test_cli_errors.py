@@ -392,6 +392,13 @@ def test_unreachable_dask_scheduler_fails_fast(tmp_path: Path) -> None:
     assert took < 25
 
 
+def default_sigint() -> None:
+    """In a child before it starts: Ctrl-C as in a terminal. A suite started in the
+    background (``cmd &`` in a script) passes an ignored SIGINT on, which the child would
+    keep, so the tests that stop a command with SIGINT would see it ignored."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def run_python(code: str, tmp_path: Path) -> subprocess.CompletedProcess[str]:
     return subprocess.run(
         [sys.executable, "-c", code],
@@ -400,6 +407,7 @@ def run_python(code: str, tmp_path: Path) -> subprocess.CompletedProcess[str]:
         timeout=300,
         cwd=tmp_path,
         env=os.environ,
+        preexec_fn=default_sigint,
     )
 
 
@@ -612,6 +620,7 @@ def test_interrupted_study_says_what_was_kept_and_how_to_resume(
         text=True,
         cwd=tmp_path,
         env=os.environ,
+        preexec_fn=default_sigint,
     )
     deadline = time.monotonic() + 240
     while stored_runs(db) < 1 and proc.poll() is None and time.monotonic() < deadline:
