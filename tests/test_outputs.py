@@ -144,3 +144,20 @@ def test_a_store_that_fails_mid_study_is_a_clear_error(
     monkeypatch.undo()
     assert store.count() == 1
     store.close()
+
+
+def test_replaced_writes_a_file_whole_or_leaves_the_old_one(tmp_path: Path) -> None:
+    from crsaet.outputs import replaced
+
+    target = tmp_path / "mission.kml"
+    target.write_text("the earlier export")
+    with pytest.raises(KeyboardInterrupt), replaced(target) as part:
+        assert part.parent == tmp_path and part.suffix == ".kml" and part != target
+        part.write_text("half a docu")
+        raise KeyboardInterrupt
+    assert target.read_text() == "the earlier export"  # untouched by the stopped write
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["mission.kml"]  # no partial file
+    with replaced(target) as part:
+        part.write_text("the new export")
+    assert target.read_text() == "the new export"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["mission.kml"]

@@ -36,6 +36,7 @@ from numpy.typing import NDArray
 from crsaet.config import GeoConfig
 from crsaet.export.geo import GeoFrame
 from crsaet.export.thin import thin_path
+from crsaet.outputs import replaced
 from crsaet.sim.rundir import RunData
 
 MAV_CMD_NAV_WAYPOINT = 16
@@ -205,7 +206,8 @@ def write_waypoints(
     for i in range(run.n_uavs):
         lonlat = frame.to_lonlat(uav_waypoints(run, i, options.tolerance))
         p = out / f"uav{i + 1}.waypoints"
-        p.write_text(wpl_text(lonlat, frame.geo, rtl=options.rtl), encoding="utf-8")
+        with replaced(p) as part:
+            part.write_text(wpl_text(lonlat, frame.geo, rtl=options.rtl), encoding="utf-8")
         written.append(p)
     return written
 
@@ -218,6 +220,7 @@ def write_qgc(
     for i in range(run.n_uavs):
         plan = qgc_plan(run, i, frame, options)
         p = out / f"uav{i + 1}.plan"
-        p.write_text(json.dumps(plan, indent=2, allow_nan=False) + "\n", encoding="utf-8")
+        with replaced(p) as part:
+            part.write_text(json.dumps(plan, indent=2, allow_nan=False) + "\n", encoding="utf-8")
         written.append(p)
     return written

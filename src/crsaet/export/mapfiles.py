@@ -27,6 +27,7 @@ from numpy.typing import NDArray
 
 from crsaet.errors import ExportError
 from crsaet.export.geo import GeoFrame
+from crsaet.outputs import replaced
 from crsaet.sim.rundir import RunData, Track
 
 DECIMALS = 8
@@ -149,7 +150,8 @@ def write_geojson(run: RunData, frame: GeoFrame, out: Path, start: datetime) -> 
     if not obj.is_valid:
         raise AssertionError(f"bug: invalid GeoJSON written: {obj.errors()}")
     p = out / "mission.geojson"
-    p.write_text(text + "\n", encoding="utf-8")
+    with replaced(p) as part:
+        part.write_text(text + "\n", encoding="utf-8")
     return [p]
 
 
@@ -223,5 +225,6 @@ def kml_document(run: RunData, frame: GeoFrame, start: datetime) -> Any:
 def write_kml(run: RunData, frame: GeoFrame, out: Path, start: datetime) -> list[Path]:
     """``mission.kml`` into ``out``."""
     p = out / "mission.kml"
-    kml_document(run, frame, start).save(str(p))
+    with replaced(p) as part:
+        kml_document(run, frame, start).save(str(part))
     return [p]

@@ -45,6 +45,7 @@ from crsaet.belief.tracks import Tracks
 from crsaet.config import PredictionConfig, Scenario
 from crsaet.errors import MethodError
 from crsaet.geometry.grid import Grid
+from crsaet.outputs import replaced
 from crsaet.prediction import buffers
 from crsaet.prediction.base import map_active_rows
 from crsaet.prediction.stencil import tile_edges
@@ -189,10 +190,13 @@ class LearnedWeights:
         arrays["head_w"] = self.head_w
         arrays["head_b"] = self.head_b
         path.parent.mkdir(parents=True, exist_ok=True)
-        np.savez(path, **arrays)  # type: ignore[arg-type]
-        path.with_suffix(".json").write_text(
-            json.dumps(self.meta, indent=2, sort_keys=True) + "\n", encoding="utf-8"
-        )
+        npz = path if path.suffix == ".npz" else Path(f"{path}.npz")  # as np.savez names it
+        with replaced(npz) as part:  # a stopped write leaves no half a file
+            np.savez(part, **arrays)  # type: ignore[arg-type]
+        with replaced(path.with_suffix(".json")) as part:
+            part.write_text(
+                json.dumps(self.meta, indent=2, sort_keys=True) + "\n", encoding="utf-8"
+            )
 
 
 def forward(

@@ -33,6 +33,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from crsaet.errors import ExportError
+from crsaet.outputs import replaced
 from crsaet.sim.recorder import decode_maps
 from crsaet.sim.rundir import RunData
 
@@ -286,11 +287,12 @@ def animate_run(
                     prob = m[uav]
         frames.append(scene.draw(k, prob))
     out.parent.mkdir(parents=True, exist_ok=True)
-    if suffix == ".gif":
-        _write_gif(out, frames, fps)
-    else:
-        assert ffmpeg is not None
-        _write_mp4(out, frames, fps, ffmpeg)
+    with replaced(out) as part:  # a stopped write leaves no half a film
+        if suffix == ".gif":
+            _write_gif(part, frames, fps)
+        else:
+            assert ffmpeg is not None
+            _write_mp4(part, frames, fps, ffmpeg)
     background = "none" if maps is None else ("fleet" if uav is None else f"UAV {uav + 1}")
     return AnimationResult(out, len(frames), steps, background)
 
