@@ -552,29 +552,26 @@ def test_a_run_folder_holds_one_run_even_when_writing_is_stopped(tmp_path: Path)
         "scenario.toml",
         "trajectory.npz",
     ]
-    code = (
+    # a stop between two files, then one in the middle of a file's write (its partial
+    # bytes must not be taken for the file)
+    stops = (
         "import crsaet.sim.recorder as rec\n"
         "def stopped(self, path):\n"
         "    raise KeyboardInterrupt\n"
-        "rec.Recorder.save = stopped\n"
-    )
-    r = run_main(code, "run scenario1 --max-steps 2 --seed 1 --out o", tmp_path)
-    assert r.returncode == 130, r.stderr
-    assert "trajectory.npz, trajectories.png not written" in r.stderr
-    assert sorted(f.name for f in (tmp_path / "o").iterdir()) == ["result.json", "scenario.toml"]
-    assert json.loads((tmp_path / "o" / "result.json").read_text())["seed"] == 1
-    # a stop in the middle of a file's write: the partial bytes are not taken for the file
-    code = (
+        "rec.Recorder.save = stopped\n",
         "import numpy as np\n"
         "def partial(path, **arrays):\n"
         "    open(path, 'wb').write(b'PK half a zip')\n"
         "    raise KeyboardInterrupt\n"
-        "np.savez_compressed = partial\n"
+        "np.savez_compressed = partial\n",
     )
-    r = run_main(code, "run scenario1 --max-steps 2 --seed 2 --out o", tmp_path)
-    assert r.returncode == 130, r.stderr
-    assert "trajectory.npz, trajectories.png not written" in r.stderr
-    assert sorted(f.name for f in (tmp_path / "o").iterdir()) == ["result.json", "scenario.toml"]
+    for seed, code in enumerate(stops, start=1):
+        r = run_main(code, f"run scenario1 --max-steps 2 --seed {seed} --out o", tmp_path)
+        assert r.returncode == 130, r.stderr
+        assert "trajectory.npz, trajectories.png not written" in r.stderr
+        names = sorted(f.name for f in (tmp_path / "o").iterdir())
+        assert names == ["result.json", "scenario.toml"]
+        assert json.loads((tmp_path / "o" / "result.json").read_text())["seed"] == seed
 
 
 def test_a_signal_the_caller_ignores_stays_ignored(tmp_path: Path) -> None:

@@ -82,6 +82,10 @@ def env_scenario(n_uavs: int, cells: int, n_targets: int = 5, cell_size: float =
     )
 
 
+ENV_WARMUP = 100
+"""Untimed env steps before :func:`bench_env`'s clocks start."""
+
+
 class EnvKind(StrEnum):
     """The envs ``crsaet bench env --kind`` times."""
 
@@ -96,7 +100,7 @@ def bench_env(
     steps: int,
     seed: int = 0,
     kind: EnvKind | str = EnvKind.PARALLEL,
-    warmup: int = 100,
+    warmup: int = ENV_WARMUP,
     options: dict[str, Any] | None = None,
 ) -> dict[str, float]:
     """Env steps per second with uniformly random turn commands.
@@ -253,7 +257,7 @@ def register(app: typer.Typer) -> None:
                     param_hint="'--size'",
                 )
         table = Table(
-            title=f"{kind.value} env steps/s, random actions after 100 untimed steps "
+            title=f"{kind.value} env steps/s, random actions after {ENV_WARMUP} untimed steps "
             f"({platform.processor() or platform.machine()}, "
             f"python {platform.python_version()}, {load_average()})"
         )

@@ -251,29 +251,25 @@ def motion_kernel() -> Callable[..., Any]:
                 evades[r] = True
                 qx = px + step * direction[r, 0]
                 qy = py + step * direction[r, 1]
-                # np.clip(q, 0, L): NaN stays NaN (no nested compiled helper: numba
-                # would miss its cache in every process)
-                qx = qx if qx > 0.0 or qx != qx else 0.0
-                qy = qy if qy > 0.0 or qy != qy else 0.0
-                position[j, 0] = qx if qx < l_x or qx != qx else l_x
-                position[j, 1] = qy if qy < l_y or qy != qy else l_y
-                continue
-            qx = px + step * cos[r]
-            qy = py + step * sin[r]
-            h = heading[r]
-            if qx < 0.0:
-                qx, h = -qx, np.pi - h
-            elif qx > l_x:
-                qx, h = 2.0 * l_x - qx, np.pi - h
-            if qy < 0.0:
-                qy, h = -qy, -h
-            elif qy > l_y:
-                qy, h = 2.0 * l_y - qy, -h
+            else:
+                qx = px + step * cos[r]
+                qy = py + step * sin[r]
+                h = heading[r]
+                if qx < 0.0:
+                    qx, h = -qx, np.pi - h
+                elif qx > l_x:
+                    qx, h = 2.0 * l_x - qx, np.pi - h
+                if qy < 0.0:
+                    qy, h = -qy, -h
+                elif qy > l_y:
+                    qy, h = 2.0 * l_y - qy, -h
+                flipped[r] = h
+            # both moves end clipped to the area, as np.clip(q, 0, L): NaN stays NaN (no
+            # nested compiled helper: numba would miss its cache in every process)
             qx = qx if qx > 0.0 or qx != qx else 0.0
             qy = qy if qy > 0.0 or qy != qy else 0.0
             position[j, 0] = qx if qx < l_x or qx != qx else l_x
             position[j, 1] = qy if qy < l_y or qy != qy else l_y
-            flipped[r] = h
         return direction, evades, flipped
 
     # the first call loads (or compiles) the machine code: here, not in a mission's step
