@@ -519,8 +519,9 @@ def test_the_fleet_round_equals_deciding_every_uav_in_id_order(
     seed=st.integers(0, 2**31 - 1),
 )
 def test_the_compiled_margins_equal_numpys(n: int, spread: float, m: int, seed: int) -> None:
-    # SeparationGuard(kernels=True) computes the plan margins by a compiled loop; numpy's
-    # array form is the reference: the same bits for every UAV and candidate, against
+    # SeparationGuard(kernels=True) computes the plan margins by a compiled loop and the
+    # step paths by the step model's kernels; numpy's array form is the reference: the
+    # same bits for every UAV and candidate, against
     # committed plans that are fallbacks and plans committed this round, and the same
     # fleet round (choices, plans, circles).
     rng = np.random.default_rng(seed)

@@ -43,6 +43,7 @@ from typing import Protocol
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from crsaet.geometry.compiled import Pieces, table_poses
 from crsaet.geometry.dubins import DubinsPaths, sample_segments, shortest_paths
 from crsaet.geometry.pose import compose, transform
 
@@ -268,18 +269,26 @@ class StepModel:
         return paths.sample_many(n + 1, stop=self.step_distance)
 
     # ----------------------------------------------------------------- fast, tabulated
-    def advance(self, poses: ArrayLike, dpsi: ArrayLike) -> NDArray[np.float64]:
+    def advance(
+        self, poses: ArrayLike, dpsi: ArrayLike, *, kernel: bool = False
+    ) -> NDArray[np.float64]:
         """Poses after one step (tabulated outcome).
 
         Args:
             poses: ``(..., 3)`` poses (x [m], y [m], heading [rad]).
             dpsi: heading commands [rad], broadcastable with ``poses.shape[:-1]`` (one
                 pose and many commands works); clamped to ``[-max_turn, max_turn]``.
+            kernel: look the table up by the compiled kernels of
+                :mod:`crsaet.geometry.compiled` (the same values, bit for bit).
 
         Returns:
             ``(broadcast shape, 3)`` poses, heading wrapped to (-pi, pi].
         """
         q, a = _broadcast(poses, dpsi)
+        if kernel:
+            out = table_poses(q, a, self._node[:, None, :], self._slope[:, None, :], self._pieces)
+            if out is not None:
+                return out.reshape(q.shape)
         idx, frac, sign = self._locate(a)
         dx = self._dx[idx] + frac * self._dx_slope[idx]
         dy = (self._dy[idx] + frac * self._dy_slope[idx]) * sign
@@ -314,13 +323,17 @@ class StepModel:
             out[..., k, :] = q
         return out
 
-    def paths(self, poses: ArrayLike, dpsi: ArrayLike, n: int = 16) -> NDArray[np.float64]:
+    def paths(
+        self, poses: ArrayLike, dpsi: ArrayLike, n: int = 16, *, kernel: bool = False
+    ) -> NDArray[np.float64]:
         """Samples along the executed steps of many UAVs (tabulated).
 
         Args:
             poses: ``(k, 3)`` start poses (any leading shape works).
             dpsi: ``(k,)`` commands [rad], broadcastable with ``poses.shape[:-1]``.
             n: number of pieces per step; samples are ``d / n`` apart in arc length.
+            kernel: look the table up by the compiled kernels of
+                :mod:`crsaet.geometry.compiled` (the same values, bit for bit).
 
         Returns:
             ``(k, n + 1, 3)`` poses, heading wrapped to (-pi, pi].
@@ -329,6 +342,10 @@ class StepModel:
             raise ValueError(f"need at least one piece, got n={n}")
         node, slope = self._path_table(n)
         q, a = _broadcast(poses, dpsi)
+        if kernel:
+            out = table_poses(q, a, node, slope, self._pieces)
+            if out is not None:
+                return out.reshape((*a.shape, n + 1, 3))
         idx, frac, sign = self._locate(a)
         local = node[idx] + frac[..., None, None] * slope[idx]
         local[..., 1:] *= sign[..., None, None]
@@ -488,6 +505,14 @@ class StepModel:
         self._piece_count = counts
         self._piece_offset = np.concatenate([[0], np.cumsum(counts)[:-1]]).astype(np.intp)
         self._piece_last = (counts - 1).astype(np.intp)
+        self._pieces = Pieces(
+            self.max_turn,
+            self._break_hi,
+            starts,
+            self._piece_inv_width,
+            self._piece_last,
+            self._piece_offset,
+        )
         self._nodes = np.concatenate(nodes)
         values = self.exact_local(self._nodes)
         self._node, self._slope = self._with_slopes(values)

@@ -89,6 +89,8 @@ class ZoneGuard:
         model: the world's step model (its exact path samples are checked).
         loiter: the full-rate loiter circles of the fleet.
         samples: path pieces per step.
+        kernels: sample the steps by the step model's compiled look-up (the default) or
+            by numpy: the same values.
 
     The step's path is checked on ``samples + 1`` exact samples joined by chords; a path of
     curvature <= 1/R_min leaves a chord of length s by at most ``s^2 / (8 R_min)``, which is
@@ -96,9 +98,16 @@ class ZoneGuard:
     """
 
     def __init__(
-        self, scenario: Scenario, model: StepMotion, loiter: Loiter, samples: int = 16
+        self,
+        scenario: Scenario,
+        model: StepMotion,
+        loiter: Loiter,
+        samples: int = 16,
+        *,
+        kernels: bool = True,
     ) -> None:
         self.model = model
+        self.kernels = bool(kernels)
         self.loiter = loiter
         self.samples = int(samples)
         self.centers, self.radius, _ = zone_arrays(scenario.no_fly_zones)
@@ -132,7 +141,7 @@ class ZoneGuard:
             ``(k,)`` guaranteed clearance ``min |path - O_f| - R_w`` (negative: the step may
             enter a zone; +inf without zones) and the ``(k, 3)`` end poses.
         """
-        path = np.asarray(self.model.paths(poses, commands, self.samples))
+        path = np.asarray(self.model.paths(poses, commands, self.samples, kernel=self.kernels))
         end = path[:, -1, :]
         if not self.active:
             return np.full(poses.shape[0], np.inf), end

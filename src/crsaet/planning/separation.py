@@ -74,7 +74,7 @@ class SeparationGuard:
         scenario: fleet parameters (D_safe, R_comm, step distance).
         model: the world's step model; loiter: the fleet's loiter circles.
         samples: path pieces per step in the step-against-step check.
-        kernels: compute the plan margins by the compiled :func:`margins_kernel` (the
+        kernels: the plan margins (:func:`margins_kernel`) and step paths compiled (the
             default) or by numpy (:func:`segment_origin_distance`): the same values.
     """
 
@@ -87,7 +87,7 @@ class SeparationGuard:
         *,
         kernels: bool = True,
     ) -> None:
-        self._margins = margins_kernel() if kernels else None
+        self._margins, self.kernels = (margins_kernel() if kernels else None), bool(kernels)
         self.model = model
         self.loiter = loiter
         self.samples = int(samples)
@@ -144,7 +144,7 @@ class SeparationGuard:
 
     def paths(self, poses: F64, commands: F64) -> tuple[F64, F64]:
         """Step samples ``(k, S + 1, 2)`` and loiter centres ``(2, k, 2)`` after the step."""
-        path = np.asarray(self.model.paths(poses, commands, self.samples))
+        path = np.asarray(self.model.paths(poses, commands, self.samples, kernel=self.kernels))
         end = path[:, -1, :]
         cx, cy = self.loiter.world_centers(end[:, 0], end[:, 1], end[:, 2])
         return path[:, :, :2], np.stack([cx, cy], axis=-1)

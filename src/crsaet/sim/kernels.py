@@ -39,6 +39,7 @@ from crsaet.belief.maps import (
     distinct_received,
     log_likelihood_ratio,
 )
+from crsaet.geometry.compiled import step_kernels
 from crsaet.geometry.grid import Grid
 from crsaet.sim.metrics import StepSeparation
 from crsaet.world.sensor import Observation, footprint_kernel
@@ -46,8 +47,9 @@ from crsaet.world.targets import motion_kernel
 
 
 def load() -> None:
-    """Load (or compile) the engine's kernels and the world's sensing and target-motion
-    kernels now."""
+    """Load (or compile) the engine's kernels, the world's sensing and target-motion
+    kernels and the step model's look-up now."""
+    step_kernels()
     fusion_kernel()
     separation_kernel()
     detection_kernel()

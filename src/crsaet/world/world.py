@@ -46,8 +46,9 @@ class World:
     def __init__(self, scenario: Scenario, *, kernels: bool = True) -> None:
         self.scenario = scenario
         self.kernels = kernels
-        """Sense and move the targets by the compiled kernels (``observe``'s footprints,
-        ``step_targets``' moves): the same values."""
+        """Fly the UAVs, sense and move the targets by the compiled kernels (the step
+        model's table look-up, ``observe``'s footprints, ``step_targets``' moves): the same
+        values."""
         self.grid = scenario.grid
         self.step_model = shared_step_model(
             scenario.step_distance, scenario.uav.min_turn_radius, scenario.uav.max_turn
@@ -124,7 +125,7 @@ class World:
         paths = np.repeat(self.uav_poses[:, None, :], PATH_SAMPLES + 1, axis=1)
         if active.any():
             paths[active] = self.step_model.paths(
-                self.uav_poses[active], commands[active], PATH_SAMPLES
+                self.uav_poses[active], commands[active], PATH_SAMPLES, kernel=self.kernels
             )
         self.uav_poses = paths[:, -1, :].copy()
         self.entered = np.zeros(active.size, dtype=bool)
