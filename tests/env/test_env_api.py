@@ -4,6 +4,7 @@ termination when every target is found, the guard in the loop."""
 
 from __future__ import annotations
 
+import re
 from typing import Any
 
 import gymnasium
@@ -228,6 +229,20 @@ def test_render_rgb_array() -> None:
     env.close()
 
 
+def test_a_frame_shows_the_whole_trail_however_often_it_was_rendered() -> None:
+    frames = []
+    for every_step in (True, False):
+        env = parallel_env("scenario1", render_mode="rgb_array", max_steps=12)
+        env.reset(seed=0)
+        for k in range(12):
+            env.step({a: np.array([0.3 * np.sin(k)]) for a in env.agents})
+            if every_step or k == 11:
+                frame = env.render()
+        frames.append(frame)
+        env.close()
+    assert frames[0] is not None and np.array_equal(frames[0], frames[1])
+
+
 def test_stepping_a_finished_episode_asks_for_a_reset() -> None:
     env = gymnasium.make(ENV_ID, scenario="scenario1", max_steps=2).unwrapped
     env.reset(seed=0)
@@ -275,6 +290,8 @@ def _assert_same_steps(a: list[Any], b: list[Any]) -> None:
         ({}, {"uav_1": np.zeros(2)}, ["uav_1", "one value", "got 2"]),
         ({}, {"uav_1": "left"}, ["uav_1", "'left'", "not a number"]),
         ({}, {"uav_2": np.array([True])}, ["uav_2", "boolean"]),
+        ({}, {"uav_2": np.array([True], dtype=object)}, ["uav_2", "boolean"]),
+        ({}, {"uav_2": (np.True_,)}, ["uav_2", "boolean"]),
         ({}, {"uav_3": [[0.1], [0.2, 0.3]]}, ["uav_3", "not an array of numbers"]),
         ({}, {"uav_6": None}, ["uav_6", "not a number"]),
         ({"action": "discrete"}, {"uav_4": 9}, ["uav_4", "9", "[0, 8]"]),
@@ -313,12 +330,20 @@ def test_actions_of_departed_uavs_are_ignored_in_both_envs() -> None:
         par.step({a: np.zeros(1) for a in par.agents})
         gym.step(np.zeros(7))
     assert "uav_4" not in par.agents and not gym.core.active[3]
-    par.step({**{a: np.zeros(1) for a in par.agents}, "uav_4": "garbage"})
+    for garbage in ("garbage", None, True, [1.0, 2.0]):
+        par.step({**{a: np.zeros(1) for a in par.agents}, "uav_4": garbage})
+        gym.step([0.0, 0.0, 0.0, garbage, 0.0, 0.0, 0.0])
     nan = np.zeros(7)
     nan[3] = np.nan
+    par.step({a: np.zeros(1) for a in par.agents})
     gym.step(nan)
-    assert par.core.live.step == gym.core.live.step == 31
+    assert par.core.live.step == gym.core.live.step == 35
     np.testing.assert_array_equal(par.core.live.world.uav_poses, gym.core.live.world.uav_poses)
+    # the same entries of an active UAV are refused, naming it
+    for garbage in ("garbage", None, True, [1.0, 2.0]):
+        with pytest.raises(ActionError, match=r"action\[2\] \(uav_3\)"):
+            gym.step([0.0, 0.0, garbage, 0.0, 0.0, 0.0, 0.0])
+    assert gym.core.live.step == 35
 
 
 def test_numbers_that_are_not_floats_are_taken() -> None:
@@ -326,10 +351,13 @@ def test_numbers_that_are_not_floats_are_taken() -> None:
 
     env = parallel_env("scenario1", max_steps=5)
     env.reset(seed=0)
-    env.step({"uav_1": Fraction(1, 10), "uav_2": np.int64(0), "uav_3": 10**30})  # clamped
-    applied = env.core.last.applied
+    huge = {"uav_4": 10**400, "uav_5": Fraction(-(10**400), 3), "uav_6": -(10**30)}
+    env.step({"uav_1": Fraction(1, 10), "uav_2": np.int64(0), "uav_3": 10**30, **huge})
+    applied, requested = env.core.last.applied, env.core.last.requested
     assert applied[0] == pytest.approx(0.1) and applied[1] == 0.0
-    assert applied[2] == pytest.approx(env.core.max_turn) or env.core.last.zone_guard[2]
+    # beyond any float or not, a command beyond max_turn is clamped to it
+    mt = env.core.max_turn
+    assert requested[2:6].tolist() == [mt, mt, -mt, -mt]
     disc = parallel_env("scenario1", action="discrete", max_steps=5)
     disc.reset(seed=0)
     disc.step({"uav_1": 4.0, "uav_2": np.int32(4)})  # whole-number floats are indices
@@ -346,8 +374,44 @@ def test_the_centralised_env_refuses_an_action_of_the_wrong_shape(action: object
     nan[6] = np.nan
     with pytest.raises(ActionError, match=r"action\[6\] \(uav_7\)"):
         env.step(nan)
+    with pytest.raises(ActionError, match=r"action\[0\] \(uav_1\).*boolean"):
+        env.step([True, 0, 0, 0, 0, 0, 0])  # numpy would make integers of it
     env.step(np.zeros((7, 1)))  # one value per UAV in any shape is taken
     assert env.core.live.step == 1
+
+
+@pytest.mark.parametrize("actions", [None, [0.0] * 7, np.zeros(7)])
+def test_the_parallel_env_asks_for_a_dict_of_actions(actions: object) -> None:
+    env = parallel_env("scenario1", max_steps=5)
+    env.reset(seed=0)
+    with pytest.raises(ActionError, match=r"expected a dict \{agent: action\}"):
+        env.step(actions)  # type: ignore[arg-type]
+    assert env.core.live.step == 0
+
+
+@pytest.mark.parametrize(
+    ("options", "needle"),
+    [
+        ({"max_neighbours": 0}, "max_neighbours: Input should be greater than or equal to 1"),
+        ({"reward": {"confirm": float("nan")}}, "reward.confirm: must be a finite number"),
+        ({"reward": {"step_cost": float("inf")}}, "reward.step_cost: must be a finite"),
+        ({"method_overrides": {"planner": {}}}, "method_overrides needs a method"),
+    ],
+)
+def test_an_impossible_option_is_an_error_naming_it(options: dict[str, Any], needle: str) -> None:
+    for make in (lambda: parallel_env("scenario1", **options),
+                 lambda: gymnasium.make(ENV_ID, scenario="scenario1", **options)):  # fmt: skip
+        with pytest.raises(MethodError, match=re.escape(needle)):
+            make()
+
+
+def test_each_agent_gets_arrays_of_its_own() -> None:
+    env = parallel_env("scenario1", max_steps=5)
+    obs, _ = env.reset(seed=0)
+    for o in (obs, env.step({a: np.zeros(1) for a in env.agents})[0]):
+        a, b = o["uav_1"], o["uav_2"]
+        for key in a:
+            assert not np.shares_memory(a[key], b[key]), key
 
 
 def test_a_reset_reuses_the_maps_memory_and_starts_the_episode_afresh() -> None:

@@ -284,7 +284,7 @@ def register(app: typer.Typer) -> None:
             table.add_row(
                 name,
                 str(sc.n_uavs),
-                f"{sc.grid.n_cells:.0e}",
+                f"{sc.grid.n_cells:,}",
                 f"{r['steps']:.0f}",
                 f"{r['steps_per_s']:.0f}",
                 f"{r['steps_per_cpu_s']:.0f}",

@@ -36,7 +36,7 @@ class RewardConfig(BaseModel):
     - step_cost``.
     """
 
-    model_config = ConfigDict(frozen=True, extra="forbid")
+    model_config = ConfigDict(frozen=True, extra="forbid", allow_inf_nan=False)
 
     confirm: float = 10.0
     """Per target confirmed at this step (a team term: every UAV receives it)."""
@@ -75,8 +75,9 @@ class EnvConfig(BaseModel):
     """Side of the local belief window [cells]; odd, so it is centred on the UAV."""
     rotate: bool = False
     """Sample the window in the UAV's frame (heading up) instead of north up."""
-    max_neighbours: Annotated[int, Field(ge=0)] = 6
-    """Neighbour slots in the observation (nearest first; a mask marks the used ones)."""
+    max_neighbours: Annotated[int, Field(ge=1)] = 6
+    """Neighbour slots in the observation (nearest first; a mask marks the used ones); at
+    least one, as the mask is a ``MultiBinary`` space."""
     action: ActionKind = ActionKind.CONTINUOUS
     n_turns: Annotated[int, Field(ge=2)] = 9
     """Discrete actions: the number of evenly spaced turn commands."""

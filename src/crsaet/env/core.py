@@ -11,6 +11,7 @@ prediction), and the observations are built from what the UAVs know.
 from __future__ import annotations
 
 import numbers
+import sys
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
@@ -38,7 +39,7 @@ from crsaet.env.observations import (
     window_kernel,
 )
 from crsaet.env.safety import GuardOutcome, SafetyLayer
-from crsaet.errors import ActionError
+from crsaet.errors import ActionError, MethodError
 from crsaet.planning.separation import SeparationGuard
 from crsaet.scenarios import resolve
 from crsaet.sim import kernels
@@ -56,6 +57,27 @@ SENSING_ONLY = MethodConfig(
     planner=PlannerConfig(kind=PlannerKind.SWEEP),
 )
 """The default belief pipeline: no prediction (the planner it names is never called)."""
+
+
+def holds_bool(value: Any) -> bool:
+    """A boolean anywhere in nested lists, tuples and arrays."""
+    if isinstance(value, bool | np.bool_):
+        return True
+    if isinstance(value, list | tuple):
+        return any(holds_bool(x) for x in value)
+    if isinstance(value, np.ndarray):
+        return value.dtype.kind == "b" or (
+            value.dtype.kind == "O" and any(holds_bool(x) for x in value.flat)
+        )
+    return False
+
+
+def saturated(x: Any) -> float:
+    """``float(x)``, or the largest float of ``x``'s sign when ``x`` is too large for one."""
+    try:
+        return float(x)
+    except OverflowError:
+        return sys.float_info.max if x > 0 else -sys.float_info.max
 
 
 def load_scenario_arg(scenario: str | Path | Scenario) -> Scenario:
@@ -92,7 +114,10 @@ class SearchCore:
         self.config = config
         if config.method is None:
             if config.method_overrides:
-                raise ValueError("method_overrides needs a method")
+                raise MethodError(
+                    "env options: method_overrides needs a method; give method= the preset "
+                    "they override (e.g. method='crs-aet+')"
+                )
             self.method = SENSING_ONLY
         else:
             self.method = get_method(config.method, config.method_overrides)
@@ -161,17 +186,26 @@ class SearchCore:
     @staticmethod
     def action_values(value: Any, label: str) -> NDArray[Any]:
         """``value`` as an array of numbers (integers or floats), or an
-        :class:`ActionError` that names ``label`` (an agent's action, or the fleet's)."""
+        :class:`ActionError` that names ``label`` (an agent's action, or the fleet's).
+
+        A boolean anywhere in it is refused (also in a list of numbers, which numpy would
+        turn into integers); a real number too large for a float (a huge int or
+        ``Fraction``) becomes the largest float of its sign, so that it is clamped as any
+        command beyond ``max_turn``.
+        """
         try:
             a = np.asarray(value)
         except (TypeError, ValueError) as err:  # ragged nesting
             raise ActionError(f"{label}: {value!r} is not an array of numbers ({err})") from None
-        if a.dtype.kind == "O":  # Python objects: real numbers (Fraction, a huge int) convert
-            if not all(isinstance(x, numbers.Real) for x in a.flat):
-                raise ActionError(f"{label}: {value!r} holds a value that is not a number")
-            a = a.astype(np.float64)
-        if a.dtype.kind == "b":
+        if a.dtype.kind == "b" or (isinstance(value, list | tuple) and holds_bool(value)):
             raise ActionError(f"{label}: {value!r} is a boolean, not a turn command")
+        if a.dtype.kind == "O":  # Python objects: real numbers (Fraction, a huge int) convert
+            items = list(a.flat)
+            if any(isinstance(x, bool | np.bool_) for x in items):
+                raise ActionError(f"{label}: {value!r} is a boolean, not a turn command")
+            if not all(isinstance(x, numbers.Real) for x in items):
+                raise ActionError(f"{label}: {value!r} holds a value that is not a number")
+            a = np.array([saturated(x) for x in items], dtype=np.float64).reshape(a.shape)
         if a.dtype.kind not in "iuf":
             raise ActionError(f"{label}: {value!r} is not a number ({a.dtype} values)")
         return a

@@ -9,6 +9,7 @@ found (after all appearances) and truncated at ``max_steps``.
 from __future__ import annotations
 
 import functools
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any, ClassVar
 
@@ -94,8 +95,7 @@ class ParallelSearchEnv(RenderedEpisode, ParallelEnv):
         obs = self._observe(self.agents)
         per_uav = self.core.uav_infos()
         infos = {a: per_uav[self._index[a]] for a in self.agents}
-        if self._renderer is not None:
-            self._renderer.reset()
+        self._note_trails(reset=True)
         if self.render_mode == "human":
             self.render()
         return obs, infos
@@ -103,15 +103,16 @@ class ParallelSearchEnv(RenderedEpisode, ParallelEnv):
     def _observe(self, agents: list[str]) -> dict[str, Any]:
         full = self.core.observations()
         out = {}
+        found, step = full["found"], full["step"]
         for a in agents:
             i = self._index[a]
-            out[a] = {
+            out[a] = {  # each agent's own arrays: the fleet's found and step are copied
                 "own": full["own"][i],
                 "belief": full["belief"][i],
                 "neighbours": full["neighbours"][i],
                 "neighbours_mask": full["neighbours_mask"][i],
-                "found": full["found"],
-                "step": full["step"],
+                "found": found.copy(),
+                "step": step.copy(),
             }
         return out
 
@@ -120,6 +121,11 @@ class ParallelSearchEnv(RenderedEpisode, ParallelEnv):
     ) -> tuple[dict[str, Any], dict[str, float], dict[str, bool], dict[str, bool], dict[str, Any]]:
         """Every live agent's turn command; agents without an action fly straight."""
         core = self.core
+        if not isinstance(actions, Mapping):
+            raise ActionError(
+                f"actions: expected a dict {{agent: action}} (agents {self.possible_agents[0]}"
+                f", ...), got {type(actions).__name__}"
+            )
         n = core.n_uavs
         turns = np.zeros(n)
         given = [a for a in self.agents if a in actions]
@@ -156,6 +162,7 @@ class ParallelSearchEnv(RenderedEpisode, ParallelEnv):
         per_uav = core.uav_infos()
         infos = {a: per_uav[i] for a, i in zip(acting, index, strict=True)}
         self.agents = [a for a in acting if not (terminations[a] or truncations[a])]
+        self._note_trails()
         if self.render_mode == "human":
             self.render()
         return obs, rewards, terminations, truncations, infos

@@ -28,6 +28,13 @@ class Renderer:
 
     def reset(self) -> None:
         self._trails = []
+        self.note()
+
+    def note(self) -> None:
+        """Add the UAVs' positions of the open step to the trails (once per step)."""
+        m = self.core.live
+        if not self._trails or m.step + 1 > len(self._trails):
+            self._trails.append(m.world.uav_poses[:, :2].copy())
 
     def _figure(self) -> tuple[Any, Any]:
         if self._fig is None:
@@ -49,8 +56,7 @@ class Renderer:
 
         m = self.core.live
         w, sc = m.world, self.core.scenario
-        if not self._trails or m.step + 1 > len(self._trails):
-            self._trails.append(w.uav_poses[:, :2].copy())
+        self.note()
         fig, ax = self._figure()
         act = w.uav_active
         shown = m.beliefs.prob[act].max(axis=0) if act.any() else m.beliefs.prob.max(axis=0)
@@ -101,9 +107,22 @@ class RenderedEpisode:
         """An RGB frame (``rgb_array``), or a matplotlib window (``human``)."""
         if self.render_mode is None:
             return None
+        return self._rendering().draw()
+
+    def _rendering(self) -> Renderer:
         if self._renderer is None:
             self._renderer = Renderer(self.core, human=self.render_mode == "human")
-        return self._renderer.draw()
+        return self._renderer
+
+    def _note_trails(self, reset: bool = False) -> None:
+        """With a render mode, the trails follow every step, rendered or not (called by
+        the env's reset and step; matplotlib is only imported by a frame)."""
+        if self.render_mode is not None:
+            r = self._rendering()
+            if reset:
+                r.reset()
+            else:
+                r.note()
 
     def close(self) -> None:
         if self._renderer is not None:

@@ -12,6 +12,7 @@ from typing import Any
 
 import gymnasium as gym
 import numpy as np
+from numpy.typing import NDArray
 
 from crsaet.config import Scenario
 from crsaet.env.config import EnvConfig
@@ -19,6 +20,8 @@ from crsaet.env.core import SearchCore
 from crsaet.env.render import RenderedEpisode, Renderer
 from crsaet.env.spaces import fleet_action_space, fleet_observation_space
 from crsaet.errors import ActionError
+
+F64 = NDArray[np.float64]
 
 INFO_ARRAYS = (
     "information",
@@ -76,8 +79,7 @@ class SearchEnv(RenderedEpisode, gym.Env[dict[str, Any], Any]):
         super().reset(seed=seed)
         episode_seed = int(seed) if seed is not None else int(self.np_random.integers(2**31 - 1))
         self.core.reset(episode_seed, record=bool(options and options.get("record")))
-        if self._renderer is not None:
-            self._renderer.reset()
+        self._note_trails(reset=True)
         if self.render_mode == "human":
             self.render()
         return self.core.observations(), self._info()
@@ -92,20 +94,49 @@ class SearchEnv(RenderedEpisode, gym.Env[dict[str, Any], Any]):
                 info[key] = np.array([p[key] for p in per])
         return info
 
-    def step(self, action: Any) -> tuple[dict[str, Any], float, bool, bool, dict[str, Any]]:
+    def _entries(self, action: Any, on: NDArray[np.intp]) -> NDArray[Any]:
+        """The fleet action as ``(n_uav,)`` numbers; an entry that is not one is refused
+        only when its UAV (``on``: the active ones) is active."""
         c = self.core
-        act = c.action_values(action, "action").reshape(-1)
+        try:
+            act = c.action_values(action, "action").reshape(-1)
+        except ActionError as err:
+            act = self._entry_by_entry(action, on, err)
         if act.size != c.n_uavs:
             raise ActionError(
                 f"action: expected one value per UAV, shape ({c.n_uavs},), "
                 f"got shape {np.shape(action)}"
             )
+        return act
+
+    def _entry_by_entry(self, action: Any, on: NDArray[np.intp], err: ActionError) -> F64:
+        """The entries of the active UAVs one by one; ``err`` (the fleet action's) when the
+        action does not hold one entry per UAV."""
+        c = self.core
+        try:
+            entries = np.asarray(action, dtype=object).reshape(-1)
+        except (TypeError, ValueError):
+            entries = None
+        if entries is None or entries.size != c.n_uavs:
+            raise err
+        act = np.zeros(c.n_uavs)
+        for i in on.tolist():
+            v = c.action_values(entries[i], self._labels[i])
+            if v.size != 1:
+                raise ActionError(f"{self._labels[i]}: expected one number, got {v.size}")
+            act[i] = v.reshape(-1)[0]
+        return act
+
+    def step(self, action: Any) -> tuple[dict[str, Any], float, bool, bool, dict[str, Any]]:
+        c = self.core
         active = c.active
-        turns = np.zeros(c.n_uavs)  # entries of failed UAVs are ignored, whatever they hold
         on = np.flatnonzero(active)
+        act = self._entries(action, on)
+        turns = np.zeros(c.n_uavs)  # entries of failed UAVs are ignored, whatever they hold
         turns[on] = c.commands(act[on], [self._labels[i] for i in on.tolist()])
         c.step(turns)
         reward = float(c.rewards()[active].sum())
+        self._note_trails()
         if self.render_mode == "human":
             self.render()
         return c.observations(), reward, c.terminated, c.truncated, self._info()
