@@ -178,7 +178,7 @@ def test_bench_env_times_the_steps_asked_for(kind: str, crsaet_cmd: list[str]) -
     assert f"{kind} env steps/s" in r.stdout and "untimed" in r.stdout
     row = next(line for line in r.stdout.splitlines() if "4x40x40" in line)
     cells = [c.strip() for c in row.strip("│ ").split("│")]
-    assert cells[:4] == ["4x40x40", "4", "1,600", "25"]
+    assert cells[:4] == ["4x40x40", "4", "1.6e+03", "25"]
     assert float(cells[4]) > 0 and float(cells[7]) > 0  # steps/s, reset ms
 
 

@@ -284,7 +284,7 @@ def register(app: typer.Typer) -> None:
             table.add_row(
                 name,
                 str(sc.n_uavs),
-                f"{sc.grid.n_cells:,}",
+                f"{sc.grid.n_cells:.3g}",
                 f"{r['steps']:.0f}",
                 f"{r['steps_per_s']:.0f}",
                 f"{r['steps_per_cpu_s']:.0f}",
