@@ -4,6 +4,7 @@ termination when every target is found, the guard in the loop."""
 
 from __future__ import annotations
 
+import collections
 import re
 from typing import Any
 
@@ -292,6 +293,7 @@ def _assert_same_steps(a: list[Any], b: list[Any]) -> None:
         ({}, {"uav_2": np.array([True])}, ["uav_2", "boolean"]),
         ({}, {"uav_2": np.array([True], dtype=object)}, ["uav_2", "boolean"]),
         ({}, {"uav_2": (np.True_,)}, ["uav_2", "boolean"]),
+        ({}, {"uav_2": collections.deque([True, 0])}, ["uav_2", "boolean"]),
         ({}, {"uav_3": [[0.1], [0.2, 0.3]]}, ["uav_3", "not an array of numbers"]),
         ({}, {"uav_6": None}, ["uav_6", "not a number"]),
         ({"action": "discrete"}, {"uav_4": 9}, ["uav_4", "9", "[0, 8]"]),
@@ -352,12 +354,17 @@ def test_numbers_that_are_not_floats_are_taken() -> None:
     env = parallel_env("scenario1", max_steps=5)
     env.reset(seed=0)
     huge = {"uav_4": 10**400, "uav_5": Fraction(-(10**400), 3), "uav_6": -(10**30)}
+    long = np.longdouble(10) ** 400  # beyond the float range where long doubles are wider
+    wide = bool(np.isfinite(long))
+    if wide:
+        huge["uav_7"] = np.array([long], dtype=object)
     env.step({"uav_1": Fraction(1, 10), "uav_2": np.int64(0), "uav_3": 10**30, **huge})
     applied, requested = env.core.last.applied, env.core.last.requested
     assert applied[0] == pytest.approx(0.1) and applied[1] == 0.0
     # beyond any float or not, a command beyond max_turn is clamped to it
     mt = env.core.max_turn
     assert requested[2:6].tolist() == [mt, mt, -mt, -mt]
+    assert not wide or requested[6] == mt
     disc = parallel_env("scenario1", action="discrete", max_steps=5)
     disc.reset(seed=0)
     disc.step({"uav_1": 4.0, "uav_2": np.int32(4)})  # whole-number floats are indices

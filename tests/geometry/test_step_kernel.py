@@ -120,3 +120,24 @@ def test_the_zone_guard_clears_the_same_steps_with_the_kernels() -> None:
     assert (got[0] < 0.0).any() and (got[0] >= 0.0).any()  # steps that enter and clear
     for x, y in zip(got, want, strict=True):
         assert same(x, y)
+
+
+def test_the_kernels_run_and_leave_a_nan_command_to_numpy() -> None:
+    """``table_poses`` itself: the kernels' poses for finite commands (read-only inputs
+    included), None at a NaN command, where numpy's rules apply (it refuses it)."""
+    from crsaet.geometry.compiled import table_poses
+
+    m = model("breakpoints")
+    node, slope = m._path_table(16)
+    rng = np.random.default_rng(2)
+    a = commands(m, rng, 500)
+    q = poses(rng, a.size)
+    q.setflags(write=False)
+    got = table_poses(q, a, node, slope, m._pieces)
+    assert got is not None and same(got, m.paths(q, a, 16))
+    a[7] = np.nan
+    assert table_poses(q, a, node, slope, m._pieces) is None
+    with np.errstate(invalid="ignore"):  # numpy's cast of NaN to an index
+        for kernel in (False, True):
+            with pytest.raises(IndexError):
+                m.paths(q, a, 16, kernel=kernel)

@@ -10,8 +10,10 @@ prediction), and the observations are built from what the UAVs know.
 
 from __future__ import annotations
 
+import math
 import numbers
 import sys
+from collections.abc import Iterable
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
@@ -60,24 +62,28 @@ SENSING_ONLY = MethodConfig(
 
 
 def holds_bool(value: Any) -> bool:
-    """A boolean anywhere in nested lists, tuples and arrays."""
+    """A boolean anywhere in nested sequences and arrays (text holds none)."""
     if isinstance(value, bool | np.bool_):
         return True
-    if isinstance(value, list | tuple):
-        return any(holds_bool(x) for x in value)
     if isinstance(value, np.ndarray):
         return value.dtype.kind == "b" or (
             value.dtype.kind == "O" and any(holds_bool(x) for x in value.flat)
         )
+    if isinstance(value, Iterable) and not isinstance(value, str | bytes):
+        return any(holds_bool(x) for x in value)
     return False
 
 
 def saturated(x: Any) -> float:
-    """``float(x)``, or the largest float of ``x``'s sign when ``x`` is too large for one."""
+    """``float(x)``, or the largest float of ``x``'s sign when ``x`` is finite but too large
+    for one (a huge int or ``Fraction``, a long double beyond the float range)."""
     try:
-        return float(x)
+        v = float(x)
     except OverflowError:
-        return sys.float_info.max if x > 0 else -sys.float_info.max
+        v = math.inf if x > 0 else -math.inf
+    if math.isinf(v) and x != v:
+        return math.copysign(sys.float_info.max, v)
+    return v
 
 
 def load_scenario_arg(scenario: str | Path | Scenario) -> Scenario:
@@ -197,7 +203,9 @@ class SearchCore:
             a = np.asarray(value)
         except (TypeError, ValueError) as err:  # ragged nesting
             raise ActionError(f"{label}: {value!r} is not an array of numbers ({err})") from None
-        if a.dtype.kind == "b" or (isinstance(value, list | tuple) and holds_bool(value)):
+        if a.dtype.kind == "b" or (
+            not isinstance(value, np.ndarray | np.generic | numbers.Number) and holds_bool(value)
+        ):
             raise ActionError(f"{label}: {value!r} is a boolean, not a turn command")
         if a.dtype.kind == "O":  # Python objects: real numbers (Fraction, a huge int) convert
             items = list(a.flat)

@@ -52,13 +52,13 @@ def table_poses(q: F64, a: F64, node: F64, slope: F64, pieces: Pieces) -> F64 | 
     with numpy's ``arccos``, ``cos``, ``sin`` and heading wrap. None at a NaN command (the
     caller then applies numpy's rules)."""
     locate, interpolate = step_kernels()
-    flat = np.ascontiguousarray(a).reshape(-1)
+    flat = writable(a.reshape(-1))
     k = flat.size
     arg, sign = np.empty(k), np.empty(k)
     m1, first = np.empty(k, np.intp), np.empty(k, np.intp)
     if not locate(flat, *pieces, arg, m1, first, sign):
         return None
-    pose = np.ascontiguousarray(q).reshape(-1, 3)
+    pose = writable(q.reshape(-1, 3))
     out = np.empty((k, node.shape[1], 3))
     heading = pose[:, 2]
     c, s = np.cos(heading), np.sin(heading)
@@ -66,6 +66,13 @@ def table_poses(q: F64, a: F64, node: F64, slope: F64, pieces: Pieces) -> F64 | 
     h = out[..., 2]
     h[...] = math.pi - np.mod(math.pi - h, 2.0 * math.pi)  # the wrap of transform
     return out
+
+
+def writable(x: F64) -> F64:
+    """``x`` C-contiguous and writable, the layout the kernels are loaded for (a read-only
+    input, such as a broadcast pose, would make numba compile them again)."""
+    x = np.ascontiguousarray(x)
+    return x if x.flags.writeable else x.copy()
 
 
 @functools.cache
@@ -158,10 +165,10 @@ def step_kernels() -> tuple[Callable[..., Any], Callable[..., Any]]:
                 out[r, j, 2] = h0 + dh
 
     # the first calls load (or compile) the machine code of the layouts the step model
-    # passes (its tables, a path table and the (rows, 1, 3) view of the node table)
+    # passes (its tables, a path table or the (rows, 1, 3) view of the node table: one
+    # numba type)
     one, ints = np.zeros(1), np.zeros(1, np.intp)
     locate(one, 1.0, one, one, one, ints, ints, one, ints, ints, one)
     table = np.zeros((1, 1, 3))
-    for t in (table, np.zeros((1, 3))[:, None, :]):
-        interpolate(np.zeros((1, 3)), one, ints + 1, ints, one, t, t, one, one, table.copy())
+    interpolate(np.zeros((1, 3)), one, ints + 1, ints, one, table, table, one, one, table.copy())
     return locate, interpolate
