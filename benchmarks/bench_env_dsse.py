@@ -4,17 +4,21 @@ DSSE (the PettingZoo drone-swarm-search environment) is installed only for this 
 a throwaway virtual environment under the system's temporary directory (created on the
 first run, reused after). It is never a dependency of crs-aet. Both envs take uniformly
 random actions; episodes reset when they end (DSSE: every agent done; ours: every target
-found or max_steps). Both get 300 untimed warm-up steps first. Run::
+found or max_steps). Both get 300 untimed warm-up steps first. Each round runs DSSE, then
+ours with the guards on and off; rounds alternate, so that a slow minute of the machine
+falls on both, and the ratio is reported per round and as the median over rounds. Run::
 
-    python benchmarks/bench_env_dsse.py [steps]
+    python benchmarks/bench_env_dsse.py [steps] [--rounds 3]
 
 The machine's load is printed with the numbers: on a shared machine both are noisy.
 """
 
 from __future__ import annotations
 
+import argparse
 import json
 import os
+import statistics
 import subprocess
 import sys
 import tempfile
@@ -71,31 +75,55 @@ def dsse_python() -> Path:
     return py
 
 
-def main(argv: list[str]) -> None:
-    steps = int(argv[0]) if argv else 3000
-    py = dsse_python()
-    print(f"machine: {load_average()}")
+def dsse_run(py: Path, steps: int) -> dict[str, float]:
+    """One timed DSSE run in its environment's interpreter."""
     out = subprocess.run([py, "-c", DSSE_RUN, str(steps)], capture_output=True, text=True)
     if out.returncode != 0:
         raise SystemExit(f"DSSE run failed:\n{out.stderr}")
-    dsse = json.loads(out.stdout.strip().splitlines()[-1])
-    print(
-        f"DSSE {DSSE_VERSION}, 4 drones, 40x40: {dsse['steps_per_s']:.0f} steps/s "
-        f"({dsse['steps_per_cpu_s']:.0f} per CPU s, {dsse['episodes']} episodes)"
+    result: dict[str, float] = json.loads(out.stdout.strip().splitlines()[-1])
+    return result
+
+
+def main(argv: list[str]) -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("steps", nargs="?", type=int, default=3000, help="timed steps per run")
+    ap.add_argument(
+        "--rounds", type=int, default=3, help="rounds of DSSE then ours, alternated (1 or more)"
     )
+    args = ap.parse_args(argv)
+    if args.steps < 1 or args.rounds < 1:
+        ap.error("steps and --rounds must be 1 or more")
+    py = dsse_python()
+    print(f"machine: {load_average()}")
     # DSSE has no safety layer; ours is reported with its guards (the default) and without
-    for label, options in (("guards on", {}), ("guards off", {"safety": False})):
-        sc = env_scenario(4, 40, n_targets=1)
-        ours = bench_env(sc, steps, warmup=300, options=options)  # 300 untimed
-        ratio = ours["steps_per_s"] / dsse["steps_per_s"]
-        ratio_cpu = ours["steps_per_cpu_s"] / dsse["steps_per_cpu_s"]
+    kinds = (("guards on", {}), ("guards off", {"safety": False}))
+    ratios: dict[str, list[float]] = {label: [] for label, _ in kinds}
+    for k in range(args.rounds):
+        dsse = dsse_run(py, args.steps)
         print(
-            f"crs-aet parallel_env, 4 UAVs, 40x40, {label}: {ours['steps_per_s']:.0f} steps/s "
-            f"({ours['steps_per_cpu_s']:.0f} per CPU s, {ours['episodes']:.0f} episodes, "
-            f"reset {ours['reset_ms']:.1f} ms; "
-            f"{ours['steps_per_s_without_resets']:.0f} steps/s without the resets)"
+            f"round {k + 1}: DSSE {DSSE_VERSION}, 4 drones, 40x40: {dsse['steps_per_s']:.0f} "
+            f"steps/s ({dsse['steps_per_cpu_s']:.0f} per CPU s, {dsse['episodes']} episodes)"
         )
-        print(f"ratio crs-aet ({label}) / DSSE: {ratio:.3f} (wall), {ratio_cpu:.3f} (CPU)")
+        for label, options in kinds:
+            sc = env_scenario(4, 40, n_targets=1)
+            ours = bench_env(sc, args.steps, warmup=300, options=options)  # 300 untimed
+            ratio = ours["steps_per_s"] / dsse["steps_per_s"]
+            ratio_cpu = ours["steps_per_cpu_s"] / dsse["steps_per_cpu_s"]
+            ratios[label].append(ratio_cpu)
+            print(
+                f"round {k + 1}: crs-aet parallel_env, 4 UAVs, 40x40, {label}: "
+                f"{ours['steps_per_s']:.0f} steps/s ({ours['steps_per_cpu_s']:.0f} per CPU s, "
+                f"{ours['episodes']:.0f} episodes, reset {ours['reset_ms']:.1f} ms; "
+                f"{ours['steps_per_s_without_resets']:.0f} steps/s without the resets)"
+            )
+            print(
+                f"round {k + 1}: ratio ({label}) / DSSE: {ratio:.3f} (wall), {ratio_cpu:.3f} (CPU)"
+            )
+    for label, values in ratios.items():
+        print(
+            f"ratio crs-aet ({label}) / DSSE per CPU s over {args.rounds} rounds: median "
+            f"{statistics.median(values):.3f} ({min(values):.3f}-{max(values):.3f})"
+        )
     print(f"machine: {load_average()}")
 
 
