@@ -262,3 +262,34 @@ def test_a_method_without_the_guarantee_is_guarded_like_an_agent() -> None:
     res = env.mission_result
     assert res.min_separation_m >= D_SAFE and res.separation_interventions > 0
     assert res.separation_unsafe_steps == 0
+
+
+def two_uavs(first: tuple[float, float, float], second: tuple[float, float, float]) -> Scenario:
+    """scenario1 (its zones) flown by two UAVs from the given poses (x, y, heading)."""
+    from crsaet.scenarios import resolve
+
+    d = resolve("scenario1").model_dump()
+    d["method"] = None
+    d["uavs"] = [dict(position=p[:2], heading=p[2]) for p in (first, second)]
+    return Scenario.model_validate(d)
+
+
+@pytest.mark.parametrize("rule", ["zone", "separation"])
+def test_the_agents_own_command_as_the_last_resort_is_unsafe_not_replaced(rule: str) -> None:
+    """Where no command passes a rule, the last resort may be the agent's own command: it is
+    flown and flagged unsafe, and it is not an intervention (no flag, no penalty)."""
+    if rule == "zone":  # UAV 1 starts 5 m outside a zone's R_w = 300 m, heading at its centre
+        sc = two_uavs((1600.0, 3695.0, math.pi / 2), (3000.0, 100.0, math.pi / 2))
+    else:  # head-on, 105 m apart: no plan keeps D_safe
+        sc = two_uavs((3000.0, 3000.0, 0.0), (3105.0, 3000.0, math.pi))
+    env = parallel_env(sc, max_steps=3)
+    env.reset(seed=0)
+    mt = env.core.max_turn  # the last resort here: a full-rate right turn, a candidate
+    _, rewards, _, _, infos = env.step({"uav_1": np.array([-mt]), "uav_2": np.zeros(1)})
+    info = infos["uav_1"]
+    assert info["applied_turn"] == info["requested_turn"] == -mt
+    assert info[f"{rule}_unsafe"] and not info["guard_intervened"]
+    w = env.core.config.reward
+    expected = w.information * info["information"] - w.zone_entry * info["zone_entry"]
+    expected -= w.separation * info["separation_violation"]
+    assert rewards["uav_1"] == pytest.approx(expected + w.confirm * info["confirmed"])

@@ -334,7 +334,8 @@ class SearchCore:
         return self.live.world.uav_active.copy()
 
     def rewards(self) -> F64:
-        """``(n_uav,)`` reward of each UAV for the last step (zero for inactive ones)."""
+        """``(n_uav,)`` reward of each UAV for the last step: an inactive UAV's own terms are
+        zero, the team's (``confirm``, ``step_cost``) apply to it as to every UAV."""
         w = self.config.reward
         r = self.last
         if r.information.size == 0:

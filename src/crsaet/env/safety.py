@@ -190,11 +190,13 @@ class SafetyLayer:
             self.candidates,
             lambda r, c: -np.abs(c - desired[r]),
         )
-        replaced = choice.candidate >= 0
+        # a replacement is a command other than the agent's: where no candidate passes,
+        # the last resort may be the agent's own command (flagged unsafe, not replaced)
+        replaced = (choice.candidate >= 0) & (choice.commands != desired)
         zone_iv, sep_iv, zu, su = off(), off(), off(), off()
         out[act] = choice.commands
         zone_iv[act] = replaced & ~choice.gave_way
-        sep_iv[act] = choice.gave_way
+        sep_iv[act] = replaced & choice.gave_way
         zu[act] = choice.zone_unsafe
         su[act] = choice.separation_unsafe
         return GuardOutcome(out, zone_iv, sep_iv, zu, su)
