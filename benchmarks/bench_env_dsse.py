@@ -98,6 +98,7 @@ def main(argv: list[str]) -> None:
     # DSSE has no safety layer; ours is reported with its guards (the default) and without
     kinds = (("guards on", {}), ("guards off", {"safety": False}))
     ratios: dict[str, list[float]] = {label: [] for label, _ in kinds}
+    sc = env_scenario(4, 40, n_targets=1)
     for k in range(args.rounds):
         dsse = dsse_run(py, args.steps)
         print(
@@ -105,7 +106,6 @@ def main(argv: list[str]) -> None:
             f"steps/s ({dsse['steps_per_cpu_s']:.0f} per CPU s, {dsse['episodes']} episodes)"
         )
         for label, options in kinds:
-            sc = env_scenario(4, 40, n_targets=1)
             ours = bench_env(sc, args.steps, warmup=300, options=options)  # 300 untimed
             ratio = ours["steps_per_s"] / dsse["steps_per_s"]
             ratio_cpu = ours["steps_per_cpu_s"] / dsse["steps_per_cpu_s"]

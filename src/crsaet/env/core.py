@@ -204,13 +204,11 @@ class SearchCore:
         except (TypeError, ValueError) as err:  # ragged nesting
             raise ActionError(f"{label}: {value!r} is not an array of numbers ({err})") from None
         if a.dtype.kind == "b" or (
-            not isinstance(value, np.ndarray | np.generic | numbers.Number) and holds_bool(value)
+            not isinstance(value, np.generic | numbers.Number) and holds_bool(value)
         ):
             raise ActionError(f"{label}: {value!r} is a boolean, not a turn command")
         if a.dtype.kind == "O":  # Python objects: real numbers (Fraction, a huge int) convert
             items = list(a.flat)
-            if any(isinstance(x, bool | np.bool_) for x in items):
-                raise ActionError(f"{label}: {value!r} is a boolean, not a turn command")
             if not all(isinstance(x, numbers.Real) for x in items):
                 raise ActionError(f"{label}: {value!r} holds a value that is not a number")
             a = np.array([saturated(x) for x in items], dtype=np.float64).reshape(a.shape)

@@ -87,7 +87,7 @@ class SeparationGuard:
         *,
         kernels: bool = True,
     ) -> None:
-        self._margins, self.kernels = (margins_kernel() if kernels else None), bool(kernels)
+        self._margins = margins_kernel() if kernels else None
         self.model = model
         self.loiter = loiter
         self.samples = int(samples)
@@ -144,7 +144,7 @@ class SeparationGuard:
 
     def paths(self, poses: F64, commands: F64) -> tuple[F64, F64]:
         """Step samples ``(k, S + 1, 2)`` and loiter centres ``(2, k, 2)`` after the step."""
-        path = np.asarray(self.model.paths(poses, commands, self.samples, kernel=self.kernels))
+        path = self.model.paths(poses, commands, self.samples, kernel=self._margins is not None)
         end = path[:, -1, :]
         cx, cy = self.loiter.world_centers(end[:, 0], end[:, 1], end[:, 2])
         return path[:, :, :2], np.stack([cx, cy], axis=-1)
