@@ -403,6 +403,11 @@ def test_the_parallel_env_asks_for_a_dict_of_actions(actions: object) -> None:
         ({"reward": {"confirm": float("nan")}}, "reward.confirm: must be a finite number"),
         ({"reward": {"step_cost": float("inf")}}, "reward.step_cost: must be a finite"),
         ({"method_overrides": {"planner": {}}}, "method_overrides needs a method"),
+        ({"window": True}, "window: a boolean where a number belongs"),
+        ({"max_neighbours": True}, "max_neighbours: a boolean where a number belongs"),
+        ({"max_steps": "40"}, "max_steps: a string where a number belongs"),
+        ({"safety": 1}, "safety: a number where true or false belongs"),
+        ({"reward": {"confirm": True}}, "reward.confirm: a boolean where a number belongs"),
     ],
 )
 def test_an_impossible_option_is_an_error_naming_it(options: dict[str, Any], needle: str) -> None:

@@ -1,6 +1,8 @@
 """Options of the search environments: observations, actions, reward, safety.
 
-Every option has a default; :class:`EnvConfig` validates them (unknown keys are errors).
+Every option has a default; :class:`EnvConfig` validates them as every configuration
+model does (:class:`~crsaet.config.base.Frozen`): unknown keys are errors, a boolean or a
+string is never read as a number nor a number as a boolean, and every float is finite.
 """
 
 from __future__ import annotations
@@ -8,9 +10,10 @@ from __future__ import annotations
 from enum import StrEnum
 from typing import Annotated, Any
 
-from pydantic import BaseModel, ConfigDict, Field, ValidationError
+from pydantic import Field, ValidationError
 
 from crsaet.config import format_validation_error
+from crsaet.config.base import Frozen
 from crsaet.errors import MethodError
 
 
@@ -23,7 +26,7 @@ class ActionKind(StrEnum):
     """A Discrete(n_turns): index of ``n_turns`` evenly spaced heading changes."""
 
 
-class RewardConfig(BaseModel):
+class RewardConfig(Frozen):
     """Weights of the reward terms (see docs/env.md); every term is reported in ``info``.
 
     Per UAV and step:
@@ -35,8 +38,6 @@ class RewardConfig(BaseModel):
     - separation * (1 if its executed path came within D_safe of another UAV's)
     - step_cost``.
     """
-
-    model_config = ConfigDict(frozen=True, extra="forbid", allow_inf_nan=False)
 
     confirm: float = 10.0
     """Per target confirmed at this step (a team term: every UAV receives it)."""
@@ -58,10 +59,8 @@ class RewardConfig(BaseModel):
     """Subtracted every step (pressure to finish early)."""
 
 
-class EnvConfig(BaseModel):
+class EnvConfig(Frozen):
     """Options of :func:`crsaet.env.parallel_env` and ``crsaet/Search-v0``."""
-
-    model_config = ConfigDict(frozen=True, extra="forbid")
 
     method: str | None = None
     """Preset whose belief pipeline (tracks and prediction) updates the maps each step;
