@@ -1,4 +1,4 @@
-"""The separation guarantee (planning/safety.py: SeparationGuard, guard_fleet).
+"""The separation guarantee (planning/separation.py, planning/guarding.py).
 
 Random fleets are thrown at each other in small closed-loop missions (head-on, crossing,
 overtaking, converging on one target, near zones and borders, with message loss) under
@@ -19,10 +19,10 @@ from hypothesis import strategies as st
 from numpy.typing import NDArray
 
 from crsaet.config import Scenario, scenario_from_dict
+from crsaet.planning.guarding import guard_fleet
 from crsaet.planning.safety import Kinematics
 from crsaet.planning.separation import (
     SeparationGuard,
-    guard_fleet,
     initial_directions,
     segment_origin_distance,
 )
@@ -451,15 +451,41 @@ def test_the_single_candidate_decision_equals_the_array_form(
     link=st.sampled_from([0.5, 1.0]),
     loss=st.sampled_from([0.0, 0.3]),
     seed=st.integers(0, 2**31 - 1),
+    kernels=st.booleans(),
 )
 def test_the_fleet_round_equals_deciding_every_uav_in_id_order(
-    n: int, spread: float, link: float, loss: float, seed: int
+    n: int, spread: float, link: float, loss: float, seed: int, kernels: bool
 ) -> None:
-    # guard_fleet() commits the UAVs nothing can hinder in one go; the reference decides
-    # every UAV in id order. Choices, committed plans and circles must be the same (sparse
-    # and crowded fleets, one-way links, lost plan messages, a zone).
+    check_fleet_round(n, spread, link, loss, seed, kernels)
+
+
+@pytest.mark.parametrize("seed", range(16))
+@pytest.mark.parametrize("offset", [0.0, 600.0])
+def test_the_compiled_round_decides_crowded_fleets_with_lost_plans_as_numpy(
+    offset: float, seed: int
+) -> None:
+    # the compiled round's rarer branches, in crowded fleets: plans that cannot be
+    # delivered (only the held circle's fallback may pass), and steps or circles that fail
+    # the zone rule (the fleet around the zone, or at its edge)
+    check_fleet_round(8, 250.0, 1.0, 0.3, seed, kernels=True, offset=offset)
+
+
+def check_fleet_round(
+    n: int,
+    spread: float,
+    link: float,
+    loss: float,
+    seed: int,
+    kernels: bool,
+    offset: float = 0.0,
+) -> None:
+    # guard_fleet() commits the UAVs nothing can hinder in one go and decides the others'
+    # preferred commands in one compiled call (kernels) or one by one; the reference, by
+    # numpy, decides every UAV in id order. Choices, committed plans and circles must be
+    # the same (sparse and crowded fleets, one-way links, lost plan messages, a zone, the
+    # fallback command preferred).
     rng = np.random.default_rng(seed)
-    poses = poses_around(rng, np.array([3000.0, 3000.0]), spread, n)
+    poses = poses_around(rng, np.array([3000.0, 3000.0 + offset]), spread, n)
     sc = scenario(
         [(500.0, 500.0, 0.0), (2500.0, 500.0, 0.0)], (1500.0, 1500.0), [(3000.0, 3000.0, 200.0)]
     )
@@ -470,6 +496,13 @@ def test_the_fleet_round_equals_deciding_every_uav_in_id_order(
     uavs = np.flatnonzero(active)
     preferred = rng.uniform(-kin.max_turn, kin.max_turn, uavs.size)
     cands = np.linspace(-kin.max_turn, kin.max_turn, 9)
+    fleet_guard = SeparationGuard(sc, kin.model, kin.loiter, 16, kernels=kernels)
+    ref_guard = SeparationGuard(sc, kin.model, kin.loiter, 16, kernels=False)
+    fleet_guard.begin(poses, active, links, delivered, kin.guard)
+    if uavs.size:  # a UAV that prefers its own fallback (a planner may)
+        k = int(rng.integers(uavs.size))
+        assert fleet_guard.direction is not None
+        preferred[k] = kin.loiter.commands[fleet_guard.direction[uavs[k]]]
 
     def values_of(r: int, c: np.ndarray) -> np.ndarray:
         return np.asarray(-np.abs(c - preferred[r]))
@@ -488,7 +521,7 @@ def test_the_fleet_round_equals_deciding_every_uav_in_id_order(
         rnd.margins = margins
         return rnd
 
-    fleet_guard, ref_guard = guard_of(sc), guard_of(sc)
+    fleet_guard.reset()
     fleet = logged(fleet_guard.begin(poses, active, links, delivered, kin.guard), "fleet")
     choice = guard_fleet(fleet, kin.guard, uavs, preferred, np.zeros(uavs.size), cands, values_of)
     ref = logged(ref_guard.begin(poses, active, links, delivered, kin.guard), "ref")
@@ -501,11 +534,16 @@ def test_the_fleet_round_equals_deciding_every_uav_in_id_order(
             assert choice.candidate[r] == dec.index
             assert choice.zone_unsafe[r] == dec.zone_unsafe
             assert choice.separation_unsafe[r] == dec.separation_unsafe
+            clear, viable = kin.guard.assess(poses[i : i + 1], preferred[r : r + 1])
+            passes_zones = clear[0] >= 0.0 and viable[0] >= 0.0
+            assert choice.gave_way[r] == (choice.commands[r] != preferred[r] and passes_zones)
         else:
-            assert choice.candidate[r] == -1
-    assert [i for i, _ in seen["fleet"]] == [i for i, _ in seen["ref"]]
-    for (_, a), (_, b) in zip(seen["fleet"], seen["ref"], strict=True):
-        assert np.array_equal(a, b)
+            assert choice.candidate[r] == -1 and not choice.gave_way[r]
+        assert choice.commands[r] == (preferred[r] if first is not None else cands[dec.index])
+    if not kernels:  # decided one by one: the same checks in the same order
+        assert [i for i, _ in seen["fleet"]] == [i for i, _ in seen["ref"]]
+        for (_, a), (_, b) in zip(seen["fleet"], seen["ref"], strict=True):
+            assert np.array_equal(a, b)
     assert np.array_equal(fleet.step, ref.step)
     assert np.array_equal(fleet.centre, ref.centre)
     assert np.array_equal(fleet_guard.direction, ref_guard.direction)
@@ -566,3 +604,29 @@ def test_the_compiled_margins_equal_numpys(n: int, spread: float, m: int, seed: 
     assert np.array_equal(got.candidate, want.candidate)
     assert np.array_equal(got.gave_way, want.gave_way)
     assert np.array_equal(kin_c.direction, kin_n.direction)
+
+
+def test_a_last_resort_equal_to_the_preferred_command_is_no_give_way() -> None:
+    # Two UAVs 40 m apart: no plan of either is proven clear (the assumptions are broken),
+    # so each takes its last resort. Asked for that very command, a UAV flies it unsafe,
+    # but it did not give way: the separation-interventions metric must not count it.
+    sc = scenario([(1000.0, 1000.0, 0.0), (1000.0, 1500.0, 0.0)], (2500.0, 2500.0))
+    kin = Kinematics.build(sc, 16)
+    g = guard_of(sc)
+    poses = np.array([[1000.0, 1000.0, 0.0], [1000.0, 1040.0, 0.0]])
+    cands = np.linspace(-kin.max_turn, kin.max_turn, 9)
+
+    def fly(preferred: NDArray[np.float64]) -> Any:
+        g.reset()
+        rnd = g.begin(poses, np.ones(2, dtype=bool), ~np.eye(2, dtype=bool), None, kin.guard)
+        return guard_fleet(
+            rnd, kin.guard, np.arange(2), preferred, np.zeros(2), cands,
+            lambda r, c: -np.abs(c - preferred[r]),
+        )  # fmt: skip
+
+    other = fly(np.array([0.0123, -0.0123]))  # commands that are not candidates
+    assert other.separation_unsafe.all() and other.gave_way.all()
+    last = other.commands.copy()
+    own = fly(last)
+    assert np.array_equal(own.commands, last) and own.separation_unsafe.all()
+    assert not own.gave_way.any()

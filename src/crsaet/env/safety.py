@@ -12,7 +12,7 @@ The environments apply the rules of :mod:`crsaet.planning.safety`, through its f
 
 Each step opens a :class:`~crsaet.planning.safety.SeparationRound` with the true poses, the
 active mask and the communication graph of the open step, and
-:func:`~crsaet.planning.safety.guard_fleet` takes each agent's command as the preferred one,
+:func:`~crsaet.planning.guarding.guard_fleet` takes each agent's command as the preferred one,
 the value of a candidate being its closeness to that command (``-|candidate - command|``,
 as :func:`~crsaet.planning.safety.guard_commands` ranks them). A command replaced by the
 zone rule, or by the separation guarantee (the UAV gave way), is an intervention; a UAV
@@ -39,9 +39,10 @@ from numpy.typing import NDArray
 
 from crsaet.belief.knowledge import Knowledge
 from crsaet.config import PlannerConfig, Scenario
+from crsaet.planning.guarding import guard_fleet, plan_delivery
 from crsaet.planning.problem import PlanningResult
 from crsaet.planning.safety import Kinematics
-from crsaet.planning.separation import SeparationGuard, guard_fleet, plan_delivery
+from crsaet.planning.separation import SeparationGuard
 from crsaet.sim.engine import STREAMS
 
 F64 = NDArray[np.float64]
@@ -196,7 +197,7 @@ class SafetyLayer:
         zone_iv, sep_iv, zu, su = off(), off(), off(), off()
         out[act] = choice.commands
         zone_iv[act] = replaced & ~choice.gave_way
-        sep_iv[act] = replaced & choice.gave_way
+        sep_iv[act] = choice.gave_way  # a replacement too (guard_fleet's definition)
         zu[act] = choice.zone_unsafe
         su[act] = choice.separation_unsafe
         return GuardOutcome(out, zone_iv, sep_iv, zu, su)

@@ -37,6 +37,7 @@ from crsaet.config import PlannerConfig, Scenario
 from crsaet.geometry.angles import wrap
 from crsaet.geometry.pose import compose
 from crsaet.planning.base import GuardedPlanner
+from crsaet.planning.guarding import GuardedChoice, guard_fleet, plan_delivery
 from crsaet.planning.motion import PlanningMotion, StepMotion
 from crsaet.planning.objective import PlanningObjective
 from crsaet.planning.problem import (
@@ -48,7 +49,6 @@ from crsaet.planning.problem import (
 )
 from crsaet.planning.pso import maximise
 from crsaet.planning.safety import ZoneGuard, choose_safe, default_step_model
-from crsaet.planning.separation import GuardedChoice, guard_fleet, plan_delivery
 
 F64 = NDArray[np.float64]
 

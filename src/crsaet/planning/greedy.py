@@ -20,11 +20,11 @@ import numpy as np
 
 from crsaet.config import PlannerConfig, Scenario
 from crsaet.planning.base import GuardedPlanner
+from crsaet.planning.guarding import guard_fleet, plan_delivery
 from crsaet.planning.motion import StepMotion
 from crsaet.planning.objective import PlanningObjective
 from crsaet.planning.problem import PlanningContext, PlanningResult, Stopwatch, build_problem
 from crsaet.planning.safety import choose_safe
-from crsaet.planning.separation import guard_fleet, plan_delivery
 
 
 class Greedy(GuardedPlanner):

@@ -9,10 +9,12 @@ unsafe. From a pose that passed, the loiter command itself passes again, so once
 a safe state it never needs the last resort. :func:`guard_commands` applies the rule to a
 planner that only has a preferred command (the sweep, with the guarantee off).
 
-The separation guarantee (:class:`SeparationGuard`, :class:`SeparationRound`,
-:func:`guard_fleet`) applies the zone rule and keeps every UAV's committed plan (the step,
-then a loiter circle) D_safe from its neighbours' committed plans, deciding in id order;
-docs/planning.md states what it guarantees and under which assumptions.
+The separation guarantee (:class:`~crsaet.planning.separation.SeparationGuard`,
+:class:`~crsaet.planning.separation.SeparationRound`,
+:func:`~crsaet.planning.guarding.guard_fleet`) applies the zone rule and keeps every UAV's
+committed plan (the step, then a loiter circle) D_safe from its neighbours' committed plans,
+deciding in id order; docs/planning.md states what it guarantees and under which
+assumptions.
 """
 
 from __future__ import annotations

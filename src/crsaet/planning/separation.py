@@ -3,8 +3,8 @@
 Every UAV's committed plan (this step, then a loiter circle) stays D_safe from its
 neighbours' committed plans; lower UAV ids have right of way; the no-fly-zone rule of
 :mod:`crsaet.planning.safety` comes first. :class:`SeparationGuard` checks plans,
-:class:`SeparationRound` runs one step's round over the fleet and :func:`guard_fleet`
-applies it to a planner's candidates.
+:class:`SeparationRound` runs one step's round over the fleet and
+:func:`crsaet.planning.guarding.guard_fleet` applies it to a planner's candidates.
 """
 
 from __future__ import annotations
@@ -193,6 +193,25 @@ def margins_kernel() -> Callable[..., Any]:
     return plan_margins
 
 
+@functools.cache
+def round_kernel() -> Callable[..., Any]:
+    """The compiled decisions of :meth:`SeparationRound.decide_primed`
+    (:func:`crsaet.planning.compiled_round.primed_round`), loaded (or compiled) on first use."""
+    from crsaet.planning.compiled_round import primed_round
+
+    # the layouts a round passes: plans are views of (x, y, heading) samples, the primed
+    # centres a view or a stack; a start past the rows loads the machine code, decides none
+    rows, flags, links = np.zeros(1, np.intp), np.zeros(1, bool), np.zeros((1, 1), bool)
+    plan = np.zeros((1, 2, 3))[:, :, :2]
+    for centres in (np.zeros((2, 1, 3))[:, :, :2], np.zeros((2, 1, 2))):
+        primed_round(
+            1, rows, flags, np.zeros(1), np.zeros((2, 1)), links, links, links, True,
+            rows.copy(), np.zeros(2), np.zeros(1), plan, centres, plan, np.zeros((1, 2)),
+            0.0, 0.0, 0.0,
+        )  # fmt: skip
+    return primed_round
+
+
 class SeparationRound:
     """One step's decisions under :class:`SeparationGuard` (UAVs decide in id order)."""
 
@@ -228,6 +247,11 @@ class SeparationRound:
         """Per UAV, a single command's paths sampled ahead by :meth:`prime`."""
         self._to_prime: tuple[NDArray[np.intp], F64] | None = None
         """The commands :meth:`prime` was given, until their plans are first needed."""
+        self._primed_rows: tuple[F64, F64] | None = None
+        """The primed batch: paths ``(u, S + 1, 2)`` and centres ``(2, u, 2)``."""
+        self._zone_rows: tuple[F64, F64] | None = None
+        """The zone rule's step ``(u,)`` and circle ``(2, u)`` clearances of the primed
+        commands (:meth:`decide_primed`)."""
         self._free: list[int] = []
         """UAVs :meth:`commit_unhindered` committed (their plans written once sampled)."""
         self._zone: ZoneGuard | None = None
@@ -286,6 +310,7 @@ class SeparationRound:
         """
         self._to_prime = (uavs, commands)
         self._primed = {}
+        self._primed_rows = self._zone_rows = None
 
     def _sample_primed(self) -> None:
         """Sample the primed batch (:meth:`prime`) if it is pending, and write the plans of
@@ -304,6 +329,7 @@ class SeparationRound:
             i: (float(commands[r]), path[r : r + 1], centres[:, r : r + 1])
             for r, i in enumerate(uavs.tolist())
         }
+        self._primed_rows = (path, centres)
         assert self._step is not None and self._centre is not None
         for i in self._free:
             _, p, c = self._primed[i]
@@ -512,89 +538,50 @@ class SeparationRound:
         self._commit(i, commands, 0, d)
         return Decision(0, d)
 
+    def decide_primed(
+        self,
+        zone: ZoneGuard,
+        uavs: NDArray[np.intp],
+        commands: F64,
+        skip: NDArray[np.bool_],
+        start: int,
+    ) -> int:
+        """:meth:`decide` of each primed command alone, without a fallback, from ``start``.
 
-@dataclass(frozen=True)
-class GuardedChoice:
-    """The fleet's choices under both rules (arrays over the deciding UAVs).
+        Rows ``start, start + 1, ...`` of ``uavs`` (primed with ``commands``, :meth:`prime`)
+        are decided in id order, rows ``skip`` passed over, and each command that passes is
+        committed; the call stops at the first that passes neither circle, for the caller to
+        decide on more candidates. With the guard's kernels the rows are decided by one
+        compiled call (:func:`crsaet.planning.compiled_round.primed_round`: the comparisons
+        of :meth:`_decide_one` on the same margins), else by :meth:`decide`.
 
-    Attributes:
-        commands: ``(u,)`` first commands to fly [rad].
-        values: ``(u,)`` the planner's value of each.
-        candidate: ``(u,)`` index into the candidates, -1 where the preferred command stood.
-        zone_unsafe: ``(u,)`` the zone rule's last resort was taken.
-        separation_unsafe: ``(u,)`` the plan is not proven separate (assumptions broken).
-        gave_way: ``(u,)`` the preferred command passed the zone rule but was replaced for
-            separation (or because its plan could not be delivered).
-        evaluations: candidate values computed.
-    """
-
-    commands: F64
-    values: F64
-    candidate: NDArray[np.intp]
-    zone_unsafe: NDArray[np.bool_]
-    separation_unsafe: NDArray[np.bool_]
-    gave_way: NDArray[np.bool_]
-    evaluations: int
-
-
-def plan_delivery(scenario: Scenario, n: int, rng: np.random.Generator) -> NDArray[np.bool_] | None:
-    """Which plan messages arrive this step ``(n, n)``; None without message loss.
-
-    Plan messages are lost at the scenario's ``comms.loss_rate``, independently per link.
-    """
-    loss = scenario.comms.loss_rate
-    if loss <= 0.0:
-        return None
-    return np.asarray(rng.random((n, n)) >= loss)
-
-
-def guard_fleet(
-    rnd: SeparationRound,
-    zone: ZoneGuard,
-    uavs: NDArray[np.intp],
-    preferred: F64,
-    preferred_values: F64,
-    candidates: F64,
-    values_of: Callable[[int, F64], F64],
-) -> GuardedChoice:
-    """Apply the zone rule and the separation guarantee to the fleet, in id order.
-
-    Args:
-        rnd: this step's separation round.
-        zone: the zone rule.
-        uavs: ``(u,)`` deciding UAVs in increasing id order.
-        preferred: ``(u,)`` the planners' preferred first commands; preferred_values:
-            ``(u,)`` their values.
-        candidates: ``(m,)`` the commands examined when the preferred one fails; must
-            include both loiter commands.
-        values_of: ``(row, commands) -> values`` the planner's value of candidates for the
-            deciding UAV of row ``row``.
-    """
-    u = uavs.size
-    commands = preferred.astype(np.float64, copy=True)
-    values = preferred_values.astype(np.float64, copy=True)
-    cand = np.full(u, -1, dtype=np.intp)
-    zone_unsafe = np.zeros(u, dtype=bool)
-    sep_unsafe = np.zeros(u, dtype=bool)
-    gave_way = np.zeros(u, dtype=bool)
-    evaluations = 0
-    rnd.prime(uavs, commands)
-    done = rnd.commit_unhindered(zone, uavs)
-    for r, i in enumerate(uavs.tolist()):
-        if done[r]:
-            continue
-        first = rnd.decide(i, zone, preferred[r : r + 1], preferred_values[r : r + 1], False)
-        if first is not None:
-            continue
-        vals = np.asarray(values_of(r, candidates), dtype=np.float64)
-        evaluations += vals.size
-        dec = rnd.decide(i, zone, candidates, vals, True)
-        assert dec is not None
-        commands[r] = candidates[dec.index]
-        values[r] = vals[dec.index]
-        cand[r] = dec.index
-        zone_unsafe[r] = dec.zone_unsafe
-        sep_unsafe[r] = dec.separation_unsafe
-        clear, viab = zone.assess(rnd.poses[i : i + 1], preferred[r : r + 1])
-        gave_way[r] = bool(clear[0] >= 0.0 and viab[0] >= 0.0)
-    return GuardedChoice(commands, values, cand, zone_unsafe, sep_unsafe, gave_way, evaluations)
+        Returns:
+            The row that stopped, or ``uavs.size`` when every row was decided.
+        """
+        u = uavs.shape[0]
+        todo = ~skip
+        todo[:start] = False
+        if not todo.any():
+            return u
+        if self.guard._margins is None:
+            for r in np.flatnonzero(todo).tolist():
+                if self.decide(int(uavs[r]), zone, commands[r : r + 1], np.zeros(1), False) is None:
+                    return int(r)
+            return u
+        step, centre = self.step, self.centre  # sampled with the primed batch
+        assert self._primed_rows is not None and self.guard.direction is not None
+        if self._zone_rows is None:  # every row's, as a row of a batch equals it alone
+            clear, circ = np.full(u, np.inf), np.full((2, u), np.inf)
+            near = self.zone_near(zone)[uavs] & ~skip
+            if near.any():
+                clear[near], end = zone.step_clearance(self.poses[uavs[near]], commands[near])
+                circ[:, near] = zone.circle_clearance(end)
+            self._zone_rows = (clear, circ)
+        g = self.guard
+        return int(
+            round_kernel()(
+                start, uavs, skip, *self._zone_rows, self.near, self.notify, self.delivered,
+                self._all_delivered, g.direction, g.loiter.commands, commands,
+                *self._primed_rows, step, centre, g.step_offset, 2.0 * g.circle, g.distance,
+            )
+        )  # fmt: skip

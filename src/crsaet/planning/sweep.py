@@ -30,9 +30,10 @@ from scipy.optimize import linear_sum_assignment
 
 from crsaet.config import PlannerConfig, Scenario
 from crsaet.geometry.angles import wrap
+from crsaet.planning.guarding import guard_fleet, plan_delivery
 from crsaet.planning.problem import PlanningContext, PlanningResult, Stopwatch
 from crsaet.planning.safety import Kinematics, guard_commands
-from crsaet.planning.separation import SeparationGuard, guard_fleet, plan_delivery
+from crsaet.planning.separation import SeparationGuard
 
 LOOKAHEAD_STEPS = 2.0
 """Carrot distance, in steps of d."""
