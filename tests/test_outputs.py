@@ -161,3 +161,40 @@ def test_replaced_writes_a_file_whole_or_leaves_the_old_one(tmp_path: Path) -> N
         part.write_text("the new export")
     assert target.read_text() == "the new export"
     assert sorted(p.name for p in tmp_path.iterdir()) == ["mission.kml"]
+
+
+def test_a_figure_stopped_while_it_is_written_leaves_the_earlier_picture(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """The trajectory picture of ``crsaet run`` and the prediction study's figures are
+    written whole or not at all, as every other file crs-aet writes."""
+    import matplotlib.pyplot as plt
+    from matplotlib.figure import Figure
+
+    from crsaet.viz.prediction_figures import figure_dg_effect
+    from crsaet.viz.trajectories import plot_trajectories
+
+    sc = resolve("scenario1")
+    mission = Mission(sc, get_method("sweep"), 0, max_steps=5)
+    mission.run()
+    assert mission.recorder is not None
+    traj = mission.recorder.arrays()
+    writers = {
+        "trajectories.png": lambda p: plt.close(plot_trajectories(sc, traj, p)),
+        "fig5.png": figure_dg_effect,
+    }
+    for name, write in writers.items():
+        write(tmp_path / name)
+    before = {p.name: p.read_bytes() for p in tmp_path.iterdir()}
+    assert sorted(before) == sorted(writers)
+
+    def half(self: Figure, path: Path, *args: object, **kwargs: object) -> None:
+        Path(path).write_bytes(b"\x89PNG half a picture")
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(Figure, "savefig", half)
+    for name, write in writers.items():
+        with pytest.raises(KeyboardInterrupt):
+            write(tmp_path / name)
+    plt.close("all")
+    assert {p.name: p.read_bytes() for p in tmp_path.iterdir()} == before

@@ -216,13 +216,12 @@ def run(
                 from crsaet.sim.recorder import load_trajectory
                 from crsaet.viz.trajectories import plot_trajectories
 
-                with replaced(out / "trajectories.png") as part:
-                    plot_trajectories(
-                        sc,
-                        load_trajectory(out / "trajectory.npz"),
-                        part,
-                        title=f"{sc.name} - {m.name} - seed {seed}",
-                    )
+                plot_trajectories(  # written whole or not at all, as the files above
+                    sc,
+                    load_trajectory(out / "trajectory.npz"),
+                    out / "trajectories.png",
+                    title=f"{sc.name} - {m.name} - seed {seed}",
+                )
     except KeyboardInterrupt:
         missing = [f for f in files if not (out / f).is_file()]
         raise Interrupted(

@@ -13,6 +13,7 @@ from numpy.typing import NDArray
 
 from crsaet.experiments.prediction_chase import StudySettings, Variant
 from crsaet.experiments.prediction_scoring import VariantRun
+from crsaet.outputs import replaced
 
 
 # --------------------------------------------------------------------------- results
@@ -198,9 +199,11 @@ class PredictionStudyResult:
         """Write ``<name>.md`` and ``<name>.csv`` into ``out_dir``."""
         out_dir.mkdir(parents=True, exist_ok=True)
         md = out_dir / f"{self.name}.md"
-        md.write_text(self.to_markdown(), encoding="utf-8")
+        with replaced(md) as part:  # a stop leaves the earlier file or none
+            part.write_text(self.to_markdown(), encoding="utf-8")
         cs = out_dir / f"{self.name}.csv"
-        cs.write_text(self.to_csv(), encoding="utf-8")
+        with replaced(cs) as part:
+            part.write_text(self.to_csv(), encoding="utf-8")
         return [md, cs]
 
 

@@ -16,6 +16,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from crsaet.geometry.grid import Grid
+from crsaet.outputs import replaced
 
 
 @dataclass(frozen=True)
@@ -106,5 +107,6 @@ def figure_map_evolution(
     if title:
         fig.suptitle(title, fontsize=11)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
+    with replaced(Path(path)) as part:  # a stop leaves the earlier file or none
+        fig.savefig(part, dpi=110)
     return path

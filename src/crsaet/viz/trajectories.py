@@ -13,6 +13,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from crsaet.config import Scenario
+from crsaet.outputs import replaced
 
 
 def plot_trajectories(
@@ -160,5 +161,6 @@ def plot_trajectories(
         )
         fig.tight_layout()
         if path is not None:
-            fig.savefig(path)
+            with replaced(Path(path)) as part:  # a stop leaves the earlier file or none
+                fig.savefig(part)
     return fig
