@@ -77,6 +77,7 @@ def test_a_circle_passes_when_both_zone_checks_pass(
         (0.1, 0, (0, 0, False)),  # a new plan that cannot be delivered: stop here
         (LOITER[1], 1, (1, 1, True)),  # the held circle's own command: it continues
         (LOITER[1] * (1 + 1e-6), 1, (1, 1, True)),  # np.isclose's tolerance
+        (LOITER[1] * (1 + 2e-5), 1, (0, 1, False)),  # beyond it (rtol 1e-5)
         (LOITER[0], 1, (0, 1, False)),  # the other circle's command
     ],
 )
@@ -86,3 +87,35 @@ def test_an_undelivered_plan_passes_only_as_the_held_circles_command(
     # the left circle has the larger margin, but only the held one may pass
     assert decide(1.0, (5.0, 1.0), command=command, held=held, reached=False) == want
     assert decide(1.0, (5.0, 1.0), command=command, held=held)[:2] == (1, 0)  # delivered
+
+
+@pytest.mark.parametrize("first_flies", [True, False])
+def test_a_uav_checks_the_plans_committed_before_it_in_the_round(first_flies: bool) -> None:
+    # UAV 0 moves next to where UAV 1 flies (50 m from UAV 1's held plan: it passes) and
+    # commits; UAV 1's primed plan comes within 5 m of that new plan, so it must fail and
+    # the round stop at row 1 with nothing of UAV 1 written. Without UAV 0 in the round,
+    # UAV 1 checks against UAV 0's held plan, 1000 m away, and passes.
+    uavs, skip = np.array([0, 1]), np.array([not first_flies, False])
+    links = np.array([[False, True], [True, False]])
+    direction = np.array([0, 0])
+    held = np.zeros((2, 3, 3))
+    held[1, :, 0] = 1000.0
+    step, centre = held[:, :, :2], np.array([[0.0, 0.0], [1000.0, 0.0]])
+    primed = np.zeros((2, 3, 3))
+    primed[:, :, 0] = 1000.0
+    primed[0, :, 1], primed[1, :, 1] = 50.0, 55.0
+    path = primed[:, :, :2]
+    centres = np.stack([path[:, 0, :], path[:, 0, :]])
+    row = round_kernel()(
+        0, uavs, skip, np.ones(2), np.ones((2, 2)), links, links, np.ones((2, 2), bool), True,
+        direction, LOITER, np.zeros(2), path, centres, step, centre, 10.0, 0.0, 10.0,
+    )  # fmt: skip
+    if first_flies:
+        assert row == 1
+        assert np.array_equal(step[0], path[0]) and np.array_equal(centre[0], [1000.0, 50.0])
+        assert np.array_equal(step[1], held[1, :, :2])  # UAV 1 keeps its held plan
+        assert np.array_equal(centre[1], [1000.0, 0.0])
+    else:
+        assert row == 2
+        assert np.array_equal(step[0], held[0, :, :2])
+        assert np.array_equal(step[1], path[1])

@@ -459,15 +459,21 @@ def test_the_fleet_round_equals_deciding_every_uav_in_id_order(
     check_fleet_round(n, spread, link, loss, seed, kernels)
 
 
-@pytest.mark.parametrize("seed", range(16))
+@pytest.mark.parametrize("spread", [250.0, 1500.0])
 @pytest.mark.parametrize("offset", [0.0, 600.0])
 def test_the_compiled_round_decides_crowded_fleets_with_lost_plans_as_numpy(
-    offset: float, seed: int
+    offset: float, spread: float
 ) -> None:
     # the compiled round's rarer branches, in crowded fleets: plans that cannot be
     # delivered (only the held circle's fallback may pass), and steps or circles that fail
-    # the zone rule (the fleet around the zone, or at its edge)
-    check_fleet_round(8, 250.0, 1.0, 0.3, seed, kernels=True, offset=offset)
+    # the zone rule (the fleet around the zone, or at its edge). At 250 m every preferred
+    # command checked against a neighbour fails (the round goes back to Python); at 1500 m
+    # a third pass in the compiled round: both must happen over the seeds.
+    checked = [check_fleet_round(8, spread, 1.0, 0.3, s, True, offset) for s in range(16)]
+    passed, failed = (sum(c[k] for c in checked) for k in (0, 1))
+    assert failed > 0
+    if spread > 250.0:
+        assert passed > 0
 
 
 def check_fleet_round(
@@ -478,7 +484,7 @@ def check_fleet_round(
     seed: int,
     kernels: bool,
     offset: float = 0.0,
-) -> None:
+) -> tuple[int, int]:
     # guard_fleet() commits the UAVs nothing can hinder in one go and decides the others'
     # preferred commands in one compiled call (kernels) or one by one; the reference, by
     # numpy, decides every UAV in id order. Choices, committed plans and circles must be
@@ -526,8 +532,12 @@ def check_fleet_round(
     choice = guard_fleet(fleet, kin.guard, uavs, preferred, np.zeros(uavs.size), cands, values_of)
     ref = logged(ref_guard.begin(poses, active, links, delivered, kin.guard), "ref")
     ref.prime(uavs, preferred.copy())
+    passed = failed = 0  # preferred commands checked against a neighbour's plan
     for r, i in enumerate(uavs.tolist()):
         first = ref.decide(i, kin.guard, preferred[r : r + 1], np.zeros(1), final=False)
+        if ref.near[i].any():
+            passed += first is not None
+            failed += first is None
         if first is None:
             dec = ref.decide(i, kin.guard, cands, values_of(r, cands))
             assert dec is not None
@@ -547,6 +557,7 @@ def check_fleet_round(
     assert np.array_equal(fleet.step, ref.step)
     assert np.array_equal(fleet.centre, ref.centre)
     assert np.array_equal(fleet_guard.direction, ref_guard.direction)
+    return passed, failed
 
 
 @settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
@@ -630,3 +641,30 @@ def test_a_last_resort_equal_to_the_preferred_command_is_no_give_way() -> None:
     own = fly(last)
     assert np.array_equal(own.commands, last) and own.separation_unsafe.all()
     assert not own.gave_way.any()
+
+
+@pytest.mark.parametrize("lost", [False, True])
+def test_a_uav_whose_held_plan_fails_and_whose_message_is_lost_flies_unsafe(
+    lost: bool,
+) -> None:
+    # UAV 0 holds its left circle, whose loiter plan comes within D_safe of UAV 1's plan
+    # 350 m north; its right circle is clear. Delivered, its new plan is proven separate and
+    # known to UAV 1: a safe give-way. Lost, it may only keep the held plan, which fails:
+    # whatever it flies instead, UAV 1 plans against the old one, so the step is unsafe.
+    sc = scenario([(1000.0, 1500.0, 0.0), (1000.0, 1850.0, 0.0)], (2500.0, 2500.0))
+    kin = Kinematics.build(sc, 16)
+    g = guard_of(sc)
+    poses = np.array([[1000.0, 1500.0, 0.0], [1000.0, 1850.0, 0.0]])
+    delivered = np.array([[True, not lost], [True, True]])
+    rnd = g.begin(poses, np.ones(2, bool), ~np.eye(2, dtype=bool), delivered, kin.guard)
+    assert g.direction is not None and g.direction[0] == 0
+    held = rnd.fallback_command(0)
+    sep = rnd.clearance(0, np.array([held]))[:, 0]
+    assert sep[0] < 0.0 <= sep[1]  # the held circle fails, the other passes
+    assert rnd.can_commit(0) is not lost
+    cands = np.linspace(-kin.max_turn, kin.max_turn, 9)
+    assert np.isclose(cands, held, atol=1e-12).any()
+    dec = rnd.decide(0, kin.guard, cands, -np.abs(cands - held))  # prefers its fallback
+    assert dec is not None
+    assert (dec.direction, bool(np.isclose(cands[dec.index], held))) != (0, True)
+    assert dec.separation_unsafe is lost and not dec.zone_unsafe

@@ -4,7 +4,9 @@ Importing this module imports numba and loads :func:`primed_round` from numba's 
 cache (or compiles it, on a first run on the machine). It takes the comparisons of
 :meth:`crsaet.planning.separation.SeparationRound.decide` on one candidate without a
 fallback, on the margins of :func:`crsaet.planning.compiled.plan_margins` and the zone
-clearances numpy computed, so its decisions and commitments are the numpy form's.
+clearances numpy computed, so its decisions and commitments are the numpy form's. numba's
+cache checks this file only: after an edit of ``plan_margins``, clear the cache
+(docs/architecture.md, "Compiled kernels and numba's cache").
 """
 
 from __future__ import annotations

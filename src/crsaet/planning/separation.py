@@ -34,8 +34,10 @@ class Decision:
         direction: the loiter circle committed after the step (index into
             ``Loiter.commands``: 0 left, 1 right).
         zone_unsafe: no candidate kept the no-fly-zone rule (its last resort was taken).
-        separation_unsafe: the chosen plan is not proven clear of the neighbours' plans
-            (only when the guarantee's assumptions were broken, see docs/planning.md).
+        separation_unsafe: the chosen plan is not proven clear of the neighbours' plans,
+            or they do not know it (a UAV whose plan message is lost and whose held plan
+            fails flies another); only when the guarantee's assumptions were broken, see
+            docs/planning.md.
     """
 
     index: int
@@ -475,12 +477,13 @@ class SeparationRound:
         zone_ok = (clear >= 0.0)[None, :] & (circ >= 0.0)
         sep, step_sep = self.margins(i, commands)
         ok = zone_ok & (sep >= 0.0)
+        known = np.ones_like(ok)  # the plans the neighbours know: all, or the held one
         if not self.can_commit(i):
-            keep = np.zeros_like(ok)
+            known[:] = False
             fb = np.flatnonzero(np.isclose(commands, self.fallback_command(i), atol=1e-12))
             assert self.guard.direction is not None
-            keep[self.guard.direction[i], fb] = True
-            ok &= keep
+            known[self.guard.direction[i], fb] = True
+            ok &= known
         decision: Decision | None = None
         if ok.any():
             c = int(np.argmax(np.where(ok.any(axis=0), values, -np.inf)))
@@ -491,16 +494,17 @@ class SeparationRound:
             return None
         elif zone_ok.any():
             # Assumptions broken (no proven-separate plan): keep the zone rule; prefer a
-            # step that itself keeps D_safe, then the largest plan margin (recovery).
+            # step that itself keeps D_safe, then the largest plan margin (recovery). A plan
+            # the neighbours do not know (its message lost) is not proven either.
             score = np.where(step_sep[None, :] >= 0.0, sep, step_sep[None, :] - 1.0e6)
             flat = int(np.argmax(np.where(zone_ok, score, -np.inf)))
             d, c = divmod(flat, m)
-            decision = Decision(c, d, separation_unsafe=bool(sep[d, c] < 0.0))
+            decision = Decision(c, d, separation_unsafe=bool(sep[d, c] < 0.0 or not known[d, c]))
         else:
             pick, unsafe = choose_safe(values[None, :], clear[None, :], circ.max(axis=0)[None, :])
             c = int(pick[0])
             d = int(np.argmax(circ[:, c]))
-            decision = Decision(c, d, bool(unsafe[0]), bool(sep[d, c] < 0.0))
+            decision = Decision(c, d, bool(unsafe[0]), bool(sep[d, c] < 0.0 or not known[d, c]))
         self._commit(i, commands, decision.index, decision.direction)
         return decision
 
