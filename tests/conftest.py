@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import os
 import subprocess
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from pathlib import Path
 
 import pytest
@@ -102,3 +102,45 @@ def threads(request: pytest.FixtureRequest, monkeypatch: pytest.MonkeyPatch) -> 
     parallel.set_threads(int(request.param))
     yield int(request.param)
     parallel.set_threads(None)
+
+
+Check = Callable[[Callable[[], object], Path], None]
+
+
+@pytest.fixture
+def stop_each_write(monkeypatch: pytest.MonkeyPatch) -> Check:
+    """``check(write, folder)``: run ``write`` once per file of ``folder``, stopping it
+    (``KeyboardInterrupt``) as that file's hidden copy, half written, is renamed into place;
+    after each stop the folder must be as it was (every earlier file whole, no partial
+    file). A file written without :func:`crsaet.outputs.replaced` is never stopped, and
+    fails the check."""
+    real = os.replace
+
+    def check(write: Callable[[], object], folder: Path) -> None:
+        before = {p.name: p.read_bytes() for p in folder.iterdir()}
+        assert before, f"{folder} holds no file to check"
+        for name in sorted(before):
+            stopped: list[str] = []
+
+            def stop(
+                src: str | Path, dst: str | Path, name: str = name, stopped: list[str] = stopped
+            ) -> None:
+                if Path(dst).name != name:
+                    real(src, dst)
+                    return
+                data = Path(src).read_bytes()
+                Path(src).write_bytes(data[: len(data) // 2])
+                stopped.append(name)
+                raise KeyboardInterrupt
+
+            monkeypatch.setattr(os, "replace", stop)
+            try:
+                write()
+            except KeyboardInterrupt:
+                pass
+            finally:
+                monkeypatch.setattr(os, "replace", real)
+            assert stopped, f"{name} is not written through crsaet.outputs.replaced"
+            assert {p.name: p.read_bytes() for p in folder.iterdir()} == before, name
+
+    return check

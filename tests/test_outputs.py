@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import math
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any, NoReturn
 
@@ -164,13 +165,15 @@ def test_replaced_writes_a_file_whole_or_leaves_the_old_one(tmp_path: Path) -> N
 
 
 def test_a_figure_stopped_while_it_is_written_leaves_the_earlier_picture(
-    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+    tmp_path: Path, stop_each_write: Callable[[Callable[[], object], Path], None]
 ) -> None:
-    """The trajectory picture of ``crsaet run`` and the prediction study's figures are
-    written whole or not at all, as every other file crs-aet writes."""
+    """The trajectory picture of ``crsaet run``, the map-evolution figure and Fig. 5 are
+    written whole or not at all, as every other file crs-aet writes; a path without a
+    suffix gets a PNG at that very path."""
     import matplotlib.pyplot as plt
-    from matplotlib.figure import Figure
+    import numpy as np
 
+    from crsaet.viz.map_evolution import MapFrame, figure_map_evolution
     from crsaet.viz.prediction_figures import figure_dg_effect
     from crsaet.viz.trajectories import plot_trajectories
 
@@ -179,22 +182,14 @@ def test_a_figure_stopped_while_it_is_written_leaves_the_earlier_picture(
     mission.run()
     assert mission.recorder is not None
     traj = mission.recorder.arrays()
-    writers = {
-        "trajectories.png": lambda p: plt.close(plot_trajectories(sc, traj, p)),
-        "fig5.png": figure_dg_effect,
-    }
-    for name, write in writers.items():
-        write(tmp_path / name)
-    before = {p.name: p.read_bytes() for p in tmp_path.iterdir()}
-    assert sorted(before) == sorted(writers)
+    prob = np.tile(np.linspace(0.0, 1.0, sc.grid.n_cells), (sc.n_uavs, 1))
+    frame = MapFrame(5, 5, prob, traj["uav_poses"][5][:, :2], np.zeros((0, 2)))
 
-    def half(self: Figure, path: Path, *args: object, **kwargs: object) -> None:
-        Path(path).write_bytes(b"\x89PNG half a picture")
-        raise KeyboardInterrupt
+    def write() -> None:
+        plt.close(plot_trajectories(sc, traj, tmp_path / "trajectories.png"))
+        figure_map_evolution([("sweep", [frame])], sc.grid, tmp_path / "fig14.png")
+        figure_dg_effect(tmp_path / "fig05")
 
-    monkeypatch.setattr(Figure, "savefig", half)
-    for name, write in writers.items():
-        with pytest.raises(KeyboardInterrupt):
-            write(tmp_path / name)
-    plt.close("all")
-    assert {p.name: p.read_bytes() for p in tmp_path.iterdir()} == before
+    write()
+    assert (tmp_path / "fig05").read_bytes().startswith(b"\x89PNG")
+    stop_each_write(write, tmp_path)

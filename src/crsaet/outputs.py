@@ -68,6 +68,20 @@ def replaced(path: Path) -> Iterator[Path]:
         part.unlink(missing_ok=True)
 
 
+def write_text(path: Path, text: str) -> None:
+    """Write ``text`` (UTF-8) to ``path`` whole or not at all (:func:`replaced`)."""
+    with replaced(path) as part:
+        part.write_text(text, encoding="utf-8")
+
+
+def save_figure(fig: Any, path: Path, **kwargs: Any) -> None:
+    """Save a matplotlib figure to ``path`` whole or not at all (:func:`replaced`), in the
+    format its suffix names (PNG without one); ``kwargs`` go to ``savefig``."""
+    path = Path(path)
+    with replaced(path) as part:
+        fig.savefig(part, format=path.suffix[1:].lower() or "png", **kwargs)
+
+
 def prepare_out_dir(path: Path, option: str = "--out") -> Path:
     """Create the output folder ``path`` and prove it is writable, before any work is done.
 

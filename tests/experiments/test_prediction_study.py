@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -103,7 +104,9 @@ def test_gate_centroid_and_mass() -> None:
     assert mass_on_target(np.full(g.n_cells, 0.5), np.array([1.0, 1.0]), 70.0, g, 0.5) == 0.0
 
 
-def test_small_study_through_the_store(tmp_path: Path) -> None:
+def test_small_study_through_the_store(
+    tmp_path: Path, stop_each_write: Callable[[Callable[[], object], Path], None]
+) -> None:
     variants = table9_variants() + table10_variants()
     db = tmp_path / "p.sqlite"
     res = run_prediction_study(
@@ -133,6 +136,15 @@ def test_small_study_through_the_store(tmp_path: Path) -> None:
     assert len(csv) == 1 + len(variants)
     assert (tmp_path / "fig" / "fig05_dg_effect.png").stat().st_size > 10_000
     assert (tmp_path / "fig" / "fig15_diffusion_patterns.png").stat().st_size > 10_000
+
+    def again_from_the_store() -> None:
+        run_prediction_study(
+            seeds=range(2), out_dir=tmp_path / "out", figures_dir=tmp_path / "fig",
+            settings=SHORT, variants=variants, db=db,
+        )  # fmt: skip
+
+    for folder in ("out", "fig"):  # a stop in any table or figure keeps the earlier ones
+        stop_each_write(again_from_the_store, tmp_path / folder)
     # the same seeds give the same numbers, from the store or computed again, in a pool too
     again = run_prediction_study(seeds=range(2), settings=SHORT, variants=variants[:2], db=db)
     assert again.rows[0] == res.rows[0]

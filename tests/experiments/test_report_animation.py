@@ -5,10 +5,10 @@ from __future__ import annotations
 import sqlite3
 import subprocess
 import sys
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
-import pytest
 from PIL import Image
 
 from crsaet.experiments.paper import Study
@@ -94,12 +94,10 @@ def test_report_of_a_database_without_trajectories_says_how_to_get_them(
 
 
 def test_a_stopped_report_keeps_every_earlier_file_whole(
-    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+    tmp_path: Path, stop_each_write: Callable[[Callable[[], object], Path], None]
 ) -> None:
-    """A stop while a figure or the report's text is written leaves the earlier file as it
-    was, and no partial file beside it."""
-    from matplotlib.figure import Figure
-
+    """A stop while any file of a report is written (the text, a table, a figure, the
+    animation) leaves every earlier file as it was, and no partial file beside it."""
     sc = resolve("scenario1").model_copy(update={"max_steps": 5})
     methods = (("sweep", get_method("sweep")), ("greedy", get_method("greedy")))
     study = Study(name="tiny", scenario=sc, methods=methods, baseline="sweep", focus="greedy")
@@ -107,25 +105,7 @@ def test_a_stopped_report_keeps_every_earlier_file_whole(
     with ResultStore(tmp_path / "r.sqlite") as store:
         run_specs(study.specs([0]), store, jobs=1)
         write_report([study], store, out, figures=True)
-        before = {p.name: p.read_bytes() for p in out.iterdir()}
-        assert "tiny_curves.png" in before and "report.md" in before
-
-        def half(self: Figure, path: Path, *args: object, **kwargs: object) -> None:
-            Path(path).write_bytes(b"\x89PNG half a picture")
-            raise KeyboardInterrupt
-
-        monkeypatch.setattr(Figure, "savefig", half)
-        with pytest.raises(KeyboardInterrupt):
-            write_report([study], store, out, figures=True)
-        monkeypatch.undo()
-
-        def text_half(self: Path, data: str, *args: object, **kwargs: object) -> int:
-            Path.write_bytes(self, data[:10].encode())
-            raise KeyboardInterrupt
-
-        monkeypatch.setattr(Path, "write_text", text_half)
-        with pytest.raises(KeyboardInterrupt):
-            write_report([study], store, out, figures=False)
-        monkeypatch.undo()
-    after = {p.name: p.read_bytes() for p in out.iterdir()}
-    assert after == before  # the same files, each whole, none partial
+        names = {p.name for p in out.iterdir()}
+        assert {"report.md", "tiny.csv", "tiny_curves.png", "tiny_trajectories.png"} <= names
+        assert any(n.endswith(".gif") for n in names)
+        stop_each_write(lambda: write_report([study], store, out, figures=True), out)

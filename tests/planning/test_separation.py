@@ -26,6 +26,7 @@ from crsaet.planning.separation import (
     initial_directions,
     segment_origin_distance,
 )
+from crsaet.scenarios import resolve
 from crsaet.sim.engine import Mission
 from crsaet.sim.methods import get_method
 from crsaet.world import world as world_module
@@ -340,8 +341,6 @@ def test_a_converging_fleet_collides_without_the_guarantee_and_not_with_it(metho
 
 def test_the_guarantee_changes_a_mission_where_soft_c2_passes_a_few_metres() -> None:
     # scenario 1, seed 1005: with the paper's soft C2 alone two UAVs pass 6 m apart
-    from crsaet.scenarios import resolve
-
     sc = resolve("scenario1").model_copy(update={"max_steps": 60})
     soft = Mission(
         sc,
@@ -668,3 +667,27 @@ def test_a_uav_whose_held_plan_fails_and_whose_message_is_lost_flies_unsafe(
     assert dec is not None
     assert (dec.direction, bool(np.isclose(cands[dec.index], held))) != (0, True)
     assert dec.separation_unsafe is lost and not dec.zone_unsafe
+
+
+@pytest.mark.parametrize("lost", [False, True])
+def test_a_last_resort_its_neighbours_do_not_know_is_unsafe(lost: bool) -> None:
+    # UAV 0 starts 5 m outside a zone's R_w of scenario 1, heading at its centre: no
+    # candidate passes the zone rule, and its last resort (a full right turn onto its right
+    # circle) is not its held plan (the left circle). UAV 1 flies clear of it. Delivered,
+    # the plan is known and separate; lost, UAV 1 plans against the held one: unsafe.
+    d = resolve("scenario1").model_dump()
+    d["method"] = None
+    poses = np.array([[1600.0, 3695.0, math.pi / 2], [2300.0, 3300.0, 0.0]])
+    d["uavs"] = [{"position": p[:2].tolist(), "heading": float(p[2])} for p in poses]
+    sc = Scenario.model_validate(d)
+    kin = Kinematics.build(sc, 16)
+    g = guard_of(sc)
+    delivered = np.array([[True, not lost], [True, True]])
+    rnd = g.begin(poses, np.ones(2, bool), ~np.eye(2, dtype=bool), delivered, kin.guard)
+    assert g.direction is not None and g.direction[0] == 0 and rnd.near[0, 1]
+    cands = np.linspace(-kin.max_turn, kin.max_turn, 9)
+    dec = rnd.decide(0, kin.guard, cands, -np.abs(cands))
+    assert dec is not None and dec.zone_unsafe
+    assert dec.direction == 1 and cands[dec.index] == -kin.max_turn  # not the held plan
+    assert rnd.clearance(0, cands[dec.index : dec.index + 1])[1, 0] > 0.0
+    assert dec.separation_unsafe is lost

@@ -16,18 +16,22 @@ path lengths, separation and counts. A deliberate change of mission results rege
 
 numpy picks processor-specific code for some float64 functions when it is imported (with
 AVX-512, its ``arccos`` and ``arctan2`` differ from the C library's in the last bit on a few
-percent of inputs; docs/results.md, "Reproducibility across machines"), and the Dubins
-geometry's last bits reach ``min_separation_m`` and, rarely, a decision. So the sample runs
-in a process of its own with numpy's AVX-512 code turned off (``PORTABLE``), the code numpy
-runs on an x86-64 processor without AVX-512: the reference does not depend on whether the
-processor has it.
-It was regenerated so (on a processor without AVX-512) from the file written with AVX-512,
-which it equals in every key but ``min_separation_m`` (in its 13th-15th significant digit, 12
-of 24 runs) and one ``assignment_conflicts`` (scenario 2, dhba, seed 1: 51 against 50).
+percent of inputs; with AVX2, its ``tanh``; docs/results.md, "Reproducibility across
+machines"), OpenBLAS picks its kernel for IMRAA's matrix product, and those last bits reach
+``min_separation_m`` and, rarely, a decision. So the sample runs in a process of its own
+with every optimisation numpy dispatches at run time turned off (``NPY_DISABLE_CPU_FEATURES``
+set to its build's ``__cpu_dispatch__`` list) and OpenBLAS on its SSE3 kernel
+(``OPENBLAS_CORETYPE=Prescott``): code every x86-64 processor runs the same way, so the
+reference does not depend on the processor's extensions. It was regenerated so (on a
+processor with AVX2 and without AVX-512) from the file written with AVX-512, which it
+equals in every key but ``min_separation_m`` (from its 13th-16th significant digit on, 12
+of 24 runs) and one ``assignment_conflicts`` (scenario 2, dhba, seed 1: 51 against 50); that
+processor's own numpy and OpenBLAS give the same file.
 """
 
 from __future__ import annotations
 
+import importlib
 import json
 import os
 import platform
@@ -44,8 +48,6 @@ from crsaet.sim.engine import Mission
 from crsaet.sim.methods import get_method
 
 GOLDEN = Path(__file__).parent / "data" / "engine_golden.json"
-# numpy's own variable, read when it is imported; names it does not know are ignored
-PORTABLE = {"NPY_DISABLE_CPU_FEATURES": "X86_V4 AVX512_ICL AVX512_SPR"}
 FAST = {"planner": {"pso": {"particles": 8, "iterations": 6}}}
 SAMPLE = [
     (scenario, method, seed)
@@ -83,16 +85,31 @@ def sample_here() -> dict[str, dict[str, Any]]:
     return {f"{s}|{m}|{seed}": sample_result(s, m, seed) for s, m, seed in SAMPLE}
 
 
+def portable() -> dict[str, str]:
+    """The variables that make numpy and OpenBLAS run code the same on every x86-64."""
+    try:
+        umath = importlib.import_module("numpy._core._multiarray_umath")
+    except ImportError:  # numpy 1.x
+        umath = importlib.import_module("numpy.core._multiarray_umath")
+    dispatched = " ".join(umath.__cpu_dispatch__)  # read by numpy when it is imported
+    return {"NPY_DISABLE_CPU_FEATURES": dispatched, "OPENBLAS_CORETYPE": "Prescott"}
+
+
 @cache
-def portable_sample() -> dict[str, dict[str, Any]]:
-    """The whole sample, in a process of its own with numpy's AVX-512 code turned off."""
-    r = subprocess.run(
+def portable_run() -> subprocess.CompletedProcess[str]:
+    """The whole sample, in a process of its own under :func:`portable` (run once)."""
+    return subprocess.run(
         [sys.executable, __file__, "--print"],
-        env={**os.environ, **PORTABLE},
+        env={**os.environ, **portable()},
         capture_output=True,
         text=True,
         check=False,
+        timeout=900,
     )
+
+
+def portable_sample() -> dict[str, dict[str, Any]]:
+    r = portable_run()
     assert r.returncode == 0, r.stderr
     out: dict[str, dict[str, Any]] = json.loads(r.stdout.splitlines()[-1])
     return out

@@ -21,6 +21,7 @@ from pathlib import Path
 from typing import Any
 
 from crsaet import parallel
+from crsaet.outputs import replaced, save_figure
 
 UAVS = (7, 20, 50, 100, 200)
 """Fleet sizes of the full table."""
@@ -133,7 +134,7 @@ def run_table(
 def write_csv(rows: Sequence[dict[str, Any]], path: Path) -> None:
     """The table as CSV, one configuration a line, columns :data:`COLUMNS`."""
     path.parent.mkdir(parents=True, exist_ok=True)
-    with path.open("w", newline="", encoding="utf-8") as f:
+    with replaced(path) as part, part.open("w", newline="", encoding="utf-8") as f:
         w = csv.DictWriter(f, fieldnames=COLUMNS, extrasaction="ignore")
         w.writeheader()
         for r in rows:
@@ -171,7 +172,7 @@ def plot(rows: Sequence[dict[str, Any]], path: Path, title: str = "") -> bool:
     ax.legend(fontsize=7)
     fig.tight_layout()
     path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=120)
+    save_figure(fig, path, dpi=120)
     return True
 
 

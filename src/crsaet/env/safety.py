@@ -69,8 +69,8 @@ class GuardOutcome:
         separation_intervened: the separation guarantee replaced a command the zone rule
             let through (the UAV gave way, or its new plan could not be delivered).
         zone_unsafe: no command kept the zone rule (the largest clearance was taken).
-        separation_unsafe: no plan proven clear of the neighbours' (the guarantee's
-            assumptions were broken; docs/planning.md).
+        separation_unsafe: no plan proven clear of the neighbours', or one they do not
+            know was flown (the guarantee's assumptions were broken; docs/planning.md).
         adopted: the commands were the method's own decision, passed unchanged.
     """
 

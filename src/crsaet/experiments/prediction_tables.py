@@ -13,7 +13,7 @@ from numpy.typing import NDArray
 
 from crsaet.experiments.prediction_chase import StudySettings, Variant
 from crsaet.experiments.prediction_scoring import VariantRun
-from crsaet.outputs import replaced
+from crsaet.outputs import write_text
 
 
 # --------------------------------------------------------------------------- results
@@ -199,11 +199,9 @@ class PredictionStudyResult:
         """Write ``<name>.md`` and ``<name>.csv`` into ``out_dir``."""
         out_dir.mkdir(parents=True, exist_ok=True)
         md = out_dir / f"{self.name}.md"
-        with replaced(md) as part:  # a stop leaves the earlier file or none
-            part.write_text(self.to_markdown(), encoding="utf-8")
+        write_text(md, self.to_markdown())  # a stop leaves the earlier file or none
         cs = out_dir / f"{self.name}.csv"
-        with replaced(cs) as part:
-            part.write_text(self.to_csv(), encoding="utf-8")
+        write_text(cs, self.to_csv())
         return [md, cs]
 
 

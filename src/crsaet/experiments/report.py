@@ -32,7 +32,7 @@ from scipy import stats
 
 from crsaet.experiments.paper import DRAWN_SEED, MAX_PANELS, Study
 from crsaet.experiments.store import ResultStore
-from crsaet.outputs import replaced
+from crsaet.outputs import save_figure, write_text
 
 
 @dataclass
@@ -323,7 +323,7 @@ def write_figures(
     fig.suptitle(f"{study.title or study.name}: mean over runs")
     fig.tight_layout()
     p = out / f"{study.name}_curves.png"
-    _save(fig, p)
+    save_figure(fig, p)
     written.append(p)
     if not trajectories or len(study.methods) > MAX_PANELS:
         return written, None
@@ -378,7 +378,7 @@ def _trajectory_panels(study: Study, drawn: Drawn, out: Path) -> list[Path]:
         ax.axis("off")
     fig.tight_layout()
     p = out / f"{study.name}_trajectories.png"
-    _save(fig, p)
+    save_figure(fig, p)
     written = [p]
     if study.focus not in drawn:
         return written
@@ -397,7 +397,7 @@ def _trajectory_panels(study: Study, drawn: Drawn, out: Path) -> list[Path]:
             ax.set_title(f"{study.focus}: max over UAVs, k = {key[6:]}", fontsize=9)
         fig.colorbar(im, ax=axes[0].tolist(), shrink=0.8, label="existence probability")
         p = out / f"{study.name}_maps.png"
-        _save(fig, p)
+        save_figure(fig, p)
         written.append(p)
     written.append(_animation(study, maps, focus_result, out))
     return written
@@ -449,14 +449,8 @@ def propagation_map(study: Study, store: ResultStore, out: Path) -> Path | None:
         fig.colorbar(im, ax=ax)
     fig.tight_layout()
     p = out / f"{study.name}_mu_nu.png"
-    _save(fig, p)
+    save_figure(fig, p)
     return p
-
-
-def _save(fig: Any, path: Path) -> None:
-    """Write a figure whole or not at all (a stop leaves the earlier file or none)."""
-    with replaced(path) as part:
-        fig.savefig(part)
 
 
 def write_report(
@@ -505,8 +499,7 @@ def write_report(
             )
         _report_study(study, store, out, figures, parts)
     path = out / "report.md"
-    with replaced(path) as part:
-        part.write_text("\n".join(parts))
+    write_text(path, "\n".join(parts))
     return path
 
 
@@ -516,8 +509,7 @@ def _report_study(
     rows = summarise(study, store)
     if rows:
         parts.append(markdown_table(study, rows))
-        with replaced(out / f"{study.name}.csv") as part:
-            part.write_text(csv_text(rows))
+        write_text(out / f"{study.name}.csv", csv_text(rows))
         if figures:
             note = None
             if study.name == "propagation":

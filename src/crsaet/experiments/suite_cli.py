@@ -10,6 +10,8 @@ import typer
 from rich.console import Console
 from rich.table import Table
 
+from crsaet.outputs import write_text
+
 console = Console()
 err_console = Console(stderr=True)
 
@@ -55,7 +57,7 @@ def register(app: typer.Typer) -> None:
             typer.echo(text, nl=False)
             return
         out.parent.mkdir(parents=True, exist_ok=True)
-        out.write_text(text, encoding="utf-8")
+        write_text(out, text)  # a stop leaves the earlier file or none
         err_console.print(
             f"wrote {out}: {scenario.name} ({scenario.n_uavs} UAVs, {scenario.n_targets} "
             f"targets, {len(scenario.no_fly_zones)} no-fly zones)"

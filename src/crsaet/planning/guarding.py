@@ -30,7 +30,8 @@ class GuardedChoice:
         values: ``(u,)`` the planner's value of each.
         candidate: ``(u,)`` index into the candidates, -1 where the preferred command stood.
         zone_unsafe: ``(u,)`` the zone rule's last resort was taken.
-        separation_unsafe: ``(u,)`` the plan is not proven separate (assumptions broken).
+        separation_unsafe: ``(u,)`` the plan is not proven separate, or the neighbours do
+            not know it (assumptions broken).
         gave_way: ``(u,)`` the preferred command passed the zone rule but was replaced by
             another for separation (or because its plan could not be delivered).
         evaluations: candidate values computed.

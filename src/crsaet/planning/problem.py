@@ -193,7 +193,8 @@ class PlanningResult:
         unsafe: ``(n_uav,)`` bool: no candidate kept the UAV out of every no-fly zone's
             radius; the safest turn was taken.
         separation_unsafe: ``(n_uav,)`` bool: the separation guarantee found no plan proven
-            clear of the neighbours' plans (its assumptions were broken).
+            clear of the neighbours' plans, or flew one they do not know (its assumptions
+            were broken).
         gave_way: ``(n_uav,)`` bool: the separation guarantee replaced the planner's
             preferred command.
     """

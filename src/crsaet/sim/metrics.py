@@ -14,8 +14,9 @@ Definitions:
 - ``separation_violations``: instants below D_safe: (pair of active UAVs, path sample)
   pairs closer than D_safe, over the samples 1..16 of every step (each instant once).
 - ``separation_unsafe_steps``: (UAV, step) pairs where the separation guarantee found no
-  plan proven clear (its assumptions were broken); ``separation_interventions``: (UAV,
-  step) pairs where it replaced the planner's preferred command.
+  plan proven clear, or flew one its neighbours do not know (its assumptions were broken);
+  ``separation_interventions``: (UAV, step) pairs where it replaced the planner's preferred
+  command.
 - ``nfz_entries``: (UAV, step) pairs whose executed path entered a zone's radius R_w.
 - ``unsafe_steps``: (UAV, step) pairs where the planner found no safe candidate.
 - ``path_length_m``: distance flown by each UAV while active.

@@ -16,7 +16,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from crsaet.geometry.grid import Grid
-from crsaet.outputs import replaced
+from crsaet.outputs import save_figure
 
 
 @dataclass(frozen=True)
@@ -107,6 +107,5 @@ def figure_map_evolution(
     if title:
         fig.suptitle(title, fontsize=11)
     path.parent.mkdir(parents=True, exist_ok=True)
-    with replaced(Path(path)) as part:  # a stop leaves the earlier file or none
-        fig.savefig(part, dpi=110)
+    save_figure(fig, path, dpi=110)  # a stop leaves the earlier file or none
     return path

@@ -18,7 +18,7 @@ from crsaet.belief.knowledge import Knowledge
 from crsaet.belief.reports import Report, apply_report, report_bump
 from crsaet.belief.tracks import Tracks
 from crsaet.config import PredictionConfig, Scenario
-from crsaet.outputs import replaced
+from crsaet.outputs import save_figure
 from crsaet.prediction.directional import DirectionalPredictor, stretch
 
 if TYPE_CHECKING:
@@ -147,8 +147,7 @@ def figure_dg_effect(
         f"φ = {heading:.2f} rad; R_inf = {r:.0f} m, dashed: 3σθ sector)"
     )
     path.parent.mkdir(parents=True, exist_ok=True)
-    with replaced(Path(path)) as part:  # a stop leaves the earlier file or none
-        fig.savefig(part, dpi=130)
+    save_figure(fig, path, dpi=130)  # a stop leaves the earlier file or none
     return path
 
 
@@ -226,8 +225,7 @@ def figure_patterns(result: StudySnapshots, path: Path) -> Path | None:
         "target, black: its next move x5, red: predicted heading, x: UAVs"
     )
     path.parent.mkdir(parents=True, exist_ok=True)
-    with replaced(Path(path)) as part:  # a stop leaves the earlier file or none
-        fig.savefig(part, dpi=130)
+    save_figure(fig, path, dpi=130)  # a stop leaves the earlier file or none
     return path
 
 

@@ -13,7 +13,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from crsaet.config import Scenario
-from crsaet.outputs import replaced
+from crsaet.outputs import save_figure
 
 
 def plot_trajectories(
@@ -161,6 +161,5 @@ def plot_trajectories(
         )
         fig.tight_layout()
         if path is not None:
-            with replaced(Path(path)) as part:  # a stop leaves the earlier file or none
-                fig.savefig(part)
+            save_figure(fig, path)  # a stop leaves the earlier file or none
     return fig
