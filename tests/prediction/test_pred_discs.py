@@ -346,7 +346,9 @@ def test_the_cached_kernels_of_one_process_do_not_mix(tmp_path: Path) -> None:
     Compiled in separate processes and both loaded from numba's cache into one, the cached
     quicksort argsort ran the other's sort and left the fields' cells unsorted. In a fresh
     cache: compile the fields alone, then fusion alone (the sweep does not predict), then
-    load both in one process (a mission, then the fields against numpy)."""
+    load both in one process, in the order a predicting mission loads them (the fields,
+    then fusion in a sweep mission), and check the fields against numpy. (A sweep, not a
+    predicting preset, so as not to compile the planners' kernels: 20 s of the test.)"""
     env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path)}
 
     def run(script: str, *args: str) -> None:
@@ -357,4 +359,6 @@ def test_the_cached_kernels_of_one_process_do_not_mix(tmp_path: Path) -> None:
 
     run(_FIELDS, "compile")
     run(_MISSION, "sweep")
-    run(_MISSION + _FIELDS, "crs-aet+", "check")
+    fields_first = _FIELDS.replace('if sys.argv[-1] == "check":', "if False:")
+    assert fields_first != _FIELDS
+    run(fields_first + _MISSION + _FIELDS, "sweep", "check")
