@@ -29,6 +29,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from crsaet.belief.knowledge import Knowledge
+from crsaet.geometry.compiled import with_loops
 from crsaet.geometry.grid import Grid
 
 F32 = NDArray[np.float32]
@@ -198,8 +199,9 @@ def neighbour_features(
 ) -> tuple[F32, NDArray[np.int8]]:
     """Relative poses ``(n, K, 4)`` of each UAV's neighbours (nearest first) and the mask.
 
-    ``kernel``: order the neighbours and compute the positions by the compiled
-    :func:`neighbour_kernel` (the same values; the cosines and sines stay in numpy).
+    ``kernel``: compute them by the compiled :func:`neighbour_kernel` (the same values,
+    with numpy's own loops of ``hypot``, ``cos`` and ``sin``), when numpy's loops are at
+    hand.
 
     Returns:
         Features (forward / R_comm, left / R_comm, cos dpsi, sin dpsi) in each UAV's frame
@@ -211,31 +213,22 @@ def neighbour_features(
     mask = np.zeros((n, slots), dtype=np.int8)
     if slots == 0 or n < 2:
         return feats, mask
-    d = p[None, :, :2] - p[:, None, :2]  # (i, j, 2): j relative to i, world frame
-    dist = np.hypot(d[..., 0], d[..., 1])
-    if kernel:
+    if kernel and (compiled := neighbour_kernel()) is not None:
         k = min(slots, n)
-        order = np.empty((n, k), dtype=np.int64)
         used = np.empty((n, k), dtype=np.bool_)
-        psi = np.ascontiguousarray(p[:, 2])
-        neighbour_kernel()(
-            dist,
+        neighbours, table = compiled
+        neighbours(
+            np.ascontiguousarray(p, dtype=np.float64),
             np.ascontiguousarray(know.neighbours),
-            np.ascontiguousarray(d),
-            np.cos(psi),
-            np.sin(psi),
             float(comm_radius),
-            order,
             used,
             feats,
+            table,
         )
-        dpsi = p[order, 2] - p[:, None, 2]
-        slot = feats[:, :k]
-        slot[..., 2] = np.cos(dpsi)
-        slot[..., 3] = np.sin(dpsi)
-        slot[~used, 2:] = 0.0
         mask[:, :k] = used
         return feats, mask
+    d = p[None, :, :2] - p[:, None, :2]  # (i, j, 2): j relative to i, world frame
+    dist = np.hypot(d[..., 0], d[..., 1])
     dist = np.where(know.neighbours, dist, np.inf)
     order = np.argsort(dist, axis=1, kind="stable")[:, :slots]
     rows = np.arange(n)[:, None]
@@ -255,63 +248,15 @@ def neighbour_features(
 
 
 @functools.cache
-def neighbour_kernel() -> Callable[..., Any]:
-    """The compiled part of :func:`neighbour_features`: ``(dist, neighbours, d, cos psi,
-    sin psi, R_comm, order, used, feats)`` fills ``order`` ``(n, k)`` (each row's neighbours
-    by distance, ties by index, then the others by index: a stable argsort of the distances
-    with non-neighbours at infinity), ``used`` and the two position features of ``feats``
-    (zeros in unused slots), by the numpy path's operations. numba is imported, and the
-    kernel loaded or compiled, on first use.
-    """
-    import numba
+def neighbour_kernel() -> tuple[Callable[..., Any], NDArray[np.int64]] | None:
+    """:func:`crsaet.env.compiled.neighbours`, the compiled :func:`neighbour_features`, and
+    its table of numpy's loops (numba is imported, and the kernel loaded or compiled, on
+    first use); None without numpy's loops."""
+    from crsaet.env.compiled import LOOPS, neighbours
 
-    @numba.njit(cache=True, nogil=True)
-    def neighbours(
-        dist: Any,
-        nbrs: Any,
-        d: Any,
-        cos: Any,
-        sin: Any,
-        radius: float,
-        order: Any,
-        used: Any,
-        feats: Any,
-    ) -> None:  # pragma: no cover - compiled
-        n = dist.shape[0]
-        k = order.shape[1]
-        key = np.empty(n)
-        idx = np.empty(n, dtype=np.int64)
-        for i in range(n):
-            for j in range(n):
-                key[j] = dist[i, j] if nbrs[i, j] else np.inf
-                idx[j] = j
-            # stable insertion sort of (key, index)
-            for a in range(1, n):
-                kv, iv = key[a], idx[a]
-                b = a - 1
-                while b >= 0 and key[b] > kv:
-                    key[b + 1] = key[b]
-                    idx[b + 1] = idx[b]
-                    b -= 1
-                key[b + 1] = kv
-                idx[b + 1] = iv
-            c, s = cos[i], sin[i]
-            for t in range(k):
-                j = idx[t]
-                order[i, t] = j
-                ok = np.isfinite(key[t])
-                used[i, t] = ok
-                if ok:
-                    dx, dy = d[i, j, 0], d[i, j, 1]
-                    feats[i, t, 0] = (c * dx + s * dy) / radius
-                    feats[i, t, 1] = (-s * dx + c * dy) / radius
-                else:
-                    feats[i, t, 0] = 0.0
-                    feats[i, t, 1] = 0.0
-
-    # the first call loads (or compiles) the machine code: here, not in an env step
-    z = np.zeros((2, 2))
-    order, used = np.empty((2, 1), dtype=np.int64), np.empty((2, 1), dtype=np.bool_)
-    out = np.zeros((2, 1, 4), dtype=np.float32)
-    neighbours(z, np.eye(2, dtype=np.bool_), np.zeros((2, 2, 2)), z[0], z[0], 1.0, order, used, out)
-    return neighbours
+    kernel = with_loops(neighbours, LOOPS)
+    if kernel is not None:  # the first call loads (or compiles) the machine code now
+        used = np.empty((2, 1), dtype=np.bool_)
+        out = np.zeros((2, 1, 4), dtype=np.float32)
+        neighbours(np.zeros((2, 3)), np.eye(2, dtype=np.bool_), 1.0, used, out, kernel[1])
+    return kernel

@@ -2,7 +2,8 @@
 
 Each gives the values of its numpy reference bit for bit (``tests/sim/test_kernels.py``):
 the same floating-point operations in the same order, without ``fastmath`` (no
-reassociation, no fused multiply-add); the transcendental functions stay in numpy. A
+reassociation, no fused multiply-add); the transcendental functions are numpy's, in numpy
+or through its own loops (:mod:`crsaet.geometry.ufunc_loops`). A
 :class:`~crsaet.sim.engine.Mission` built with ``kernels=True`` (the environments) uses
 them; each is compiled on first use, cached on disk, and its loader makes a first call so
 that the machine code is loaded with it, not in a mission's step.
@@ -13,8 +14,9 @@ received, sorts their distinct set (``np.unique``) and sums each key's log-likel
 ratios in that order (``np.bincount``), then updates the touched cells in log-odds and
 decays chi. :func:`fuse` gives the same keys and sums by one compiled pass per receiving
 UAV (a scratch map of the sums from 0.0, added to in the order received; the touched cells
-in increasing order), then runs the reference's own numpy update on them (``log``,
-``log1p`` and ``tanh`` of numpy differ from the C library's in the last bits).
+in increasing order), then the reference's update on them in one call
+(:func:`crsaet.sim.bayes.bayes`, with numpy's own ``log``, ``log1p`` and ``tanh`` loops,
+whose last bits differ from the C library's; the numpy update without those loops).
 
 **Separation metric.** :func:`separation_stats` is
 :func:`crsaet.sim.metrics.separation_stats` (``sqrt(dx^2 + dy^2)``, as ``np.linalg.norm``
@@ -35,11 +37,13 @@ import numpy as np
 from numpy.typing import NDArray
 
 from crsaet.belief.maps import (
+    P_MAX,
+    P_MIN,
     BeliefMaps,
     distinct_received,
     log_likelihood_ratio,
 )
-from crsaet.geometry.compiled import step_kernels
+from crsaet.geometry.compiled import step_kernel, with_loops
 from crsaet.geometry.grid import Grid
 from crsaet.sim.metrics import StepSeparation
 from crsaet.world.sensor import Observation, footprint_kernel
@@ -49,8 +53,9 @@ from crsaet.world.targets import motion_kernel
 def load() -> None:
     """Load (or compile) the engine's kernels, the world's sensing and target-motion
     kernels and the step model's look-up now."""
-    step_kernels()
+    step_kernel()
     fusion_kernel()
+    bayes_kernel()
     separation_kernel()
     detection_kernel()
     footprint_kernel()
@@ -87,8 +92,31 @@ def fuse(
         )
     else:
         idx, delta = np.empty(0, dtype=np.int64), np.empty(0)
-    # from here on, the reference's operations on the same keys and sums
-    maps.apply_sums(idx, delta, rows, eta)
+    kernel = bayes_kernel()
+    if kernel is None:  # numpy's loops not at hand: the reference's numpy update
+        maps.apply_sums(idx, delta, rows, eta)
+        return
+    # from here on, the reference's operations on the same keys and sums, in one call
+    bayes, table = kernel
+    maps.prob = np.ascontiguousarray(maps.prob)
+    maps.unc = np.ascontiguousarray(maps.unc)
+    if idx.size and not 0 <= idx[0] <= idx[-1] < maps.prob.size:  # sorted keys
+        raise IndexError(f"fusion: a key beyond the maps ({idx[0]}..{idx[-1]})")
+    bayes(maps.prob, maps.unc, idx, delta, rows.astype(np.int64), eta, P_MIN, P_MAX, table)
+
+
+@functools.cache
+def bayes_kernel() -> tuple[Callable[..., Any], NDArray[np.int64]] | None:
+    """The compiled end of :func:`fuse`, :func:`crsaet.sim.bayes.bayes`, and its table of
+    numpy's loops (its module, and numba, imported on first use), loaded now; None without
+    numpy's loops."""
+    from crsaet.sim.bayes import LOOPS, bayes
+
+    kernel = with_loops(bayes, LOOPS)
+    if kernel is not None:  # the first call loads (or compiles) the machine code now
+        one, ints = np.zeros((1, 1)), np.zeros(1, np.int64)
+        bayes(one, one.copy(), ints, np.zeros(1), ints, 0.5, P_MIN, P_MAX, kernel[1])
+    return kernel
 
 
 @functools.cache
