@@ -17,7 +17,7 @@ from pettingzoo.test import parallel_api_test, parallel_seed_test
 import crsaet.env
 from crsaet.belief.knowledge import Knowledge
 from crsaet.env import ENV_ID, parallel_env
-from crsaet.env.observations import WindowSampler, neighbour_features
+from crsaet.env.observations import WindowSampler, fleet_observations
 from crsaet.errors import ActionError, MethodError
 from crsaet.geometry.grid import Grid
 
@@ -90,48 +90,42 @@ def test_rotated_window_puts_the_heading_up() -> None:
     assert inside[0, 6, 3] and flat[0, 6, 3] == ahead
 
 
-@pytest.mark.parametrize("rotate", [False, True])
-@pytest.mark.parametrize("seed", range(4))
-def test_the_window_kernel_samples_as_the_numpy_path(seed: int, rotate: bool) -> None:
+def observation_case(seed: int) -> tuple[Knowledge, np.ndarray, np.ndarray, WindowSampler, int]:
+    """Random poses (off the area too, one on a cell corner, a tie in distance), maps, a
+    communication graph, a window size and neighbour slots."""
     rng = np.random.default_rng(seed)
     nx, ny = int(rng.integers(3, 60)), int(rng.integers(3, 60))
     grid = Grid((nx * 61.0, ny * 47.5), (nx, ny))
-    n = int(rng.integers(1, 9))
+    n = int(rng.integers(1, 10))
     prob = rng.uniform(1e-6, 1.0, (n, grid.n_cells))
     unc = rng.uniform(0.0, 1.0, (n, grid.n_cells))
-    k = int(rng.integers(0, n + 1))
-    uavs = np.sort(rng.choice(n, k, replace=False))
     poses = np.column_stack(
         [
-            rng.uniform(-800.0, grid.size[0] + 800.0, k),
-            rng.uniform(-800.0, grid.size[1] + 800.0, k),
-            rng.uniform(-7.0, 7.0, k),
+            rng.uniform(-800.0, grid.size[0] + 800.0, n),
+            rng.uniform(-800.0, grid.size[1] + 800.0, n),
+            rng.uniform(-7.0, 7.0, n),
         ]
     )
-    if k:
-        poses[0, :2] = [61.0 * 2, 47.5 * 3]  # on a cell corner
-    sampler = WindowSampler(grid, int(rng.choice([1, 5, 21])), rotate)
-    ref = sampler.sample(prob, unc, uavs, poses)
-    got = sampler.sample(prob, unc, uavs, poses, kernel=True)
-    assert got.dtype == ref.dtype and got.shape == ref.shape
-    assert np.array_equal(got, ref)
-
-
-@pytest.mark.parametrize("seed", range(8))
-def test_the_neighbour_kernel_gives_the_numpy_features(seed: int) -> None:
-    rng = np.random.default_rng(seed)
-    n = int(rng.integers(1, 10))
-    poses = np.column_stack([rng.uniform(0.0, 3000.0, (n, 2)), rng.uniform(-7.0, 7.0, n)])
+    poses[0, :2] = [61.0 * 2, 47.5 * 3]  # on a cell corner
     if n > 2:
         poses[2, :2] = 2.0 * poses[0, :2] - poses[1, :2]  # a tie in distance to UAV 0
     graph = rng.random((n, n)) < 0.6
     graph = graph & graph.T & ~np.eye(n, dtype=bool)
-    know = Knowledge(step=0, poses=poses, active=np.ones(n, dtype=bool), neighbours=graph)
-    for slots in (0, 1, 3, 6, 12):
-        ref = neighbour_features(know, 2000.0, slots)
-        got = neighbour_features(know, 2000.0, slots, kernel=True)
-        for a, b in zip(got, ref, strict=True):
-            assert a.dtype == b.dtype and np.array_equal(a, b)
+    active = rng.random(n) < 0.8
+    know = Knowledge(step=0, poses=poses, active=active, neighbours=graph)
+    sampler = WindowSampler(grid, int(rng.choice([1, 5, 21])), bool(rng.random() < 0.5))
+    return know, prob, unc, sampler, int(rng.choice([0, 1, 3, 6, 12]))
+
+
+@pytest.mark.parametrize("seed", range(16))
+def test_the_observation_kernel_gives_the_numpy_observations(seed: int) -> None:
+    know, prob, unc, sampler, slots = observation_case(seed)
+    size = sampler.grid.size
+    ref = fleet_observations(know, prob, unc, sampler, size, 2000.0, slots, kernel=False)
+    got = fleet_observations(know, prob, unc, sampler, size, 2000.0, slots)
+    for a, b in zip(got, ref, strict=True):
+        assert a.dtype == b.dtype and a.shape == b.shape
+        assert np.array_equal(a, b)
 
 
 def test_observations_do_not_read_the_ground_truth() -> None:

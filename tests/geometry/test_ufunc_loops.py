@@ -3,8 +3,9 @@
 The loops are read from numpy's ufunc objects (crsaet/geometry/ufunc_loops.py); every
 kernel that calls them is compared with its numpy form in its own tests (fusion in
 tests/sim/test_kernels.py, the step model in tests/geometry/test_step_kernel.py, the
-neighbour features in tests/env/test_env_api.py). Here: the loops themselves, the check
-that guards them, and the engine's numpy forms when the loops are not at hand.
+observations in tests/env/test_env_api.py, target motion in tests/world/test_targets.py).
+Here: the loops themselves, the check that guards them, and the engine's numpy forms when
+the loops are not at hand.
 """
 
 from __future__ import annotations
@@ -112,8 +113,14 @@ def test_without_numpy_loops_the_engine_takes_its_numpy_forms(
     from crsaet.sim import kernels
     from crsaet.sim.engine import Mission
     from crsaet.sim.methods import get_method
+    from crsaet.world import targets
 
-    factories = (compiled.step_kernel, kernels.bayes_kernel, observations.neighbour_kernel)
+    factories = (
+        compiled.step_kernel,
+        kernels.bayes_kernel,
+        observations.observation_kernel,
+        targets.motion_kernel,
+    )
 
     def episode() -> list[bytes]:
         env = parallel_env("scenario2", max_steps=12)

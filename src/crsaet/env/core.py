@@ -33,13 +33,7 @@ from crsaet.config import (
     Scenario,
 )
 from crsaet.env.config import ActionKind, EnvConfig
-from crsaet.env.observations import (
-    WindowSampler,
-    neighbour_features,
-    neighbour_kernel,
-    own_features,
-    window_kernel,
-)
+from crsaet.env.observations import WindowSampler, fleet_observations, observation_kernel
 from crsaet.env.safety import GuardOutcome, SafetyLayer
 from crsaet.errors import ActionError, MethodError
 from crsaet.planning.separation import SeparationGuard
@@ -143,8 +137,7 @@ class SearchCore:
         # the compiled kernels (the engine's, the windows'), loaded or compiled now, not in
         # the first steps
         kernels.load()
-        window_kernel()
-        neighbour_kernel()
+        observation_kernel()
         self.mission: Mission | None = None
         self.know: Knowledge | None = None
         self.last = StepRecord()
@@ -406,15 +399,18 @@ class SearchCore:
         m = self.live
         know = self.know if self.know is not None else m.knowledge(m.step)
         sc = self.scenario
-        ids = np.arange(self.n_uavs)
-        nb, mask = neighbour_features(
-            know, sc.uav.comm_radius, self.config.max_neighbours, kernel=True
+        own, belief, nb, mask = fleet_observations(
+            know,
+            m.beliefs.prob,
+            m.beliefs.unc,
+            self.sampler,
+            sc.area.size,
+            sc.uav.comm_radius,
+            self.config.max_neighbours,
         )
         return {
-            "own": own_features(know, sc.area.size),
-            "belief": self.sampler.sample(
-                m.beliefs.prob, m.beliefs.unc, ids, know.poses, kernel=True
-            ),
+            "own": own,
+            "belief": belief,
             "neighbours": nb,
             "neighbours_mask": mask,
             "found": np.asarray(know.found, dtype=np.int8),

@@ -101,32 +101,9 @@ class WindowSampler:
         unc: NDArray[np.float64],
         uavs: NDArray[np.int64],
         poses: NDArray[np.float64],
-        *,
-        kernel: bool = False,
     ) -> F32:
-        """``(k, 2, W, W)`` windows of the maps of ``uavs`` around their ``poses``.
-
-        ``kernel``: gather by the compiled :func:`window_kernel` (the same values).
-        """
-        if kernel:
-            g = self.grid
-            out = np.empty((uavs.size, 2, self.window, self.window), dtype=np.float32)
-            psi = poses[:, 2]
-            window_kernel()(
-                np.ascontiguousarray(prob),
-                np.ascontiguousarray(unc),
-                np.ascontiguousarray(uavs, dtype=np.int64),
-                np.ascontiguousarray(poses[:, :2]),
-                np.cos(psi),
-                np.sin(psi),
-                self.rotate,
-                g.dx,
-                g.dy,
-                g.nx,
-                g.ny,
-                out,
-            )
-            return out
+        """``(k, 2, W, W)`` windows of the maps of ``uavs`` around their ``poses`` (the
+        numpy path; :func:`fleet_observations` compiles it)."""
         flat, inside = self.indices(poses)
         keys = flat + (uavs * prob.shape[1])[:, None, None]
         out = np.empty((uavs.size, 2, self.window, self.window), dtype=np.float32)
@@ -136,72 +113,12 @@ class WindowSampler:
         return out
 
 
-@functools.cache
-def window_kernel() -> Callable[..., Any]:
-    """The compiled windows of :meth:`WindowSampler.sample`: ``(prob, unc, uavs, xy, cos psi,
-    sin psi, rotate, dx, dy, nx, ny, out)`` fills ``out`` ``(k, 2, W, W)`` with the values of
-    the numpy path (the same cell of each sample, by the same operations without
-    ``fastmath``; float32 by rounding; zeros outside the area). numba is imported, and the
-    kernel loaded or compiled, on first use.
-    """
-    import numba
-
-    @numba.njit(cache=True, nogil=True)
-    def windows(
-        prob: Any,
-        unc: Any,
-        uavs: Any,
-        xy: Any,
-        cos: Any,
-        sin: Any,
-        rotate: bool,
-        dx: float,
-        dy: float,
-        nx: int,
-        ny: int,
-        out: Any,
-    ) -> None:  # pragma: no cover - compiled
-        w = out.shape[2]
-        h = w // 2
-        for u in range(uavs.shape[0]):
-            x, y = xy[u, 0], xy[u, 1]
-            c, s = cos[u], sin[u]
-            col0 = np.int64(np.floor(x / dx)) - h
-            row0 = np.int64(np.floor(y / dy)) - h
-            pu, uu = prob[uavs[u]], unc[uavs[u]]
-            for a in range(w):
-                for b in range(w):
-                    if rotate:
-                        # sample (a, b): a cells along the heading, b to its right
-                        fwd = (a - h) * dx
-                        left = -((b - h) * dy)
-                        ix = np.int64(np.floor((x + c * fwd - s * left) / dx))
-                        iy = np.int64(np.floor((y + s * fwd + c * left) / dy))
-                    else:
-                        ix, iy = col0 + b, row0 + a
-                    if 0 <= ix < nx and 0 <= iy < ny:
-                        m = iy * nx + ix
-                        out[u, 0, a, b] = pu[m]
-                        out[u, 1, a, b] = uu[m]
-                    else:
-                        out[u, 0, a, b] = 0.0
-                        out[u, 1, a, b] = 0.0
-
-    # the first call loads (or compiles) the machine code: here, not in an env step
-    one, ids = np.zeros((1, 1)), np.zeros(1, dtype=np.int64)
-    out = np.empty((1, 2, 1, 1), dtype=np.float32)
-    windows(one, one, ids, np.zeros((1, 2)), one[0], one[0], True, 1.0, 1.0, 1, 1, out)
-    return windows
-
-
 def neighbour_features(
-    know: Knowledge, comm_radius: float, slots: int, *, kernel: bool = False
+    know: Knowledge, comm_radius: float, slots: int
 ) -> tuple[F32, NDArray[np.int8]]:
     """Relative poses ``(n, K, 4)`` of each UAV's neighbours (nearest first) and the mask.
 
-    ``kernel``: compute them by the compiled :func:`neighbour_kernel` (the same values,
-    with numpy's own loops of ``hypot``, ``cos`` and ``sin``), when numpy's loops are at
-    hand.
+    The numpy path (:func:`fleet_observations` compiles it).
 
     Returns:
         Features (forward / R_comm, left / R_comm, cos dpsi, sin dpsi) in each UAV's frame
@@ -212,20 +129,6 @@ def neighbour_features(
     feats = np.zeros((n, slots, 4), dtype=np.float32)
     mask = np.zeros((n, slots), dtype=np.int8)
     if slots == 0 or n < 2:
-        return feats, mask
-    if kernel and (compiled := neighbour_kernel()) is not None:
-        k = min(slots, n)
-        used = np.empty((n, k), dtype=np.bool_)
-        neighbours, table = compiled
-        neighbours(
-            np.ascontiguousarray(p, dtype=np.float64),
-            np.ascontiguousarray(know.neighbours),
-            float(comm_radius),
-            used,
-            feats,
-            table,
-        )
-        mask[:, :k] = used
         return feats, mask
     d = p[None, :, :2] - p[:, None, :2]  # (i, j, 2): j relative to i, world frame
     dist = np.hypot(d[..., 0], d[..., 1])
@@ -247,16 +150,92 @@ def neighbour_features(
     return feats, mask
 
 
-@functools.cache
-def neighbour_kernel() -> tuple[Callable[..., Any], NDArray[np.int64]] | None:
-    """:func:`crsaet.env.compiled.neighbours`, the compiled :func:`neighbour_features`, and
-    its table of numpy's loops (numba is imported, and the kernel loaded or compiled, on
-    first use); None without numpy's loops."""
-    from crsaet.env.compiled import LOOPS, neighbours
+def fleet_observations(
+    know: Knowledge,
+    prob: NDArray[np.float64],
+    unc: NDArray[np.float64],
+    sampler: WindowSampler,
+    size: tuple[float, float],
+    comm_radius: float,
+    slots: int,
+    *,
+    kernel: bool = True,
+) -> tuple[F32, F32, F32, NDArray[np.int8]]:
+    """Every UAV's ``own`` features, belief window, neighbour features and mask.
 
-    kernel = with_loops(neighbours, LOOPS)
+    :func:`own_features`, :meth:`WindowSampler.sample` of every UAV's maps (``prob``,
+    ``unc`` ``(n, M)``) around its pose and :func:`neighbour_features`; ``kernel``: in one
+    call of the compiled :func:`crsaet.env.compiled.observe` (the same values), when
+    numpy's loops are at hand.
+    """
+    compiled = observation_kernel() if kernel else None
+    p = know.poses
+    n = p.shape[0]
+    if compiled is None:
+        nb, mask = neighbour_features(know, comm_radius, slots)
+        windows = sampler.sample(prob, unc, np.arange(n), p)
+        return own_features(know, size), windows, nb, mask
+    observe, table = compiled
+    g, w = sampler.grid, sampler.window
+    own = np.empty((n, 5), dtype=np.float32)
+    windows = np.empty((n, 2, w, w), dtype=np.float32)
+    k = min(slots, n) if n >= 2 else 0
+    used = np.zeros((n, k), dtype=np.bool_)
+    feats = np.zeros((n, slots, 4), dtype=np.float32)
+    observe(
+        np.ascontiguousarray(p, dtype=np.float64),
+        np.ascontiguousarray(know.active),
+        float(size[0]),
+        float(size[1]),
+        np.ascontiguousarray(prob),
+        np.ascontiguousarray(unc),
+        sampler.rotate,
+        g.dx,
+        g.dy,
+        g.nx,
+        g.ny,
+        np.ascontiguousarray(know.neighbours),
+        float(comm_radius),
+        own,
+        windows,
+        used,
+        feats,
+        table,
+    )
+    mask = np.zeros((n, slots), dtype=np.int8)
+    mask[:, :k] = used
+    return own, windows, feats, mask
+
+
+@functools.cache
+def observation_kernel() -> tuple[Callable[..., Any], NDArray[np.int64]] | None:
+    """:func:`crsaet.env.compiled.observe`, the compiled :func:`fleet_observations`, and its
+    table of numpy's loops (numba is imported, and the kernel loaded or compiled, on first
+    use); None without numpy's loops."""
+    from crsaet.env.compiled import LOOPS, observe
+
+    kernel = with_loops(observe, LOOPS)
     if kernel is not None:  # the first call loads (or compiles) the machine code now
-        used = np.empty((2, 1), dtype=np.bool_)
-        out = np.zeros((2, 1, 4), dtype=np.float32)
-        neighbours(np.zeros((2, 3)), np.eye(2, dtype=np.bool_), 1.0, used, out, kernel[1])
+        p, one = np.zeros((2, 3)), np.zeros((2, 1))
+        f32 = np.zeros
+        observe(
+            p,
+            np.ones(2, dtype=np.bool_),
+            1.0,
+            1.0,
+            one,
+            one.copy(),
+            True,
+            1.0,
+            1.0,
+            1,
+            1,
+            np.eye(2, dtype=np.bool_),
+            1.0,
+            f32((2, 5), dtype=np.float32),
+            f32((2, 2, 1, 1), dtype=np.float32),
+            np.zeros((2, 1), dtype=np.bool_),
+            f32((2, 1, 4), dtype=np.float32),
+            kernel[1],
+        )
     return kernel

@@ -117,8 +117,9 @@ def step_targets(
     moving = np.flatnonzero(new.active & (new.speed > 0.0))
     if moving.size == 0:
         return new, evading
-    if kernel:
-        _step_compiled(new, evading, moving, walk, uav_xy, model, sensor_radius, step_seconds, size)
+    if kernel and _step_compiled(
+        new, evading, moving, walk, uav_xy, model, sensor_radius, step_seconds, size
+    ):
         return new, evading
     # Each target moves on its own state and the UAVs' (no target depends on another), so
     # the targets are stepped together, row by row the same elementwise operations.
@@ -158,122 +159,44 @@ def _step_compiled(
     sensor_radius: float,
     step_seconds: float,
     size: tuple[float, float],
-) -> None:
-    """:func:`step_targets`'s moves by :func:`motion_kernel`, in place on ``new``: the
-    transcendental functions (the walk's cosine and sine, the evaders' ``arctan2``, the
-    heading wrap) stay numpy's, on every moving target at once (row by row the same)."""
-    heading = wrap(new.heading[moving] + walk[moving])  # the walk's heading, if it walks
-    evade = model.evade and uav_xy.shape[0] > 0
-    direction, evades, flipped = motion_kernel()(
+) -> bool:
+    """:func:`step_targets`'s moves by :func:`motion_kernel`, in place on ``new``; False
+    (nothing changed) without numpy's loops, for the numpy form to move them."""
+    kernel = motion_kernel()
+    if kernel is None:
+        return False
+    step_moving, table = kernel
+    step_moving(
         new.position,
+        new.heading,
         moving,
+        walk,
         new.sense_radius,
         new.speed,
         step_seconds,
         np.ascontiguousarray(uav_xy, dtype=np.float64),
-        evade,
+        model.evade and uav_xy.shape[0] > 0,
         model.annulus,
         float(sensor_radius),
         float(size[0]),
         float(size[1]),
-        heading,
-        np.cos(heading),
-        np.sin(heading),
+        evading,
+        table,
     )
-    if evades.any():
-        ev = moving[evades]
-        evading[ev] = True
-        new.heading[ev] = np.arctan2(direction[evades, 1], direction[evades, 0])
-    walking = ~evades
-    if walking.any():
-        new.heading[moving[walking]] = wrap(flipped[walking])
+    return True
 
 
 @functools.cache
-def motion_kernel() -> Callable[..., Any]:
-    """The compiled target moves of :func:`step_targets`: ``(position, moving,
-    sense_radius, speed, step_seconds, uav_xy, evade, annulus, sensor_radius, l_x, l_y,
-    heading, cos, sin) -> (direction, evades, flipped)``.
+def motion_kernel() -> tuple[Callable[..., Any], NDArray[np.int64]] | None:
+    """:func:`crsaet.world.target_kernel.step_moving`, the compiled moves of
+    :func:`step_targets`, and its table of numpy's loops (numba is imported, and the kernel
+    loaded or compiled, on first use); None without numpy's loops."""
+    from crsaet.geometry.compiled import with_loops
+    from crsaet.world.target_kernel import LOOPS, step_moving
 
-    Per moving target, the numpy form's operations in its order, without ``fastmath``: the
-    UAVs it senses (``sqrt`` of the summed squares), Eq. 6's direction as
-    :func:`evasion_direction` sums it (from 0.0, UAV after UAV, as ``np.sum`` over rows)
-    and normalises it (``hypot``, the C library's, as numpy's); an evader's move clipped to
-    the area (``np.clip``'s rule: NaN stays NaN); a walker's move along the walk's heading
-    (its cosine and sine given) reflected at the borders as :func:`reflect` does, heading
-    mirrored (``flipped``, before the wrap). Positions are updated in place.
-    numba is imported, and the kernel loaded or compiled, on first use.
-    """
-    import numba
-
-    @numba.njit(cache=True, nogil=True)
-    def moves(
-        position: Any,
-        moving: Any,
-        sense_radius: Any,
-        speed: Any,
-        step_seconds: float,
-        uav_xy: Any,
-        evade: bool,
-        annulus: bool,
-        sensor_radius: float,
-        l_x: float,
-        l_y: float,
-        heading: Any,
-        cos: Any,
-        sin: Any,
-    ) -> tuple[Any, Any, Any]:  # pragma: no cover - compiled
-        m = moving.size
-        direction = np.zeros((m, 2))
-        evades = np.zeros(m, dtype=np.bool_)
-        flipped = heading.copy()
-        k = uav_xy.shape[0]
-        for r in range(m):
-            j = moving[r]
-            px, py = position[j, 0], position[j, 1]
-            if evade:
-                sx, sy, near = 0.0, 0.0, 0
-                for i in range(k):
-                    ex, ey = uav_xy[i, 0] - px, uav_xy[i, 1] - py
-                    dist = np.sqrt(ex * ex + ey * ey)
-                    if dist <= sense_radius[j] and (not annulus or dist > sensor_radius):
-                        rx, ry = px - uav_xy[i, 0], py - uav_xy[i, 1]
-                        d2 = rx * rx + ry * ry
-                        d2 = d2 if d2 > 1e-12 else 1e-12
-                        sx, sy = sx + rx / d2, sy + ry / d2  # from 0.0, as np.sum
-                        near += 1
-                if near:
-                    norm = np.hypot(sx, sy)
-                    if norm > 1e-15:
-                        direction[r, 0], direction[r, 1] = sx / norm, sy / norm
-            step = speed[j] * step_seconds
-            if direction[r, 0] != 0.0 or direction[r, 1] != 0.0:
-                evades[r] = True
-                qx = px + step * direction[r, 0]
-                qy = py + step * direction[r, 1]
-            else:
-                qx = px + step * cos[r]
-                qy = py + step * sin[r]
-                h = heading[r]
-                if qx < 0.0:
-                    qx, h = -qx, np.pi - h
-                elif qx > l_x:
-                    qx, h = 2.0 * l_x - qx, np.pi - h
-                if qy < 0.0:
-                    qy, h = -qy, -h
-                elif qy > l_y:
-                    qy, h = 2.0 * l_y - qy, -h
-                flipped[r] = h
-            # both moves end clipped to the area, as np.clip(q, 0, L): NaN stays NaN (no
-            # nested compiled helper: numba would miss its cache in every process)
-            qx = qx if qx > 0.0 or qx != qx else 0.0
-            qy = qy if qy > 0.0 or qy != qy else 0.0
-            position[j, 0] = qx if qx < l_x or qx != qx else l_x
-            position[j, 1] = qy if qy < l_y or qy != qy else l_y
-        return direction, evades, flipped
-
-    # the first call loads (or compiles) the machine code: here, not in a mission's step
-    one = np.zeros(1)
-    moves(np.zeros((1, 2)), np.zeros(1, np.intp), one, one, 1.0, np.zeros((1, 2)), True,
-          False, 1.0, 1.0, 1.0, one, one, one)  # fmt: skip
-    return moves
+    kernel = with_loops(step_moving, LOOPS)
+    if kernel is not None:  # the first call loads (or compiles) the machine code now
+        one, ids = np.zeros(1), np.zeros(1, np.intp)
+        step_moving(np.zeros((1, 2)), one.copy(), ids, one, one, one, 1.0, np.zeros((1, 2)),
+                    True, False, 1.0, 1.0, 1.0, np.zeros(1, np.bool_), kernel[1])  # fmt: skip
+    return kernel
