@@ -125,7 +125,7 @@ def test_the_observation_kernel_gives_the_numpy_observations(seed: int) -> None:
     got = fleet_observations(know, prob, unc, sampler, size, 2000.0, slots)
     for a, b in zip(got, ref, strict=True):
         assert a.dtype == b.dtype and a.shape == b.shape
-        assert np.array_equal(a, b)
+        assert a.tobytes() == b.tobytes()  # every bit: signed zeros too
 
 
 def test_observations_do_not_read_the_ground_truth() -> None:

@@ -12,8 +12,9 @@ from crsaet.checks import TruthWallBreach, check_determinism, check_truth_wall
 from crsaet.config import PriorKind
 from crsaet.geometry.angles import wrap
 from crsaet.scenarios import resolve
-from crsaet.sim.engine import Mission, rng_streams
+from crsaet.sim.engine import Mission
 from crsaet.sim.methods import get_method, preset_names
+from crsaet.sim.streams import STREAMS, rng_streams
 from crsaet.world.sensor import Observation
 
 FAST = {"planner": {"pso": {"particles": 8, "iterations": 6}}}
@@ -40,6 +41,33 @@ def test_streams_are_independent_children() -> None:
     draws = {k: g.random() for k, g in s.items()}
     assert len(set(draws.values())) == len(draws)
     assert rng_streams(0)["targets"].random() == draws["targets"]
+
+
+def test_streams_are_built_when_read_and_are_the_spawned_children() -> None:
+    s = rng_streams(7)
+    children = np.random.SeedSequence(7).spawn(len(STREAMS))
+    assert list(s) == list(STREAMS) and s._made == {}
+    # read out of order: each is its own child's stream, whenever it is built
+    for name in ("planner", "targets", "comms"):
+        want = np.random.default_rng(children[STREAMS.index(name)]).random(3)
+        assert np.array_equal(s[name].random(3), want)
+    assert set(s._made) == {"planner", "targets", "comms"}
+    assert s["targets"] is s["targets"]  # one generator per stream, its draws go on
+
+
+def test_a_mission_that_does_not_decide_builds_its_stages_only_when_read() -> None:
+    sc = resolve("scenario2")
+    sweep = Mission(sc, get_method("sweep"), 0, max_steps=4, decides=False)
+    sweep.begin()
+    while sweep.start_step() is not None:
+        sweep.advance(np.zeros(sc.n_uavs))
+    assert sweep._stages is None  # the sweep neither tracks nor predicts
+    assert sweep.stages.planner is sweep.stages.planner  # built once, when read
+    predicting = Mission(sc, get_method("crs-aet+"), 0, max_steps=4, decides=False)
+    assert predicting._stages is None
+    predicting.begin()
+    predicting.start_step()
+    assert predicting._stages is not None  # its prediction read them
 
 
 @pytest.mark.parametrize("method", [n for n in preset_names() if n != "oracle"])

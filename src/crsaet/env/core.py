@@ -152,23 +152,28 @@ class SearchCore:
         # episode is gone first, so a reset that fails leaves no half-wiped episode behind
         old = self.mission.beliefs if self.mission is not None else None
         self.mission = self.know = None
-        self.mission = Mission(
+        mission = Mission(
             self.scenario,
             self.method,
             seed,
             record=record,
             max_steps=self.max_steps,
             reuse_maps=old,
+            decides=self.config.method is not None,
         )
         del old  # so that the prediction's buffer pool may keep the memory it replaces
-        self.mission.begin()
-        planner_guard = getattr(self.mission.stages.planner, "separation", None)
+        mission.begin()
+        # without a method nothing plans: the layer keeps its own guard (the same guard the
+        # method's planner would hold, built from the same planner options)
+        planner = mission.stages.planner if self.config.method is not None else None
+        planner_guard = getattr(planner, "separation", None)
         self.safety.reset(
             seed, planner_guard if isinstance(planner_guard, SeparationGuard) else None
         )
-        know = self.mission.start_step()
+        know = mission.start_step()
         if know is None:  # a scenario without any active UAV at step 0
             raise ValueError("the scenario has no active UAV at step 0")
+        self.mission = mission  # the episode exists once its first step is open
         self.safety.open_step()
         self.know = know
         self.last = StepRecord()

@@ -18,9 +18,10 @@ as :func:`~crsaet.planning.safety.guard_commands` ranks them). A command replace
 zone rule, or by the separation guarantee (the UAV gave way), is an intervention; a UAV
 left without a proven plan is flagged unsafe.
 
-One committed state. When the mission's planner holds a separation guard (every preset),
-the layer uses that very :class:`~crsaet.planning.safety.SeparationGuard`: its committed
-circles are the fleet's, whoever chose the commands. A method's decision
+One committed state. When the env runs a method whose planner holds a separation guard
+(every preset), the layer uses that very :class:`~crsaet.planning.safety.SeparationGuard`:
+its committed circles are the fleet's, whoever chose the commands. Without a method nothing
+plans, and the layer holds its own guard (built from the same planner options). A method's decision
 (:class:`~crsaet.env.policies.MethodPolicy`) has already been through both rules, with the
 planner's plan-message losses drawn from the planner's stream; when the agents' commands
 are exactly that decision's, the layer lets them through and the planner's commitments
@@ -43,7 +44,7 @@ from crsaet.planning.guarding import guard_fleet, plan_delivery
 from crsaet.planning.problem import PlanningResult
 from crsaet.planning.safety import Kinematics
 from crsaet.planning.separation import SeparationGuard
-from crsaet.sim.engine import STREAMS
+from crsaet.sim.streams import STREAMS
 
 F64 = NDArray[np.float64]
 Flags = NDArray[np.bool_]
@@ -52,7 +53,7 @@ Flags = NDArray[np.bool_]
 def layer_stream(seed: int) -> np.random.Generator:
     """The layer's generator for an episode: the next child of the mission's seed sequence.
 
-    ``SeedSequence(seed).spawn`` gives the mission its streams (``crsaet.sim.engine``); the
+    ``SeedSequence(seed).spawn`` gives the mission its streams (``crsaet.sim.streams``); the
     child after them is independent of every one.
     """
     # ``SeedSequence(seed).spawn(len(STREAMS) + 1)[-1]``, built alone: the child's spawn key

@@ -21,7 +21,7 @@ from crsaet.belief.comms import Exchange, neighbour_graph
 from crsaet.belief.reports import Report, make_report
 from crsaet.config import PredictionConfig, PredictorKind, ReplayConfig, Scenario
 from crsaet.geometry.angles import wrap
-from crsaet.sim.engine import rng_streams
+from crsaet.sim.streams import rng_streams
 from crsaet.world.sensor import Observation, observe
 from crsaet.world.world import World
 
@@ -248,7 +248,7 @@ def simulate_chase(
     Per step (SPEC §8 order): the UAVs fly one step-model step towards their aim points, the
     target moves (:meth:`World.move_targets`: walk, replay or evasion from the UAVs' new
     positions), every UAV observes its footprint and the observations are exchanged.
-    Streams: the mission's (:func:`~crsaet.sim.engine.rng_streams`) of the seed; the UAVs'
+    Streams: the mission's (:func:`~crsaet.sim.streams.rng_streams`) of the seed; the UAVs'
     orbits from a stream of their own.
     """
     st = settings or StudySettings()

@@ -1,7 +1,7 @@
 """Monte Carlo runner: one simulation per task, local processes or a Dask cluster.
 
 Seeds are ``0 .. runs-1`` (or any list); each run derives its streams from its own seed with
-``SeedSequence.spawn`` (see :func:`crsaet.sim.engine.rng_streams`), so a run gives the same
+``SeedSequence.spawn`` (see :func:`crsaet.sim.streams.rng_streams`), so a run gives the same
 numbers serially, in a process pool or on a Dask worker. Results are committed to the
 :class:`~crsaet.experiments.store.ResultStore` one by one as they finish.
 """

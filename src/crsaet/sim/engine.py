@@ -45,7 +45,7 @@ from crsaet.errors import InvariantError
 from crsaet.planning.problem import PlanningContext, PlanningResult
 from crsaet.prediction.buffers import BufferPool
 from crsaet.sim import kernels as compiled
-from crsaet.sim.methods import Stages, build_stages
+from crsaet.sim.methods import Stages, build_stages, check_stages
 from crsaet.sim.metrics import (
     MetricsAccumulator,
     MissionResult,
@@ -53,17 +53,10 @@ from crsaet.sim.metrics import (
     time_summary,
 )
 from crsaet.sim.recorder import Recorder
+from crsaet.sim.streams import rng_streams
 from crsaet.world.events import events_at, last_appearance
 from crsaet.world.sensor import Observation
 from crsaet.world.world import World
-
-STREAMS = ("targets", "sensing", "intel", "comms", "planner")
-
-
-def rng_streams(seed: int) -> dict[str, np.random.Generator]:
-    """Independent generators for one run, derived with ``SeedSequence.spawn``."""
-    children = np.random.SeedSequence(seed).spawn(len(STREAMS))
-    return {name: np.random.default_rng(s) for name, s in zip(STREAMS, children, strict=True)}
 
 
 @dataclass(frozen=True)
@@ -133,10 +126,13 @@ class Mission:
         snapshot_steps: tuple[int, ...] = (10, 30, 50),
         kernels: bool = True,
         reuse_maps: BeliefMaps | None = None,
+        decides: bool = True,
     ) -> None:
         """``reuse_maps``: the maps of a finished mission of the same fleet and grid, whose
         memory this mission takes over (refilled with the prior; their owner must not read
-        them again): a new episode without paging in fresh maps (the envs' resets)."""
+        them again): a new episode without paging in fresh maps (the envs' resets).
+        ``decides=False``: the commands come from elsewhere (an env without a method), so
+        the method's stages are built only if something reads them (:attr:`stages`)."""
         self.scenario = scenario
         self.kernels = kernels
         """Sensing, fusion, the separation metric and the detection check by their compiled
@@ -153,7 +149,11 @@ class Mission:
         background = scenario.prior.background
         self.beliefs = BeliefMaps.uniform(scenario.n_uavs, grid.n_cells, background, reuse_maps)
         self._buffers = BufferPool()  # output memory of the prediction, reused across steps
-        self.stages: Stages = build_stages(self.method, scenario, self.world)
+        self._stages: Stages | None = None
+        if decides:
+            self._stages = build_stages(self.method, scenario, self.world)
+        else:
+            check_stages(self.method)  # a method naming an unknown stage fails here still
         self.exchange = Exchange(scenario.n_uavs, scenario.comms)
         self.reports: list[Report] = []
         self.recorder = Recorder(snapshot_steps) if record else None
@@ -181,6 +181,13 @@ class Mission:
             self.method.allocation.kind is not AllocatorKind.NONE
             and self.method.allocation.tracks is TrackSource.BELIEF
         )
+
+    @property
+    def stages(self) -> Stages:
+        """The method's stages (built here on first read when the mission does not decide)."""
+        if self._stages is None:
+            self._stages = build_stages(self.method, self.scenario, self.world)
+        return self._stages
 
     # ------------------------------------------------------------------ helpers
     def knowledge(self, step: int) -> Knowledge:
@@ -223,9 +230,8 @@ class Mission:
 
     def _predict(self, know: Knowledge) -> tuple[Tracks, NDArray[np.float64]]:
         """The belief phase of the decision: track update and prediction (the prior)."""
-        st = self.stages
         if self._uses_tracks:
-            tracks = st.tracker.update(self.beliefs.prob, know)
+            tracks = self.stages.tracker.update(self.beliefs.prob, know)
         else:
             tracks = Tracks.empty(self.scenario.n_uavs, self.scenario.n_targets)
         if self.method.prediction.kind is PredictorKind.NONE:
@@ -234,7 +240,7 @@ class Mission:
             prior.flags.writeable = False
             return tracks, prior
         with self._buffers.active():  # the stencil writes into the maps dropped last step
-            prior = st.predictor.predict(self.beliefs.prob, know, tracks)
+            prior = self.stages.predictor.predict(self.beliefs.prob, know, tracks)
         return tracks, prior
 
     def _adopt_prior(self, prior: NDArray[np.float64]) -> None:
