@@ -10,6 +10,11 @@ the loops are not at hand.
 
 from __future__ import annotations
 
+import os
+import subprocess
+import sys
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -150,3 +155,35 @@ def test_without_numpy_loops_the_engine_takes_its_numpy_forms(
             f.cache_clear()
     assert without == reference == with_loops
     assert episode_without == episode_with
+
+
+_LOAD = """
+from crsaet.env.observations import observation_kernel
+from crsaet.geometry.compiled import step_kernel
+from crsaet.sim.kernels import bayes_kernel
+from crsaet.world.targets import motion_kernel
+
+kernels = (step_kernel, bayes_kernel, observation_kernel, motion_kernel)
+assert all(load() is not None for load in kernels), "numpy's loops not found"
+"""
+
+
+def test_a_second_process_loads_the_kernels_from_the_cache(tmp_path: Path) -> None:
+    """The kernels that call numpy's loops are cached: in a fresh numba cache the first
+    process compiles them (and ``call1``, ``call2`` for the layouts they pass), a second
+    loads them all and writes nothing. (A kernel calling a compiled function it held in a
+    closure was compiled again in every process: seconds at every env's construction.)"""
+    env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path)}
+
+    def files() -> dict[str, int]:
+        return {str(f.relative_to(tmp_path)): f.stat().st_mtime_ns for f in tmp_path.rglob("*")}
+
+    def run() -> None:
+        r = subprocess.run([sys.executable, "-c", _LOAD], env=env, capture_output=True, text=True)
+        assert r.returncode == 0, r.stderr[-2000:]
+
+    run()
+    first = files()
+    assert sum(name.endswith(".nbc") for name in first) >= 6
+    run()
+    assert files() == first

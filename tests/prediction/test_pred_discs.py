@@ -331,13 +331,10 @@ if sys.argv[-1] == "check":
     sys.exit(0 if all(same) else f"kernel fields differ from numpy: {same}")
 """
 
-_MISSION = """
-import sys
-from crsaet.scenarios import resolve
-from crsaet.sim.engine import Mission
-from crsaet.sim.methods import get_method
+_FUSION = """
+from crsaet.sim.kernels import fusion_kernel
 
-Mission(resolve("scenario2"), get_method(sys.argv[1]), 3, record=False, max_steps=4).run()
+fusion_kernel()  # loads (or compiles) the keys and sums kernel, with a first call
 """
 
 
@@ -347,8 +344,8 @@ def test_the_cached_kernels_of_one_process_do_not_mix(tmp_path: Path) -> None:
     quicksort argsort ran the other's sort and left the fields' cells unsorted. In a fresh
     cache: compile the fields alone, then fusion alone (the sweep does not predict), then
     load both in one process, in the order a predicting mission loads them (the fields,
-    then fusion in a sweep mission), and check the fields against numpy. (A sweep, not a
-    predicting preset, so as not to compile the planners' kernels: 20 s of the test.)"""
+    then fusion), and check the fields against numpy. (The kernels alone, not a mission,
+    so as not to compile every other kernel of the engine in the fresh cache.)"""
     env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path)}
 
     def run(script: str, *args: str) -> None:
@@ -358,7 +355,7 @@ def test_the_cached_kernels_of_one_process_do_not_mix(tmp_path: Path) -> None:
         assert done.returncode == 0, done.stderr[-2000:]
 
     run(_FIELDS, "compile")
-    run(_MISSION, "sweep")
+    run(_FUSION)
     fields_first = _FIELDS.replace('if sys.argv[-1] == "check":', "if False:")
     assert fields_first != _FIELDS
-    run(fields_first + _MISSION + _FIELDS, "sweep", "check")
+    run(fields_first + _FUSION + _FIELDS, "check")

@@ -134,7 +134,7 @@ class SearchCore:
         self.turns = np.linspace(-self.max_turn, self.max_turn, config.n_turns)
         r = sc.uav.sensor_radius
         self.footprint_cells = max(np.pi * r * r / (self.grid.dx * self.grid.dy), 1.0)
-        # the compiled kernels (the engine's, the windows'), loaded or compiled now, not in
+        # the compiled kernels (the engine's, the observations'), loaded or compiled now, not in
         # the first steps
         kernels.load()
         observation_kernel()
