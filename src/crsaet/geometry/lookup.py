@@ -131,14 +131,25 @@ def poses(
     call1(table[COS, 0], table[COS, 1], heading, c)
     call1(table[SIN, 0], table[SIN, 1], heading, s)
     interpolate(q, arg, m1, first, sign, node, slope, c, s, out)
-    # the wrap of transform: pi - np.mod(pi - h, 2 pi), h the headings of ``out``
+    # the wrap of transform, on the headings of ``out``
     n = k * node.shape[1]
     flat = out.reshape(n, 3)
-    w = np.empty(n)
+    h = np.empty(n)
     for t in range(n):
-        w[t] = math.pi - flat[t, 2]
-    period = np.full(n, 2.0 * math.pi)
-    call2(table[REMAINDER, 0], table[REMAINDER, 1], w, period, w)
+        h[t] = flat[t, 2]
+    wrap(h, table[REMAINDER, 0], table[REMAINDER, 1])
     for t in range(n):
-        flat[t, 2] = math.pi - w[t]
+        flat[t, 2] = h[t]
     return True
+
+
+@numba.njit(cache=True, nogil=True)
+def wrap(a: Any, loop: int, data: int) -> None:  # pragma: no cover - compiled
+    """``a[:] = pi - np.mod(pi - a, 2 pi)`` (:func:`crsaet.geometry.angles.wrap`), in place
+    on a contiguous ``a``, with numpy's ``remainder`` loop at ``loop`` (its ``data``)."""
+    n = a.shape[0]
+    for t in range(n):
+        a[t] = math.pi - a[t]
+    call2(loop, data, a, np.full(n, 2.0 * math.pi), a)
+    for t in range(n):
+        a[t] = math.pi - a[t]

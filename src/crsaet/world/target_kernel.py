@@ -7,33 +7,23 @@ mirrored headings wrapped, with numpy's own ``cos``, ``sin``, ``arctan2`` and ``
 loops (:mod:`crsaet.geometry.ufunc_loops`). The same floating-point operations in the same
 order, without ``fastmath``, so the targets move as the numpy form moves them, bit for bit
 (tests/world/test_targets.py). numba's cache checks this file only: after an edit of
-:func:`crsaet.geometry.ufunc_loops.call1` or ``call2``, clear the cache.
+:func:`crsaet.geometry.ufunc_loops.call1`, ``call2`` or :func:`crsaet.geometry.lookup.wrap`
+(the heading wrap it shares with the step model), clear the cache.
 """
 
 from __future__ import annotations
 
-import math
 from typing import Any
 
 import numba
 import numpy as np
 
+from crsaet.geometry.lookup import wrap
 from crsaet.geometry.ufunc_loops import call1, call2
 
 LOOPS = ("cos", "sin", "arctan2", "remainder")
 """The rows of the table :func:`step_moving` takes (:func:`crsaet.geometry.ufunc_loops.loops`)."""
 COS, SIN, ARCTAN2, REMAINDER = 0, 1, 2, 3
-
-
-@numba.njit(cache=True, nogil=True)
-def wrap(a: Any, table: Any) -> None:  # pragma: no cover - compiled
-    """``a[:] = pi - np.mod(pi - a, 2 pi)`` (:func:`crsaet.geometry.angles.wrap`), in place."""
-    n = a.shape[0]
-    for t in range(n):
-        a[t] = math.pi - a[t]
-    call2(table[REMAINDER, 0], table[REMAINDER, 1], a, np.full(n, 2.0 * math.pi), a)
-    for t in range(n):
-        a[t] = math.pi - a[t]
 
 
 @numba.njit(cache=True, nogil=True)
@@ -60,7 +50,7 @@ def step_moving(
     h = np.empty(m)
     for r in range(m):
         h[r] = heading[moving[r]] + walk[moving[r]]
-    wrap(h, table)  # the walk's heading, if it walks
+    wrap(h, table[REMAINDER, 0], table[REMAINDER, 1])  # the walk's heading, if it walks
     c, s = np.empty(m), np.empty(m)
     call1(table[COS, 0], table[COS, 1], h, c)
     call1(table[SIN, 0], table[SIN, 1], h, s)
@@ -82,7 +72,7 @@ def step_moving(
             wk[b] = flipped[r]
             b += 1
     call2(table[ARCTAN2, 0], table[ARCTAN2, 1], ys, xs, ev)
-    wrap(wk, table)
+    wrap(wk, table[REMAINDER, 0], table[REMAINDER, 1])
     a, b = 0, 0
     for r in range(m):
         j = moving[r]
