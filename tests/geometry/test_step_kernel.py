@@ -101,7 +101,7 @@ def test_broadcast_shapes_scalars_and_a_nan_pose() -> None:
         assert same(m.advance(q, a, kernel=True), m.advance(q, a)), (q, a)
 
 
-def test_the_zone_guard_clears_the_same_steps_with_the_kernels() -> None:
+def test_the_zone_guard_checks_the_same_steps_and_circles_with_the_kernels() -> None:
     from crsaet.planning.safety import Kinematics, ZoneGuard
     from crsaet.scenarios import resolve
 
@@ -120,6 +120,16 @@ def test_the_zone_guard_clears_the_same_steps_with_the_kernels() -> None:
     assert (got[0] < 0.0).any() and (got[0] >= 0.0).any()  # steps that enter and clear
     for x, y in zip(got, want, strict=True):
         assert same(x, y)
+    # the circles from the end poses (a strided view) and from the start poses, and the
+    # UAVs near enough to need the check: the compiled checks give numpy's values
+    end = got[1]
+    assert not end.flags.c_contiguous
+    for p in (end, q):
+        circles = fast.circle_clearance(p)
+        assert (circles < 0.0).any() and (circles >= 0.0).any()
+        assert same(circles, ref.circle_clearance(p))
+        near = fast.near(p)
+        assert near.any() and not near.all() and same(near, ref.near(p))
 
 
 def test_the_kernels_run_and_leave_a_nan_command_to_numpy() -> None:

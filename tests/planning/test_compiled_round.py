@@ -14,7 +14,7 @@ import math
 import numpy as np
 import pytest
 
-from crsaet.planning.separation import round_kernel
+from crsaet.planning.round_kernels import round_kernel
 
 NAN = math.nan
 LOITER = np.array([0.3, -0.3])  # the loiter commands (left, right)

@@ -164,6 +164,31 @@ def test_head_on_plans_conflict_and_the_fallback_circles_do_not() -> None:
     assert fallback[g.direction[0], 0] >= 0.0
 
 
+def test_a_guard_reset_takes_the_first_circles_of_the_poses_it_begins_from() -> None:
+    # a reset guard begun again: the circles of those poses, whether they are the poses it
+    # began from before (remembered) or others (found again), never the ones before
+    sc = resolve("scenario1")
+    g = guard_of(sc)
+    rng = np.random.default_rng(4)
+    n = sc.n_uavs
+    links = ~np.eye(n, dtype=bool)
+    cases = []
+    for _ in range(3):
+        poses = np.column_stack(
+            [rng.uniform(0.0, 900.0, (n, 2)), rng.uniform(-math.pi, math.pi, n)]
+        )
+        cases.append((poses, rng.random(n) < 0.8))
+    for poses, active in [*cases, cases[0], cases[0], cases[2]]:
+        g.reset()
+        g.begin(poses, active, links)
+        want = initial_directions(g.loiter, poses, active, g.circle, g.distance)
+        assert g.direction is not None and np.array_equal(g.direction, want)
+        g.direction[:] = 1 - g.direction  # commitments change; the remembered ones do not
+    assert (
+        len({tuple(initial_directions(g.loiter, p, a, g.circle, g.distance)) for p, a in cases}) > 1
+    )
+
+
 def test_a_plan_that_is_not_delivered_is_not_flown() -> None:
     sc = scenario([(1000.0, 1500.0, 0.0), (1000.0, 2200.0, 0.0)], (1300.0, 1500.0))
     kin = Kinematics.build(sc, 16)

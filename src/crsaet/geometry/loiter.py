@@ -18,6 +18,7 @@ from typing import Protocol
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from crsaet.geometry.compiled import Pieces
 from crsaet.geometry.pose import compose
 
 F64 = NDArray[np.float64]
@@ -48,6 +49,8 @@ class StepMotion(Protocol):
     ) -> F64: ...
 
     def uniform_table(self, nodes: int = 8193) -> F64: ...
+
+    def path_lookup(self, n: int) -> tuple[Pieces, F64, F64]: ...
 
 
 # --------------------------------------------------------------------------- motion

@@ -560,6 +560,11 @@ class StepModel:
         local[..., 2] *= sign
         return local
 
+    def path_lookup(self, n: int) -> tuple[Pieces, NDArray[np.float64], NDArray[np.float64]]:
+        """What :func:`crsaet.geometry.lookup.poses` takes for :meth:`paths` of ``n`` pieces:
+        the table pieces, the path table's nodes and slopes."""
+        return (self._pieces, *self._path_table(n))
+
     def _path_table(self, n: int) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """Local samples ``(resolution, n + 1, 3)`` along the step at every node (cached)."""
         cached = self._path_tables.get(n)

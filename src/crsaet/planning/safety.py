@@ -28,6 +28,7 @@ from crsaet.config import Scenario
 from crsaet.geometry.loiter import chord_sagitta, circle_zone_clearance, zone_circle_slack
 from crsaet.planning.motion import Loiter, PlanningMotion, StepMotion
 from crsaet.planning.objective import segment_distances
+from crsaet.planning.round_kernels import zone_kernels
 from crsaet.world.zones import zone_arrays
 
 F64 = NDArray[np.float64]
@@ -130,6 +131,12 @@ class ZoneGuard:
         """UAVs ``(k,)`` close enough to a zone to need the check."""
         if not self.active:
             return np.zeros(poses.shape[0], dtype=bool)
+        kernel = zone_kernels() if self.kernels else None
+        if kernel is not None:  # compiled with numpy's hypot: the same flags
+            out = np.empty(poses.shape[0], dtype=bool)
+            q = np.ascontiguousarray(poses, dtype=np.float64)
+            kernel.near(q, self.centers, self.radius, self.horizon, out, kernel.table)
+            return out
         d = np.hypot(poses[:, None, 0] - self.centers[:, 0], poses[:, None, 1] - self.centers[:, 1])
         return np.asarray((d - self.radius).min(axis=1) <= self.horizon)
 
@@ -147,6 +154,11 @@ class ZoneGuard:
         end = path[:, -1, :]
         if not self.active:
             return np.full(poses.shape[0], np.inf), end
+        kernel = zone_kernels() if self.kernels else None
+        if kernel is not None and path.ndim == 3 and path.flags.c_contiguous:  # the same
+            out = np.empty(path.shape[0])
+            kernel.step_clearance(path, self.centers, self.radius, self.sagitta, out)
+            return out, end
         x = path[:, :, 0].T
         y = path[:, :, 1].T
         d = segment_distances(x, y, self.centers) - self.radius[:, None, None]
@@ -164,6 +176,13 @@ class ZoneGuard:
             :meth:`step_clearance` (the chord allowances ``circle_slack`` are subtracted;
             +inf without zones).
         """
+        kernel = zone_kernels() if self.kernels else None
+        if kernel is not None and self.active and poses.ndim == 2:  # compiled, the same
+            out = np.empty((2, poses.shape[0]))
+            q = poses if poses.dtype == np.float64 else poses.astype(np.float64)
+            args = (self.centers, self.radius, self.circle_slack, out, kernel.table)
+            kernel.circle_clearance(q, self.loiter.centers, self.loiter.radius, *args)
+            return out
         return circle_zone_clearance(
             self.loiter, poses, self.centers, self.radius, self.circle_slack
         )

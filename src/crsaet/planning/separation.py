@@ -9,17 +9,21 @@ neighbours' committed plans; lower UAV ids have right of way; the no-fly-zone ru
 
 from __future__ import annotations
 
-import functools
-from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
 from crsaet.config import Scenario
+from crsaet.geometry.compiled import writable
 from crsaet.geometry.loiter import SEPARATION_MARGIN, start_circles
 from crsaet.planning.motion import Loiter, StepMotion
+from crsaet.planning.round_kernels import (
+    margins_kernel,
+    opening_kernels,
+    paths_kernel,
+    round_kernel,
+)
 from crsaet.planning.safety import ZoneGuard, choose_safe
 
 F64 = NDArray[np.float64]
@@ -109,6 +113,8 @@ class SeparationGuard:
         """A new plan must reach every UAV this close [m]: those that may conflict next step."""
         self.comm_radius = float(scenario.uav.comm_radius)
         self.direction: NDArray[np.intp] | None = None
+        self._start: tuple[object, NDArray[np.intp]] | None = None
+        """The last start poses, active mask and zone clearances, and their first circles."""
 
     @property
     def assumption_holds(self) -> bool:
@@ -139,13 +145,33 @@ class SeparationGuard:
         n = poses.shape[0]
         if self.direction is None or self.direction.shape[0] != n:
             zc = None if zone is None else zone.circle_clearance(poses)
-            self.direction = initial_directions(
-                self.loiter, poses, active, self.circle, self.distance, zc
+            # the same start poses (an env's every reset): the circles found last time
+            key = (
+                poses.shape,
+                poses.tobytes(),
+                active.tobytes(),
+                None if zc is None else zc.tobytes(),
             )
+            if self._start is None or self._start[0] != key:
+                found = initial_directions(
+                    self.loiter, poses, active, self.circle, self.distance, zc
+                )
+                self._start = (key, found)
+            self.direction = self._start[1].copy()
         return SeparationRound(self, poses, active, neighbours, delivered)
 
     def paths(self, poses: F64, commands: F64) -> tuple[F64, F64]:
         """Step samples ``(k, S + 1, 2)`` and loiter centres ``(2, k, 2)`` after the step."""
+        kernel = paths_kernel() if self._margins is not None else None
+        if kernel is not None and poses.shape == (commands.size, 3):  # compiled, the same
+            plans, step_table, table = kernel
+            pieces, node, slope = self.model.path_lookup(self.samples)
+            path = np.empty((commands.size, self.samples + 1, 3))
+            centres = np.empty((2, commands.size, 2))
+            a, q = writable(commands.astype(np.float64)), writable(poses.astype(np.float64))
+            loiter = self.loiter.centers
+            if plans(a, *pieces, q, node, slope, loiter, path, centres, step_table, table):
+                return path[:, :, :2], centres
         path = self.model.paths(poses, commands, self.samples, kernel=self._margins is not None)
         end = path[:, -1, :]
         cx, cy = self.loiter.world_centers(end[:, 0], end[:, 1], end[:, 2])
@@ -180,40 +206,6 @@ def segment_origin_distance(a: F64, b: F64) -> F64:
     return np.asarray(np.sqrt(np.add.reduce(p * p, axis=-1)))  # np.linalg.norm's computation
 
 
-@functools.cache
-def margins_kernel() -> Callable[..., Any]:
-    """The compiled plan margins of :meth:`SeparationRound.margins`
-    (:func:`crsaet.planning.compiled.plan_margins`), loaded (or compiled) on first use."""
-    from crsaet.planning.compiled import plan_margins
-
-    # the first calls load (or compile) the machine code of the layouts a round passes
-    # (plans are views of (x, y, heading) samples; centres a view or a stack), not a step
-    plan = np.zeros((1, 2, 3))[:, :, :2]
-    centre, others = np.zeros((1, 2)), np.zeros(1, np.intp)
-    for centres in (np.zeros((2, 1, 3))[:, :, :2], np.zeros((2, 1, 2))):
-        plan_margins(plan, centres, plan, centre, others, 0.0, 0.0, 0.0)
-    return plan_margins
-
-
-@functools.cache
-def round_kernel() -> Callable[..., Any]:
-    """The compiled decisions of :meth:`SeparationRound.decide_primed`
-    (:func:`crsaet.planning.compiled_round.primed_round`), loaded (or compiled) on first use."""
-    from crsaet.planning.compiled_round import primed_round
-
-    # the layouts a round passes: plans are views of (x, y, heading) samples, the primed
-    # centres a view or a stack; a start past the rows loads the machine code, decides none
-    rows, flags, links = np.zeros(1, np.intp), np.zeros(1, bool), np.zeros((1, 1), bool)
-    plan = np.zeros((1, 2, 3))[:, :, :2]
-    for centres in (np.zeros((2, 1, 3))[:, :, :2], np.zeros((2, 1, 2))):
-        primed_round(
-            1, rows, flags, np.zeros(1), np.zeros((2, 1)), links, links, links, True,
-            rows.copy(), np.zeros(2), np.zeros(1), plan, centres, plan, np.zeros((1, 2)),
-            0.0, 0.0, 0.0,
-        )  # fmt: skip
-    return primed_round
-
-
 class SeparationRound:
     """One step's decisions under :class:`SeparationGuard` (UAVs decide in id order)."""
 
@@ -230,11 +222,19 @@ class SeparationRound:
         self.poses = poses
         self.active = active
         n = poses.shape[0]
-        r = poses[:, None, :2] - poses[None, :, :2]
-        dist = np.sqrt(np.add.reduce(r * r, axis=-1))  # np.linalg.norm's computation
-        pair = neighbours & active[:, None] & active[None, :] & ~np.eye(n, dtype=bool)
-        self.near = pair & (dist <= guard.conflict_range)
-        self.notify = pair & (dist <= guard.notify_range)
+        if guard._margins is not None:  # compiled, the same graphs
+            self.near, self.notify = np.empty((n, n), bool), np.empty((n, n), bool)
+            opening_kernels()[0](
+                np.ascontiguousarray(poses, dtype=np.float64), np.ascontiguousarray(active),
+                np.ascontiguousarray(neighbours), guard.conflict_range, guard.notify_range,
+                self.near, self.notify,
+            )  # fmt: skip
+        else:
+            r = poses[:, None, :2] - poses[None, :, :2]
+            dist = np.sqrt(np.add.reduce(r * r, axis=-1))  # np.linalg.norm's computation
+            pair = neighbours & active[:, None] & active[None, :] & ~np.eye(n, dtype=bool)
+            self.near = pair & (dist <= guard.conflict_range)
+            self.notify = pair & (dist <= guard.notify_range)
         self.delivered = np.ones((n, n), dtype=bool) if delivered is None else delivered
         self._all_delivered = delivered is None
         # Every UAV starts on its fallback: continue its committed circle. The fallback
@@ -349,11 +349,20 @@ class SeparationRound:
         """
         g = self.guard
         assert g.direction is not None
-        free = ~self.zone_near(zone)[uavs] & ~self.near[uavs].any(axis=1)
+        assert self._to_prime is not None, "commit_unhindered needs primed commands"
+        zone_near = self.zone_near(zone)
+        if g._margins is not None:  # compiled, the same UAVs and commitments
+            free = np.empty(uavs.size, dtype=bool)
+            opening_kernels()[1](
+                np.ascontiguousarray(uavs, dtype=np.intp), zone_near, self.near, self.notify,
+                np.ascontiguousarray(self.delivered), self._all_delivered, g.direction, free,
+            )  # fmt: skip
+            self._free.extend(uavs[free].tolist())  # plans written once sampled
+            return free
+        free = ~zone_near[uavs] & ~self.near[uavs].any(axis=1)
         free &= ~self.near[:, uavs].any(axis=0)
         if not self._all_delivered:
             free &= ~(self.notify[uavs] & ~self.delivered[uavs]).any(axis=1)
-        assert self._to_prime is not None, "commit_unhindered needs primed commands"
         for i in uavs[free].tolist():
             self._free.append(i)  # its plan, the primed one, is written once sampled
             g.direction[i] = 0
