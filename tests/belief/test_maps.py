@@ -137,11 +137,24 @@ def test_report_bump_peaks_at_three_quarters() -> None:
     assert p.min() >= 0.5
 
 
-def test_neighbour_graph_respects_range_and_failures() -> None:
-    xy = np.array([[0.0, 0.0], [1500.0, 0.0], [3000.0, 0.0], [0.0, 100.0]])
-    adj = neighbour_graph(xy, np.array([True, True, True, False]), 2000.0)
-    assert adj[0, 1] and adj[1, 2] and not adj[0, 2]
+@pytest.mark.parametrize("kernel", [False, True])
+def test_neighbour_graph_respects_range_and_failures(kernel: bool) -> None:
+    xy = np.array([[0.0, 0.0], [2000.0, 0.0], [3000.0, 0.0], [0.0, 100.0]])
+    adj = neighbour_graph(xy, np.array([True, True, True, False]), 2000.0, kernel=kernel)
+    assert adj[0, 1] and adj[1, 0] and adj[1, 2] and not adj[0, 2]  # exactly R: linked
     assert not adj[:, 3].any() and not adj[3].any() and not adj.diagonal().any()
+
+
+@pytest.mark.parametrize("seed", range(5))
+def test_the_compiled_neighbour_graph_is_numpys(seed: int) -> None:
+    rng = np.random.default_rng(seed)
+    n = int(rng.integers(1, 30))
+    poses = rng.uniform(0.0, 5000.0, (n, 3)).round(-2)  # on a lattice: ties at the radius
+    poses[rng.random(n) < 0.1, 0] = np.nan
+    active = rng.random(n) < 0.8
+    for xy in (poses[:, :2], np.ascontiguousarray(poses[:, :2])):
+        ref = neighbour_graph(xy, active, 1500.0)
+        assert np.array_equal(neighbour_graph(xy, active, 1500.0, kernel=True), ref)
 
 
 def test_one_hop_versus_multi_hop_delivery() -> None:

@@ -114,17 +114,21 @@ def test_without_numpy_loops_the_engine_takes_its_numpy_forms(
     """A numpy whose loops cannot be read (or fail the check): the kernels that call them
     step aside, and a mission and an env episode give the numpy forms' values."""
     from crsaet.env import observations, parallel_env
+    from crsaet.planning import round_kernels
     from crsaet.scenarios import resolve
     from crsaet.sim import kernels
     from crsaet.sim.engine import Mission
     from crsaet.sim.methods import get_method
-    from crsaet.world import targets
+    from crsaet.world import targets, world
 
     factories = (
         compiled.step_kernel,
         kernels.bayes_kernel,
         observations.observation_kernel,
         targets.motion_kernel,
+        world.flight_kernel,
+        round_kernels.paths_kernel,
+        round_kernels.zone_kernels,
     )
 
     def episode() -> list[bytes]:
@@ -160,10 +164,13 @@ def test_without_numpy_loops_the_engine_takes_its_numpy_forms(
 _LOAD = """
 from crsaet.env.observations import observation_kernel
 from crsaet.geometry.compiled import step_kernel
+from crsaet.planning.round_kernels import paths_kernel, zone_kernels
 from crsaet.sim.kernels import bayes_kernel
 from crsaet.world.targets import motion_kernel
+from crsaet.world.world import flight_kernel
 
-kernels = (step_kernel, bayes_kernel, observation_kernel, motion_kernel)
+kernels = (step_kernel, bayes_kernel, observation_kernel, motion_kernel, flight_kernel,
+           paths_kernel, zone_kernels)
 assert all(load() is not None for load in kernels), "numpy's loops not found"
 """
 

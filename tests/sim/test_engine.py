@@ -299,14 +299,14 @@ def _phantom_step(
     if maps is not None:
         maps(m)
     received: list[list[Observation]] = []
-    deliver = m.exchange.deliver
+    route = m.exchange.route  # what deliver routes over its matrix, and the engine's own
 
     def spy(*args: Any, **kwargs: Any) -> list[list[Observation]]:
-        out = deliver(*args, **kwargs)
+        out = route(*args, **kwargs)
         received.extend(out)
         return out
 
-    m.exchange.deliver = spy  # type: ignore[method-assign]
+    m.exchange.route = spy  # type: ignore[method-assign]
     return m, m.advance(np.zeros(sc.n_uavs)), received
 
 

@@ -2,17 +2,21 @@
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 import pytest
 
+from crsaet.belief.comms import Exchange, delivery_matrix
 from crsaet.belief.maps import BeliefMaps
+from crsaet.config import CommsConfig, RelayKind
 from crsaet.scenarios import resolve
 from crsaet.sim import kernels
 from crsaet.sim.engine import Mission
 from crsaet.sim.kernels import fuse
 from crsaet.sim.methods import get_method
 from crsaet.sim.metrics import separation_stats
-from crsaet.world.sensor import Observation
+from crsaet.world.sensor import Observation, Readings, split
 
 
 def case(seed: int, n_cells: int) -> tuple[BeliefMaps, list[list[Observation]], np.ndarray]:
@@ -66,6 +70,42 @@ def test_the_kernel_fuses_a_non_contiguous_map_and_nothing_received() -> None:
         assert np.array_equal(mine.unc, ref.unc)
 
 
+@pytest.mark.parametrize("relay", list(RelayKind))
+@pytest.mark.parametrize("seed", range(6))
+def test_fusion_over_the_delivery_matrix_fuses_as_the_received_lists(
+    seed: int, relay: RelayKind
+) -> None:
+    # a step's readings (some UAVs inactive, footprints overlapping, one empty) delivered
+    # over a lossy graph: the pairs read off the matrix give the reference's maps
+    rng = np.random.default_rng(seed)
+    n, n_cells = int(rng.integers(2, 9)), 900
+    active = rng.random(n) < 0.8
+    active[int(rng.integers(n))] = True
+    ids = np.flatnonzero(active)
+    counts = rng.integers(0, 120, ids.size)
+    counts[0] = 0
+    cells = np.concatenate([rng.choice(n_cells, c, replace=False) for c in counts])
+    sensed = Readings(
+        ids.astype(np.int64),
+        cells.astype(np.int64),
+        rng.random(cells.size) < 0.3,
+        counts.astype(np.int64),
+        (np.cumsum(counts) - counts).astype(np.int64),
+    )
+    links = np.triu(rng.random((n, n)) < 0.5, 1)
+    links = (links | links.T) & active[:, None] & active[None, :]
+    config = CommsConfig(relay=relay, loss_rate=0.3)
+    reach = delivery_matrix(links, active, config, rng)
+    received = Exchange(n, config).route(split(sensed, 4), reach, active, 4)
+    assert sum(len(r) for r in received) > ids.size  # neighbours' observations cross
+    prob = rng.uniform(0.0, 1.0, (n, n_cells))
+    ref, mine = (BeliefMaps(prob.copy(), np.ones((n, n_cells))) for _ in range(2))
+    ref.fuse(received, active, 0.8, 0.2, 0.98)
+    kernels.fuse_sensed(mine, sensed, reach, active, 0.8, 0.2, 0.98)
+    assert np.array_equal(mine.prob, ref.prob)
+    assert np.array_equal(mine.unc, ref.unc)
+
+
 @pytest.mark.parametrize("seed", range(8))
 def test_the_separation_kernel_measures_as_the_reference(seed: int) -> None:
     rng = np.random.default_rng(seed)
@@ -85,7 +125,7 @@ def test_the_separation_kernel_measures_as_the_reference(seed: int) -> None:
 @pytest.mark.parametrize("seed", range(6))
 def test_the_detection_kernel_confirms_as_the_engine(seed: int) -> None:
     rng = np.random.default_rng(seed)
-    m = Mission(resolve("scenario3"), get_method("sweep"), seed, record=False)
+    m = Mission(resolve("scenario3"), get_method("sweep"), seed, record=False, kernels=False)
     w = m.world
     nt = w.targets.position.shape[0]
     w.targets.position[:] = rng.uniform(-100.0, 7000.0, (nt, 2))  # some off the area
@@ -100,3 +140,64 @@ def test_the_detection_kernel_confirms_as_the_engine(seed: int) -> None:
     m.kernels = True
     got = m._detection_check()
     assert got.dtype == ref.dtype and np.array_equal(got, ref)
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_the_first_read_kernel_finds_the_cells_read_as_the_engine(seed: int) -> None:
+    rng = np.random.default_rng(seed)
+    m = Mission(resolve("scenario3"), get_method("sweep"), seed, record=False, kernels=False)
+    w, grid = m.world, m.grid
+    nt = w.targets.position.shape[0]
+    w.targets.position[:] = rng.uniform(-100.0, 7000.0, (nt, 2))  # some off the area
+    w.targets.active[:] = rng.random(nt) < 0.8
+    m.first_read_steps = [None if rng.random() < 0.7 else 3 for _ in range(nt)]
+    cells = grid.cell_at(w.targets.position)
+    # half the targets' cells (clamped ones included), repeated, among others
+    read = np.concatenate([cells[::2], cells[::4], rng.integers(0, grid.n_cells, 50)])
+    before = list(m.first_read_steps)
+    m._note_first_reads(read, 7)
+    ref = list(m.first_read_steps)
+    assert ref != before or not any(s is None for s in before)  # the case reads some
+    m.first_read_steps, m.kernels = before, True
+    m._note_first_reads(read, 7)
+    assert m.first_read_steps == ref
+    assert not m._read_now.any()  # the scratch mask is clear again
+
+
+def test_a_mission_and_an_episode_run_on_the_layouts_the_loaders_load() -> None:
+    """Every kernel's loader makes its first calls on the layouts the engine passes: a
+    mission and an env episode (zones, separation rounds, fusion) add no signature to any
+    dispatcher, so none is compiled (or loaded) inside a step. (A first call on a view of
+    one row, which numba takes as contiguous, once left the engine's strided views to be
+    compiled in a mission's first step.)"""
+    from crsaet.belief import comms
+    from crsaet.belief import kernels as belief_kernels
+    from crsaet.env import parallel_env
+    from crsaet.geometry import lookup
+    from crsaet.geometry.compiled import step_kernel
+    from crsaet.planning import compiled_round
+    from crsaet.planning import round_kernels as rk
+    from crsaet.world import flight_kernel as fk
+    from crsaet.world.world import flight_kernel
+
+    loaders = (
+        step_kernel, flight_kernel, rk.paths_kernel, rk.zone_kernels, rk.opening_kernels,
+        rk.round_kernel, rk.margins_kernel, comms.graph_kernel, kernels.load,
+    )  # fmt: skip
+    for load in loaders:
+        load()
+    dispatchers: list[Any] = [
+        lookup.poses, fk.fly, compiled_round.guard_paths, compiled_round.zone_near,
+        compiled_round.step_clearance, compiled_round.circle_clearance,
+        compiled_round.round_links, compiled_round.unhindered, compiled_round.primed_round,
+        belief_kernels.graph, kernels.reads_kernel(), kernels.detection_kernel(),
+        kernels.fusion_kernel(), kernels.separation_kernel(),
+    ]  # fmt: skip
+    before = [len(d.signatures) for d in dispatchers]
+    sc = resolve("scenario2")  # two zones
+    Mission(sc, get_method("crs-aet+"), 2, max_steps=12).run()
+    env = parallel_env(sc, max_steps=12)
+    env.reset(seed=1)
+    while env.agents:
+        env.step({a: np.full(1, 0.4) for a in env.agents})
+    assert [len(d.signatures) for d in dispatchers] == before

@@ -8,7 +8,10 @@ and a latency in steps.
 
 from __future__ import annotations
 
+import functools
 from collections import deque
+from collections.abc import Callable
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -20,14 +23,35 @@ from crsaet.world.sensor import Observation
 
 
 def neighbour_graph(
-    xy: NDArray[np.float64], active: NDArray[np.bool_], radius: float
+    xy: NDArray[np.float64], active: NDArray[np.bool_], radius: float, *, kernel: bool = False
 ) -> NDArray[np.bool_]:
-    """Adjacency ``(n, n)`` of active UAVs within ``radius`` [m] of each other, no loops."""
+    """Adjacency ``(n, n)`` of active UAVs within ``radius`` [m] of each other, no loops.
+
+    ``kernel``: by the compiled :func:`crsaet.belief.kernels.graph` (the same graph).
+    """
+    if kernel:
+        out = np.empty((xy.shape[0], xy.shape[0]), dtype=bool)
+        graph_kernel()(xy, np.ascontiguousarray(active, dtype=bool), float(radius), out)
+        return out
     r = xy[:, None, :] - xy[None, :, :]
     d = np.sqrt(np.add.reduce(r * r, axis=-1))  # np.linalg.norm's computation, less overhead
     adj = (d <= radius) & active[:, None] & active[None, :]
     np.fill_diagonal(adj, False)
     return np.asarray(adj)
+
+
+@functools.cache
+def graph_kernel() -> Callable[..., Any]:
+    """:func:`crsaet.belief.kernels.graph`, loaded (or compiled) on first use for the
+    layouts the engine passes: the ``(x, y)`` view of the poses, or a contiguous array."""
+    from crsaet.belief.kernels import graph
+
+    # two rows: a view of one row is contiguous to numba, and would leave the view's
+    # layout to be compiled in a mission's step
+    flags, out = np.zeros(2, dtype=bool), np.zeros((2, 2), dtype=bool)
+    for xy in (np.zeros((2, 3))[:, :2], np.zeros((2, 2))):
+        graph(xy, flags, 0.0, out)
+    return graph
 
 
 def delivery_matrix(
@@ -72,6 +96,18 @@ class Exchange:
     ) -> list[list[Observation]]:
         """Per UAV, the observations it applies at ``step``."""
         reach = delivery_matrix(neighbours, active, self.config, rng)
+        return self.route(observations, reach, active, step)
+
+    def route(
+        self,
+        observations: list[Observation],
+        reach: NDArray[np.bool_],
+        active: NDArray[np.bool_],
+        step: int,
+    ) -> list[list[Observation]]:
+        """:meth:`deliver` over the step's delivery matrix ``reach``
+        (:func:`delivery_matrix`): each UAV's own observation, then its neighbours' in
+        observation order (those sent ``latency`` steps ago after them)."""
         received: list[list[Observation]] = [[] for _ in range(self.n_uavs)]
         latency = self.config.latency
         senders = [o.uav for o in observations]

@@ -1,4 +1,8 @@
-"""The tracker's compiled gate search (imported on first use only; numba, ``cache=True``).
+"""The belief layer's compiled kernels (imported on first use only; numba, ``cache=True``).
+
+:func:`graph` is :func:`crsaet.belief.comms.neighbour_graph`: the distance
+``sqrt(dx^2 + dy^2)`` (``np.linalg.norm``'s computation) of every pair, within the radius,
+both active, no loops; the same comparisons on the same values.
 
 :func:`gate_peaks` does, gate by gate, the floating-point operations of
 :func:`crsaet.belief.tracks.gate_peaks_reference` in its order (no ``fastmath``), and picks
@@ -12,6 +16,17 @@ from typing import Any
 
 import numba
 import numpy as np
+
+
+@numba.njit(cache=True, nogil=True)
+def graph(xy: Any, active: Any, radius: float, out: Any) -> None:  # pragma: no cover
+    """Fill ``out`` ``(n, n)``: the adjacency of :func:`crsaet.belief.comms.neighbour_graph`."""
+    n = xy.shape[0]
+    for i in range(n):
+        for j in range(n):
+            dx = xy[i, 0] - xy[j, 0]
+            dy = xy[i, 1] - xy[j, 1]
+            out[i, j] = i != j and np.sqrt(dx * dx + dy * dy) <= radius and active[i] and active[j]
 
 
 @numba.njit(cache=True, nogil=True)

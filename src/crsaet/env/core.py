@@ -270,8 +270,8 @@ class SearchCore:
         out = m.advance(applied, decision, unsafe=guarded.zone_unsafe)
         if decision is None and m.metrics is not None:
             # the engine books a decision's separation flags from its plan; the layer's here
-            m.metrics.separation_unsafe += int(np.sum(guarded.separation_unsafe & active))
-            m.metrics.gave_way += int(np.sum(guarded.separation_intervened & active))
+            m.metrics.separation_unsafe += int(np.count_nonzero(guarded.separation_unsafe & active))
+            m.metrics.gave_way += int(np.count_nonzero(guarded.separation_intervened & active))
         self.last = self._record(out, requested, guarded, active)
         self.found_all = out.all_found
         self.know = m.start_step()
@@ -291,18 +291,19 @@ class SearchCore:
         n = self.n_uavs
         eta = sc.uav.uncertainty_decay
         info = np.zeros(n)
-        obs = [o for o in out.observations if o.cells.size]
-        if obs:
-            # after fusion, an observed cell holds eta * chi_before
+        sensed = out.sensed
+        if sensed.cells.size:
+            # after fusion, an observed cell holds eta * chi_before; the sums of the
+            # observations with cells (an empty one has no segment of its own to reduce)
             m_cells = m.beliefs.unc.shape[1]
-            keys = np.concatenate([o.cells + o.uav * m_cells for o in obs])
-            starts = np.cumsum([0] + [o.cells.size for o in obs[:-1]])
-            sums = np.add.reduceat(m.beliefs.unc.reshape(-1).take(keys), starts)
-            info[[o.uav for o in obs]] = sums / eta / self.footprint_cells
+            keys = sensed.cells + np.repeat(sensed.uavs * m_cells, sensed.counts)
+            some = sensed.counts > 0
+            sums = np.add.reduceat(m.beliefs.unc.reshape(-1).take(keys), sensed.starts[some])
+            info[sensed.uavs[some]] = sums / eta / self.footprint_cells
         zone_entry = out.entered & active
         sep = (out.closest < sc.uav.safe_distance) & active
         return StepRecord(
-            confirmed=int(out.newly_detected.sum()),
+            confirmed=int(np.count_nonzero(out.newly_detected)),
             information=info,
             zone_guard=guarded.zone_intervened & active,
             separation_guard=guarded.separation_intervened & active,

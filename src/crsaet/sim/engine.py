@@ -28,7 +28,7 @@ from numpy.typing import NDArray
 import crsaet
 from crsaet.allocation.conflicts import count_conflicts
 from crsaet.belief.assignment import Assignment
-from crsaet.belief.comms import Exchange, neighbour_graph
+from crsaet.belief.comms import Exchange, delivery_matrix, neighbour_graph
 from crsaet.belief.knowledge import Knowledge
 from crsaet.belief.maps import BeliefMaps
 from crsaet.belief.reports import Bump, Report, apply_reports, make_report, report_bump
@@ -55,7 +55,7 @@ from crsaet.sim.metrics import (
 from crsaet.sim.recorder import Recorder
 from crsaet.sim.streams import rng_streams
 from crsaet.world.events import events_at, last_appearance
-from crsaet.world.sensor import Observation
+from crsaet.world.sensor import Observation, Readings
 from crsaet.world.world import World
 
 
@@ -85,6 +85,8 @@ class StepOutcome:
     """``(n_uav,)`` which UAVs' paths entered a zone's radius R_w at this step."""
     observations: list[Observation]
     """The sensor readings of this step (one per active UAV)."""
+    sensed: Readings
+    """The same readings as one batch (the observations are views of its arrays)."""
     newly_detected: NDArray[np.bool_]
     """``(n_targets,)`` targets confirmed at this step."""
     all_found: bool
@@ -194,7 +196,8 @@ class Mission:
         """What the fleet knows now (built from its own poses, never from the targets)."""
         w = self.world
         if self._links is None:
-            nbrs = neighbour_graph(w.uav_poses[:, :2], w.uav_active, self.scenario.uav.comm_radius)
+            xy, radius = w.uav_poses[:, :2], self.scenario.uav.comm_radius
+            nbrs = neighbour_graph(xy, w.uav_active, radius, kernel=self.kernels)
         else:  # the graph of the last exchange (same poses), without the UAVs failed since
             act = w.uav_active
             nbrs = self._links & act[:, None] & act[None, :]
@@ -364,21 +367,22 @@ class Mission:
         else:
             acc.times.append(self._predict_ms)
             assigned = np.full(sc.n_uavs, -1, dtype=np.int64)
+        act = w.uav_active
         if unsafe is not None:
-            acc.unsafe += int(np.sum(unsafe & w.uav_active))
+            acc.unsafe += int(np.count_nonzero(unsafe & act))
         if decision is not None:
             plan = decision.plan
             if plan.separation_unsafe is not None:
-                acc.separation_unsafe += int(np.sum(plan.separation_unsafe & w.uav_active))
+                acc.separation_unsafe += int(np.count_nonzero(plan.separation_unsafe & act))
             if plan.gave_way is not None:
-                acc.gave_way += int(np.sum(plan.gave_way & w.uav_active))
+                acc.gave_way += int(np.count_nonzero(plan.gave_way & act))
 
         ws = w.step(commands, k, self.rng["targets"], self.rng["sensing"])
         paths, entries, obs = ws.paths, ws.nfz_entries, ws.observations
         acc.nfz_entries += entries
         acc.path_length[ws.flew] += sc.step_distance
         closest = np.full(sc.n_uavs, np.inf)
-        if ws.flew.sum() >= 2:
+        if np.count_nonzero(ws.flew) >= 2:
             if self.kernels:
                 sep = compiled.separation_stats(paths, np.flatnonzero(ws.flew), fleet.safe_distance)
             else:
@@ -387,20 +391,23 @@ class Mission:
             acc.separation_violations += sep.below
             closest[ws.flew] = sep.closest
         if obs:
-            read = np.concatenate([o.cells for o in obs])
+            read = ws.sensed.cells  # the observations' cells, one after the other
             self.covered[read] = True
             self._note_first_reads(read, k)
-        nbrs = neighbour_graph(w.uav_poses[:, :2], w.uav_active, fleet.comm_radius)
+        nbrs = neighbour_graph(w.uav_poses[:, :2], act, fleet.comm_radius, kernel=self.kernels)
         self._links = nbrs
-        received = self.exchange.deliver(obs, nbrs, w.uav_active, k, self.rng["comms"])
-        fuse = partial(compiled.fuse, self.beliefs) if self.kernels else self.beliefs.fuse
-        fuse(
-            received,
-            w.uav_active,
-            fleet.detection_prob,
-            fleet.false_alarm_prob,
-            fleet.uncertainty_decay,
-        )
+        rates = (fleet.detection_prob, fleet.false_alarm_prob, fleet.uncertainty_decay)
+        received: list[list[Observation]] | None = None
+        if self.kernels and self.exchange.config.latency == 0:
+            # no message waits: fusion reads the pairs off the delivery matrix
+            reach = delivery_matrix(nbrs, act, self.exchange.config, self.rng["comms"])
+            compiled.fuse_sensed(self.beliefs, ws.sensed, reach, act, *rates)
+            if fleet.confirm_by_reading:
+                received = self.exchange.route(obs, reach, act, k)
+        else:
+            received = self.exchange.deliver(obs, nbrs, act, k, self.rng["comms"])
+            fuse = partial(compiled.fuse, self.beliefs) if self.kernels else self.beliefs.fuse
+            fuse(received, act, *rates)
 
         newly = self._detection_check(received if fleet.confirm_by_reading else None)
         if newly.any():
@@ -410,7 +417,7 @@ class Mission:
         w.mark_detected(newly)
         self.step = k + 1
         acc.coverage_curve.append(self.covered_fraction())
-        acc.detected_curve.append(int(w.detected.sum()))
+        acc.detected_curve.append(int(np.count_nonzero(w.detected)))
         if self.recorder is not None:
             self.recorder.step(
                 k,
@@ -432,6 +439,7 @@ class Mission:
             nfz_entries=entries,
             entered=w.entered.copy(),
             observations=obs,
+            sensed=ws.sensed,
             newly_detected=newly,
             all_found=all_found,
             closest=closest,
@@ -440,19 +448,23 @@ class Mission:
     def _note_first_reads(self, read: NDArray[np.int64], k: int) -> None:
         """Record step ``k + 1`` for the active targets whose cell ``read`` holds for the first
         time (ground truth, for the metric only: nothing here reaches a belief)."""
-        w = self.world
-        todo = [j for j in np.flatnonzero(w.targets.active) if self.first_read_steps[j] is None]
-        if todo:
+        w, steps = self.world, self.first_read_steps
+        todo = [j for j in np.flatnonzero(w.targets.active).tolist() if steps[j] is None]
+        if not todo:
+            return
+        mark = self._read_now
+        if self.kernels:
+            hit = compiled.first_reads(read, w.targets.position, todo, self.grid, mark)
+        else:
             # membership by a scratch mask of the read cells (np.isin's answer, without
             # its sort), cleared again after
             cells = self.grid.cell_at(w.targets.position[todo])
-            mark = self._read_now
             mark[read] = True
             hit = mark[cells]
             mark[read] = False
-            for j, h in zip(todo, hit.tolist(), strict=True):
-                if h:
-                    self.first_read_steps[j] = k + 1
+        for j, h in zip(todo, hit.tolist(), strict=True):
+            if h:
+                steps[j] = k + 1
 
     def covered_fraction(self) -> float:
         """Fraction of cells covered so far (``covered.mean()``, by a count: the same value)."""
@@ -547,19 +559,20 @@ class Mission:
         """Targets newly detected by SPEC §8's rule: some active UAV's map holds p >= delta_p
         in their cell."""
         w, sc = self.world, self.scenario
-        candidates = w.targets.active & ~w.detected
-        newly = np.zeros(sc.n_targets, dtype=bool)
-        if not candidates.any() or not w.uav_active.any():
-            return newly
         if self.kernels:
             return compiled.confirmed(
                 self.beliefs.prob,
                 w.uav_active,
-                candidates,
+                w.targets.active,
+                w.detected,
                 w.targets.position,
                 self.grid,
                 sc.uav.confirm_threshold,
             )
+        candidates = w.targets.active & ~w.detected
+        newly = np.zeros(sc.n_targets, dtype=bool)
+        if not candidates.any() or not w.uav_active.any():
+            return newly
         cells = self.grid.cell_at(w.targets.position)
         prob = self.beliefs.prob[np.ix_(np.flatnonzero(w.uav_active), cells)]
         newly = candidates & np.any(prob >= sc.uav.confirm_threshold, axis=0)

@@ -24,7 +24,8 @@ computes it, for every pair and sample).
 
 **Detection check.** :func:`confirmed` is the engine's ``_map_confirmed``: the cell of
 each candidate target (``Grid.cell_at``) and whether some active UAV's map holds
-``p >= delta_p`` there.
+``p >= delta_p`` there. :func:`first_reads` is the first-read metric's membership test
+(``Mission._note_first_reads``): whether each target's cell is among the cells read.
 """
 
 from __future__ import annotations
@@ -46,7 +47,7 @@ from crsaet.belief.maps import (
 from crsaet.geometry.compiled import step_kernel, with_loops
 from crsaet.geometry.grid import Grid
 from crsaet.sim.metrics import StepSeparation
-from crsaet.world.sensor import Observation, footprint_kernel
+from crsaet.world.sensor import Observation, Readings, footprint_kernel
 from crsaet.world.targets import motion_kernel
 
 
@@ -58,6 +59,7 @@ def load() -> None:
     bayes_kernel()
     separation_kernel()
     detection_kernel()
+    reads_kernel()
     footprint_kernel()
     motion_kernel()
 
@@ -92,6 +94,51 @@ def fuse(
         )
     else:
         idx, delta = np.empty(0, dtype=np.int64), np.empty(0)
+    update(maps, idx, delta, rows, eta)
+
+
+def fuse_sensed(
+    maps: BeliefMaps,
+    sensed: Readings,
+    reach: NDArray[np.bool_],
+    active: NDArray[np.bool_],
+    detection_prob: float,
+    false_alarm_prob: float,
+    eta: float,
+) -> None:
+    """:func:`fuse` of the step's readings ``sensed`` over the delivery matrix ``reach``
+    (:func:`crsaet.belief.comms.delivery_matrix`) when no message waits (latency 0): the
+    lists :meth:`Exchange.route <crsaet.belief.comms.Exchange.route>` would build hold, per
+    receiving UAV, the observations of the UAVs it reaches in observation order, so the
+    (UAV, observation) pairs are ``np.nonzero`` of the matrix's rows and columns, in the
+    order received; the same keys and sums, the same update."""
+    l1 = log_likelihood_ratio(detection_prob, false_alarm_prob, True)
+    l0 = log_likelihood_ratio(detection_prob, false_alarm_prob, False)
+    rows = np.flatnonzero(active)
+    pair, obs = np.nonzero(reach[rows][:, sensed.uavs])
+    idx, delta = fusion_kernel()(
+        sensed.cells,
+        sensed.readings,
+        sensed.starts,
+        sensed.counts,
+        rows[pair].astype(np.int64),
+        obs.astype(np.int64),
+        maps.prob.shape[1],
+        l1,
+        l0,
+    )
+    update(maps, idx, delta, rows, eta)
+
+
+def update(
+    maps: BeliefMaps,
+    idx: NDArray[np.int64],
+    delta: NDArray[np.float64],
+    rows: NDArray[np.intp],
+    eta: float,
+) -> None:
+    """:meth:`BeliefMaps.apply_sums` of the sorted keys ``idx`` and sums ``delta``, by
+    :func:`crsaet.sim.bayes.bayes` (the numpy update without numpy's loops)."""
     kernel = bayes_kernel()
     if kernel is None:  # numpy's loops not at hand: the reference's numpy update
         maps.apply_sums(idx, delta, rows, eta)
@@ -237,21 +284,73 @@ def separation_kernel() -> Callable[..., Any]:
     return separation
 
 
+def first_reads(
+    read: NDArray[np.int64],
+    positions: NDArray[np.float64],
+    todo: Sequence[int],
+    grid: Grid,
+    mark: NDArray[np.bool_],
+) -> NDArray[np.bool_]:
+    """Whether the cell (``grid.cell_at``) of each target ``todo`` is among the cells
+    ``read``, by the kernel; ``mark`` ``(M,)`` is a scratch mask, all False (and again
+    after)."""
+    return np.asarray(
+        reads_kernel()(
+            np.ascontiguousarray(read, dtype=np.int64),
+            np.ascontiguousarray(positions, dtype=np.float64).reshape(-1, 2),
+            np.asarray(todo, dtype=np.int64),
+            grid.dx,
+            grid.dy,
+            grid.nx,
+            grid.ny,
+            mark,
+        )
+    )
+
+
+@functools.cache
+def reads_kernel() -> Callable[..., Any]:
+    """The compiled first-read check (numba is imported on first use)."""
+    import numba
+
+    @numba.njit(cache=True, nogil=True)
+    def reads(
+        read: Any, xy: Any, todo: Any, dx: float, dy: float, nx: int, ny: int, mark: Any
+    ) -> Any:  # pragma: no cover - compiled
+        for c in read:
+            mark[c] = True
+        hit = np.zeros(todo.shape[0], dtype=np.bool_)
+        for t in range(todo.shape[0]):
+            j = todo[t]
+            ix = min(max(int(np.floor(xy[j, 0] / dx)), 0), nx - 1)
+            iy = min(max(int(np.floor(xy[j, 1] / dy)), 0), ny - 1)
+            hit[t] = mark[iy * nx + ix]
+        for c in read:
+            mark[c] = False
+        return hit
+
+    one = np.zeros(1, dtype=np.int64)
+    reads(one, np.zeros((1, 2)), one, 1.0, 1.0, 1, 1, np.zeros(1, dtype=np.bool_))
+    return reads
+
+
 def confirmed(
     prob: NDArray[np.float64],
     active: NDArray[np.bool_],
-    candidates: NDArray[np.bool_],
+    targets: NDArray[np.bool_],
+    detected: NDArray[np.bool_],
     positions: NDArray[np.float64],
     grid: Grid,
     threshold: float,
 ) -> NDArray[np.bool_]:
-    """The candidate targets whose cell (``grid.cell_at(positions)``) some active UAV's
-    ``prob`` row holds at ``>= threshold``, by the kernel."""
+    """The active targets not yet ``detected`` whose cell (``grid.cell_at(positions)``)
+    the ``prob`` row of some ``active`` UAV holds at ``>= threshold``, by the kernel."""
     return np.asarray(
         detection_kernel()(
             np.ascontiguousarray(prob),
-            np.flatnonzero(active),
-            candidates,
+            active,
+            targets,
+            detected,
             np.ascontiguousarray(positions, dtype=np.float64).reshape(-1, 2),
             grid.dx,
             grid.dy,
@@ -270,8 +369,9 @@ def detection_kernel() -> Callable[..., Any]:
     @numba.njit(cache=True, nogil=True)
     def detection(
         prob: Any,
-        rows: Any,
-        candidates: Any,
+        active: Any,
+        targets: Any,
+        detected: Any,
         xy: Any,
         dx: float,
         dy: float,
@@ -279,21 +379,19 @@ def detection_kernel() -> Callable[..., Any]:
         ny: int,
         threshold: float,
     ) -> Any:  # pragma: no cover - compiled
-        out = np.zeros(candidates.shape[0], dtype=np.bool_)
-        for j in range(candidates.shape[0]):
-            if not candidates[j]:
+        out = np.zeros(targets.shape[0], dtype=np.bool_)
+        for j in range(targets.shape[0]):
+            if not targets[j] or detected[j]:
                 continue
             ix = min(max(int(np.floor(xy[j, 0] / dx)), 0), nx - 1)
             iy = min(max(int(np.floor(xy[j, 1] / dy)), 0), ny - 1)
             m = iy * nx + ix
-            for i in rows:
-                if prob[i, m] >= threshold:
+            for i in range(active.shape[0]):
+                if active[i] and prob[i, m] >= threshold:
                     out[j] = True
                     break
         return out
 
     one = np.ones(1, dtype=np.bool_)
-    detection(
-        np.zeros((1, 1)), np.zeros(1, dtype=np.int64), one, np.zeros((1, 2)), 1.0, 1.0, 1, 1, 0.5
-    )
+    detection(np.zeros((1, 1)), one, one, ~one, np.zeros((1, 2)), 1.0, 1.0, 1, 1, 0.5)
     return detection

@@ -10,7 +10,7 @@ from __future__ import annotations
 import functools
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 from numpy.typing import NDArray
@@ -30,7 +30,26 @@ class Observation:
     """b per observed cell."""
 
 
-def observe(
+class Readings(NamedTuple):
+    """One step's sensor readings of the fleet as one batch (:func:`sense`).
+
+    Observation ``r`` is UAV ``uavs[r]``'s: cells ``cells[starts[r] : starts[r] +
+    counts[r]]`` with their readings (:func:`split` makes the :class:`Observation` of each).
+    """
+
+    uavs: NDArray[np.int64]
+    """``(k,)`` the observing UAVs."""
+    cells: NDArray[np.int64]
+    """``(total,)`` the observed cells, UAV after UAV."""
+    readings: NDArray[np.bool_]
+    """``(total,)`` b per observed cell."""
+    counts: NDArray[np.int64]
+    """``(k,)`` cells per observation."""
+    starts: NDArray[np.int64]
+    """``(k,)`` where each observation starts in ``cells``."""
+
+
+def sense(
     grid: Grid,
     uav_xy: NDArray[np.float64],
     uav_ids: NDArray[np.int64],
@@ -38,12 +57,11 @@ def observe(
     sensor_radius: float,
     detection_prob: float,
     false_alarm_prob: float,
-    step: int,
     rng: np.random.Generator,
     *,
     kernel: bool = False,
-) -> list[Observation]:
-    """Sensor readings of the given UAVs.
+) -> Readings:
+    """Sensor readings of the given UAVs, as one batch.
 
     Args:
         grid: the search grid.
@@ -52,7 +70,6 @@ def observe(
         target_cells: flat cells holding an active target (any order, repeats allowed).
         sensor_radius: R_s [m].
         detection_prob, false_alarm_prob: p_d, p_f.
-        step: the step number, stored in each observation.
         rng: the sensing stream.
         kernel: find the footprints and their occupied cells by the compiled kernel
             (:func:`footprint_kernel`; the same cells, in the same order).
@@ -67,17 +84,48 @@ def observe(
     else:
         flat, counts = grid.footprint_cells(uav_xy, sensor_radius)
         occupied = _occupied(flat, targets)
+    ids = np.asarray(uav_ids, dtype=np.int64).reshape(-1)
     if counts.size == 0:
-        return []
+        none = np.zeros(0, dtype=np.int64)
+        return Readings(ids[:0], none, np.zeros(0, dtype=bool), none, none)
     rate = np.where(occupied, detection_prob, false_alarm_prob)
     # one draw for the fleet: the stream's values in the UAVs' order, as a draw per UAV
     readings = rng.random(flat.size) < rate
-    ends = np.cumsum(counts).tolist()
-    starts = [0, *ends[:-1]]
+    counts = np.asarray(counts, dtype=np.int64)
+    return Readings(
+        ids, np.asarray(flat, dtype=np.int64), readings, counts, np.cumsum(counts) - counts
+    )
+
+
+def split(batch: Readings, step: int) -> list[Observation]:
+    """The :class:`Observation` of each UAV in ``batch`` (views of its arrays), at ``step``."""
+    ends = (batch.starts + batch.counts).tolist()
     return [
-        Observation(uid, step, flat[a:b], readings[a:b])
-        for uid, a, b in zip(np.asarray(uav_ids).tolist(), starts, ends, strict=True)
+        Observation(uid, step, batch.cells[a:b], batch.readings[a:b])
+        for uid, a, b in zip(batch.uavs.tolist(), batch.starts.tolist(), ends, strict=True)
     ]
+
+
+def observe(
+    grid: Grid,
+    uav_xy: NDArray[np.float64],
+    uav_ids: NDArray[np.int64],
+    target_cells: NDArray[np.int64],
+    sensor_radius: float,
+    detection_prob: float,
+    false_alarm_prob: float,
+    step: int,
+    rng: np.random.Generator,
+    *,
+    kernel: bool = False,
+) -> list[Observation]:
+    """Sensor readings of the given UAVs, one :class:`Observation` each (:func:`sense`'s
+    arguments, and the step number stored in each observation)."""
+    batch = sense(
+        grid, uav_xy, uav_ids, target_cells, sensor_radius, detection_prob,
+        false_alarm_prob, rng, kernel=kernel,
+    )  # fmt: skip
+    return split(batch, step)
 
 
 def _occupied(flat: NDArray[np.int64], targets: NDArray[np.int64]) -> NDArray[np.bool_]:

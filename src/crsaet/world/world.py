@@ -8,7 +8,10 @@ marked as a reference in every output.
 
 from __future__ import annotations
 
+import functools
+from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -16,7 +19,7 @@ from numpy.typing import NDArray
 from crsaet.config import Scenario
 from crsaet.world.events import StepEvents
 from crsaet.world.replay import Segment, scenario_segments, step_replayed
-from crsaet.world.sensor import Observation, observe
+from crsaet.world.sensor import Observation, Readings, sense, split
 from crsaet.world.targets import TargetState, step_targets
 from crsaet.world.uav import shared_step_model
 from crsaet.world.zones import clearance, zone_arrays
@@ -38,6 +41,27 @@ class WorldStep:
     """Number of UAVs whose path entered a zone's radius R_w."""
     observations: list[Observation]
     """The sensor readings at the new poses, one per active UAV."""
+    sensed: Readings
+    """The same readings as one batch (the observations are views of its arrays)."""
+
+
+@functools.cache
+def flight_kernel() -> tuple[Callable[..., Any], NDArray[np.int64]] | None:
+    """:func:`crsaet.world.flight_kernel.fly`, the compiled :meth:`World.move_uavs`, and
+    its table of numpy's loops (numba is imported, and the kernel loaded or compiled, on
+    first use); None without numpy's loops."""
+    from crsaet.geometry.compiled import Pieces, with_loops
+    from crsaet.world.flight_kernel import LOOPS, fly
+
+    kernel = with_loops(fly, LOOPS)
+    if kernel is not None:  # the first call loads (or compiles) the machine code now
+        pieces = Pieces(
+            1.0, np.zeros(0), np.zeros(1), np.ones(1), np.ones(1, np.intp), np.zeros(1, np.intp)
+        )
+        t3, none = np.zeros((2, 1, 3)), np.zeros(1, dtype=bool)
+        fly(np.zeros((1, 3)), np.zeros(1), none, *pieces, t3, t3, np.zeros((1, 2)),
+            np.zeros(1), np.empty((1, 1, 3)), none.copy(), kernel[1])  # fmt: skip
+    return kernel
 
 
 class World:
@@ -100,7 +124,7 @@ class World:
         self.move_targets(target_rng)
         fleet = self.scenario.uav
         ids = np.flatnonzero(self.uav_active)
-        obs = observe(
+        sensed = sense(
             self.grid,
             self.uav_poses[ids, :2],
             ids,
@@ -108,11 +132,10 @@ class World:
             fleet.sensor_radius,
             fleet.detection_prob,
             fleet.false_alarm_prob,
-            step,
             sensing_rng,
             kernel=self.kernels,
         )
-        return WorldStep(paths, flew, entries, obs)
+        return WorldStep(paths, flew, entries, split(sensed, step), sensed)
 
     def move_uavs(self, commands: NDArray[np.float64]) -> tuple[NDArray[np.float64], int]:
         """Fly every active UAV one step with its heading-change command.
@@ -122,6 +145,20 @@ class World:
             their pose) and the number of UAVs whose path entered a zone's radius R_w.
         """
         active = self.uav_active
+        kernel = flight_kernel() if self.kernels else None
+        if kernel is not None:  # compiled, the same paths and entries
+            fly, table = kernel
+            pieces, node, slope = self.step_model.path_lookup(PATH_SAMPLES)
+            n = active.size
+            paths = np.empty((n, PATH_SAMPLES + 1, 3))
+            entered = np.empty(n, dtype=bool)
+            q = np.ascontiguousarray(self.uav_poses, dtype=np.float64)
+            a = np.ascontiguousarray(commands, dtype=np.float64)
+            args = (*pieces, node, slope, self.zone_centers, self.zone_radius, paths, entered)
+            if fly(q, a, active, *args, table):
+                self.uav_poses = paths[:, -1, :].copy()
+                self.entered = entered
+                return paths, int(np.count_nonzero(entered))
         paths = np.repeat(self.uav_poses[:, None, :], PATH_SAMPLES + 1, axis=1)
         if active.any():
             paths[active] = self.step_model.paths(
@@ -132,7 +169,7 @@ class World:
         if self.zone_centers.shape[0] and active.any():
             clear = clearance(paths[active][:, :, :2], self.zone_centers, self.zone_radius)
             self.entered[active] = clear < 0.0
-        return paths, int(self.entered.sum())
+        return paths, int(np.count_nonzero(self.entered))
 
     def move_targets(self, rng: np.random.Generator) -> None:
         """Advance the targets (routine, replayed or evasion, from the UAVs' new positions)."""
