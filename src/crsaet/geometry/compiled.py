@@ -76,6 +76,16 @@ def writable(x: F64) -> F64:
     return x if x.flags.writeable else x.copy()
 
 
+def first_call_table() -> tuple[Pieces, F64]:
+    """What the loaders of the kernels built on the look-up pass to their first call: a
+    table of one piece without breakpoints, and its node and slope tables ``(2, 1, 3)`` (an
+    index out of them would read beyond: the kernels do not check bounds)."""
+    pieces = Pieces(
+        1.0, np.zeros(0), np.zeros(1), np.ones(1), np.ones(1, np.intp), np.zeros(1, np.intp)
+    )
+    return pieces, np.zeros((2, 1, 3))
+
+
 @functools.cache
 def step_kernel() -> tuple[Callable[..., Any], NDArray[np.int64]] | None:
     """:func:`crsaet.geometry.lookup.poses` ``(a, *pieces, q, node, slope, out, table)`` and
@@ -86,11 +96,7 @@ def step_kernel() -> tuple[Callable[..., Any], NDArray[np.int64]] | None:
     if kernel is not None:
         # the first call loads (or compiles) the machine code of the layouts the step model
         # passes (its tables, a path table or the (rows, 1, 3) view of the node table: one
-        # numba type), on a table of one piece without breakpoints and one node (an index
-        # out of its arrays would read beyond them: the kernel does not check bounds)
-        pieces = Pieces(
-            1.0, np.zeros(0), np.zeros(1), np.ones(1), np.ones(1, np.intp), np.zeros(1, np.intp)
-        )
-        t3 = np.zeros((2, 1, 3))
+        # numba type)
+        pieces, t3 = first_call_table()
         poses(np.zeros(1), *pieces, np.zeros((1, 3)), t3, t3, np.empty((1, 1, 3)), kernel[1])
     return kernel

@@ -98,17 +98,13 @@ def zone_kernels() -> ZoneKernels | None:
 def paths_kernel() -> tuple[Callable[..., Any], NDArray[np.int64], NDArray[np.int64]] | None:
     """:func:`crsaet.planning.compiled_round.guard_paths`, the step model's table of numpy's
     loops and its own; None without them."""
-    from crsaet.geometry.compiled import Pieces, step_kernel, with_loops
+    from crsaet.geometry.compiled import first_call_table, step_kernel, with_loops
     from crsaet.planning.compiled_round import LOOPS, guard_paths
 
     step, kernel = step_kernel(), with_loops(guard_paths, LOOPS)
     if step is None or kernel is None:
         return None
-    # a table of one piece without breakpoints and one node (step_kernel's first call)
-    pieces = Pieces(
-        1.0, np.zeros(0), np.zeros(1), np.ones(1), np.ones(1, np.intp), np.zeros(1, np.intp)
-    )
-    t3 = np.zeros((2, 1, 3))
+    pieces, t3 = first_call_table()
     guard_paths(np.zeros(1), *pieces, np.zeros((1, 3)), t3, t3, np.zeros((2, 2)),
                 np.empty((1, 1, 3)), np.empty((2, 1, 2)), step[1], kernel[1])  # fmt: skip
     return guard_paths, step[1], kernel[1]

@@ -50,15 +50,13 @@ def flight_kernel() -> tuple[Callable[..., Any], NDArray[np.int64]] | None:
     """:func:`crsaet.world.flight_kernel.fly`, the compiled :meth:`World.move_uavs`, and
     its table of numpy's loops (numba is imported, and the kernel loaded or compiled, on
     first use); None without numpy's loops."""
-    from crsaet.geometry.compiled import Pieces, with_loops
+    from crsaet.geometry.compiled import first_call_table, with_loops
     from crsaet.world.flight_kernel import LOOPS, fly
 
     kernel = with_loops(fly, LOOPS)
     if kernel is not None:  # the first call loads (or compiles) the machine code now
-        pieces = Pieces(
-            1.0, np.zeros(0), np.zeros(1), np.ones(1), np.ones(1, np.intp), np.zeros(1, np.intp)
-        )
-        t3, none = np.zeros((2, 1, 3)), np.zeros(1, dtype=bool)
+        pieces, t3 = first_call_table()
+        none = np.zeros(1, dtype=bool)
         fly(np.zeros((1, 3)), np.zeros(1), none, *pieces, t3, t3, np.zeros((1, 2)),
             np.zeros(1), np.empty((1, 1, 3)), none.copy(), kernel[1])  # fmt: skip
     return kernel
