@@ -48,13 +48,20 @@ def test_support_bumps_equal_the_whole_map_formula(
     ref = p.copy()
     for r in reps:
         ref[[0, 2]] = 1.0 - (1.0 - ref[[0, 2]]) * (1.0 - whole_map_bump(r, spread, amplitude))
-    out = p.copy()
-    apply_reports(out, [report_bump(r, GRID, spread, amplitude) for r in reps], np.array([0, 2]))
-    assert np.array_equal(out, ref)
-    assert np.array_equal(out[1], p[1])  # rows not asked for are untouched
+    bumps = [report_bump(r, GRID, spread, amplitude) for r in reps]
+    for kernel in (False, True):  # numpy, and the compiled bumps and update
+        mine = [report_bump(r, GRID, spread, amplitude, kernel=kernel) for r in reps]
+        for a, b in zip(mine, bumps, strict=True):
+            assert (a.ys, a.xs) == (b.ys, b.xs)
+            assert np.array_equal(a.values.view(np.uint64), b.values.view(np.uint64))
+        out = p.copy()
+        apply_reports(out, mine, np.array([0, 2]), kernel=kernel)
+        assert np.array_equal(out.view(np.uint64), ref.view(np.uint64))
+        assert np.array_equal(out[1], p[1])  # rows not asked for are untouched
 
 
-def test_rows_equal_to_the_last_computed_row_take_its_result() -> None:
+@pytest.mark.parametrize("kernel", [False, True])
+def test_rows_equal_to_the_last_computed_row_take_its_result(kernel: bool) -> None:
     """Rows that repeat the previous computed row bit for bit take its result; a row that
     differs from it in one cell is computed on its own, and so are the rows after it."""
     rng = np.random.default_rng(5)
@@ -63,12 +70,12 @@ def test_rows_equal_to_the_last_computed_row_take_its_result() -> None:
     p = np.stack([base] * 6)
     p[2, 4000] += 1e-3  # differs in one cell, inside the first bump
     reps = [Report(0, 0, (4000.0, 2500.0), 0.0, 8.0), Report(1, 0, (7000.0, 900.0), 0.0, 8.0)]
-    bumps = [report_bump(r, GRID, 600.0, 0.9) for r in reps]
+    bumps = [report_bump(r, GRID, 600.0, 0.9, kernel=kernel) for r in reps]
     ref = p.copy()
     for b in bumps:
         ref = 1.0 - (1.0 - ref) * (1.0 - b.dense())
     out = p.copy()
-    apply_reports(out, bumps)
+    apply_reports(out, bumps, kernel=kernel)
     assert np.array_equal(out.view(np.uint64), ref.view(np.uint64))
     assert not np.array_equal(out[2], out[1]) and np.array_equal(out[3], out[1])
 

@@ -113,6 +113,7 @@ def test_without_numpy_loops_the_engine_takes_its_numpy_forms(
 ) -> None:
     """A numpy whose loops cannot be read (or fail the check): the kernels that call them
     step aside, and a mission and an env episode give the numpy forms' values."""
+    from crsaet.belief import reports
     from crsaet.env import observations, parallel_env
     from crsaet.planning import round_kernels
     from crsaet.scenarios import resolve
@@ -129,6 +130,7 @@ def test_without_numpy_loops_the_engine_takes_its_numpy_forms(
         world.flight_kernel,
         round_kernels.paths_kernel,
         round_kernels.zone_kernels,
+        reports.bump_kernel,
     )
 
     def episode() -> list[bytes]:

@@ -239,8 +239,8 @@ def test_cli_run_equals_a_run_on_the_reference_implementations(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
     """`crsaet run` (numba kernels, bumps on their support) against an in-process mission on
-    the ndimage stencil, the numpy correction and whole-map report bumps: the same
-    result.json."""
+    the engine's numpy forms (``kernels=False``), the ndimage stencil, the numpy correction
+    and whole-map report bumps: the same result.json."""
     import crsaet.prediction.graph as graph
     import crsaet.prediction.isotropic as isotropic
     import crsaet.sim.engine as engine
@@ -269,7 +269,7 @@ def test_cli_run_equals_a_run_on_the_reference_implementations(
     cli = json.loads((out / "result.json").read_text())
 
     def whole_map_reports(
-        prob: np.ndarray, bumps: list[Bump], rows: np.ndarray | None = None
+        prob: np.ndarray, bumps: list[Bump], rows: np.ndarray | None = None, **_: object
     ) -> None:
         sel = np.arange(prob.shape[0]) if rows is None else rows
         for b in bumps:
@@ -278,7 +278,9 @@ def test_cli_run_equals_a_run_on_the_reference_implementations(
     # diffusion by the ndimage stencil and the numpy correction
     monkeypatch.setattr(isotropic, "diffuse", functools.partial(graph.diffuse, method="numpy"))
     monkeypatch.setattr(engine, "apply_reports", whole_map_reports)
-    ref = engine.Mission(resolve(path), get_method("crs-aet+"), 1, record=False, max_steps=12).run()
+    ref = engine.Mission(
+        resolve(path), get_method("crs-aet+"), 1, record=False, max_steps=12, kernels=False
+    ).run()
     want = json.loads(json.dumps(ref.to_dict()))
     for key in ("step_time_ms", *ref.TIMING_FIELDS):
         cli.pop(key, None)

@@ -170,7 +170,7 @@ def test_a_mission_and_an_episode_run_on_the_layouts_the_loaders_load() -> None:
     dispatcher, so none is compiled (or loaded) inside a step. (A first call on a view of
     one row, which numba takes as contiguous, once left the engine's strided views to be
     compiled in a mission's first step.)"""
-    from crsaet.belief import comms
+    from crsaet.belief import comms, reports
     from crsaet.belief import kernels as belief_kernels
     from crsaet.env import parallel_env
     from crsaet.geometry import lookup
@@ -183,6 +183,7 @@ def test_a_mission_and_an_episode_run_on_the_layouts_the_loaders_load() -> None:
     loaders = (
         step_kernel, flight_kernel, rk.paths_kernel, rk.zone_kernels, rk.opening_kernels,
         rk.round_kernel, rk.margins_kernel, comms.graph_kernel, kernels.load,
+        reports.bump_kernel, reports.bumps_kernel,
     )  # fmt: skip
     for load in loaders:
         load()
@@ -191,7 +192,8 @@ def test_a_mission_and_an_episode_run_on_the_layouts_the_loaders_load() -> None:
         compiled_round.step_clearance, compiled_round.circle_clearance,
         compiled_round.round_links, compiled_round.unhindered, compiled_round.primed_round,
         belief_kernels.graph, kernels.reads_kernel(), kernels.detection_kernel(),
-        kernels.fusion_kernel(), kernels.separation_kernel(),
+        kernels.fusion_kernel(), kernels.separation_kernel(), belief_kernels.bump_values,
+        belief_kernels.apply_bumps,
     ]  # fmt: skip
     before = [len(d.signatures) for d in dispatchers]
     sc = resolve("scenario2")  # two zones

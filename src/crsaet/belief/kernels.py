@@ -1,5 +1,10 @@
 """The belief layer's compiled kernels (imported on first use only; numba, ``cache=True``).
 
+:func:`bump_values` and :func:`apply_bumps` are :func:`crsaet.belief.reports.report_bump`'s
+values and :func:`crsaet.belief.reports.apply_reports` (the same operations in their order,
+numpy's own ``exp`` loop, :mod:`crsaet.geometry.ufunc_loops`); numba's cache checks this
+file only: after an edit of :func:`crsaet.geometry.ufunc_loops.call1`, clear the cache.
+
 :func:`graph` is :func:`crsaet.belief.comms.neighbour_graph`: the distance
 ``sqrt(dx^2 + dy^2)`` (``np.linalg.norm``'s computation) of every pair, within the radius,
 both active, no loops; the same comparisons on the same values.
@@ -16,6 +21,79 @@ from typing import Any
 
 import numba
 import numpy as np
+
+from crsaet.geometry.ufunc_loops import call1
+
+LOOPS = ("exp",)
+"""The rows of the table :func:`bump_values` takes (:func:`crsaet.geometry.ufunc_loops.loops`)."""
+EXP = 0
+
+
+@numba.njit(cache=True, nogil=True)
+def bump_values(
+    x0: int,
+    y0: int,
+    dx: float,
+    dy: float,
+    px: float,
+    py: float,
+    amplitude: float,
+    scale: float,
+    out: Any,
+    table: Any,
+) -> None:  # pragma: no cover - compiled
+    """``out`` ``(rows, columns)``: ``amplitude * exp(-d2 / scale)`` over the cells from
+    ``(x0, y0)``, ``d2`` the squared distance of each cell centre ``((x + 0.5) dx, (y + 0.5)
+    dy)`` to ``(px, py)`` (the sum of its two squares), with the loops ``table`` of
+    :data:`LOOPS`."""
+    rows, cols = out.shape[0], out.shape[1]
+    arg = np.empty(rows * cols)
+    for r in range(rows):
+        cy = (y0 + r + 0.5) * dy - py
+        for c in range(cols):
+            cx = (x0 + c + 0.5) * dx - px
+            arg[r * cols + c] = -(cx * cx + cy * cy) / scale
+    e = np.empty(rows * cols)
+    call1(table[EXP, 0], table[EXP, 1], arg, e)
+    for r in range(rows):
+        for c in range(cols):
+            out[r, c] = amplitude * e[r * cols + c]
+
+
+@numba.njit(cache=True, nogil=True)
+def apply_bumps(
+    prob: Any, order: Any, repeats: Any, nx: int, boxes: Any, values: Any, starts: Any
+) -> None:  # pragma: no cover - compiled
+    """:func:`crsaet.belief.reports.apply_reports` of the bumps on ``boxes`` (rows ``[y0,
+    y1)``, columns ``[x0, x1)``) with ``values`` from ``starts`` (row-major), in order,
+    into the rows ``order`` of ``prob``; a row of ``repeats`` takes the result of the row
+    before it."""
+    for k in range(order.shape[0]):
+        i = order[k]
+        if repeats[k]:
+            prob[i, :] = prob[order[k - 1], :]
+            continue
+        flat = prob[i]
+        y0, y1, x0, x1 = boxes[0, 0], boxes[0, 1], boxes[0, 2], boxes[0, 3]
+        w = x1 - x0
+        inside = np.empty((y1 - y0) * w)
+        for y in range(y0, y1):
+            for x in range(x0, x1):
+                inside[(y - y0) * w + x - x0] = flat[y * nx + x]
+        for c in range(flat.shape[0]):
+            if flat[c] < 0.5:
+                flat[c] = 1.0 - (1.0 - flat[c])
+        for y in range(y0, y1):
+            for x in range(x0, x1):
+                t = (y - y0) * w + x - x0
+                flat[y * nx + x] = 1.0 - (1.0 - inside[t]) * (1.0 - values[starts[0] + t])
+        for b in range(1, boxes.shape[0]):
+            y0, y1, x0, x1 = boxes[b, 0], boxes[b, 1], boxes[b, 2], boxes[b, 3]
+            w = x1 - x0
+            for y in range(y0, y1):
+                for x in range(x0, x1):
+                    v = values[starts[b] + (y - y0) * w + x - x0]
+                    flat[y * nx + x] = 1.0 - (1.0 - flat[y * nx + x]) * (1.0 - v)
 
 
 @numba.njit(cache=True, nogil=True)

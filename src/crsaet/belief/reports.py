@@ -17,10 +17,12 @@ cell per step with reports).
 
 from __future__ import annotations
 
+import functools
 import itertools
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -97,10 +99,14 @@ class Bump:
         return out.reshape(-1)
 
 
-def report_bump(report: Report, grid: Grid, spread: float, amplitude: float) -> Bump:
+def report_bump(
+    report: Report, grid: Grid, spread: float, amplitude: float, *, kernel: bool = False
+) -> Bump:
     """The bump ``a exp(-|g - mu|^2 / (2 delta_0^2))`` on the cells of its support.
 
-    The values are those of the whole-map formula, cell by cell.
+    The values are those of the whole-map formula, cell by cell; ``kernel``: by the compiled
+    :func:`crsaet.belief.kernels.bump_values` (the same values), when numpy's loops are at
+    hand.
     """
     px, py = report.position
     r = support_radius(spread, amplitude)
@@ -111,16 +117,50 @@ def report_bump(report: Report, grid: Grid, spread: float, amplitude: float) -> 
     y1 = min(math.ceil((py + r) / grid.dy - 0.5), ny - 1)
     if r == 0.0 or x1 < x0 or y1 < y0:
         return Bump(grid.shape, slice(0, 0), slice(0, 0), np.zeros((0, 0)))
+    ys, xs = slice(y0, y1 + 1), slice(x0, x1 + 1)
+    compiled = bump_kernel() if kernel else None
+    if compiled is not None:
+        fn, table = compiled
+        values = np.empty((y1 - y0 + 1, x1 - x0 + 1))
+        fn(x0, y0, grid.dx, grid.dy, px, py, amplitude, 2.0 * spread * spread, values, table)
+        return Bump(grid.shape, ys, xs, values)
     # the support's cell centres, a view (rows y0..y1, columns x0..x1); the squared
     # distance is the sum of its two squares, as a sum over the (x, y) axis adds them
     centres = grid.centers.reshape(ny, nx, 2)[y0 : y1 + 1, x0 : x1 + 1]
     d2 = (centres[..., 0] - px) ** 2 + (centres[..., 1] - py) ** 2
     values = amplitude * np.exp(-d2 / (2.0 * spread * spread))
-    return Bump(grid.shape, slice(y0, y1 + 1), slice(x0, x1 + 1), values)
+    return Bump(grid.shape, ys, xs, values)
+
+
+@functools.cache
+def bump_kernel() -> tuple[Callable[..., Any], NDArray[np.int64]] | None:
+    """:func:`crsaet.belief.kernels.bump_values` and its table of numpy's loops (numba
+    imported, the kernel loaded or compiled, on first use); None without the loops."""
+    from crsaet.belief.kernels import LOOPS, bump_values
+    from crsaet.geometry.compiled import with_loops
+
+    kernel = with_loops(bump_values, LOOPS)
+    if kernel is not None:
+        bump_values(0, 0, 1.0, 1.0, 0.0, 0.0, 1.0, 1.0, np.empty((1, 1)), kernel[1])
+    return kernel
+
+
+@functools.cache
+def bumps_kernel() -> Callable[..., Any]:
+    """:func:`crsaet.belief.kernels.apply_bumps`, loaded (or compiled) on first use."""
+    from crsaet.belief.kernels import apply_bumps
+
+    ints, flags = np.zeros(1, dtype=np.int64), np.zeros(1, dtype=bool)
+    apply_bumps(np.zeros((1, 1)), ints, flags, 1, np.zeros((1, 4), np.int64), np.zeros(0), ints)
+    return apply_bumps
 
 
 def apply_reports(
-    prob: NDArray[np.float64], bumps: Sequence[Bump], rows: NDArray[np.int64] | None = None
+    prob: NDArray[np.float64],
+    bumps: Sequence[Bump],
+    rows: NDArray[np.int64] | None = None,
+    *,
+    kernel: bool = False,
 ) -> None:
     """Fuse report bumps, in order, into the maps ``prob`` (``(n, M)``, C-contiguous) in place.
 
@@ -133,6 +173,8 @@ def apply_reports(
         prob: the maps, one row per UAV, updated in place.
         bumps: the bumps of :func:`report_bump`, in the order the reports are fused.
         rows: the rows to update, distinct (default all).
+        kernel: by the compiled :func:`crsaet.belief.kernels.apply_bumps` (the same
+            operations in their order, the same values).
 
     A row that holds, bit for bit, the map the row before it held (every UAV's at the start
     of a mission, the same prior) takes that row's result: the same values.
@@ -147,6 +189,16 @@ def apply_reports(
     bits = prob.view(np.uint64)
     repeats = [False] + [np.array_equal(bits[a], bits[b]) for a, b in itertools.pairwise(order)]
     shape = bumps[0].shape
+    if kernel:
+        boxes = np.array(
+            [(b.ys.start, b.ys.stop, b.xs.start, b.xs.stop) for b in bumps], dtype=np.int64
+        ).reshape(-1, 4)
+        sizes = np.array([b.values.size for b in bumps], dtype=np.int64)
+        values = np.concatenate([b.values.reshape(-1) for b in bumps])
+        flags = np.array(repeats, dtype=bool)
+        order_ = np.array(order, dtype=np.int64)
+        bumps_kernel()(prob, order_, flags, shape[1], boxes, values, np.cumsum(sizes) - sizes)
+        return
     first = bumps[0]
     for k, i in enumerate(order):
         flat = prob[i]

@@ -40,7 +40,9 @@ from numba.core import cgutils
 from numba.extending import intrinsic
 from numpy.typing import NDArray
 
-FUNCTIONS = ("log", "log1p", "tanh", "cos", "sin", "arccos", "arctan2", "hypot", "remainder")
+FUNCTIONS = (
+    "log", "log1p", "tanh", "exp", "cos", "sin", "arccos", "arctan2", "hypot", "remainder",
+)  # fmt: skip
 """The ufuncs whose loops :func:`loop_table` finds and checks."""
 
 _PTR = ctypes.sizeof(ctypes.c_void_p)

@@ -211,25 +211,20 @@ class Mission:
         )
 
     def _issue_reports(self, step: int, targets: tuple[int, ...]) -> None:
-        sc, w = self.scenario, self.world
+        sc, w, prior, kernel = self.scenario, self.world, self.scenario.prior, self.kernels
         bumps: list[Bump] = []
         for j in targets:
+            t = w.targets
             rep = make_report(
-                j,
-                step,
-                w.targets.position[j],
-                float(w.targets.heading[j]),
-                float(w.targets.speed[j]),
-                sc.prior.position_sigma,
-                sc.prior.heading_sigma,
-                sc.grid,
-                self.rng["intel"],
-            )
+                j, step, t.position[j], float(t.heading[j]), float(t.speed[j]),
+                prior.position_sigma, prior.heading_sigma, sc.grid, self.rng["intel"],
+            )  # fmt: skip
             self.reports.append(rep)
-            bumps.append(report_bump(rep, sc.grid, sc.prior.spread, sc.prior.amplitude))
+            bumps.append(report_bump(rep, sc.grid, prior.spread, prior.amplitude, kernel=kernel))
         if bumps:
             self.beliefs.prob = np.ascontiguousarray(self.beliefs.prob)
-            apply_reports(self.beliefs.prob, bumps, np.flatnonzero(w.uav_active))
+            rows = np.flatnonzero(w.uav_active)
+            apply_reports(self.beliefs.prob, bumps, rows, kernel=kernel)
 
     def _predict(self, know: Knowledge) -> tuple[Tracks, NDArray[np.float64]]:
         """The belief phase of the decision: track update and prediction (the prior)."""
