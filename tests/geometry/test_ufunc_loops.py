@@ -164,6 +164,7 @@ def test_without_numpy_loops_the_engine_takes_its_numpy_forms(
 
 
 _LOAD = """
+from crsaet.belief.reports import bump_kernel
 from crsaet.env.observations import observation_kernel
 from crsaet.geometry.compiled import step_kernel
 from crsaet.planning.round_kernels import paths_kernel, zone_kernels
@@ -172,7 +173,7 @@ from crsaet.world.targets import motion_kernel
 from crsaet.world.world import flight_kernel
 
 kernels = (step_kernel, bayes_kernel, observation_kernel, motion_kernel, flight_kernel,
-           paths_kernel, zone_kernels)
+           paths_kernel, zone_kernels, bump_kernel)
 assert all(load() is not None for load in kernels), "numpy's loops not found"
 """
 
