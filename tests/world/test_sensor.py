@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from crsaet.geometry.grid import Grid
-from crsaet.world.sensor import observe
+from crsaet.world.sensor import sense, split
 
 
 def test_detection_and_false_alarm_rates() -> None:
@@ -15,17 +15,8 @@ def test_detection_and_false_alarm_rates() -> None:
     target = g.cell_at([3000.0, 3000.0])
     hits, n, false, empty = 0, 0, 0, 0
     for k in range(400):
-        (o,) = observe(
-            g,
-            np.array([[3000.0, 3000.0]]),
-            np.array([0]),
-            np.array([target]),
-            800.0,
-            0.8,
-            0.2,
-            k,
-            rng,
-        )
+        xy, ids = np.array([[3000.0, 3000.0]]), np.array([0])
+        (o,) = split(sense(g, xy, ids, np.array([target]), 800.0, 0.8, 0.2, rng), k)
         occ = o.cells == target
         hits += int(o.readings[occ].sum())
         n += int(occ.sum())
@@ -38,24 +29,15 @@ def test_detection_and_false_alarm_rates() -> None:
 
 def test_target_outside_footprint_is_never_seen_more_than_false_alarms() -> None:
     g = Grid((6000.0, 6000.0), (100, 100))
-    (o,) = observe(
-        g,
-        np.array([[500.0, 500.0]]),
-        np.array([3]),
-        g.cell_at([[5000.0, 5000.0]]),
-        800.0,
-        0.8,
-        0.2,
-        0,
-        np.random.default_rng(0),
-    )
+    xy, far = np.array([[500.0, 500.0]]), g.cell_at([[5000.0, 5000.0]])
+    (o,) = split(sense(g, xy, np.array([3]), far, 800.0, 0.8, 0.2, np.random.default_rng(0)), 0)
     assert o.uav == 3
     assert not np.isin(g.cell_at([5000.0, 5000.0]), o.cells)
 
 
 @pytest.mark.parametrize("seed", range(6))
 def test_the_fleet_reads_as_its_uavs_one_by_one(seed: int) -> None:
-    # observe() draws the fleet's readings in one call; the stream must give each UAV the
+    # sense() draws the fleet's readings in one call; the stream must give each UAV the
     # values a draw per UAV, in id order, gives (and leave the stream where they leave it).
     g = Grid((3000.0, 2000.0), (60, 40))
     rng = np.random.default_rng(seed)
@@ -64,7 +46,7 @@ def test_the_fleet_reads_as_its_uavs_one_by_one(seed: int) -> None:
     targets = g.cell_at(rng.uniform([0.0, 0.0], [3000.0, 2000.0], (int(rng.integers(0, 4)), 2)))
     ids = np.sort(rng.choice(10, size=k, replace=False))
     a, b = np.random.default_rng(seed + 100), np.random.default_rng(seed + 100)
-    got = observe(g, xy, ids, targets, 400.0, 0.8, 0.2, 7, a)
+    got = split(sense(g, xy, ids, targets, 400.0, 0.8, 0.2, a), 7)
     assert [o.uav for o in got] == ids.tolist()
     for o, cells in zip(got, g.footprint_indices(xy, 400.0), strict=True):
         rate = np.where(np.isin(cells, targets), 0.8, 0.2)
@@ -92,8 +74,8 @@ def test_the_footprint_kernel_reads_as_the_numpy_path(seed: int) -> None:
         targets = np.concatenate([targets, g.cell_at(xy[:1])])  # under a UAV
     ids = np.arange(k) * 2
     a, b = np.random.default_rng(seed), np.random.default_rng(seed)
-    ref = observe(g, xy, ids, targets, radius, 0.8, 0.2, 3, a)
-    got = observe(g, xy, ids, targets, radius, 0.8, 0.2, 3, b, kernel=True)
+    ref = split(sense(g, xy, ids, targets, radius, 0.8, 0.2, a), 3)
+    got = split(sense(g, xy, ids, targets, radius, 0.8, 0.2, b, kernel=True), 3)
     assert len(got) == len(ref) == k
     for o, r in zip(got, ref, strict=True):
         assert (o.uav, o.step) == (r.uav, r.step)

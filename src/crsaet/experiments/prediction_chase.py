@@ -22,7 +22,7 @@ from crsaet.belief.reports import Report, make_report
 from crsaet.config import PredictionConfig, PredictorKind, ReplayConfig, Scenario
 from crsaet.geometry.angles import wrap
 from crsaet.sim.streams import rng_streams
-from crsaet.world.sensor import Observation, observe
+from crsaet.world.sensor import Observation, sense, split
 from crsaet.world.world import World
 
 
@@ -300,7 +300,7 @@ def simulate_chase(
         world.move_targets(rng["targets"])
         target[k] = world.targets.position[0]
         uavs[k] = world.uav_poses
-        obs = observe(
+        sensed = sense(
             grid,
             world.uav_poses[:, :2],
             ids,
@@ -308,9 +308,9 @@ def simulate_chase(
             fleet.sensor_radius,
             fleet.detection_prob,
             fleet.false_alarm_prob,
-            k,
             rng["sensing"],
         )
+        obs = split(sensed, k)
         nbrs[k] = neighbour_graph(world.uav_poses[:, :2], world.uav_active, fleet.comm_radius)
         received.append(exchange.deliver(obs, nbrs[k], world.uav_active, k, rng["comms"]))
     return Chase(sc, target, evading, uavs, nbrs, received, report)

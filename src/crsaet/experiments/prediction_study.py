@@ -2,7 +2,7 @@
 
 One run is one chase (a seed) scored for one prediction variant. A chase is simulated with
 the mission's own parts: :class:`~crsaet.world.world.World` (the SPEC §3 target model, or
-replayed recorded tracks), the Dubins step model of the fleet, :func:`~crsaet.world.sensor.observe`,
+replayed recorded tracks), the Dubins step model of the fleet, :func:`~crsaet.world.sensor.sense`,
 the communication model (:func:`~crsaet.belief.comms.neighbour_graph`,
 :class:`~crsaet.belief.comms.Exchange`) and :class:`~crsaet.belief.maps.BeliefMaps`. Only the
 UAVs' guidance differs from a mission: instead of a planner, each UAV steers (with the

@@ -146,12 +146,8 @@ class SeparationGuard:
         if self.direction is None or self.direction.shape[0] != n:
             zc = None if zone is None else zone.circle_clearance(poses)
             # the same start poses (an env's every reset): the circles found last time
-            key = (
-                poses.shape,
-                poses.tobytes(),
-                active.tobytes(),
-                None if zc is None else zc.tobytes(),
-            )
+            zone_bytes = None if zc is None else zc.tobytes()
+            key = (poses.shape, poses.tobytes(), active.tobytes(), zone_bytes)
             if self._start is None or self._start[0] != key:
                 found = initial_directions(
                     self.loiter, poses, active, self.circle, self.distance, zc
@@ -168,7 +164,8 @@ class SeparationGuard:
             pieces, node, slope = self.model.path_lookup(self.samples)
             path = np.empty((commands.size, self.samples + 1, 3))
             centres = np.empty((2, commands.size, 2))
-            a, q = writable(commands.astype(np.float64)), writable(poses.astype(np.float64))
+            a = writable(np.asarray(commands, dtype=np.float64))
+            q = writable(np.asarray(poses, dtype=np.float64))
             loiter = self.loiter.centers
             if plans(a, *pieces, q, node, slope, loiter, path, centres, step_table, table):
                 return path[:, :, :2], centres

@@ -8,7 +8,7 @@ uncertainty fusion -> detection check -> metrics.
 
 The ground truth (:class:`~crsaet.world.world.World`) and the beliefs
 (:class:`~crsaet.belief.maps.BeliefMaps`) never share state: the only path from truth to
-belief is :func:`~crsaet.world.sensor.observe`. The stages receive a
+belief is :func:`~crsaet.world.sensor.sense`. The stages receive a
 :class:`~crsaet.belief.knowledge.Knowledge`, never the world.
 
 Randomness: one seed per run; ``SeedSequence(seed).spawn`` gives independent streams for

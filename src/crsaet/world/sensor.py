@@ -106,28 +106,6 @@ def split(batch: Readings, step: int) -> list[Observation]:
     ]
 
 
-def observe(
-    grid: Grid,
-    uav_xy: NDArray[np.float64],
-    uav_ids: NDArray[np.int64],
-    target_cells: NDArray[np.int64],
-    sensor_radius: float,
-    detection_prob: float,
-    false_alarm_prob: float,
-    step: int,
-    rng: np.random.Generator,
-    *,
-    kernel: bool = False,
-) -> list[Observation]:
-    """Sensor readings of the given UAVs, one :class:`Observation` each (:func:`sense`'s
-    arguments, and the step number stored in each observation)."""
-    batch = sense(
-        grid, uav_xy, uav_ids, target_cells, sensor_radius, detection_prob,
-        false_alarm_prob, rng, kernel=kernel,
-    )  # fmt: skip
-    return split(batch, step)
-
-
 def _occupied(flat: NDArray[np.int64], targets: NDArray[np.int64]) -> NDArray[np.bool_]:
     """Which of the cells ``flat`` hold a target (``targets`` sorted, distinct)."""
     if targets.size:

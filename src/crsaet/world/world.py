@@ -69,7 +69,7 @@ class World:
         self.scenario = scenario
         self.kernels = kernels
         """Fly the UAVs, sense and move the targets by the compiled kernels (the step
-        model's table look-up, ``observe``'s footprints, ``step_targets``' moves): the same
+        model's table look-up, ``sense``'s footprints, ``step_targets``' moves): the same
         values."""
         self.grid = scenario.grid
         self.step_model = shared_step_model(
