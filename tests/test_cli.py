@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import os
 import subprocess
 import sys
 from pathlib import Path
@@ -10,6 +11,7 @@ from pathlib import Path
 import pytest
 
 from crsaet.cli import parse_overrides
+from crsaet.sim.methods import METHODS
 
 
 def crsaet(*args: str) -> subprocess.CompletedProcess[str]:
@@ -90,8 +92,16 @@ def test_user_scenario_file_and_listing(tmp_path: Path) -> None:
     assert json.loads((tmp_path / "o" / "result.json").read_text())["scenario"] == "mine"
     r = crsaet("scenarios")
     assert r.returncode == 0 and "scenario3" in r.stdout and "multi-entry" in r.stdout
-    r = crsaet("methods")
-    assert r.returncode == 0 and "crs-aet" in r.stdout and "dhba" in r.stdout
+    # piped, at the default 80 columns: every method's name whole in the first column
+    env = {k: v for k, v in os.environ.items() if k not in ("COLUMNS", "LINES")}
+    r = subprocess.run(
+        [sys.executable, "-m", "crsaet.cli", "methods"],
+        capture_output=True, text=True, timeout=300, env=env,
+    )  # fmt: skip
+    assert r.returncode == 0, r.stderr
+    first = {line.split("│")[1].strip() for line in r.stdout.splitlines() if line.startswith("│")}
+    names = {n.removesuffix(" (default)") for n in first}
+    assert set(METHODS.names()) <= names, set(METHODS.names()) - names
     r = crsaet("validate", str(p))
     assert r.returncode == 0 and r.stdout.startswith("ok")
 

@@ -299,7 +299,7 @@ def methods() -> None:
 
     table = Table(title="methods")
     for col in ("name", "prediction", "allocation", "planner", "description"):
-        table.add_column(col)
+        table.add_column(col, no_wrap=col == "name")  # a name to copy stays on one line
     for name in METHODS.names():
         m = METHODS.get(name)
         table.add_row(
