@@ -10,6 +10,7 @@ import pytest
 
 from crsaet.checks import TruthWallBreach, check_determinism, check_truth_wall
 from crsaet.config import PriorKind
+from crsaet.env.safety import layer_stream
 from crsaet.geometry.angles import wrap
 from crsaet.scenarios import resolve
 from crsaet.sim.engine import Mission
@@ -43,16 +44,30 @@ def test_streams_are_independent_children() -> None:
     assert rng_streams(0)["targets"].random() == draws["targets"]
 
 
-def test_streams_are_built_when_read_and_are_the_spawned_children() -> None:
-    s = rng_streams(7)
-    children = np.random.SeedSequence(7).spawn(len(STREAMS))
+@pytest.mark.parametrize("seed", [0, 7, 2**31 - 1, 2**64 + 3])
+def test_streams_are_built_when_read_and_are_the_spawned_children(seed: int) -> None:
+    s = rng_streams(seed)
+    children = np.random.SeedSequence(seed).spawn(len(STREAMS))
     assert list(s) == list(STREAMS) and s._made == {}
     # read out of order: each is its own child's stream, whenever it is built
     for name in ("planner", "targets", "comms"):
-        want = np.random.default_rng(children[STREAMS.index(name)]).random(3)
-        assert np.array_equal(s[name].random(3), want)
+        want = np.random.default_rng(children[STREAMS.index(name)])
+        assert s[name].bit_generator.state == want.bit_generator.state
+        assert np.array_equal(s[name].random(3), want.random(3))
     assert set(s._made) == {"planner", "targets", "comms"}
     assert s["targets"] is s["targets"]  # one generator per stream, its draws go on
+    for name in ("sensing", "intel"):
+        want = np.random.default_rng(children[STREAMS.index(name)])
+        assert s[name].bit_generator.state == want.bit_generator.state
+    # the env's safety layer takes the child after them
+    after = np.random.SeedSequence(seed).spawn(len(STREAMS) + 1)[-1]
+    assert (
+        layer_stream(seed).bit_generator.state == np.random.default_rng(after).bit_generator.state
+    )
+    with pytest.raises(KeyError):
+        s["weather"]
+    with pytest.raises(ValueError, match="non-negative"):
+        rng_streams(-1)
 
 
 def test_a_mission_that_does_not_decide_builds_its_stages_only_when_read() -> None:

@@ -72,10 +72,15 @@ def test_the_footprint_kernel_reads_as_the_numpy_path(seed: int) -> None:
     targets = g.cell_at(rng.uniform([0.0, 0.0], g.size, (int(rng.integers(0, 5)), 2)))
     if k and seed % 2:
         targets = np.concatenate([targets, g.cell_at(xy[:1])])  # under a UAV
+    if seed % 3 == 0:
+        targets = np.concatenate([targets, targets[::-1]])  # repeated, out of order
     ids = np.arange(k) * 2
     a, b = np.random.default_rng(seed), np.random.default_rng(seed)
-    ref = split(sense(g, xy, ids, targets, radius, 0.8, 0.2, a), 3)
-    got = split(sense(g, xy, ids, targets, radius, 0.8, 0.2, b, kernel=True), 3)
+    want = sense(g, xy, ids, targets, radius, 0.8, 0.2, a)
+    have = sense(g, xy, ids, targets, radius, 0.8, 0.2, b, kernel=True)
+    for x, y in zip(have, want, strict=True):  # the batch: every field, with its dtype
+        assert x.dtype == y.dtype and np.array_equal(x, y)
+    ref, got = split(want, 3), split(have, 3)
     assert len(got) == len(ref) == k
     for o, r in zip(got, ref, strict=True):
         assert (o.uav, o.step) == (r.uav, r.step)

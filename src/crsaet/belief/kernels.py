@@ -62,13 +62,24 @@ def bump_values(
 
 @numba.njit(cache=True, nogil=True)
 def apply_bumps(
-    prob: Any, order: Any, repeats: Any, nx: int, boxes: Any, values: Any, starts: Any
+    prob: Any, bits: Any, order: Any, nx: int, boxes: Any, values: Any, starts: Any
 ) -> None:  # pragma: no cover - compiled
     """:func:`crsaet.belief.reports.apply_reports` of the bumps on ``boxes`` (rows ``[y0,
     y1)``, columns ``[x0, x1)``) with ``values`` from ``starts`` (row-major), in order,
-    into the rows ``order`` of ``prob``; a row of ``repeats`` takes the result of the row
-    before it."""
-    for k in range(order.shape[0]):
+    into the rows ``order`` of ``prob``; a row that holds, bit for bit (``bits``:
+    ``prob.view(np.uint64)``, before the update), the row before it in ``order`` takes that
+    row's result."""
+    n = order.shape[0]
+    repeats = np.zeros(n, dtype=np.bool_)
+    for k in range(1, n):
+        a, b = order[k - 1], order[k]
+        same = True
+        for c in range(bits.shape[1]):
+            if bits[a, c] != bits[b, c]:
+                same = False
+                break
+        repeats[k] = same
+    for k in range(n):
         i = order[k]
         if repeats[k]:
             prob[i, :] = prob[order[k - 1], :]

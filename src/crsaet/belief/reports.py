@@ -150,8 +150,8 @@ def bumps_kernel() -> Callable[..., Any]:
     """:func:`crsaet.belief.kernels.apply_bumps`, loaded (or compiled) on first use."""
     from crsaet.belief.kernels import apply_bumps
 
-    ints, flags = np.zeros(1, dtype=np.int64), np.zeros(1, dtype=bool)
-    apply_bumps(np.zeros((1, 1)), ints, flags, 1, np.zeros((1, 4), np.int64), np.zeros(0), ints)
+    ints, maps = np.zeros(1, dtype=np.int64), np.zeros((1, 1))
+    apply_bumps(maps, maps.view(np.uint64), ints, 1, np.zeros((1, 4), np.int64), maps[0], ints)
     return apply_bumps
 
 
@@ -187,18 +187,17 @@ def apply_reports(
     if len(set(order)) != len(order):
         raise ValueError("apply_reports needs distinct rows")
     bits = prob.view(np.uint64)
-    repeats = [False] + [np.array_equal(bits[a], bits[b]) for a, b in itertools.pairwise(order)]
     shape = bumps[0].shape
-    if kernel:
+    if kernel:  # the repeated rows found in the kernel too, on the same bits
         boxes = np.array(
             [(b.ys.start, b.ys.stop, b.xs.start, b.xs.stop) for b in bumps], dtype=np.int64
         ).reshape(-1, 4)
         sizes = np.array([b.values.size for b in bumps], dtype=np.int64)
         values = np.concatenate([b.values.reshape(-1) for b in bumps])
-        flags = np.array(repeats, dtype=bool)
         order_ = np.array(order, dtype=np.int64)
-        bumps_kernel()(prob, order_, flags, shape[1], boxes, values, np.cumsum(sizes) - sizes)
+        bumps_kernel()(prob, bits, order_, shape[1], boxes, values, np.cumsum(sizes) - sizes)
         return
+    repeats = [False] + [np.array_equal(bits[a], bits[b]) for a, b in itertools.pairwise(order)]
     first = bumps[0]
     for k, i in enumerate(order):
         flat = prob[i]

@@ -355,7 +355,10 @@ class Scenario(Frozen):
         The cache is keyed on the ``area`` object itself, so a copy with another area
         (``model_copy(update=...)``) builds its own grid.
         """
-        cached = self._grid_cache
+        # read off the private values themselves: ``self._grid_cache`` goes through
+        # pydantic's ``__getattr__`` fallback, about 50 times slower (every mission reads it)
+        private = self.__pydantic_private__
+        cached = private.get("_grid_cache") if private is not None else None
         if cached is None or cached[0] is not self.area:
             cached = (self.area, Grid(size=self.area.size, cells=self.area.cells))
             self._grid_cache = cached

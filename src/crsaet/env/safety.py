@@ -44,7 +44,7 @@ from crsaet.planning.guarding import guard_fleet, plan_delivery
 from crsaet.planning.problem import PlanningResult
 from crsaet.planning.safety import Kinematics
 from crsaet.planning.separation import SeparationGuard
-from crsaet.sim.streams import STREAMS
+from crsaet.sim.streams import STREAMS, child_stream
 
 F64 = NDArray[np.float64]
 Flags = NDArray[np.bool_]
@@ -56,8 +56,7 @@ def layer_stream(seed: int) -> np.random.Generator:
     ``SeedSequence(seed).spawn`` gives the mission its streams (``crsaet.sim.streams``); the
     child after them is independent of every one.
     """
-    # ``SeedSequence(seed).spawn(len(STREAMS) + 1)[-1]``, built alone: the child's spawn key
-    return np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(len(STREAMS),)))
+    return child_stream(seed, len(STREAMS))  # ``SeedSequence(seed).spawn(len(STREAMS) + 1)[-1]``
 
 
 @dataclass(frozen=True)

@@ -10,20 +10,21 @@ STREAMS = ("targets", "sensing", "intel", "comms", "planner")
 
 
 class Streams(Mapping[str, np.random.Generator]):
-    """Independent generators for one run (:data:`STREAMS`), derived with
-    ``SeedSequence.spawn``; each is built when first read (the same stream either way: a
-    child's state is fixed at the spawn), so a run that never draws from one (an env's
-    planner stream) does not pay for it."""
+    """Independent generators for one run (:data:`STREAMS`), the children of
+    ``SeedSequence(seed).spawn(len(STREAMS))``; each is built when first read (the same
+    stream either way: a child's state is fixed by the seed and its place), so a run that
+    never draws from one (an env's planner stream) does not pay for it."""
 
     def __init__(self, seed: int) -> None:
-        children = np.random.SeedSequence(seed).spawn(len(STREAMS))
-        self._seeds = dict(zip(STREAMS, children, strict=True))
+        if seed < 0:
+            raise ValueError(f"a run's seed is a non-negative integer, got {seed}")
+        self._seed = seed
         self._made: dict[str, np.random.Generator] = {}
 
     def __getitem__(self, name: str) -> np.random.Generator:
         g = self._made.get(name)
         if g is None:
-            g = self._made[name] = np.random.default_rng(self._seeds[name])
+            g = self._made[name] = child_stream(self._seed, _PLACE[name])
         return g
 
     def __iter__(self) -> Iterator[str]:
@@ -31,6 +32,16 @@ class Streams(Mapping[str, np.random.Generator]):
 
     def __len__(self) -> int:
         return len(STREAMS)
+
+
+_PLACE = {name: i for i, name in enumerate(STREAMS)}
+
+
+def child_stream(seed: int, i: int) -> np.random.Generator:
+    """The generator of child ``i`` of ``SeedSequence(seed).spawn``, built alone: the child
+    is ``SeedSequence(seed, spawn_key=(i,))`` (what ``spawn`` builds), without the parent
+    and its other children; ``default_rng``'s bit generator (PCG64)."""
+    return np.random.Generator(np.random.PCG64(np.random.SeedSequence(seed, spawn_key=(i,))))
 
 
 def rng_streams(seed: int) -> Streams:

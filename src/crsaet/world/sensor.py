@@ -74,27 +74,27 @@ def sense(
         kernel: find the footprints and their occupied cells by the compiled kernel
             (:func:`footprint_kernel`; the same cells, in the same order).
     """
-    targets = np.unique(np.asarray(target_cells, dtype=np.int64))
+    ids = np.asarray(uav_ids, dtype=np.int64).reshape(-1)
     if kernel:
         g = grid
         xy = np.ascontiguousarray(uav_xy, dtype=np.float64).reshape(-1, 2)
-        flat, counts, occupied = footprint_kernel()(
-            xy, float(sensor_radius), g.dx, g.dy, g.nx, g.ny, targets
-        )
+        cells = np.asarray(target_cells, dtype=np.int64).reshape(-1)
+        flat, counts, starts, rate = footprint_kernel()(
+            xy, float(sensor_radius), g.dx, g.dy, g.nx, g.ny, cells,
+            float(detection_prob), float(false_alarm_prob),
+        )  # fmt: skip
     else:
+        targets = np.unique(np.asarray(target_cells, dtype=np.int64))
         flat, counts = grid.footprint_cells(uav_xy, sensor_radius)
-        occupied = _occupied(flat, targets)
-    ids = np.asarray(uav_ids, dtype=np.int64).reshape(-1)
+        rate = np.where(_occupied(flat, targets), detection_prob, false_alarm_prob)
+        flat, counts = np.asarray(flat, dtype=np.int64), np.asarray(counts, dtype=np.int64)
+        starts = np.cumsum(counts) - counts
     if counts.size == 0:
         none = np.zeros(0, dtype=np.int64)
         return Readings(ids[:0], none, np.zeros(0, dtype=bool), none, none)
-    rate = np.where(occupied, detection_prob, false_alarm_prob)
     # one draw for the fleet: the stream's values in the UAVs' order, as a draw per UAV
     readings = rng.random(flat.size) < rate
-    counts = np.asarray(counts, dtype=np.int64)
-    return Readings(
-        ids, np.asarray(flat, dtype=np.int64), readings, counts, np.cumsum(counts) - counts
-    )
+    return Readings(ids, flat, readings, counts, starts)
 
 
 def split(batch: Readings, step: int) -> list[Observation]:
@@ -119,19 +119,29 @@ def _occupied(flat: NDArray[np.int64], targets: NDArray[np.int64]) -> NDArray[np
 
 @functools.cache
 def footprint_kernel() -> Callable[..., Any]:
-    """The compiled footprints: ``(xy, radius, dx, dy, nx, ny, targets) -> (flat, counts,
-    occupied)``, the cells :meth:`Grid.footprint_cells
+    """The compiled footprints: ``(xy, radius, dx, dy, nx, ny, target_cells, p_d, p_f) ->
+    (flat, counts, starts, rate)``, the cells :meth:`Grid.footprint_cells
     <crsaet.geometry.grid.Grid.footprint_cells>` gives (each disc's bounding box row by row,
     a cell kept when ``(c_x - x)^2 + (c_y - y)^2 <= R_s^2``, the same operations without
-    ``fastmath``) and whether each holds a target. numba is imported, and the kernel loaded
-    or compiled, on first use.
+    ``fastmath``), where each disc's cells start, and each cell's rate of a 1 (``p_d`` where
+    a target is, else ``p_f``). numba is imported, and the kernel loaded or compiled, on
+    first use.
     """
     import numba
 
     @numba.njit(cache=True, nogil=True)
     def footprints(
-        xy: Any, radius: float, dx: float, dy: float, nx: int, ny: int, targets: Any
-    ) -> tuple[Any, Any, Any]:  # pragma: no cover - compiled
+        xy: Any,
+        radius: float,
+        dx: float,
+        dy: float,
+        nx: int,
+        ny: int,
+        target_cells: Any,
+        p_d: float,
+        p_f: float,
+    ) -> tuple[Any, Any, Any, Any]:  # pragma: no cover - compiled
+        targets = np.unique(target_cells)  # sorted, distinct
         k = xy.shape[0]
         r2 = radius * radius
         counts = np.zeros(k, dtype=np.int64)
@@ -145,7 +155,7 @@ def footprint_kernel() -> Callable[..., Any]:
             box[u, 3] = min(np.int64(np.ceil((y + radius) / dy - 0.5)), ny - 1)
             total += max(box[u, 1] - box[u, 0] + 1, 0) * max(box[u, 3] - box[u, 2] + 1, 0)
         flat = np.empty(total, dtype=np.int64)
-        occupied = np.zeros(total, dtype=np.bool_)
+        rate = np.empty(total)
         n = 0
         nt = targets.shape[0]
         for u in range(k):
@@ -159,11 +169,16 @@ def footprint_kernel() -> Callable[..., Any]:
                         c = iy * nx + ix
                         flat[n] = c
                         pos = np.searchsorted(targets, c) if nt else 0
-                        occupied[n] = pos < nt and targets[pos] == c
+                        rate[n] = p_d if pos < nt and targets[pos] == c else p_f
                         counts[u] += 1
                         n += 1
-        return flat[:n], counts, occupied[:n]
+        starts = np.empty(k, dtype=np.int64)
+        at = 0
+        for u in range(k):
+            starts[u] = at
+            at += counts[u]
+        return flat[:n], counts, starts, rate[:n]
 
     # the first call loads (or compiles) the machine code: here, not in a mission's step
-    footprints(np.zeros((1, 2)), 1.0, 1.0, 1.0, 1, 1, np.zeros(1, dtype=np.int64))
+    footprints(np.zeros((1, 2)), 1.0, 1.0, 1.0, 1, 1, np.zeros(1, dtype=np.int64), 0.9, 0.1)
     return footprints
