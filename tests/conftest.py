@@ -1,5 +1,4 @@
-"""Test configuration: property tests are derandomised under CI so a run is reproducible,
-and each pytest-xdist worker compiles into its own numba cache."""
+"""Test configuration: property tests are derandomised under CI so a run is reproducible."""
 
 from __future__ import annotations
 
@@ -8,17 +7,8 @@ import subprocess
 from collections.abc import Callable, Iterator
 from pathlib import Path
 
-# numba's cache index is not safe for two processes that compile different signatures of
-# one function at once (both may take the same data file), so the workers of a parallel
-# run (``-n``, pyproject's addopts) keep one cache each; set before numba is imported, and
-# inherited by the ``crsaet`` subprocesses the tests start
-_WORKER = os.environ.get("PYTEST_XDIST_WORKER")
-if _WORKER:
-    _base = os.environ.get("NUMBA_CACHE_DIR") or str(Path(__file__).parents[1] / ".numba_cache")
-    os.environ["NUMBA_CACHE_DIR"] = str(Path(_base) / _WORKER)
-
-import pytest  # noqa: E402
-from hypothesis import settings  # noqa: E402
+import pytest
+from hypothesis import settings
 
 settings.register_profile("ci", derandomize=True, print_blob=True)
 if os.environ.get("CI"):

@@ -102,6 +102,7 @@ def test_user_scenario_file_and_listing(tmp_path: Path) -> None:
     first = {line.split("│")[1].strip() for line in r.stdout.splitlines() if line.startswith("│")}
     names = {n.removesuffix(" (default)") for n in first}
     assert set(METHODS.names()) <= names, set(METHODS.names()) - names
+    assert "…" not in r.stdout  # nothing cut off: long words fold onto the next line
     r = crsaet("validate", str(p))
     assert r.returncode == 0 and r.stdout.startswith("ok")
 

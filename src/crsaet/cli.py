@@ -299,7 +299,8 @@ def methods() -> None:
 
     table = Table(title="methods")
     for col in ("name", "prediction", "allocation", "planner", "description"):
-        table.add_column(col, no_wrap=col == "name")  # a name to copy stays on one line
+        # a name to copy stays on one line; the other cells wrap, long words folded
+        table.add_column(col, no_wrap=col == "name", overflow="fold")
     for name in METHODS.names():
         m = METHODS.get(name)
         table.add_row(

@@ -68,6 +68,11 @@ def test_streams_are_built_when_read_and_are_the_spawned_children(seed: int) -> 
         s["weather"]
     with pytest.raises(ValueError, match="non-negative"):
         rng_streams(-1)
+    with pytest.raises(TypeError):
+        rng_streams(1.5)  # type: ignore[arg-type]
+    if seed < 2**63:  # numpy's integers are seeds as the same Python int
+        same = rng_streams(np.int64(seed))  # type: ignore[arg-type]
+        assert same["intel"].bit_generator.state == s["intel"].bit_generator.state
 
 
 def test_a_mission_that_does_not_decide_builds_its_stages_only_when_read() -> None:

@@ -178,6 +178,7 @@ def test_a_mission_and_an_episode_run_on_the_layouts_the_loaders_load() -> None:
     from crsaet.planning import compiled_round
     from crsaet.planning import round_kernels as rk
     from crsaet.world import flight_kernel as fk
+    from crsaet.world.sensor import footprint_kernel
     from crsaet.world.world import flight_kernel
 
     loaders = (
@@ -193,7 +194,7 @@ def test_a_mission_and_an_episode_run_on_the_layouts_the_loaders_load() -> None:
         compiled_round.round_links, compiled_round.unhindered, compiled_round.primed_round,
         belief_kernels.graph, kernels.reads_kernel(), kernels.detection_kernel(),
         kernels.fusion_kernel(), kernels.separation_kernel(), belief_kernels.bump_values,
-        belief_kernels.apply_bumps,
+        belief_kernels.apply_bumps, footprint_kernel(),
     ]  # fmt: skip
     before = [len(d.signatures) for d in dispatchers]
     sc = resolve("scenario2")  # two zones

@@ -356,7 +356,8 @@ class Scenario(Frozen):
         (``model_copy(update=...)``) builds its own grid.
         """
         # read off the private values themselves: ``self._grid_cache`` goes through
-        # pydantic's ``__getattr__`` fallback, about 50 times slower (every mission reads it)
+        # pydantic's ``__getattr__`` fallback, about ten times slower (missions and reports
+        # read it)
         private = self.__pydantic_private__
         cached = private.get("_grid_cache") if private is not None else None
         if cached is None or cached[0] is not self.area:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import operator
 from collections.abc import Iterator, Mapping
 
 import numpy as np
@@ -16,6 +17,7 @@ class Streams(Mapping[str, np.random.Generator]):
     never draws from one (an env's planner stream) does not pay for it."""
 
     def __init__(self, seed: int) -> None:
+        seed = operator.index(seed)  # an integer (numpy's too), as SeedSequence takes it
         if seed < 0:
             raise ValueError(f"a run's seed is a non-negative integer, got {seed}")
         self._seed = seed

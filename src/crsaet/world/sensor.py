@@ -78,7 +78,7 @@ def sense(
     if kernel:
         g = grid
         xy = np.ascontiguousarray(uav_xy, dtype=np.float64).reshape(-1, 2)
-        cells = np.asarray(target_cells, dtype=np.int64).reshape(-1)
+        cells = np.ascontiguousarray(target_cells, dtype=np.int64).reshape(-1)
         flat, counts, starts, rate = footprint_kernel()(
             xy, float(sensor_radius), g.dx, g.dy, g.nx, g.ny, cells,
             float(detection_prob), float(false_alarm_prob),
