@@ -30,6 +30,18 @@ EXP = 0
 
 
 @numba.njit(cache=True, nogil=True)
+def cell_xy(
+    x: float, y: float, dx: float, dy: float, nx: int, ny: int
+) -> tuple[int, int]:  # pragma: no cover - compiled
+    """The column and row of the cell holding ``(x, y)``, clamped to the grid: what
+    :meth:`Grid.cell_at <crsaet.geometry.grid.Grid.cell_at>` computes (``floor(x / dx)``),
+    for one point in compiled code."""
+    ix = min(max(int(np.floor(x / dx)), 0), nx - 1)
+    iy = min(max(int(np.floor(y / dy)), 0), ny - 1)
+    return ix, iy
+
+
+@numba.njit(cache=True, nogil=True)
 def bump_values(
     x0: int,
     y0: int,
@@ -139,8 +151,7 @@ def gate_peaks(
     for g in range(rows.shape[0]):
         p = prob[rows[g]]
         zx, zy = centres[g, 0], centres[g, 1]
-        cx = min(max(int(np.floor(zx / dx)), 0), nx - 1)
-        cy = min(max(int(np.floor(zy / dy)), 0), ny - 1)
+        cx, cy = cell_xy(zx, zy, dx, dy, nx, ny)
         best = 0.0
         best_cell = -1
         for oy in range(-ry, ry + 1):

@@ -313,6 +313,8 @@ def reads_kernel() -> Callable[..., Any]:
     """The compiled first-read check (numba is imported on first use)."""
     import numba
 
+    from crsaet.belief.kernels import cell_xy
+
     @numba.njit(cache=True, nogil=True)
     def reads(
         read: Any, xy: Any, todo: Any, dx: float, dy: float, nx: int, ny: int, mark: Any
@@ -322,8 +324,7 @@ def reads_kernel() -> Callable[..., Any]:
         hit = np.zeros(todo.shape[0], dtype=np.bool_)
         for t in range(todo.shape[0]):
             j = todo[t]
-            ix = min(max(int(np.floor(xy[j, 0] / dx)), 0), nx - 1)
-            iy = min(max(int(np.floor(xy[j, 1] / dy)), 0), ny - 1)
+            ix, iy = cell_xy(xy[j, 0], xy[j, 1], dx, dy, nx, ny)
             hit[t] = mark[iy * nx + ix]
         for c in read:
             mark[c] = False
@@ -366,6 +367,8 @@ def detection_kernel() -> Callable[..., Any]:
     """The compiled detection check (numba is imported on first use)."""
     import numba
 
+    from crsaet.belief.kernels import cell_xy
+
     @numba.njit(cache=True, nogil=True)
     def detection(
         prob: Any,
@@ -383,8 +386,7 @@ def detection_kernel() -> Callable[..., Any]:
         for j in range(targets.shape[0]):
             if not targets[j] or detected[j]:
                 continue
-            ix = min(max(int(np.floor(xy[j, 0] / dx)), 0), nx - 1)
-            iy = min(max(int(np.floor(xy[j, 1] / dy)), 0), ny - 1)
+            ix, iy = cell_xy(xy[j, 0], xy[j, 1], dx, dy, nx, ny)
             m = iy * nx + ix
             for i in range(active.shape[0]):
                 if active[i] and prob[i, m] >= threshold:
